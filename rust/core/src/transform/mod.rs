@@ -1,0 +1,478 @@
+//! Station transformation: the best fit of `target = S source + T` between two
+//! point sets measured in two instrument frames ([`crate::conventions`]),
+//! for the models rigid, similarity and affine, by LS, WLS and WTLS.
+//!
+//! * `ls`: errors in the target only, unit weights;
+//! * `wls`: errors in the target only, weighted by the target covariances;
+//! * `wtls`: errors in both frames with a full 3x3 covariance per point on each
+//!   side (errors-in-variables, [LiZhaoLin2015]), solved rigorously
+//!   (`adjust.rs`).
+//!
+//! Coordinates are centred on their centroids before solving and the
+//! translation and its covariance are carried back afterwards.
+
+mod adjust;
+mod closed_form;
+mod geometry;
+mod indirect;
+mod params;
+
+pub use adjust::Termination;
+pub use geometry::DEGENERACY_RATIO;
+pub use indirect::{fit_affine_indirect, IndirectFit};
+
+use crate::{Error, InputProblem, Result};
+use adjust::{Problem, Solution};
+use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3};
+use params::{Affine, Parametrisation, Rigid, Similarity};
+use std::str::FromStr;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Model {
+    /// Rotation and translation, 6 parameters.
+    Rigid,
+    /// Rotation, translation and one scale, 7 parameters.
+    Similarity,
+    /// A general 3x3 matrix and translation, 12 parameters.
+    Affine,
+}
+
+impl Model {
+    pub const ALL: [Model; 3] = [Model::Rigid, Model::Similarity, Model::Affine];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Model::Rigid => "rigid",
+            Model::Similarity => "similarity",
+            Model::Affine => "affine",
+        }
+    }
+    pub fn parameter_count(&self) -> usize {
+        self.parameter_names().len()
+    }
+    /// Names in the order of the covariance matrix (see `params.rs`).
+    pub fn parameter_names(&self) -> &'static [&'static str] {
+        match self {
+            Model::Rigid => &["tx", "ty", "tz", "wx", "wy", "wz"],
+            Model::Similarity => &["tx", "ty", "tz", "wx", "wy", "wz", "s"],
+            Model::Affine => &[
+                "s11", "s12", "s13", "s21", "s22", "s23", "s31", "s32", "s33", "tx", "ty", "tz",
+            ],
+        }
+    }
+    /// The fewest points that can determine the model: three off a line for a
+    /// rotation, four off a plane for a general matrix.
+    pub fn min_points(&self) -> usize {
+        match self {
+            Model::Rigid | Model::Similarity => 3,
+            Model::Affine => 4,
+        }
+    }
+}
+
+impl FromStr for Model {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Model::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| Error::UnknownOption {
+                option: "model",
+                value: s.to_string(),
+                expected: "rigid, similarity, affine",
+            })
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    Ls,
+    Wls,
+    Wtls,
+}
+
+impl Method {
+    pub const ALL: [Method; 3] = [Method::Ls, Method::Wls, Method::Wtls];
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Method::Ls => "ls",
+            Method::Wls => "wls",
+            Method::Wtls => "wtls",
+        }
+    }
+}
+
+impl FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| Error::UnknownOption {
+                option: "method",
+                value: s.to_string(),
+                expected: "ls, wls, wtls",
+            })
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    pub max_iterations: usize,
+    /// Largest dimensionless parameter step at convergence (translations over
+    /// the point spread, angles in radians, scale and matrix terms as such).
+    pub tolerance: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            max_iterations: 100,
+            tolerance: 1e-12,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+enum Params {
+    Rigid(Rigid),
+    Similarity(Similarity),
+    Affine(Affine),
+}
+
+/// A transformation `target = matrix * source + translation` with the
+/// covariance of its parameters (order: [`Model::parameter_names`]).
+#[derive(Clone, Debug)]
+pub struct Transform {
+    params: Params,
+    pub covariance: DMatrix<f64>,
+}
+
+fn dyn_jacobian<const P: usize, M: Parametrisation<P>>(m: &M, x: &Vector3<f64>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(3, P, m.jacobian(x).as_slice())
+}
+
+impl Transform {
+    pub fn rigid(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Transform {
+        Transform::without_covariance(Params::Rigid(Rigid { rotation, translation }))
+    }
+    pub fn similarity(scale: f64, rotation: Matrix3<f64>, translation: Vector3<f64>) -> Transform {
+        Transform::without_covariance(Params::Similarity(Similarity {
+            rotation,
+            scale,
+            translation,
+        }))
+    }
+    pub fn affine(matrix: Matrix3<f64>, translation: Vector3<f64>) -> Transform {
+        Transform::without_covariance(Params::Affine(Affine { matrix, translation }))
+    }
+    fn without_covariance(params: Params) -> Transform {
+        let mut t = Transform {
+            params,
+            covariance: DMatrix::zeros(0, 0),
+        };
+        let p = t.model().parameter_count();
+        t.covariance = DMatrix::zeros(p, p);
+        t
+    }
+    /// Attach a parameter covariance (order: [`Model::parameter_names`]).
+    pub fn with_covariance(mut self, covariance: DMatrix<f64>) -> Result<Transform> {
+        let p = self.model().parameter_count();
+        if covariance.shape() != (p, p) {
+            return Err(Error::ShapeMismatch {
+                what: format!("{} parameter covariance rows and columns", self.model().as_str()),
+                expected: p,
+                got: covariance.nrows(),
+            });
+        }
+        self.covariance = covariance;
+        Ok(self)
+    }
+
+    pub fn model(&self) -> Model {
+        match self.params {
+            Params::Rigid(_) => Model::Rigid,
+            Params::Similarity(_) => Model::Similarity,
+            Params::Affine(_) => Model::Affine,
+        }
+    }
+    /// `S`.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        match &self.params {
+            Params::Rigid(m) => m.matrix(),
+            Params::Similarity(m) => m.matrix(),
+            Params::Affine(m) => m.matrix(),
+        }
+    }
+    pub fn translation(&self) -> Vector3<f64> {
+        match &self.params {
+            Params::Rigid(m) => m.translation(),
+            Params::Similarity(m) => m.translation(),
+            Params::Affine(m) => m.translation(),
+        }
+    }
+    /// `R`, for the rigid and similarity models.
+    pub fn rotation(&self) -> Option<Matrix3<f64>> {
+        match &self.params {
+            Params::Rigid(m) => Some(m.rotation),
+            Params::Similarity(m) => Some(m.rotation),
+            Params::Affine(_) => None,
+        }
+    }
+    /// `s`: 1 for rigid, the cube root of `det S` for affine.
+    pub fn scale(&self) -> f64 {
+        match &self.params {
+            Params::Rigid(_) => 1.0,
+            Params::Similarity(m) => m.scale,
+            Params::Affine(m) => m.matrix.determinant().cbrt(),
+        }
+    }
+
+    fn jacobian(&self, x: &Vector3<f64>) -> DMatrix<f64> {
+        match &self.params {
+            Params::Rigid(m) => dyn_jacobian(m, x),
+            Params::Similarity(m) => dyn_jacobian(m, x),
+            Params::Affine(m) => dyn_jacobian(m, x),
+        }
+    }
+
+    /// Carry source-frame points into the target frame with their covariance:
+    /// `Sigma_y = J Sigma_params J^T + S Sigma_x S^T` (first order; the points
+    /// are independent of the points the transformation was fitted on).
+    pub fn apply(
+        &self,
+        points: &[Vector3<f64>],
+        covariance: Option<&[Matrix3<f64>]>,
+    ) -> Result<(Vec<Vector3<f64>>, Vec<Matrix3<f64>>)> {
+        if let Some(c) = covariance {
+            check_len("point covariances", points.len(), c.len())?;
+        }
+        let (s, t) = (self.matrix(), self.translation());
+        let mut out = Vec::with_capacity(points.len());
+        let mut cov = Vec::with_capacity(points.len());
+        for (i, x) in points.iter().enumerate() {
+            out.push(s * x + t);
+            let j = self.jacobian(x);
+            let from_params = &j * &self.covariance * j.transpose();
+            let mut c = Matrix3::from_iterator(from_params.iter().copied());
+            if let Some(pc) = covariance {
+                c += s * pc[i] * s.transpose();
+            }
+            cov.push(c);
+        }
+        Ok((out, cov))
+    }
+}
+
+/// The result of [`fit`].
+#[derive(Clone, Debug)]
+pub struct Fit {
+    pub transform: Transform,
+    pub method: Method,
+    /// A-posteriori standard deviation of unit weight; `None` when dof = 0.
+    pub sigma0: Option<f64>,
+    pub dof: usize,
+    /// Weighted sum of squared residuals.
+    pub cost: f64,
+    /// Measured minus adjusted, per point (zero where the source is exact).
+    pub residual_source: Vec<Vector3<f64>>,
+    pub residual_target: Vec<Vector3<f64>>,
+    pub iterations: usize,
+    pub termination: Termination,
+}
+
+fn check_len(what: &str, expected: usize, got: usize) -> Result<()> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(Error::ShapeMismatch {
+            what: what.to_string(),
+            expected,
+            got,
+        })
+    }
+}
+
+/// Every non-finite coordinate and every covariance that is not symmetric
+/// positive definite, located.
+fn validate(
+    source: &[Vector3<f64>],
+    target: &[Vector3<f64>],
+    source_cov: Option<&[Matrix3<f64>]>,
+    target_cov: Option<&[Matrix3<f64>]>,
+) -> Result<()> {
+    check_len("target points", source.len(), target.len())?;
+    let mut problems = Vec::new();
+    let mut problem = |field: &str, index: usize, reason: String| {
+        problems.push(InputProblem {
+            field: field.to_string(),
+            index,
+            reason,
+        })
+    };
+    for (field, pts) in [("source", source), ("target", target)] {
+        for (i, p) in pts.iter().enumerate() {
+            if !p.iter().all(|v| v.is_finite()) {
+                problem(field, i, format!("coordinates are not finite: {:?}", p.as_slice()));
+            }
+        }
+    }
+    for (field, cov) in [("source covariance", source_cov), ("target covariance", target_cov)] {
+        let Some(cov) = cov else { continue };
+        check_len(field, source.len(), cov.len())?;
+        for (i, c) in cov.iter().enumerate() {
+            if !c.iter().all(|v| v.is_finite()) {
+                problem(field, i, "not finite".into());
+            } else if (c - c.transpose()).abs().max() > 1e-12 * c.abs().max() {
+                problem(field, i, "not symmetric".into());
+            } else if c.cholesky().is_none() {
+                problem(field, i, "not positive definite".into());
+            }
+        }
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(Error::InvalidInput { problems })
+    }
+}
+
+fn inverse_spd(c: &Matrix3<f64>) -> Matrix3<f64> {
+    c.cholesky().expect("validated SPD").inverse()
+}
+
+fn mean(points: &[Vector3<f64>]) -> Vector3<f64> {
+    points.iter().sum::<Vector3<f64>>() / points.len() as f64
+}
+
+/// Fit `target = S source + T`. Covariances are 3x3 per point in mm^2; a side
+/// without covariances gets unit weights (sigma = 1 mm). `ls` ignores the
+/// covariances, `wls` uses only the target's.
+pub fn fit(
+    source: &[Vector3<f64>],
+    target: &[Vector3<f64>],
+    source_cov: Option<&[Matrix3<f64>]>,
+    target_cov: Option<&[Matrix3<f64>]>,
+    model: Model,
+    method: Method,
+    options: &Options,
+) -> Result<Fit> {
+    validate(source, target, source_cov, target_cov)?;
+    let (c_s, c_t) = (mean(source), mean(target));
+    let src: Vec<_> = source.iter().map(|x| x - c_s).collect();
+    let tgt: Vec<_> = target.iter().map(|x| x - c_t).collect();
+    geometry::check(model, &src)?;
+
+    let unit = || vec![Matrix3::identity(); source.len()];
+    let weights_of = |cov: Option<&[Matrix3<f64>]>| cov.map_or_else(unit, |c| c.iter().map(inverse_spd).collect());
+    let target_weight = match method {
+        Method::Ls => unit(),
+        Method::Wls | Method::Wtls => weights_of(target_cov),
+    };
+    let source_weight = (method == Method::Wtls).then(|| weights_of(source_cov));
+    let spread = (src.iter().map(|x| x.norm_squared()).sum::<f64>() / src.len() as f64).sqrt();
+    let problem = Problem {
+        source: &src,
+        target: &tgt,
+        source_weight: source_weight.as_deref(),
+        target_weight: &target_weight,
+        spread,
+    };
+
+    // Scalar weights for the closed-form start: the inverse mean variance.
+    let scalar: Vec<f64> = (0..src.len())
+        .map(|i| {
+            let mut var = match method {
+                Method::Ls => 3.0,
+                _ => target_cov.map_or(3.0, |c| c[i].trace()),
+            };
+            if method == Method::Wtls {
+                var += source_cov.map_or(3.0, |c| c[i].trace());
+            }
+            3.0 / var
+        })
+        .collect();
+    let (max_it, tol) = (options.max_iterations, options.tolerance);
+    let centring = Centring { c_s, c_t, problem: &problem, method };
+    match model {
+        Model::Rigid => {
+            let (rotation, _, translation) = closed_form::umeyama(&src, &tgt, &scalar, false);
+            let sol = problem.solve(Rigid { rotation, translation }, max_it, tol)?;
+            centring.finish(sol, Params::Rigid)
+        }
+        Model::Similarity => {
+            let (rotation, scale, translation) = closed_form::umeyama(&src, &tgt, &scalar, true);
+            let sol = problem.solve(Similarity { rotation, scale, translation }, max_it, tol)?;
+            centring.finish(sol, Params::Similarity)
+        }
+        Model::Affine => {
+            let (matrix, translation) = closed_form::affine(&src, &tgt, &scalar).ok_or_else(|| {
+                Error::SingularNormalMatrix { rank: 9, n: 12 }
+            })?;
+            let sol = problem.solve(Affine { matrix, translation }, max_it, tol)?;
+            centring.finish(sol, Params::Affine)
+        }
+    }
+}
+
+/// What is needed to carry a centred solution back to the input frames.
+struct Centring<'a> {
+    c_s: Vector3<f64>,
+    c_t: Vector3<f64>,
+    problem: &'a Problem<'a>,
+    method: Method,
+}
+
+impl Centring<'_> {
+    fn finish<const P: usize, M: Parametrisation<P>>(
+        &self,
+        sol: Solution<P, M>,
+        wrap: impl Fn(M) -> Params,
+    ) -> Result<Fit> {
+        let n = self.problem.source.len();
+        let dof = 3 * n - P;
+        let cost = sol.cost;
+        let sigma0 = (dof > 0).then(|| (cost / dof as f64).sqrt());
+        let cofactor = sol
+            .normal
+            .cholesky()
+            .ok_or_else(|| adjust::singular(&sol.normal))?
+            .inverse();
+        // T = c_t + t' - S c_s, so dT/dparams = jacobian(-c_s) (see params.rs).
+        let mut params = sol.params;
+        let mut carry = SMatrix::<f64, P, P>::identity();
+        let ti = M::TRANSLATION_INDEX;
+        carry
+            .fixed_view_mut::<3, P>(ti, 0)
+            .copy_from(&params.jacobian(&-self.c_s));
+        let variance_factor = sigma0.map_or(1.0, |s| s * s);
+        let covariance = carry * cofactor * carry.transpose() * variance_factor;
+        let s = params.matrix();
+        let t_centred = params.translation();
+        params.set_translation(self.c_t + t_centred - s * self.c_s);
+
+        let residual_source = (0..n)
+            .map(|i| self.problem.source[i] - sol.true_source[i])
+            .collect();
+        let residual_target = (0..n)
+            .map(|i| self.problem.target[i] - (s * sol.true_source[i] + t_centred))
+            .collect();
+        Ok(Fit {
+            transform: Transform {
+                params: wrap(params),
+                covariance: DMatrix::from_column_slice(P, P, covariance.as_slice()),
+            },
+            method: self.method,
+            sigma0,
+            dof,
+            cost,
+            residual_source,
+            residual_target,
+            iterations: sol.iterations,
+            termination: sol.termination,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -93,28 +93,6 @@ impl Helmert {
             exact,
         }
     }
-
-    /// The parameters at epoch `t` from rates per unit of time (EPSG 1053/1056):
-    /// every parameter `P(t) = P + dP (t - t0)`.
-    pub fn at_epoch(&self, rates: &Helmert, t0: f64, t: f64) -> Helmert {
-        let dt = t - t0;
-        Helmert {
-            translation: self.translation + rates.translation * dt,
-            rotation_rad: self.rotation_rad + rates.rotation_rad * dt,
-            ds_ppm: self.ds_ppm + rates.ds_ppm * dt,
-            ..*self
-        }
-    }
-
-    /// The Molodensky-Badekas form (EPSG 9636) about the pivot `p`:
-    /// `X' = s R (X - p) + p + T`, returned as a plain similarity.
-    pub fn forward_about(&self, pivot: &Vector3<f64>) -> Similarity {
-        let sim = self.forward();
-        Similarity {
-            translation: sim.translation + pivot - sim.scale * sim.matrix * pivot,
-            ..sim
-        }
-    }
 }
 
 #[cfg(test)]

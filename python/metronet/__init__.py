@@ -1,0 +1,27 @@
+"""metronet: large-scale dimensional metrology.
+
+Public API: `fit_transform` and `Transformation` (station transformations),
+`Helmert`, and the `MetronetError` hierarchy. Units: millimetres and radians;
+conventions in rust/core/src/conventions.rs.
+"""
+# Layer rule: this package may import metronet._core; _core imports nothing from here but errors.
+
+from .errors import ConvergenceError, InputError, InternalError, MetronetError, Problem, UndeterminedError
+from .helmert import Helmert
+from .transform import TransformFit, Transformation, fit_affine_indirect, fit_transform
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ConvergenceError",
+    "Helmert",
+    "InputError",
+    "InternalError",
+    "MetronetError",
+    "Problem",
+    "TransformFit",
+    "Transformation",
+    "UndeterminedError",
+    "fit_affine_indirect",
+    "fit_transform",
+]

@@ -1,0 +1,192 @@
+"""Station transformation: best fit of `target = S @ source + T` between two
+point sets measured in two instrument frames.
+
+Models: ``rigid`` (6 parameters), ``similarity`` (7), ``affine`` (12).
+Methods: ``ls`` (errors in the target, unit weights), ``wls`` (errors in the
+target, weighted), ``wtls`` (errors in both frames, full 3x3 covariance per
+point: the errors-in-variables solution of [LiZhaoLin2015], solved rigorously).
+Coordinates in millimetres, covariances in mm^2, angles in radians.
+Conventions: rust/core/src/conventions.rs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+import numpy as np
+
+from . import _core
+
+MODELS = ("rigid", "similarity", "affine")
+METHODS = ("ls", "wls", "wtls")
+
+
+def _points(a, name: str) -> np.ndarray:
+    arr = np.ascontiguousarray(a, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name}: expected an (N, 3) array, got shape {arr.shape}")
+    return arr
+
+
+def covariance_from_sigma(sigma) -> np.ndarray:
+    """(N, 3) standard deviations to (N, 3, 3) diagonal covariances."""
+    s = _points(sigma, "sigma")
+    cov = np.zeros((len(s), 3, 3))
+    idx = np.arange(3)
+    cov[:, idx, idx] = s**2
+    return cov
+
+
+def _covariance(cov, sigma, n: int, name: str) -> Optional[np.ndarray]:
+    if cov is not None and sigma is not None:
+        raise ValueError(f"give {name}_cov or {name}_sigma, not both")
+    if sigma is not None:
+        cov = covariance_from_sigma(sigma)
+    if cov is None:
+        return None
+    c = np.ascontiguousarray(cov, dtype=float)
+    if c.shape != (n, 3, 3):
+        raise ValueError(f"{name}_cov: expected shape ({n}, 3, 3), got {c.shape}")
+    return c
+
+
+@dataclass(frozen=True)
+class Transformation:
+    """`target = matrix @ source + translation`, with the covariance of the
+    parameters in the order of `parameter_names` (rotations as a
+    left-perturbation rotation vector in radians)."""
+
+    model: str
+    matrix: np.ndarray
+    translation: np.ndarray
+    scale: float = 1.0
+    rotation: Optional[np.ndarray] = None
+    covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    parameter_names: Tuple[str, ...] = ()
+
+    def apply(self, points, cov=None) -> Tuple[np.ndarray, np.ndarray]:
+        """Carry source-frame points (N, 3) into the target frame; returns the
+        points and their (N, 3, 3) covariance from the parameters and, if given,
+        from the points' own covariance `cov` (first-order propagation)."""
+        pts = _points(points, "points")
+        pc = _covariance(cov, None, len(pts), "points")
+        base = self.matrix if self.rotation is None else self.rotation
+        p = {"rigid": 6, "similarity": 7, "affine": 12}[self.model]
+        covariance = self.covariance if self.covariance.size else np.zeros((p, p))
+        return _core.apply_transform(
+            self.model, np.ascontiguousarray(base, dtype=float),
+            np.ascontiguousarray(self.translation, dtype=float), float(self.scale),
+            np.ascontiguousarray(covariance, dtype=float), pts, pc,
+        )
+
+
+@dataclass(frozen=True)
+class TransformFit:
+    """The result of `fit_transform`."""
+
+    transformation: Transformation
+    method: str
+    #: a-posteriori standard deviation of unit weight; None when dof = 0
+    sigma0: Optional[float]
+    dof: int
+    #: weighted sum of squared residuals
+    cost: float
+    #: measured minus adjusted, (N, 3); zero where the source is taken as exact
+    residual_source: np.ndarray
+    residual_target: np.ndarray
+    iterations: int
+    #: "converged", "no_further_decrease", "line_search_failed" or "max_iterations"
+    termination: str
+    converged: bool
+
+    @property
+    def model(self) -> str:
+        return self.transformation.model
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self.transformation.matrix
+
+    @property
+    def translation(self) -> np.ndarray:
+        return self.transformation.translation
+
+    @property
+    def scale(self) -> float:
+        return self.transformation.scale
+
+    @property
+    def rotation(self) -> Optional[np.ndarray]:
+        return self.transformation.rotation
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return self.transformation.covariance
+
+    def apply(self, points, cov=None) -> Tuple[np.ndarray, np.ndarray]:
+        return self.transformation.apply(points, cov)
+
+
+def fit_transform(
+    source,
+    target,
+    *,
+    model: str = "similarity",
+    method: str = "wtls",
+    source_cov=None,
+    target_cov=None,
+    source_sigma=None,
+    target_sigma=None,
+    max_iterations: int = 100,
+    tolerance: float = 1e-12,
+) -> TransformFit:
+    """Fit `target = S @ source + T` to matched (N, 3) point arrays.
+
+    Uncertainties per point, on either side, as (N, 3, 3) covariances or
+    (N, 3) standard deviations; a side without them gets unit weights
+    (sigma = 1 mm). ``ls`` ignores them, ``wls`` uses the target's only.
+    Raises `UndeterminedError` when the points cannot fix the model (too few,
+    collinear, coplanar for affine) and `InputError` for unusable values.
+    """
+    src, tgt = _points(source, "source"), _points(target, "target")
+    cs = _covariance(source_cov, source_sigma, len(src), "source")
+    ct = _covariance(target_cov, target_sigma, len(src), "target")
+    d = _core.fit_transform(src, tgt, cs, ct, model, method, int(max_iterations), float(tolerance))
+    transformation = Transformation(
+        model=model, matrix=d["matrix"], translation=d["translation"], scale=d["scale"],
+        rotation=d["rotation"], covariance=d["covariance"], parameter_names=tuple(d["parameter_names"]),
+    )
+    return TransformFit(
+        transformation=transformation, method=method, sigma0=d["sigma0"], dof=d["dof"], cost=d["cost"],
+        residual_source=d["residual_source"], residual_target=d["residual_target"],
+        iterations=d["iterations"], termination=d["termination"], converged=d["converged"],
+    )
+
+
+@dataclass(frozen=True)
+class IndirectFit:
+    """The result of `fit_affine_indirect`."""
+
+    matrix: np.ndarray
+    translation: np.ndarray
+    sigma0: Optional[float]
+    cost: float
+    residual_source: np.ndarray
+    residual_target: np.ndarray
+    iterations: int
+    converged: bool
+
+
+def fit_affine_indirect(
+    source, target, source_cov, target_cov, *, max_iterations: int = 100, tolerance: float = 1e-12
+) -> IndirectFit:
+    """[LiZhaoLin2015]'s own iteration, eqs. (5)-(8), for the affine model with
+    errors on the source coordinates. Dense in N: kept for comparison with
+    `fit_transform(model="affine", method="wtls")`, which gives the same
+    answer in time linear in N."""
+    src, tgt = _points(source, "source"), _points(target, "target")
+    cs = _covariance(source_cov, None, len(src), "source")
+    ct = _covariance(target_cov, None, len(src), "target")
+    d = _core.fit_affine_indirect(src, tgt, cs, ct, int(max_iterations), float(tolerance))
+    return IndirectFit(**d)

@@ -19,6 +19,8 @@ class Problem:
     column: Optional[str] = None
     #: zero-based index of the point in the arrays given to the API
     index: Optional[int] = None
+    #: "row" in a spreadsheet, "record" in a JSON list
+    row_label: str = "row"
 
     def __str__(self) -> str:
         where = []
@@ -27,7 +29,7 @@ class Problem:
         if self.table:
             where.append(f"table '{self.table}'")
         if self.row is not None:
-            where.append(f"row {self.row}")
+            where.append(f"{self.row_label} {self.row}")
         if self.column:
             where.append(f"column '{self.column}'")
         if self.index is not None:

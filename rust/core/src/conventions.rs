@@ -36,8 +36,9 @@
 //! both are common, so the choice is a required argument ([`HelmertConvention`]):
 //! * position vector (EPSG 9606): `X' = T + (1 + ds) R X` with the exact
 //!   `R = Rx(rx) Ry(ry) Rz(rz)`, small-angle `[[1,-rz,ry],[rz,1,-rx],[-ry,rx,1]]`;
-//! * coordinate frame (EPSG 9607): the same with every rotation negated, i.e.
-//!   `R` transposed.
+//! * coordinate frame (EPSG 9607): `R` transposed (the same matrix of the same
+//!   angles). To first order this negates every rotation; the exact forms
+//!   differ at second order (PROJ's `exact` option does the same).
 //!
 //! # Spherical readings
 //! An instrument reads horizontal angle `hz`, zenith angle `v` and slope

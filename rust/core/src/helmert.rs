@@ -4,7 +4,7 @@
 //! The formulas are PROJ's `helmert.cpp` and IOGP Guidance Note 7-2's:
 //! position vector (EPSG 9606) `R = Rx(rx) Ry(ry) Rz(rz)`, small-angle
 //! `[[1,-rz,ry],[rz,1,-rx],[-ry,rx,1]]`; coordinate frame (EPSG 9607) the
-//! transpose. Scale `s = 1 + ds_ppm 1e-6`.
+//! transpose of the same matrix. Scale `s = 1 + ds_ppm 1e-6`.
 
 use crate::conventions::{rot_x, rot_y, rot_z, HelmertConvention};
 use nalgebra::{Matrix3, Vector3};
@@ -39,16 +39,21 @@ impl Similarity {
 }
 
 impl Helmert {
-    /// The rotation matrix in the position-vector sense.
-    fn position_vector_matrix(&self) -> Matrix3<f64> {
-        let r = match self.convention {
-            HelmertConvention::PositionVector => self.rotation_rad,
-            HelmertConvention::CoordinateFrame => -self.rotation_rad,
-        };
-        if self.exact {
+    /// The rotation matrix `R` of `X' = T + s R X`. Position vector:
+    /// `Rx(rx) Ry(ry) Rz(rz)` (small-angle `[[1,-rz,ry],[rz,1,-rx],[-ry,rx,1]]`);
+    /// coordinate frame: the transpose of the same matrix of the same angles
+    /// (PROJ helmert.cpp). Transposing equals negating the angles only to
+    /// first order, so the exact forms differ at second order.
+    fn rotation_matrix(&self) -> Matrix3<f64> {
+        let r = self.rotation_rad;
+        let m = if self.exact {
             rot_x(r.x) * rot_y(r.y) * rot_z(r.z)
         } else {
             Matrix3::new(1.0, -r.z, r.y, r.z, 1.0, -r.x, -r.y, r.x, 1.0)
+        };
+        match self.convention {
+            HelmertConvention::PositionVector => m,
+            HelmertConvention::CoordinateFrame => m.transpose(),
         }
     }
 
@@ -56,7 +61,7 @@ impl Helmert {
     pub fn forward(&self) -> Similarity {
         Similarity {
             scale: 1.0 + self.ds_ppm * 1e-6,
-            matrix: self.position_vector_matrix(),
+            matrix: self.rotation_matrix(),
             translation: self.translation,
         }
     }
@@ -67,8 +72,11 @@ impl Helmert {
     /// reproduces the matrix. Small-angle: the antisymmetric part of `R`,
     /// as EPSG 9606 linearises it (exact to first order in the angles).
     pub fn inverse(sim: &Similarity, convention: HelmertConvention, exact: bool) -> Helmert {
-        let m = &sim.matrix;
-        let pv = if exact {
+        let m = match convention {
+            HelmertConvention::PositionVector => sim.matrix,
+            HelmertConvention::CoordinateFrame => sim.matrix.transpose(),
+        };
+        let rotation_rad = if exact {
             Vector3::new(
                 (-m[(1, 2)]).atan2(m[(2, 2)]),
                 m[(0, 2)].clamp(-1.0, 1.0).asin(),
@@ -80,10 +88,6 @@ impl Helmert {
                 m[(0, 2)] - m[(2, 0)],
                 m[(1, 0)] - m[(0, 1)],
             )
-        };
-        let rotation_rad = match convention {
-            HelmertConvention::PositionVector => pv,
-            HelmertConvention::CoordinateFrame => -pv,
         };
         Helmert {
             translation: sim.translation,
@@ -131,6 +135,18 @@ mod tests {
         let wrong = helmert([0.0, 0.0, 4.5], [0.0, 0.0, -0.554], 0.219, PositionVector);
         let y = wrong.forward().apply(&x);
         assert!((y.x - 3657662.1480).abs() < 1e-3 && (y.y - 255758.7820).abs() < 1e-3);
+    }
+
+    #[test]
+    fn exact_coordinate_frame_is_the_transpose_of_the_same_angles() {
+        // PROJ test/gie/more_builtins.gie, ED50 -> ETRS89 (KMStrans2), exact
+        // coordinate frame; PROJ's tolerance 1e-6 m.
+        let h = Helmert {
+            exact: true,
+            ..helmert([-81.0703, -89.3603, -115.7526], [-0.48488, -0.02436, -0.41321], -0.540645, CoordinateFrame)
+        };
+        let y = h.forward().apply(&Vector3::new(3494994.3012, 1056601.9725, 5212382.1666));
+        assert!((y - Vector3::new(3494909.84026368, 1056506.78938633, 5212265.66699761)).abs().max() < 1e-6);
     }
 
     #[test]

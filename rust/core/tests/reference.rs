@@ -15,8 +15,20 @@ fn vectors(v: &Value) -> Vec<Vector3<f64>> {
         .collect()
 }
 
-fn covariances(v: Option<&Value>) -> Option<Vec<Matrix3<f64>>> {
-    v.map(|v| vectors(v).iter().map(|s| Matrix3::from_diagonal(&s.component_mul(s))).collect())
+/// Full covariances (`*_covariance`, 3x3 per point) or standard deviations
+/// (`*_sigma`, 3 per point).
+fn covariances(case: &Value, side: &str) -> Option<Vec<Matrix3<f64>>> {
+    if let Some(full) = case.get(format!("{side}_covariance")) {
+        return Some(
+            full.as_array()
+                .unwrap()
+                .iter()
+                .map(|m| Matrix3::from_row_iterator(vectors(m).iter().flat_map(|r| r.iter().copied().collect::<Vec<_>>())))
+                .collect(),
+        );
+    }
+    case.get(format!("{side}_sigma"))
+        .map(|v| vectors(v).iter().map(|s| Matrix3::from_diagonal(&s.component_mul(s))).collect())
 }
 
 fn numbers(v: &Value) -> Vec<f64> {
@@ -29,8 +41,8 @@ fn numbers(v: &Value) -> Vec<f64> {
 fn check(name: &str, case: &Value) {
     let src = vectors(&case["source_points"]);
     let tgt = vectors(&case["target_points"]);
-    let cs = covariances(case.get("source_sigma"));
-    let ct = covariances(case.get("target_sigma"));
+    let cs = covariances(case, "source");
+    let ct = covariances(case, "target");
     let model: Model = case["model"].as_str().unwrap().parse().unwrap();
     let method: Method = case["method"].as_str().unwrap().parse().unwrap();
     let result = fit(&src, &tgt, cs.as_deref(), ct.as_deref(), model, method, &Options::default());
@@ -77,5 +89,5 @@ fn transform_reference_cases() {
             count += 1;
         }
     }
-    assert!(count >= 7, "only {count} cases found in {}", dir.display());
+    assert!(count >= 13, "only {count} cases found in {}", dir.display());
 }

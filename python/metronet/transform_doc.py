@@ -1,0 +1,178 @@
+"""The transformation document (DATAMODEL.md, `metronet transform`): from a
+validated document to the fit, and from the fit to the results object and
+the results sheets."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from .errors import InputError, Problem
+from .helmert import CONVENTIONS, Helmert
+from .schema import TRANSFORM
+from .tables import Document, Record
+from .transform import TransformFit, fit_transform
+
+ARCSEC_PER_RAD = 180.0 * 3600.0 / math.pi
+SIGMA_COLUMNS = ("s_x_mm", "s_y_mm", "s_z_mm")
+
+
+def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.ndarray]:
+    """Standard deviations of the means, s / sqrt(n), or None without s_* columns."""
+    present = [c for c in SIGMA_COLUMNS if c in doc.columns[table]]
+    if not present:
+        return None
+    if len(present) < 3:
+        missing = [c for c in SIGMA_COLUMNS if c not in present]
+        problems.append(Problem(f"give all of {', '.join(SIGMA_COLUMNS)} or none; missing {', '.join(missing)}",
+                                file=doc.file, table=table))
+        return None
+    out = np.empty((len(doc.tables[table]), 3))
+    for i, rec in enumerate(doc.tables[table]):
+        n = rec.values.get("n") or 1
+        for j, c in enumerate(SIGMA_COLUMNS):
+            s = rec.values.get(c)
+            if s is None:
+                problems.append(Problem("empty; a standard deviation is needed for every point when the column "
+                                        "is given", file=doc.file, table=table, row=rec.row, column=c,
+                                        row_label=_label(doc)))
+                s = math.nan
+            out[i, j] = s / math.sqrt(n)
+    return out
+
+
+def _label(doc: Document) -> str:
+    return "record" if doc.file.lower().endswith(".json") else "row"
+
+
+def _xyz(records: List[Record]) -> np.ndarray:
+    return np.array([[r.values["x_mm"], r.values["y_mm"], r.values["z_mm"]] for r in records], dtype=float)
+
+
+def _match(doc: Document, problems: List[Problem]) -> Tuple[List[Record], List[Record], List[int], List[int]]:
+    """Common points in source order, and their row indices on each side."""
+    src, tgt = doc.tables["source"], doc.tables["target"]
+    tgt_index = {r.values["id"]: i for i, r in enumerate(tgt)}
+    src_ids = {r.values["id"] for r in src}
+    for table, records, other in (("source", src, tgt_index), ("target", tgt, src_ids)):
+        for r in records:
+            if r.values["id"] not in other:
+                problems.append(Problem(f"point '{r.values['id']}' has no match in the other table",
+                                        file=doc.file, table=table, row=r.row, column="id", row_label=_label(doc)))
+    si = [i for i, r in enumerate(src) if r.values["id"] in tgt_index]
+    ti = [tgt_index[src[i].values["id"]] for i in si]
+    return [src[i] for i in si], [tgt[i] for i in ti], si, ti
+
+
+def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None) -> Dict[str, Any]:
+    """Fit the document's transformation; returns the results object."""
+    problems: List[Problem] = []
+    model = model or doc.settings["model"]
+    method = method or doc.settings["method"]
+    src, tgt, si, ti = _match(doc, problems)
+    s_src, s_tgt = _sigma(doc, "source", problems), _sigma(doc, "target", problems)
+    s_apply = _sigma(doc, "apply", problems) if doc.tables["apply"] else None
+    if problems:
+        raise InputError(f"{doc.file}: {len(problems)} problem(s) in the transform document", problems)
+    fit = fit_transform(
+        _xyz(src), _xyz(tgt), model=model, method=method,
+        source_sigma=None if s_src is None else s_src[si],
+        target_sigma=None if s_tgt is None else s_tgt[ti],
+        max_iterations=doc.settings["max_iterations"], tolerance=doc.settings["tolerance"],
+    )
+    applied = []
+    if doc.tables["apply"]:
+        pts, cov = fit.apply(_xyz(doc.tables["apply"]), None if s_apply is None else _diag(s_apply))
+        for rec, p, c in zip(doc.tables["apply"], pts, cov):
+            sd = np.sqrt(np.diag(c))
+            applied.append({"id": rec.values["id"], "x_mm": p[0], "y_mm": p[1], "z_mm": p[2],
+                            "sx_mm": sd[0], "sy_mm": sd[1], "sz_mm": sd[2]})
+    return results(fit, [r.values["id"] for r in src], applied)
+
+
+def _diag(sigma: np.ndarray) -> np.ndarray:
+    cov = np.zeros((len(sigma), 3, 3))
+    cov[:, range(3), range(3)] = sigma**2
+    return cov
+
+
+def results(fit: TransformFit, ids: List[str], applied: List[dict]) -> Dict[str, Any]:
+    """The results object of DATAMODEL.md, with the Helmert parameters of a
+    rigid or similarity fit in both conventions."""
+    out: Dict[str, Any] = {
+        "model": fit.model,
+        "method": fit.method,
+        "matrix": fit.matrix.ravel().tolist(),
+        "translation": fit.translation.tolist(),
+        "scale": fit.scale,
+        "rotation": None if fit.rotation is None else fit.rotation.ravel().tolist(),
+        "sigma0": fit.sigma0,
+        "dof": fit.dof,
+        "cost": fit.cost,
+        "iterations": fit.iterations,
+        "termination": fit.termination,
+        "converged": fit.converged,
+        "parameter_names": list(fit.transformation.parameter_names),
+        "parameter_sd": np.sqrt(np.diag(fit.covariance)).tolist(),
+        "covariance": fit.covariance.tolist(),
+        "points": [
+            {"id": i, "residual_source_mm": rs.tolist(), "residual_target_mm": rt.tolist()}
+            for i, rs, rt in zip(ids, fit.residual_source, fit.residual_target)
+        ],
+        "applied": applied,
+    }
+    if fit.rotation is not None:
+        out["helmert"] = {}
+        for convention in CONVENTIONS:
+            h = Helmert.inverse(fit.transformation, convention, exact=True)
+            out["helmert"][convention] = {
+                "tx_mm": h.translation[0], "ty_mm": h.translation[1], "tz_mm": h.translation[2],
+                "rx_arcsec": h.rotation_rad[0] * ARCSEC_PER_RAD, "ry_arcsec": h.rotation_rad[1] * ARCSEC_PER_RAD,
+                "rz_arcsec": h.rotation_rad[2] * ARCSEC_PER_RAD, "ds_ppm": h.ds_ppm,
+                "rotation_order": "R = Rx(rx) Ry(ry) Rz(rz)" if convention == "position_vector"
+                else "R = Rx(-rx) Ry(-ry) Rz(-rz)",
+            }
+    return out
+
+
+def sheets(res: Dict[str, Any]) -> list:
+    """The results workbook's sheets."""
+    summary = [(k, res[k]) for k in ("model", "method", "sigma0", "dof", "cost", "iterations", "termination",
+                                       "converged", "scale")]
+    s, t = np.array(res["matrix"]).reshape(3, 3), res["translation"]
+    matrix = [[f"row {r + 1}", *s[r], t[r]] for r in range(3)]
+    params = list(zip(res["parameter_names"], _parameter_values(res), res["parameter_sd"]))
+    points = [[p["id"], *p["residual_source_mm"], *p["residual_target_mm"],
+               float(np.linalg.norm(p["residual_target_mm"]))] for p in res["points"]]
+    out = [
+        ("Summary", ["key", "value"], summary),
+        ("Matrix", ["row", "S_1", "S_2", "S_3", "T_mm"], matrix),
+        ("Parameters", ["name", "value", "sd"], params),
+        ("Points", ["id", "rs_x_mm", "rs_y_mm", "rs_z_mm", "rt_x_mm", "rt_y_mm", "rt_z_mm", "rt_norm_mm"], points),
+    ]
+    if res["applied"]:
+        cols = ["id", "x_mm", "y_mm", "z_mm", "sx_mm", "sy_mm", "sz_mm"]
+        out.append(("Applied", cols, [[a[c] for c in cols] for a in res["applied"]]))
+    if "helmert" in res:
+        keys = ["tx_mm", "ty_mm", "tz_mm", "rx_arcsec", "ry_arcsec", "rz_arcsec", "ds_ppm"]
+        out.append(("Helmert", ["convention", *keys], [[c, *[h[k] for k in keys]] for c, h in res["helmert"].items()]))
+    out.append(("Covariance", ["parameter", *res["parameter_names"]],
+                [[n, *row] for n, row in zip(res["parameter_names"], res["covariance"])]))
+    return out
+
+
+def _parameter_values(res: Dict[str, Any]) -> List[float]:
+    """The estimated values in the order of `parameter_names`; the rotation
+    vector has no value of its own (it is a perturbation about R, whose
+    standard deviations it carries), so its cells stay empty."""
+    t = res["translation"]
+    if res["model"] == "affine":
+        return [*res["matrix"], *t]
+    values = [*t, None, None, None]
+    return values + [res["scale"]] if res["model"] == "similarity" else values
+
+
+#: The schema this module reads.
+SCHEMA = TRANSFORM

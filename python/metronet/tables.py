@@ -69,6 +69,8 @@ def parse_number(value: Any) -> Optional[float]:
         text = str(value).strip().replace("\u00a0", "").replace(" ", "").replace("'", "")
         if text == "":
             return None
+        if text.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+            raise ValueError(f"'{value}' (not finite)")
         if not _NUMBER.match(text):
             raise ValueError(f"'{value}'")
         v = float(text.replace(",", "."))
@@ -137,6 +139,10 @@ def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> 
         problems.append(Problem(message, file=doc.file, table=table.name, row=row, column=column,
                                 row_label=label))
 
+    if not raw.rows:
+        if table.required:
+            problem("the table has no rows")
+        return [], []
     missing = [c.name for c in table.columns if c.required and c.name not in raw.header]
     for name in missing:
         problem(f"missing required column '{name}'")
@@ -163,8 +169,6 @@ def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> 
             else:
                 seen[key] = row
         records.append(Record(row, out))
-    if not raw.rows and table.required and not missing:
-        problem("the table has no rows")
     return records, [c for c in raw.header if c in known]
 
 

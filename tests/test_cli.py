@@ -1,0 +1,197 @@
+"""The command line: round trips through the templates, JSON and xlsx alike,
+and bad input (exit 2 located, exit 3 undetermined, nothing written, the input
+untouched)."""
+
+import hashlib
+import json
+import subprocess
+import sys
+
+import openpyxl
+import pytest
+from conftest import REPO
+
+from metronet import cli, templates
+from metronet.schema import TRANSFORM
+
+
+def run(*argv):
+    return cli.main([str(a) for a in argv])
+
+
+def digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def transform_json(tmp_path, source=None, target=None, settings=None, apply=None):
+    rows = lambda table: [dict(zip([c.name for c in TRANSFORM.table(table).columns], r))  # noqa: E731
+                          for r in templates.TRANSFORM_EXAMPLE[table]]
+    doc = {"source": source if source is not None else rows("source"),
+           "target": target if target is not None else rows("target"),
+           "settings": settings or {}}
+    if apply is not None:
+        doc["apply"] = apply
+    path = tmp_path / "in.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def sheet_values(path):
+    wb = openpyxl.load_workbook(path, data_only=True)
+    return {ws.title: [list(r) for r in ws.iter_rows(values_only=True)] for ws in wb.worksheets}
+
+
+def test_committed_template_is_what_the_generator_writes(tmp_path):
+    run("template", "transform", tmp_path / "t.xlsx")
+    assert sheet_values(tmp_path / "t.xlsx") == sheet_values(REPO / "templates" / "transform.xlsx")
+
+
+def test_template_round_trip_xlsx_and_json_agree(tmp_path):
+    xlsx = tmp_path / "survey.xlsx"
+    assert run("template", "transform", xlsx) == 0
+    assert run("transform", xlsx) == 0
+    out_x = tmp_path / "survey-results.xlsx"
+    assert out_x.exists()
+    assert run("transform", xlsx, "-o", tmp_path / "r.json") == 0
+    res = json.loads((tmp_path / "r.json").read_text())
+    # The same document as JSON gives the same answer.
+    assert run("transform", transform_json(tmp_path), "-o", tmp_path / "r2.json") == 0
+    res2 = json.loads((tmp_path / "r2.json").read_text())
+    assert res2["matrix"] == pytest.approx(res["matrix"], abs=1e-15)
+    # The workbook holds the JSON's numbers.
+    sheets = sheet_values(out_x)
+    summary = dict(sheets["Summary"][1:])
+    assert summary["sigma0"] == pytest.approx(res["sigma0"], rel=1e-15)
+    assert summary["dof"] == res["dof"] == 11
+    points = {r[0]: r[1:] for r in sheets["Points"][1:]}
+    for p in res["points"]:
+        assert points[p["id"]][3:6] == pytest.approx(p["residual_target_mm"], abs=1e-12)
+    applied = sheets["Applied"][1]
+    assert applied[1:4] == pytest.approx([res["applied"][0][k] for k in ("x_mm", "y_mm", "z_mm")], abs=1e-9)
+    assert set(res["helmert"]) == {"position_vector", "coordinate_frame"}
+
+
+def test_model_and_method_options_override_settings(tmp_path):
+    path = transform_json(tmp_path, settings={"model": "similarity"})
+    assert run("transform", path, "-o", tmp_path / "r.json", "--model", "affine", "--method", "ls") == 0
+    res = json.loads((tmp_path / "r.json").read_text())
+    assert (res["model"], res["method"], res["rotation"]) == ("affine", "ls", None)
+    assert len(res["covariance"]) == 12
+
+
+def test_console_script_and_module_run():
+    out = subprocess.run([sys.executable, "-m", "metronet", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "transform" in out.stdout
+
+
+def test_demo(tmp_path, capsys):
+    assert run("demo", tmp_path / "demo") == 0
+    for name in ("transform.xlsx", "transform-results.xlsx", "transform-results.json"):
+        assert (tmp_path / "demo" / name).exists()
+    assert "sigma0" in capsys.readouterr().out
+
+
+def _example(table):
+    cols = [c.name for c in TRANSFORM.table(table).columns]
+    return [dict(zip(cols, r)) for r in templates.TRANSFORM_EXAMPLE[table]]
+
+
+def _bad_json_cases():
+    src, tgt = _example("source"), _example("target")
+
+    def edit(rows, i, **kw):
+        rows = [dict(r) for r in rows]
+        rows[i].update(kw)
+        return rows
+
+    yield "text in a number", dict(source=edit(src, 2, y_mm="abc")), ["table 'source'", "record 3", "'y_mm'", "abc"]
+    yield "NaN", dict(target=edit(tgt, 0, z_mm="NaN")), ["table 'target'", "record 1", "'z_mm'", "not finite"]
+    yield "negative sigma", dict(source=edit(src, 1, s_x_mm=-0.1)), ["record 2", "'s_x_mm'", "greater than 0"]
+    yield "duplicate id", dict(target=edit(tgt, 3, id="P1")), ["duplicate id 'P1'", "record 4"]
+    yield "unmatched id", dict(source=edit(src, 5, id="P9")), ["'P9' has no match", "table 'source'", "record 6"]
+    yield "missing column", dict(source=[{k: v for k, v in r.items() if k != "z_mm"} for r in src]), [
+        "missing required column 'z_mm'"]
+    yield "bad setting", dict(settings={"model": "projective"}), ["setting 'model'", "projective"]
+    yield "empty table", dict(target=[]), ["table 'target'", "no rows"]
+    yield "partial sigmas", dict(source=[{k: v for k, v in r.items() if k != "s_y_mm"} for r in src]), [
+        "missing s_y_mm"]
+
+
+@pytest.mark.parametrize("name,edits,needles", list(_bad_json_cases()), ids=lambda v: v if isinstance(v, str) else "")
+def test_bad_json_input_exit_2_located(tmp_path, capsys, name, edits, needles):
+    path = transform_json(tmp_path, **edits)
+    before = digest(path)
+    out = tmp_path / "out.json"
+    assert run("transform", path, "-o", out) == 2
+    err = capsys.readouterr().err
+    for n in needles:
+        assert n in err, f"{name}: {n!r} not in {err!r}"
+    assert str(path) in err
+    assert not out.exists() and digest(path) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.json"]
+
+
+def test_every_problem_is_reported_in_one_pass(tmp_path, capsys):
+    src = _example("source")
+    src[0]["x_mm"] = "x"
+    src[3]["s_z_mm"] = 0
+    tgt = _example("target")
+    tgt[1]["id"] = "P1"
+    assert run("transform", transform_json(tmp_path, source=src, target=tgt), "-o", tmp_path / "o.json") == 2
+    err = capsys.readouterr().err
+    assert "3 problem(s)" in err and "record 1" in err and "record 4" in err and "duplicate" in err
+
+
+def test_undetermined_exit_3(tmp_path, capsys):
+    line = [{"id": f"L{i}", "x_mm": 100.0 * i, "y_mm": 0.0, "z_mm": 0.0} for i in range(4)]
+    path = transform_json(tmp_path, source=line, target=line)
+    assert run("transform", path, "-o", tmp_path / "o.json") == 3
+    assert "rotation about the line" in capsys.readouterr().err
+    two = line[:2]
+    assert run("transform", transform_json(tmp_path, source=two, target=two), "-o", tmp_path / "o.json") == 3
+    assert "at least 3 points" in capsys.readouterr().err
+    assert not (tmp_path / "o.json").exists()
+
+
+def test_bad_workbooks(tmp_path, capsys):
+    # A CSV renamed .xlsx; text in a number and an empty required cell in sheets.
+    fake = tmp_path / "fake.xlsx"
+    fake.write_text("id,x_mm\nP1,1\n")
+    assert run("transform", fake, "-o", tmp_path / "o.json") == 2
+    assert "not a readable .xlsx workbook" in capsys.readouterr().err
+    book = tmp_path / "book.xlsx"
+    run("template", "transform", book)
+    wb = openpyxl.load_workbook(book)
+    wb["source"]["C4"] = "12,5x"
+    wb["target"]["B3"] = None
+    wb.save(book)
+    before = digest(book)
+    assert run("transform", book) == 2
+    err = capsys.readouterr().err
+    assert "table 'source', row 4, column 'y_mm'" in err
+    assert "table 'target', row 3, column 'x_mm': empty" in err
+    assert digest(book) == before and not (tmp_path / "book-results.xlsx").exists()
+
+
+def test_numbers_as_text_and_decimal_commas_are_read(tmp_path):
+    src = _example("source")
+    src[0]["x_mm"] = "-835,4850"
+    src[1]["y_mm"] = " -4188.6381 "
+    path = transform_json(tmp_path, source=src)
+    assert run("transform", path, "-o", tmp_path / "a.json") == 0
+    assert run("transform", transform_json(tmp_path), "-o", tmp_path / "b.json") == 0
+    a, b = (json.loads((tmp_path / n).read_text()) for n in ("a.json", "b.json"))
+    assert a["matrix"] == b["matrix"]
+
+
+def test_output_rules(tmp_path, capsys):
+    path = transform_json(tmp_path)
+    assert run("transform", path, "-o", path) == 2
+    assert "over the input" in capsys.readouterr().err
+    out = tmp_path / "o.json"
+    assert run("transform", path, "-o", out) == 0
+    assert run("transform", path, "-o", out) == 2
+    assert "--force" in capsys.readouterr().err
+    assert run("transform", path, "-o", out, "--force") == 0
+    assert run("transform", path, "-o", tmp_path / "o.csv") == 2
+    assert run("transform", tmp_path / "missing.json") == 2

@@ -9,8 +9,8 @@ import sys
 
 import openpyxl
 import pytest
-from conftest import REPO
 
+from conftest import REPO
 from metronet import cli, templates
 from metronet.schema import TRANSFORM
 

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import REFERENCE
 
 import metronet
+from conftest import REFERENCE
 from metronet import Helmert
 
 TRANSFORM_CASES = sorted((REFERENCE / "transform").glob("*.json"))

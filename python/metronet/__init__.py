@@ -8,7 +8,7 @@ conventions in rust/core/src/conventions.rs.
 
 from .errors import ConvergenceError, InputError, InternalError, MetronetError, Problem, UndeterminedError
 from .helmert import Helmert
-from .transform import TransformFit, Transformation, fit_affine_indirect, fit_transform
+from .transform import Transformation, TransformFit, fit_affine_indirect, fit_transform
 
 __version__ = "0.1.0"
 

@@ -48,7 +48,7 @@ class Helmert:
         p = np.zeros(3) if pivot is None else np.asarray(pivot, float)
         return self.forward().apply(pts - p)[0] + p
 
-    def at_epoch(self, rates: "Helmert", t0: float, t: float) -> "Helmert":
+    def at_epoch(self, rates: Helmert, t0: float, t: float) -> Helmert:
         """The parameters at epoch `t` from their rates per year (EPSG 1053/1056):
         every parameter P(t) = P + dP (t - t0)."""
         dt = t - t0
@@ -60,7 +60,7 @@ class Helmert:
         )
 
     @classmethod
-    def inverse(cls, transformation: Transformation, convention: str, exact: bool = True) -> "Helmert":
+    def inverse(cls, transformation: Transformation, convention: str, exact: bool = True) -> Helmert:
         """Helmert parameters of a rigid or similarity transformation
         (for example a fitted one)."""
         if transformation.rotation is None:

@@ -136,9 +136,18 @@ mod tests {
     #[test]
     fn rotation_vector_matches_elementary_rotations() {
         let a = 0.3;
-        assert!(close(&rotation_from_vector(&Vector3::new(a, 0.0, 0.0)), &rot_x(a)));
-        assert!(close(&rotation_from_vector(&Vector3::new(0.0, a, 0.0)), &rot_y(a)));
-        assert!(close(&rotation_from_vector(&Vector3::new(0.0, 0.0, a)), &rot_z(a)));
+        assert!(close(
+            &rotation_from_vector(&Vector3::new(a, 0.0, 0.0)),
+            &rot_x(a)
+        ));
+        assert!(close(
+            &rotation_from_vector(&Vector3::new(0.0, a, 0.0)),
+            &rot_y(a)
+        ));
+        assert!(close(
+            &rotation_from_vector(&Vector3::new(0.0, 0.0, a)),
+            &rot_z(a)
+        ));
     }
 
     #[test]
@@ -153,7 +162,12 @@ mod tests {
         let mut noisy = r;
         noisy[(0, 1)] += 1e-9;
         let fixed = orthonormalize(&noisy);
-        assert!((fixed.transpose() * fixed - Matrix3::identity()).abs().max() < 1e-15);
+        assert!(
+            (fixed.transpose() * fixed - Matrix3::identity())
+                .abs()
+                .max()
+                < 1e-15
+        );
         assert!((fixed.determinant() - 1.0).abs() < 1e-15);
         assert!((fixed - r).abs().max() < 1e-9);
     }

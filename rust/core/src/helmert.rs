@@ -127,7 +127,12 @@ mod tests {
         let cf = helmert([0.0, 0.0, 4.5], [0.0, 0.0, -0.554], 0.219, CoordinateFrame);
         for h in [pv, cf] {
             let y = h.forward().apply(&x);
-            assert!((y - Vector3::new(3657660.78, 255778.43, 5201387.75)).abs().max() < 0.01);
+            assert!(
+                (y - Vector3::new(3657660.78, 255778.43, 5201387.75))
+                    .abs()
+                    .max()
+                    < 0.01
+            );
             assert!((y - recomputed).abs().max() < 1e-4);
         }
         // The same numbers under the wrong convention give another point
@@ -143,10 +148,22 @@ mod tests {
         // coordinate frame; PROJ's tolerance 1e-6 m.
         let h = Helmert {
             exact: true,
-            ..helmert([-81.0703, -89.3603, -115.7526], [-0.48488, -0.02436, -0.41321], -0.540645, CoordinateFrame)
+            ..helmert(
+                [-81.0703, -89.3603, -115.7526],
+                [-0.48488, -0.02436, -0.41321],
+                -0.540645,
+                CoordinateFrame,
+            )
         };
-        let y = h.forward().apply(&Vector3::new(3494994.3012, 1056601.9725, 5212382.1666));
-        assert!((y - Vector3::new(3494909.84026368, 1056506.78938633, 5212265.66699761)).abs().max() < 1e-6);
+        let y = h
+            .forward()
+            .apply(&Vector3::new(3494994.3012, 1056601.9725, 5212382.1666));
+        assert!(
+            (y - Vector3::new(3494909.84026368, 1056506.78938633, 5212265.66699761))
+                .abs()
+                .max()
+                < 1e-6
+        );
     }
 
     #[test]

@@ -23,12 +23,22 @@ fn covariances(case: &Value, side: &str) -> Option<Vec<Matrix3<f64>>> {
             full.as_array()
                 .unwrap()
                 .iter()
-                .map(|m| Matrix3::from_row_iterator(vectors(m).iter().flat_map(|r| r.iter().copied().collect::<Vec<_>>())))
+                .map(|m| {
+                    Matrix3::from_row_iterator(
+                        vectors(m)
+                            .iter()
+                            .flat_map(|r| r.iter().copied().collect::<Vec<_>>()),
+                    )
+                })
                 .collect(),
         );
     }
-    case.get(format!("{side}_sigma"))
-        .map(|v| vectors(v).iter().map(|s| Matrix3::from_diagonal(&s.component_mul(s))).collect())
+    case.get(format!("{side}_sigma")).map(|v| {
+        vectors(v)
+            .iter()
+            .map(|s| Matrix3::from_diagonal(&s.component_mul(s)))
+            .collect()
+    })
 }
 
 fn numbers(v: &Value) -> Vec<f64> {
@@ -45,7 +55,15 @@ fn check(name: &str, case: &Value) {
     let ct = covariances(case, "target");
     let model: Model = case["model"].as_str().unwrap().parse().unwrap();
     let method: Method = case["method"].as_str().unwrap().parse().unwrap();
-    let result = fit(&src, &tgt, cs.as_deref(), ct.as_deref(), model, method, &Options::default());
+    let result = fit(
+        &src,
+        &tgt,
+        cs.as_deref(),
+        ct.as_deref(),
+        model,
+        method,
+        &Options::default(),
+    );
     if let Some(kind) = case.get("expect_error") {
         let e = result.expect_err(name);
         assert_eq!(e.kind(), kind.as_str().unwrap(), "{name}");
@@ -72,7 +90,10 @@ fn check(name: &str, case: &Value) {
         let want = numbers(&case["expected"][key]);
         let tol = tol.as_f64().unwrap();
         for (g, w) in got.iter().zip(&want) {
-            assert!((g - w).abs() <= tol, "{name}: {key} {g} vs {w} (tolerance {tol})");
+            assert!(
+                (g - w).abs() <= tol,
+                "{name}: {key} {g} vs {w} (tolerance {tol})"
+            );
         }
     }
 }
@@ -84,7 +105,8 @@ fn transform_reference_cases() {
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "json") {
-            let case: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            let case: Value =
+                serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
             check(&path.display().to_string(), &case);
             count += 1;
         }

@@ -13,6 +13,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+type Vec3Py<'py> = Bound<'py, numpy::PyArray1<f64>>;
+type RowsPy<'py> = Bound<'py, numpy::PyArray2<f64>>;
+type MatricesPy<'py> = Bound<'py, numpy::PyArray3<f64>>;
+
 /// Raise the `metronet.errors` class that matches a core error.
 fn core_error(py: Python<'_>, e: Error) -> PyErr {
     let details = PyDict::new(py);
@@ -25,7 +29,9 @@ fn core_error(py: Python<'_>, e: Error) -> PyErr {
                     .collect();
                 details.set_item("problems", list)?;
             }
-            Error::DatumDefect { free_motions } => details.set_item("free_motions", free_motions.clone())?,
+            Error::DatumDefect { free_motions } => {
+                details.set_item("free_motions", free_motions.clone())?
+            }
             Error::SingularNormalMatrix { rank, n } => {
                 details.set_item("rank", rank)?;
                 details.set_item("n", n)?;
@@ -59,9 +65,14 @@ fn run<T: Send>(py: Python<'_>, work: impl FnOnce() -> Result<T, Error> + Send) 
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown".into());
-            let exc = py
-                .import("metronet.errors")?
-                .call_method1("from_core", ("Internal", format!("internal error: {msg}"), PyDict::new(py)))?;
+            let exc = py.import("metronet.errors")?.call_method1(
+                "from_core",
+                (
+                    "Internal",
+                    format!("internal error: {msg}"),
+                    PyDict::new(py),
+                ),
+            )?;
             Err(PyErr::from_value(exc))
         }
     }
@@ -70,15 +81,24 @@ fn run<T: Send>(py: Python<'_>, work: impl FnOnce() -> Result<T, Error> + Send) 
 fn points(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<Vector3<f64>>> {
     let v = a.as_array();
     if v.ncols() != 3 {
-        return Err(PyValueError::new_err(format!("{what}: expected shape (N, 3), got {:?}", v.shape())));
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected shape (N, 3), got {:?}",
+            v.shape()
+        )));
     }
-    Ok(v.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect())
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| Vector3::new(r[0], r[1], r[2]))
+        .collect())
 }
 
 fn matrices(a: &PyReadonlyArray3<'_, f64>, what: &str) -> PyResult<Vec<Matrix3<f64>>> {
     let v = a.as_array();
     if v.shape()[1..] != [3, 3] {
-        return Err(PyValueError::new_err(format!("{what}: expected shape (N, 3, 3), got {:?}", v.shape())));
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected shape (N, 3, 3), got {:?}",
+            v.shape()
+        )));
     }
     Ok(v.outer_iter()
         .map(|m| Matrix3::from_fn(|r, c| m[[r, c]]))
@@ -88,7 +108,10 @@ fn matrices(a: &PyReadonlyArray3<'_, f64>, what: &str) -> PyResult<Vec<Matrix3<f
 fn matrix3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Matrix3<f64>> {
     let v = a.as_array();
     if v.shape() != [3, 3] {
-        return Err(PyValueError::new_err(format!("{what}: expected shape (3, 3), got {:?}", v.shape())));
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected shape (3, 3), got {:?}",
+            v.shape()
+        )));
     }
     Ok(Matrix3::from_fn(|r, c| v[[r, c]]))
 }
@@ -96,7 +119,10 @@ fn matrix3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Matrix3<f64>> 
 fn vector3(a: &PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<Vector3<f64>> {
     let v = a.as_array();
     if v.len() != 3 {
-        return Err(PyValueError::new_err(format!("{what}: expected 3 values, got {}", v.len())));
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected 3 values, got {}",
+            v.len()
+        )));
     }
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
@@ -156,21 +182,46 @@ fn fit_transform<'py>(
     let cs = source_cov.map(|c| matrices(&c, "source_cov")).transpose()?;
     let ct = target_cov.map(|c| matrices(&c, "target_cov")).transpose()?;
     let (model, method): (Model, Method) = (parse(py, model)?, parse(py, method)?);
-    let options = Options { max_iterations, tolerance };
-    let f = run(py, || transform::fit(&src, &tgt, cs.as_deref(), ct.as_deref(), model, method, &options))?;
+    let options = Options {
+        max_iterations,
+        tolerance,
+    };
+    let f = run(py, || {
+        transform::fit(
+            &src,
+            &tgt,
+            cs.as_deref(),
+            ct.as_deref(),
+            model,
+            method,
+            &options,
+        )
+    })?;
     let t = &f.transform;
     let d = PyDict::new(py);
     d.set_item("matrix", to_array(&t.matrix()).into_pyarray(py))?;
-    d.set_item("translation", Array1::from_iter(t.translation().iter().copied()).into_pyarray(py))?;
+    d.set_item(
+        "translation",
+        Array1::from_iter(t.translation().iter().copied()).into_pyarray(py),
+    )?;
     d.set_item("scale", t.scale())?;
-    d.set_item("rotation", t.rotation().map(|r| to_array(&r).into_pyarray(py)))?;
+    d.set_item(
+        "rotation",
+        t.rotation().map(|r| to_array(&r).into_pyarray(py)),
+    )?;
     d.set_item("covariance", to_square(&t.covariance).into_pyarray(py))?;
     d.set_item("parameter_names", model.parameter_names().to_vec())?;
     d.set_item("sigma0", f.sigma0)?;
     d.set_item("dof", f.dof)?;
     d.set_item("cost", f.cost)?;
-    d.set_item("residual_source", to_rows(&f.residual_source).into_pyarray(py))?;
-    d.set_item("residual_target", to_rows(&f.residual_target).into_pyarray(py))?;
+    d.set_item(
+        "residual_source",
+        to_rows(&f.residual_source).into_pyarray(py),
+    )?;
+    d.set_item(
+        "residual_target",
+        to_rows(&f.residual_target).into_pyarray(py),
+    )?;
     d.set_item("iterations", f.iterations)?;
     d.set_item("termination", f.termination.as_str())?;
     d.set_item("converged", f.termination.is_usable())?;
@@ -190,7 +241,7 @@ fn apply_transform<'py>(
     covariance: PyReadonlyArray2<'py, f64>,
     points_: PyReadonlyArray2<'py, f64>,
     points_cov: Option<PyReadonlyArray3<'py, f64>>,
-) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray3<f64>>)> {
+) -> PyResult<(RowsPy<'py>, MatricesPy<'py>)> {
     let model: Model = parse(py, model)?;
     let m = matrix3(&matrix, "matrix")?;
     let t = vector3(&translation, "translation")?;
@@ -207,7 +258,10 @@ fn apply_transform<'py>(
         };
         base.with_covariance(cov)?.apply(&pts, pc.as_deref())
     })?;
-    Ok((to_rows(&out).into_pyarray(py), to_matrices(&out_cov).into_pyarray(py)))
+    Ok((
+        to_rows(&out).into_pyarray(py),
+        to_matrices(&out_cov).into_pyarray(py),
+    ))
 }
 
 /// [LiZhaoLin2015] eqs. (5)-(8) for the affine model.
@@ -225,14 +279,25 @@ fn fit_affine_indirect<'py>(
     let tgt = points(&target, "target")?;
     let cs = matrices(&source_cov, "source_cov")?;
     let ct = matrices(&target_cov, "target_cov")?;
-    let f = run(py, || transform::fit_affine_indirect(&src, &tgt, &cs, &ct, max_iterations, tolerance))?;
+    let f = run(py, || {
+        transform::fit_affine_indirect(&src, &tgt, &cs, &ct, max_iterations, tolerance)
+    })?;
     let d = PyDict::new(py);
     d.set_item("matrix", to_array(&f.matrix).into_pyarray(py))?;
-    d.set_item("translation", Array1::from_iter(f.translation.iter().copied()).into_pyarray(py))?;
+    d.set_item(
+        "translation",
+        Array1::from_iter(f.translation.iter().copied()).into_pyarray(py),
+    )?;
     d.set_item("sigma0", f.sigma0)?;
     d.set_item("cost", f.cost)?;
-    d.set_item("residual_source", to_rows(&f.residual_source).into_pyarray(py))?;
-    d.set_item("residual_target", to_rows(&f.residual_target).into_pyarray(py))?;
+    d.set_item(
+        "residual_source",
+        to_rows(&f.residual_source).into_pyarray(py),
+    )?;
+    d.set_item(
+        "residual_target",
+        to_rows(&f.residual_target).into_pyarray(py),
+    )?;
     d.set_item("iterations", f.iterations)?;
     d.set_item("converged", f.converged)?;
     Ok(d)
@@ -247,7 +312,7 @@ fn helmert_forward<'py>(
     ds_ppm: f64,
     convention: &str,
     exact: bool,
-) -> PyResult<(f64, Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+) -> PyResult<(f64, RowsPy<'py>, Vec3Py<'py>)> {
     let h = Helmert {
         translation: vector3(&translation, "translation")?,
         rotation_rad: vector3(&rotation_rad, "rotation")?,
@@ -272,7 +337,7 @@ fn helmert_inverse<'py>(
     translation: PyReadonlyArray1<'py, f64>,
     convention: &str,
     exact: bool,
-) -> PyResult<(Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<f64>>, f64)> {
+) -> PyResult<(Vec3Py<'py>, Vec3Py<'py>, f64)> {
     let sim = Similarity {
         scale,
         matrix: matrix3(&matrix, "matrix")?,

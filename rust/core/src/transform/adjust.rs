@@ -62,7 +62,10 @@ impl Termination {
         }
     }
     pub fn is_usable(&self) -> bool {
-        matches!(self, Termination::Converged | Termination::NoFurtherDecrease)
+        matches!(
+            self,
+            Termination::Converged | Termination::NoFurtherDecrease
+        )
     }
 }
 
@@ -80,7 +83,10 @@ pub(crate) struct Solution<const P: usize, M> {
 
 impl Problem<'_> {
     /// The best true source points for given parameters, and the cost there.
-    fn true_source<const P: usize, M: Parametrisation<P>>(&self, m: &M) -> (Vec<Vector3<f64>>, f64) {
+    fn true_source<const P: usize, M: Parametrisation<P>>(
+        &self,
+        m: &M,
+    ) -> (Vec<Vector3<f64>>, f64) {
         let (s, t) = (m.matrix(), m.translation());
         let mut cost = 0.0;
         let xi = (0..self.source.len())
@@ -147,10 +153,7 @@ impl Problem<'_> {
         while iterations < max_iterations {
             iterations += 1;
             let (n, b) = self.normal_equations(&m, &xi);
-            let step = n
-                .cholesky()
-                .ok_or_else(|| singular(&n))?
-                .solve(&b);
+            let step = n.cholesky().ok_or_else(|| singular(&n))?.solve(&b);
             // Step halving keeps the cost from rising far from the solution.
             let mut scale = 1.0;
             let accepted = loop {

@@ -17,7 +17,11 @@ struct Moments {
 fn moments(source: &[Vector3<f64>], target: &[Vector3<f64>], weights: &[f64]) -> Moments {
     let total: f64 = weights.iter().sum();
     let mean = |p: &[Vector3<f64>]| {
-        p.iter().zip(weights).map(|(x, w)| x * *w).sum::<Vector3<f64>>() / total
+        p.iter()
+            .zip(weights)
+            .map(|(x, w)| x * *w)
+            .sum::<Vector3<f64>>()
+            / total
     };
     let (ms, mt) = (mean(source), mean(target));
     let mut cross = Matrix3::zeros();

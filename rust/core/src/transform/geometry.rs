@@ -12,7 +12,11 @@ use nalgebra::{Matrix3, Vector3};
 pub const DEGENERACY_RATIO: f64 = 1e-6;
 
 fn fmt_axis(v: &Vector3<f64>) -> String {
-    let v = if v.iter().fold(0.0, |a: f64, b| if b.abs() > a.abs() { *b } else { a }) < 0.0 {
+    let v = if v
+        .iter()
+        .fold(0.0, |a: f64, b| if b.abs() > a.abs() { *b } else { a })
+        < 0.0
+    {
         -v
     } else {
         *v
@@ -41,7 +45,9 @@ pub(crate) fn check(model: Model, centred: &[Vector3<f64>]) -> Result<()> {
     let free = if extent(0) <= f64::EPSILON * 1e3 {
         vec![match model {
             Model::Rigid => "rotation about x, y and z (all points coincide)".to_string(),
-            Model::Similarity => "rotation about x, y and z, and scale (all points coincide)".to_string(),
+            Model::Similarity => {
+                "rotation about x, y and z, and scale (all points coincide)".to_string()
+            }
             Model::Affine => "all nine matrix terms (all points coincide)".to_string(),
         }]
     } else if extent(1) < DEGENERACY_RATIO * extent(0) {

@@ -54,7 +54,8 @@ pub fn fit_affine_indirect(
 
     let (s0, t0) = closed_form::affine(&x, &l, &vec![1.0; n])
         .ok_or(Error::SingularNormalMatrix { rank: 9, n: 12 })?;
-    let mut xi = DVector::from_iterator(12, s0.transpose().iter().copied().chain(t0.iter().copied()));
+    let mut xi =
+        DVector::from_iterator(12, s0.transpose().iter().copied().chain(t0.iter().copied()));
     let mut e_x = DVector::<f64>::zeros(3 * n);
 
     let m = 12 + 3 * n;
@@ -63,7 +64,8 @@ pub fn fit_affine_indirect(
         let wl = target_cov[i].cholesky().expect("validated").inverse();
         let wx = source_cov[i].cholesky().expect("validated").inverse();
         p.view_mut((3 * i, 3 * i), (3, 3)).copy_from(&wl);
-        p.view_mut((3 * n + 3 * i, 3 * n + 3 * i), (3, 3)).copy_from(&wx);
+        p.view_mut((3 * n + 3 * i, 3 * n + 3 * i), (3, 3))
+            .copy_from(&wx);
     }
     let s_of = |xi: &DVector<f64>| Matrix3::from_row_slice(&xi.as_slice()[0..9]);
     // The rows of A + E_A for point i: [x^T 0 0 | 0 x^T 0 | 0 0 x^T | I].
@@ -72,7 +74,8 @@ pub fn fit_affine_indirect(
         for i in 0..n {
             let xt = x[i] + e_x.fixed_rows::<3>(3 * i);
             for r in 0..3 {
-                a.view_mut((3 * i + r, 3 * r), (1, 3)).copy_from(&xt.transpose());
+                a.view_mut((3 * i + r, 3 * r), (1, 3))
+                    .copy_from(&xt.transpose());
                 a[(3 * i + r, 9 + r)] = 1.0;
             }
         }
@@ -122,8 +125,12 @@ pub fn fit_affine_indirect(
         translation: c_t + t_centred - s * c_s,
         sigma0: (dof > 0).then(|| (cost / dof as f64).sqrt()),
         cost,
-        residual_source: (0..n).map(|i| -Vector3::from(e_x.fixed_rows::<3>(3 * i))).collect(),
-        residual_target: (0..n).map(|i| -Vector3::from(e_l.fixed_rows::<3>(3 * i))).collect(),
+        residual_source: (0..n)
+            .map(|i| -Vector3::from(e_x.fixed_rows::<3>(3 * i)))
+            .collect(),
+        residual_target: (0..n)
+            .map(|i| -Vector3::from(e_l.fixed_rows::<3>(3 * i)))
+            .collect(),
         iterations,
         converged,
     })

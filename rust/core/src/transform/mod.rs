@@ -154,7 +154,10 @@ fn dyn_jacobian<const P: usize, M: Parametrisation<P>>(m: &M, x: &Vector3<f64>) 
 
 impl Transform {
     pub fn rigid(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Transform {
-        Transform::without_covariance(Params::Rigid(Rigid { rotation, translation }))
+        Transform::without_covariance(Params::Rigid(Rigid {
+            rotation,
+            translation,
+        }))
     }
     pub fn similarity(scale: f64, rotation: Matrix3<f64>, translation: Vector3<f64>) -> Transform {
         Transform::without_covariance(Params::Similarity(Similarity {
@@ -164,7 +167,10 @@ impl Transform {
         }))
     }
     pub fn affine(matrix: Matrix3<f64>, translation: Vector3<f64>) -> Transform {
-        Transform::without_covariance(Params::Affine(Affine { matrix, translation }))
+        Transform::without_covariance(Params::Affine(Affine {
+            matrix,
+            translation,
+        }))
     }
     fn without_covariance(params: Params) -> Transform {
         let mut t = Transform {
@@ -180,7 +186,10 @@ impl Transform {
         let p = self.model().parameter_count();
         if covariance.shape() != (p, p) {
             return Err(Error::ShapeMismatch {
-                what: format!("{} parameter covariance rows and columns", self.model().as_str()),
+                what: format!(
+                    "{} parameter covariance rows and columns",
+                    self.model().as_str()
+                ),
                 expected: p,
                 got: covariance.nrows(),
             });
@@ -243,7 +252,7 @@ impl Transform {
         &self,
         points: &[Vector3<f64>],
         covariance: Option<&[Matrix3<f64>]>,
-    ) -> Result<(Vec<Vector3<f64>>, Vec<Matrix3<f64>>)> {
+    ) -> Result<PointsWithCovariance> {
         if let Some(c) = covariance {
             check_len("point covariances", points.len(), c.len())?;
         }
@@ -263,6 +272,9 @@ impl Transform {
         Ok((out, cov))
     }
 }
+
+/// Points and their 3x3 covariances, as [`Transform::apply`] returns them.
+pub type PointsWithCovariance = (Vec<Vector3<f64>>, Vec<Matrix3<f64>>);
 
 /// The result of [`fit`].
 #[derive(Clone, Debug)]
@@ -313,11 +325,18 @@ fn validate(
     for (field, pts) in [("source", source), ("target", target)] {
         for (i, p) in pts.iter().enumerate() {
             if !p.iter().all(|v| v.is_finite()) {
-                problem(field, i, format!("coordinates are not finite: {:?}", p.as_slice()));
+                problem(
+                    field,
+                    i,
+                    format!("coordinates are not finite: {:?}", p.as_slice()),
+                );
             }
         }
     }
-    for (field, cov) in [("source covariance", source_cov), ("target covariance", target_cov)] {
+    for (field, cov) in [
+        ("source covariance", source_cov),
+        ("target covariance", target_cov),
+    ] {
         let Some(cov) = cov else { continue };
         check_len(field, source.len(), cov.len())?;
         for (i, c) in cov.iter().enumerate() {
@@ -364,7 +383,9 @@ pub fn fit(
     geometry::check(model, &src)?;
 
     let unit = || vec![Matrix3::identity(); source.len()];
-    let weights_of = |cov: Option<&[Matrix3<f64>]>| cov.map_or_else(unit, |c| c.iter().map(inverse_spd).collect());
+    let weights_of = |cov: Option<&[Matrix3<f64>]>| {
+        cov.map_or_else(unit, |c| c.iter().map(inverse_spd).collect())
+    };
     let target_weight = match method {
         Method::Ls => unit(),
         Method::Wls | Method::Wtls => weights_of(target_cov),
@@ -393,23 +414,49 @@ pub fn fit(
         })
         .collect();
     let (max_it, tol) = (options.max_iterations, options.tolerance);
-    let centring = Centring { c_s, c_t, problem: &problem, method };
+    let centring = Centring {
+        c_s,
+        c_t,
+        problem: &problem,
+        method,
+    };
     match model {
         Model::Rigid => {
             let (rotation, _, translation) = closed_form::umeyama(&src, &tgt, &scalar, false);
-            let sol = problem.solve(Rigid { rotation, translation }, max_it, tol)?;
+            let sol = problem.solve(
+                Rigid {
+                    rotation,
+                    translation,
+                },
+                max_it,
+                tol,
+            )?;
             centring.finish(sol, Params::Rigid)
         }
         Model::Similarity => {
             let (rotation, scale, translation) = closed_form::umeyama(&src, &tgt, &scalar, true);
-            let sol = problem.solve(Similarity { rotation, scale, translation }, max_it, tol)?;
+            let sol = problem.solve(
+                Similarity {
+                    rotation,
+                    scale,
+                    translation,
+                },
+                max_it,
+                tol,
+            )?;
             centring.finish(sol, Params::Similarity)
         }
         Model::Affine => {
-            let (matrix, translation) = closed_form::affine(&src, &tgt, &scalar).ok_or_else(|| {
-                Error::SingularNormalMatrix { rank: 9, n: 12 }
-            })?;
-            let sol = problem.solve(Affine { matrix, translation }, max_it, tol)?;
+            let (matrix, translation) = closed_form::affine(&src, &tgt, &scalar)
+                .ok_or(Error::SingularNormalMatrix { rank: 9, n: 12 })?;
+            let sol = problem.solve(
+                Affine {
+                    matrix,
+                    translation,
+                },
+                max_it,
+                tol,
+            )?;
             centring.finish(sol, Params::Affine)
         }
     }

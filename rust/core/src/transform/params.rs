@@ -74,8 +74,10 @@ impl Parametrisation<6> for Rigid {
     fn jacobian(&self, x: &Vector3<f64>) -> SMatrix<f64, 3, 6> {
         // d(exp([w]) R x)/dw = -[R x]x at w = 0.
         let mut j = SMatrix::<f64, 3, 6>::zeros();
-        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
-        j.fixed_view_mut::<3, 3>(0, 3).copy_from(&-skew(&(self.rotation * x)));
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&-skew(&(self.rotation * x)));
         j
     }
     fn update(&mut self, d: &SVector<f64, 6>) {
@@ -101,8 +103,10 @@ impl Parametrisation<7> for Similarity {
     fn jacobian(&self, x: &Vector3<f64>) -> SMatrix<f64, 3, 7> {
         let rx = self.rotation * x;
         let mut j = SMatrix::<f64, 3, 7>::zeros();
-        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
-        j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-self.scale * skew(&rx)));
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(-self.scale * skew(&rx)));
         j.fixed_view_mut::<3, 1>(0, 6).copy_from(&rx);
         j
     }
@@ -180,15 +184,28 @@ mod tests {
         let x = Vector3::new(1200.0, -300.0, 45.0);
         let (a, n) = (m.jacobian(&x), numeric_jacobian(&m, &x));
         let err = (a - n).abs().max() / a.abs().max();
-        assert!(err < 1e-8, "analytic vs numeric jacobian: relative error {err}");
+        assert!(
+            err < 1e-8,
+            "analytic vs numeric jacobian: relative error {err}"
+        );
     }
 
     #[test]
     fn analytic_jacobians_match_finite_differences() {
         let r = rot_z(0.7) * rot_x(-0.3);
         let t = Vector3::new(10.0, 20.0, 30.0);
-        check(Rigid { rotation: r, translation: t });
-        check(Similarity { rotation: r, scale: 1.0002, translation: t });
-        check(Affine { matrix: 1.01 * r, translation: t });
+        check(Rigid {
+            rotation: r,
+            translation: t,
+        });
+        check(Similarity {
+            rotation: r,
+            scale: 1.0002,
+            translation: t,
+        });
+        check(Affine {
+            matrix: 1.01 * r,
+            translation: t,
+        });
     }
 }

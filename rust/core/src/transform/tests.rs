@@ -25,7 +25,10 @@ fn true_transform(model: Model) -> Transform {
     match model {
         Model::Rigid => Transform::rigid(r, t),
         Model::Similarity => Transform::similarity(1.000123, r, t),
-        Model::Affine => Transform::affine(r * Matrix3::new(1.001, 0.002, 0.0, 0.0, 0.999, 0.003, 0.001, 0.0, 1.0), t),
+        Model::Affine => Transform::affine(
+            r * Matrix3::new(1.001, 0.002, 0.0, 0.0, 0.999, 0.003, 0.001, 0.0, 1.0),
+            t,
+        ),
     }
 }
 
@@ -42,7 +45,16 @@ fn exact_fit(model: Model, method: Method, seed: u64) -> (Transform, Fit) {
     let mut rng = StdRng::seed_from_u64(seed + 1);
     let cs: Vec<_> = (0..7).map(|_| covariance(&mut rng, 0.05)).collect();
     let ct: Vec<_> = (0..7).map(|_| covariance(&mut rng, 0.1)).collect();
-    let fit = fit(&src, &tgt, Some(&cs), Some(&ct), model, method, &Options::default()).unwrap();
+    let fit = fit(
+        &src,
+        &tgt,
+        Some(&cs),
+        Some(&ct),
+        model,
+        method,
+        &Options::default(),
+    )
+    .unwrap();
     (truth, fit)
 }
 
@@ -55,7 +67,10 @@ fn noise_free_data_recovered_for_all_nine_pairs() {
             let err_s = (t.matrix() - truth.matrix()).abs().max();
             let err_t = (t.translation() - truth.translation()).abs().max();
             assert!(err_s < 1e-12, "{model:?} {method:?}: matrix error {err_s}");
-            assert!(err_t < 1e-8, "{model:?} {method:?}: translation error {err_t} mm");
+            assert!(
+                err_t < 1e-8,
+                "{model:?} {method:?}: translation error {err_t} mm"
+            );
             assert!(fit.termination.is_usable(), "{:?}", fit.termination);
             assert!(fit.cost < 1e-16, "cost {}", fit.cost);
         }
@@ -72,8 +87,16 @@ fn rotation_is_orthonormal_with_determinant_one() {
     }
 }
 
+/// Source, target, source covariances, target covariances.
+type NoisyCase = (
+    Vec<Vector3<f64>>,
+    Vec<Vector3<f64>>,
+    Vec<Matrix3<f64>>,
+    Vec<Matrix3<f64>>,
+);
+
 /// Noisy data with full covariances: the fit shared by several tests.
-fn noisy_case(seed: u64, n: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<Matrix3<f64>>, Vec<Matrix3<f64>>) {
+fn noisy_case(seed: u64, n: usize) -> NoisyCase {
     let truth = true_transform(Model::Similarity);
     let src_true = points(seed, n, 5000.0);
     let tgt_true = truth.apply(&src_true, None).unwrap().0;
@@ -93,18 +116,55 @@ fn noisy_case(seed: u64, n: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec
 fn fit_is_invariant_under_relabelling_and_translation() {
     let (src, tgt, cs, ct) = noisy_case(3, 9);
     for model in Model::ALL {
-        let base = fit(&src, &tgt, Some(&cs), Some(&ct), model, Method::Wtls, &Options::default()).unwrap();
+        let base = fit(
+            &src,
+            &tgt,
+            Some(&cs),
+            Some(&ct),
+            model,
+            Method::Wtls,
+            &Options::default(),
+        )
+        .unwrap();
         // Reverse the order of the points.
-        let relabelled = fit(&rev(&src), &rev(&tgt), Some(&rev(&cs)), Some(&rev(&ct)), model, Method::Wtls, &Options::default()).unwrap();
-        assert!((base.transform.matrix() - relabelled.transform.matrix()).abs().max() < 1e-12);
+        let relabelled = fit(
+            &rev(&src),
+            &rev(&tgt),
+            Some(&rev(&cs)),
+            Some(&rev(&ct)),
+            model,
+            Method::Wtls,
+            &Options::default(),
+        )
+        .unwrap();
+        assert!(
+            (base.transform.matrix() - relabelled.transform.matrix())
+                .abs()
+                .max()
+                < 1e-12
+        );
         assert!((base.cost - relabelled.cost).abs() < 1e-9 * base.cost);
         // Shift the source frame by d: T' = T - S d, S unchanged.
         let d = Vector3::new(1.0e5, -2.0e5, 3.0e4);
         let shifted: Vec<_> = src.iter().map(|p| p + d).collect();
-        let moved = fit(&shifted, &tgt, Some(&cs), Some(&ct), model, Method::Wtls, &Options::default()).unwrap();
+        let moved = fit(
+            &shifted,
+            &tgt,
+            Some(&cs),
+            Some(&ct),
+            model,
+            Method::Wtls,
+            &Options::default(),
+        )
+        .unwrap();
         let s = base.transform.matrix();
         assert!((moved.transform.matrix() - s).abs().max() < 1e-11);
-        assert!((moved.transform.translation() - (base.transform.translation() - s * d)).abs().max() < 1e-6);
+        assert!(
+            (moved.transform.translation() - (base.transform.translation() - s * d))
+                .abs()
+                .max()
+                < 1e-6
+        );
         assert!((base.cost - moved.cost).abs() < 1e-8 * base.cost);
     }
 }
@@ -112,7 +172,16 @@ fn fit_is_invariant_under_relabelling_and_translation() {
 #[test]
 fn wtls_residuals_are_measured_minus_adjusted_and_consistent() {
     let (src, tgt, cs, ct) = noisy_case(4, 8);
-    let f = fit(&src, &tgt, Some(&cs), Some(&ct), Model::Similarity, Method::Wtls, &Options::default()).unwrap();
+    let f = fit(
+        &src,
+        &tgt,
+        Some(&cs),
+        Some(&ct),
+        Model::Similarity,
+        Method::Wtls,
+        &Options::default(),
+    )
+    .unwrap();
     let (s, t) = (f.transform.matrix(), f.transform.translation());
     let mut cost = 0.0;
     for i in 0..src.len() {
@@ -133,7 +202,16 @@ fn wtls_cost_equals_the_eliminated_form() {
     // exact for a model linear in the source points.
     let (src, tgt, cs, ct) = noisy_case(8, 10);
     for model in Model::ALL {
-        let f = fit(&src, &tgt, Some(&cs), Some(&ct), model, Method::Wtls, &Options::default()).unwrap();
+        let f = fit(
+            &src,
+            &tgt,
+            Some(&cs),
+            Some(&ct),
+            model,
+            Method::Wtls,
+            &Options::default(),
+        )
+        .unwrap();
         let (s, t) = (f.transform.matrix(), f.transform.translation());
         let omega: f64 = (0..src.len())
             .map(|i| {
@@ -141,7 +219,11 @@ fn wtls_cost_equals_the_eliminated_form() {
                 r.dot(&((ct[i] + s * cs[i] * s.transpose()).try_inverse().unwrap() * r))
             })
             .sum();
-        assert!((omega - f.cost).abs() < 1e-9 * omega, "{model:?}: {omega} vs {}", f.cost);
+        assert!(
+            (omega - f.cost).abs() < 1e-9 * omega,
+            "{model:?}: {omega} vs {}",
+            f.cost
+        );
     }
 }
 
@@ -150,11 +232,25 @@ fn paper_indirect_iteration_agrees_with_rigorous_wtls() {
     // [LiZhaoLin2015] eqs. (5)-(8) and the Schur-eliminated Gauss-Newton
     // minimise the same objective; they must meet.
     let (src, tgt, cs, ct) = noisy_case(9, 8);
-    let rigorous = fit(&src, &tgt, Some(&cs), Some(&ct), Model::Affine, Method::Wtls, &Options::default()).unwrap();
+    let rigorous = fit(
+        &src,
+        &tgt,
+        Some(&cs),
+        Some(&ct),
+        Model::Affine,
+        Method::Wtls,
+        &Options::default(),
+    )
+    .unwrap();
     let paper = fit_affine_indirect(&src, &tgt, &cs, &ct, 100, 1e-13).unwrap();
     assert!(paper.converged);
     assert!((paper.matrix - rigorous.transform.matrix()).abs().max() < 1e-10);
-    assert!((paper.translation - rigorous.transform.translation()).abs().max() < 1e-6);
+    assert!(
+        (paper.translation - rigorous.transform.translation())
+            .abs()
+            .max()
+            < 1e-6
+    );
     assert!((paper.cost - rigorous.cost).abs() < 1e-8 * rigorous.cost);
     for i in 0..src.len() {
         assert!((paper.residual_source[i] - rigorous.residual_source[i]).norm() < 1e-8);
@@ -167,8 +263,26 @@ fn ls_is_wls_with_unit_covariances() {
     let (src, tgt, _, _) = noisy_case(10, 6);
     let unit = vec![Matrix3::identity(); 6];
     for model in Model::ALL {
-        let a = fit(&src, &tgt, None, None, model, Method::Ls, &Options::default()).unwrap();
-        let b = fit(&src, &tgt, None, Some(&unit), model, Method::Wls, &Options::default()).unwrap();
+        let a = fit(
+            &src,
+            &tgt,
+            None,
+            None,
+            model,
+            Method::Ls,
+            &Options::default(),
+        )
+        .unwrap();
+        let b = fit(
+            &src,
+            &tgt,
+            None,
+            Some(&unit),
+            model,
+            Method::Wls,
+            &Options::default(),
+        )
+        .unwrap();
         assert!((a.transform.matrix() - b.transform.matrix()).abs().max() < 1e-14);
         assert!(a.residual_source.iter().all(|r| r.norm() == 0.0));
     }
@@ -186,10 +300,21 @@ fn covariance_matches_monte_carlo() {
     let mut samples = Vec::new();
     let mut predicted = DMatrix::zeros(7, 7);
     for _ in 0..400 {
-        let mut noisy = |p: &Vector3<f64>| p + Vector3::from_fn(|_, _| sigma * rng.sample::<f64, _>(StandardNormal));
+        let mut noisy = |p: &Vector3<f64>| {
+            p + Vector3::from_fn(|_, _| sigma * rng.sample::<f64, _>(StandardNormal))
+        };
         let s: Vec<_> = src_true.iter().map(&mut noisy).collect();
         let t: Vec<_> = tgt_true.iter().map(&mut noisy).collect();
-        let f = fit(&s, &t, Some(&cov), Some(&cov), Model::Similarity, Method::Wtls, &Options::default()).unwrap();
+        let f = fit(
+            &s,
+            &t,
+            Some(&cov),
+            Some(&cov),
+            Model::Similarity,
+            Method::Wtls,
+            &Options::default(),
+        )
+        .unwrap();
         // Covariance without the sigma0 scaling: divide it out.
         predicted = f.transform.covariance.clone() / f.sigma0.unwrap().powi(2);
         samples.push((f.transform.translation(), f.transform.scale()));
@@ -198,25 +323,54 @@ fn covariance_matches_monte_carlo() {
     let mean_s = samples.iter().map(|s| s.1).sum::<f64>() / n;
     let var_s = samples.iter().map(|s| (s.1 - mean_s).powi(2)).sum::<f64>() / (n - 1.0);
     let mean_tx = samples.iter().map(|s| s.0.x).sum::<f64>() / n;
-    let var_tx = samples.iter().map(|s| (s.0.x - mean_tx).powi(2)).sum::<f64>() / (n - 1.0);
+    let var_tx = samples
+        .iter()
+        .map(|s| (s.0.x - mean_tx).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
     // Sampling error of a variance from 400 samples: about 7 %.
-    assert!((var_s / predicted[(6, 6)] - 1.0).abs() < 0.2, "{var_s} vs {}", predicted[(6, 6)]);
-    assert!((var_tx / predicted[(0, 0)] - 1.0).abs() < 0.2, "{var_tx} vs {}", predicted[(0, 0)]);
+    assert!(
+        (var_s / predicted[(6, 6)] - 1.0).abs() < 0.2,
+        "{var_s} vs {}",
+        predicted[(6, 6)]
+    );
+    assert!(
+        (var_tx / predicted[(0, 0)] - 1.0).abs() < 0.2,
+        "{var_tx} vs {}",
+        predicted[(0, 0)]
+    );
 }
 
 #[test]
 fn apply_propagates_parameter_and_point_covariance() {
     let (src, tgt, cs, ct) = noisy_case(12, 8);
-    let f = fit(&src, &tgt, Some(&cs), Some(&ct), Model::Similarity, Method::Wtls, &Options::default()).unwrap();
+    let f = fit(
+        &src,
+        &tgt,
+        Some(&cs),
+        Some(&ct),
+        Model::Similarity,
+        Method::Wtls,
+        &Options::default(),
+    )
+    .unwrap();
     let x = Vector3::new(100.0, 200.0, 300.0);
-    let (y, c) = f.transform.apply(&[x], Some(&[Matrix3::identity() * 0.01])).unwrap();
+    let (y, c) = f
+        .transform
+        .apply(&[x], Some(&[Matrix3::identity() * 0.01]))
+        .unwrap();
     assert!((y[0] - (f.transform.matrix() * x + f.transform.translation())).norm() < 1e-12);
     // Numerical check of J Sigma J^T: perturb the parameters along the
     // covariance's principal axes is overkill; check symmetry and that the
     // point part alone is S Sigma_x S^T.
     let (_, c0) = f.transform.apply(&[x], None).unwrap();
     let s = f.transform.matrix();
-    assert!((c[0] - c0[0] - s * Matrix3::identity() * 0.01 * s.transpose()).abs().max() < 1e-15);
+    assert!(
+        (c[0] - c0[0] - s * Matrix3::identity() * 0.01 * s.transpose())
+            .abs()
+            .max()
+            < 1e-15
+    );
     assert!((c0[0] - c0[0].transpose()).abs().max() < 1e-15);
     assert!(c0[0].cholesky().is_some());
 }
@@ -224,17 +378,52 @@ fn apply_propagates_parameter_and_point_covariance() {
 #[test]
 fn too_few_points_is_an_error() {
     let src = points(1, 3, 100.0);
-    let e = fit(&src, &src, None, None, Model::Affine, Method::Ls, &Options::default()).unwrap_err();
-    assert_eq!(e, Error::TooFewPoints { model: "affine", needed: 4, given: 3 });
+    let e = fit(
+        &src,
+        &src,
+        None,
+        None,
+        Model::Affine,
+        Method::Ls,
+        &Options::default(),
+    )
+    .unwrap_err();
+    assert_eq!(
+        e,
+        Error::TooFewPoints {
+            model: "affine",
+            needed: 4,
+            given: 3
+        }
+    );
 }
 
 #[test]
 fn collinear_points_name_the_free_rotation() {
-    let src: Vec<_> = (0..5).map(|i| Vector3::new(1.0, 2.0, 3.0) * i as f64 * 100.0).collect();
-    let e = fit(&src, &src, None, None, Model::Similarity, Method::Ls, &Options::default()).unwrap_err();
-    let Error::DatumDefect { free_motions } = e else { panic!("{e:?}") };
-    assert!(free_motions[0].contains("rotation about the line"), "{free_motions:?}");
-    assert!(free_motions[0].contains("[0.2673, 0.5345, 0.8018]"), "{free_motions:?}");
+    let src: Vec<_> = (0..5)
+        .map(|i| Vector3::new(1.0, 2.0, 3.0) * i as f64 * 100.0)
+        .collect();
+    let e = fit(
+        &src,
+        &src,
+        None,
+        None,
+        Model::Similarity,
+        Method::Ls,
+        &Options::default(),
+    )
+    .unwrap_err();
+    let Error::DatumDefect { free_motions } = e else {
+        panic!("{e:?}")
+    };
+    assert!(
+        free_motions[0].contains("rotation about the line"),
+        "{free_motions:?}"
+    );
+    assert!(
+        free_motions[0].contains("[0.2673, 0.5345, 0.8018]"),
+        "{free_motions:?}"
+    );
 }
 
 #[test]
@@ -243,11 +432,35 @@ fn coplanar_points_leave_the_affine_normal_free() {
     for p in &mut src {
         p.z = 0.0;
     }
-    let e = fit(&src, &src, None, None, Model::Affine, Method::Ls, &Options::default()).unwrap_err();
-    let Error::DatumDefect { free_motions } = e else { panic!("{e:?}") };
-    assert!(free_motions[0].contains("plane normal") && free_motions[0].contains("[0.0000, 0.0000, 1.0000]"), "{free_motions:?}");
+    let e = fit(
+        &src,
+        &src,
+        None,
+        None,
+        Model::Affine,
+        Method::Ls,
+        &Options::default(),
+    )
+    .unwrap_err();
+    let Error::DatumDefect { free_motions } = e else {
+        panic!("{e:?}")
+    };
+    assert!(
+        free_motions[0].contains("plane normal")
+            && free_motions[0].contains("[0.0000, 0.0000, 1.0000]"),
+        "{free_motions:?}"
+    );
     // Coplanar points determine a similarity.
-    assert!(fit(&src, &src, None, None, Model::Similarity, Method::Ls, &Options::default()).is_ok());
+    assert!(fit(
+        &src,
+        &src,
+        None,
+        None,
+        Model::Similarity,
+        Method::Ls,
+        &Options::default()
+    )
+    .is_ok());
 }
 
 #[test]
@@ -258,17 +471,54 @@ fn bad_covariances_are_all_located() {
     ct[3][(0, 1)] = 0.5;
     let mut tgt = src.clone();
     tgt[4].y = f64::NAN;
-    let e = fit(&src, &tgt, None, Some(&ct), Model::Rigid, Method::Wls, &Options::default()).unwrap_err();
-    let Error::InvalidInput { problems } = e else { panic!("{e:?}") };
-    let located: Vec<_> = problems.iter().map(|p| (p.field.as_str(), p.index)).collect();
-    assert_eq!(located, vec![("target", 4), ("target covariance", 1), ("target covariance", 3)]);
+    let e = fit(
+        &src,
+        &tgt,
+        None,
+        Some(&ct),
+        Model::Rigid,
+        Method::Wls,
+        &Options::default(),
+    )
+    .unwrap_err();
+    let Error::InvalidInput { problems } = e else {
+        panic!("{e:?}")
+    };
+    let located: Vec<_> = problems
+        .iter()
+        .map(|p| (p.field.as_str(), p.index))
+        .collect();
+    assert_eq!(
+        located,
+        vec![
+            ("target", 4),
+            ("target covariance", 1),
+            ("target covariance", 3)
+        ]
+    );
 }
 
 #[test]
 fn mismatched_lengths_are_an_error() {
     let src = points(3, 5, 1000.0);
-    let e = fit(&src, &src[..4], None, None, Model::Rigid, Method::Ls, &Options::default()).unwrap_err();
-    assert!(matches!(e, Error::ShapeMismatch { expected: 5, got: 4, .. }));
+    let e = fit(
+        &src,
+        &src[..4],
+        None,
+        None,
+        Model::Rigid,
+        Method::Ls,
+        &Options::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(
+        e,
+        Error::ShapeMismatch {
+            expected: 5,
+            got: 4,
+            ..
+        }
+    ));
 }
 
 proptest! {

@@ -1,0 +1,37 @@
+# Every command of the project. CI (.ci/run) and the README call these targets.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PYTHON ?= python3
+
+.PHONY: install demo lint test test-rust test-python bench clean
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+
+# Build the Rust extension and install metronet with its test extras.
+install: $(PY)
+	$(PY) -m pip install --quiet ".[test]"
+
+demo: install
+	$(VENV)/bin/metronet demo
+
+lint: install
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff check python tests tools bench docs
+
+test-rust:
+	cargo test -p metronet-core
+
+test-python: install
+	$(PY) -m pytest tests
+
+test: lint test-rust test-python
+
+bench: install
+	cargo build --release -p metronet-core --examples
+	$(PY) bench/transform_bench.py
+
+clean:
+	rm -rf $(VENV) target bench/out

@@ -30,7 +30,7 @@ test-python: install
 test: lint test-rust test-python
 
 bench: install
-	cargo build --release -p metronet-core --examples
+	cargo run --release -q -p metronet-core --example fit_timing
 	$(PY) bench/transform_bench.py
 
 clean:

@@ -23,7 +23,7 @@ METHODS = ("ls", "wls", "wtls")
 
 
 def _points(a, name: str) -> np.ndarray:
-    arr = np.ascontiguousarray(a, dtype=float)
+    arr = a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name}: expected an (N, 3) array, got shape {arr.shape}")
     return arr
@@ -45,7 +45,7 @@ def _covariance(cov, sigma, n: int, name: str) -> Optional[np.ndarray]:
         cov = covariance_from_sigma(sigma)
     if cov is None:
         return None
-    c = np.ascontiguousarray(cov, dtype=float)
+    c = cov if type(cov) is np.ndarray and cov.dtype == np.float64 else np.asarray(cov, dtype=float)
     if c.shape != (n, 3, 3):
         raise ValueError(f"{name}_cov: expected shape ({n}, 3, 3), got {c.shape}")
     return c
@@ -81,51 +81,64 @@ class Transformation:
         )
 
 
-@dataclass(frozen=True)
 class TransformFit:
-    """The result of `fit_transform`."""
+    """The result of `fit_transform`. Arrays are converted from the core's
+    result when first read."""
 
-    transformation: Transformation
-    method: str
+    __slots__ = ("_core", "_cache")
+
+    def __init__(self, core):
+        self._core = core
+        self._cache = {}
+
+    def _get(self, name):
+        if name not in self._cache:
+            self._cache[name] = getattr(self._core, name)
+        return self._cache[name]
+
+    #: "rigid", "similarity" or "affine"
+    model = property(lambda self: self._core.model)
+    #: "ls", "wls" or "wtls"
+    method = property(lambda self: self._core.method)
+    #: S of target = S @ source + T, (3, 3)
+    matrix = property(lambda self: self._get("matrix"))
+    #: T, (3,) mm
+    translation = property(lambda self: self._get("translation"))
+    #: s; 1 for rigid, cbrt(det S) for affine
+    scale = property(lambda self: self._core.scale)
+    #: R for rigid and similarity, else None
+    rotation = property(lambda self: self._get("rotation"))
+    #: parameter covariance (a posteriori, scaled by sigma0^2; a priori when dof = 0)
+    covariance = property(lambda self: self._get("covariance"))
+    parameter_names = property(lambda self: tuple(self._core.parameter_names))
     #: a-posteriori standard deviation of unit weight; None when dof = 0
-    sigma0: Optional[float]
-    dof: int
+    sigma0 = property(lambda self: self._core.sigma0)
+    dof = property(lambda self: self._core.dof)
     #: weighted sum of squared residuals
-    cost: float
+    cost = property(lambda self: self._core.cost)
     #: measured minus adjusted, (N, 3); zero where the source is taken as exact
-    residual_source: np.ndarray
-    residual_target: np.ndarray
-    iterations: int
+    residual_source = property(lambda self: self._get("residual_source"))
+    residual_target = property(lambda self: self._get("residual_target"))
+    iterations = property(lambda self: self._core.iterations)
     #: "converged", "no_further_decrease", "line_search_failed" or "max_iterations"
-    termination: str
-    converged: bool
+    termination = property(lambda self: self._core.termination)
+    converged = property(lambda self: self._core.converged)
 
     @property
-    def model(self) -> str:
-        return self.transformation.model
-
-    @property
-    def matrix(self) -> np.ndarray:
-        return self.transformation.matrix
-
-    @property
-    def translation(self) -> np.ndarray:
-        return self.transformation.translation
-
-    @property
-    def scale(self) -> float:
-        return self.transformation.scale
-
-    @property
-    def rotation(self) -> Optional[np.ndarray]:
-        return self.transformation.rotation
-
-    @property
-    def covariance(self) -> np.ndarray:
-        return self.transformation.covariance
+    def transformation(self) -> Transformation:
+        if "transformation" not in self._cache:
+            self._cache["transformation"] = Transformation(
+                model=self.model, matrix=self.matrix, translation=self.translation, scale=self.scale,
+                rotation=self.rotation, covariance=self.covariance, parameter_names=self.parameter_names)
+        return self._cache["transformation"]
 
     def apply(self, points, cov=None) -> Tuple[np.ndarray, np.ndarray]:
+        """Carry source-frame points into the target frame (see `Transformation.apply`)."""
         return self.transformation.apply(points, cov)
+
+    def __repr__(self) -> str:
+        return (f"TransformFit(model={self.model!r}, method={self.method!r}, sigma0={self.sigma0}, "
+                f"dof={self.dof}, iterations={self.iterations}, termination={self.termination!r})")
 
 
 def fit_transform(
@@ -152,16 +165,7 @@ def fit_transform(
     src, tgt = _points(source, "source"), _points(target, "target")
     cs = _covariance(source_cov, source_sigma, len(src), "source")
     ct = _covariance(target_cov, target_sigma, len(src), "target")
-    d = _core.fit_transform(src, tgt, cs, ct, model, method, int(max_iterations), float(tolerance))
-    transformation = Transformation(
-        model=model, matrix=d["matrix"], translation=d["translation"], scale=d["scale"],
-        rotation=d["rotation"], covariance=d["covariance"], parameter_names=tuple(d["parameter_names"]),
-    )
-    return TransformFit(
-        transformation=transformation, method=method, sigma0=d["sigma0"], dof=d["dof"], cost=d["cost"],
-        residual_source=d["residual_source"], residual_target=d["residual_target"],
-        iterations=d["iterations"], termination=d["termination"], converged=d["converged"],
-    )
+    return TransformFit(_core.fit_transform(src, tgt, cs, ct, model, method, int(max_iterations), float(tolerance)))
 
 
 @dataclass(frozen=True)

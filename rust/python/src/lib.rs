@@ -162,7 +162,85 @@ fn convention(py: Python<'_>, s: &str) -> PyResult<HelmertConvention> {
     }
 }
 
-/// Fit `target = S source + T`; returns a dict of numpy arrays and numbers.
+/// The result of a fit, held in Rust; numpy arrays are made when read, so a
+/// caller pays only for what it uses.
+#[pyclass(frozen, name = "TransformFit", module = "metronet._core")]
+struct PyTransformFit {
+    fit: transform::Fit,
+}
+
+#[pymethods]
+impl PyTransformFit {
+    #[getter]
+    fn model(&self) -> &'static str {
+        self.fit.transform.model().as_str()
+    }
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.fit.method.as_str()
+    }
+    #[getter]
+    fn matrix<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
+        to_array(&self.fit.transform.matrix()).into_pyarray(py)
+    }
+    #[getter]
+    fn translation<'py>(&self, py: Python<'py>) -> Vec3Py<'py> {
+        Array1::from_iter(self.fit.transform.translation().iter().copied()).into_pyarray(py)
+    }
+    #[getter]
+    fn scale(&self) -> f64 {
+        self.fit.transform.scale()
+    }
+    #[getter]
+    fn rotation<'py>(&self, py: Python<'py>) -> Option<RowsPy<'py>> {
+        self.fit
+            .transform
+            .rotation()
+            .map(|r| to_array(&r).into_pyarray(py))
+    }
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
+        to_square(&self.fit.transform.covariance).into_pyarray(py)
+    }
+    #[getter]
+    fn parameter_names(&self) -> Vec<&'static str> {
+        self.fit.transform.model().parameter_names().to_vec()
+    }
+    #[getter]
+    fn sigma0(&self) -> Option<f64> {
+        self.fit.sigma0
+    }
+    #[getter]
+    fn dof(&self) -> usize {
+        self.fit.dof
+    }
+    #[getter]
+    fn cost(&self) -> f64 {
+        self.fit.cost
+    }
+    #[getter]
+    fn residual_source<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
+        to_rows(&self.fit.residual_source).into_pyarray(py)
+    }
+    #[getter]
+    fn residual_target<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
+        to_rows(&self.fit.residual_target).into_pyarray(py)
+    }
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.fit.iterations
+    }
+    #[getter]
+    fn termination(&self) -> &'static str {
+        self.fit.termination.as_str()
+    }
+    #[getter]
+    fn converged(&self) -> bool {
+        self.fit.termination.is_usable()
+    }
+}
+
+/// Fit `target = S source + T`.
 #[pyfunction]
 #[pyo3(signature = (source, target, source_cov, target_cov, model, method, max_iterations, tolerance))]
 #[allow(clippy::too_many_arguments)]
@@ -176,7 +254,7 @@ fn fit_transform<'py>(
     method: &str,
     max_iterations: usize,
     tolerance: f64,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PyTransformFit> {
     let src = points(&source, "source")?;
     let tgt = points(&target, "target")?;
     let cs = source_cov.map(|c| matrices(&c, "source_cov")).transpose()?;
@@ -186,7 +264,7 @@ fn fit_transform<'py>(
         max_iterations,
         tolerance,
     };
-    let f = run(py, || {
+    let fit = run(py, || {
         transform::fit(
             &src,
             &tgt,
@@ -197,35 +275,7 @@ fn fit_transform<'py>(
             &options,
         )
     })?;
-    let t = &f.transform;
-    let d = PyDict::new(py);
-    d.set_item("matrix", to_array(&t.matrix()).into_pyarray(py))?;
-    d.set_item(
-        "translation",
-        Array1::from_iter(t.translation().iter().copied()).into_pyarray(py),
-    )?;
-    d.set_item("scale", t.scale())?;
-    d.set_item(
-        "rotation",
-        t.rotation().map(|r| to_array(&r).into_pyarray(py)),
-    )?;
-    d.set_item("covariance", to_square(&t.covariance).into_pyarray(py))?;
-    d.set_item("parameter_names", model.parameter_names().to_vec())?;
-    d.set_item("sigma0", f.sigma0)?;
-    d.set_item("dof", f.dof)?;
-    d.set_item("cost", f.cost)?;
-    d.set_item(
-        "residual_source",
-        to_rows(&f.residual_source).into_pyarray(py),
-    )?;
-    d.set_item(
-        "residual_target",
-        to_rows(&f.residual_target).into_pyarray(py),
-    )?;
-    d.set_item("iterations", f.iterations)?;
-    d.set_item("termination", f.termination.as_str())?;
-    d.set_item("converged", f.termination.is_usable())?;
-    Ok(d)
+    Ok(PyTransformFit { fit })
 }
 
 /// Carry points through a transformation with propagated covariance.
@@ -359,6 +409,7 @@ fn error_kinds() -> Vec<&'static str> {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTransformFit>()?;
     m.add_function(wrap_pyfunction!(fit_transform, m)?)?;
     m.add_function(wrap_pyfunction!(apply_transform, m)?)?;
     m.add_function(wrap_pyfunction!(fit_affine_indirect, m)?)?;

@@ -11,13 +11,21 @@
 //! ```
 //!
 //! and the normal equations have an arrow structure: one 3x3 block per point
-//! and a dense P x P block for the parameters. Each iteration eliminates the
-//! point blocks (Schur complement), so the cost is linear in the number of
-//! points, solves for the parameter step and then puts every `xi_i` at its
-//! optimum for the new parameters, which has the closed form
-//! `(W_x + S^T W_X S) xi = W_x x + S^T W_X (X - T)` because the model is linear
-//! in `xi`. At that optimum the point rows of the gradient vanish, so the
-//! reduced right-hand side is the parameter gradient alone.
+//! and a dense P x P block for the parameters. Eliminating the point blocks
+//! (Schur complement) leaves, by the Woodbury identity,
+//!
+//! ```text
+//! N = sum G_i^T M_i G_i,   b = -sum G_i^T M_i r_i,
+//! M_i = (Sigma_X,i + S Sigma_x,i S^T)^-1,   r_i = S x_i + T - X_i,
+//! ```
+//!
+//! with `G_i = d(S xi + T)/d(params)` at the true point. After each parameter
+//! step every `xi_i` is put at its optimum for the new parameters, which has
+//! the closed form `xi_i = x_i - Sigma_x,i S^T M_i r_i` because the model is
+//! linear in `xi`; there `W_X f_t = M r`, and the cost is `sum r^T M r`.
+//! So one 3x3 inverse per point and evaluation serves the cost, the true
+//! points and the normal equations, and the work is linear in the number of
+//! points.
 //!
 //! This is the Gauss-Helmert model's solution (Schaffrin & Wieser 2008's
 //! WTLS with a general weight matrix); [LiZhaoLin2015] eqs. (5)-(8) reach the
@@ -27,13 +35,13 @@ use super::params::Parametrisation;
 use crate::{Error, Result};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-/// Centred observations and their weights (inverse covariances).
+/// Centred observations and their covariances.
 pub(crate) struct Problem<'a> {
     pub source: &'a [Vector3<f64>],
     pub target: &'a [Vector3<f64>],
     /// `None`: the source is taken as exact (LS, WLS).
-    pub source_weight: Option<&'a [Matrix3<f64>]>,
-    pub target_weight: &'a [Matrix3<f64>],
+    pub source_cov: Option<&'a [Matrix3<f64>]>,
+    pub target_cov: &'a [Matrix3<f64>],
     /// RMS distance of the source points from their centroid, for
     /// dimensionless step sizes.
     pub spread: f64,
@@ -74,6 +82,8 @@ pub(crate) struct Solution<const P: usize, M> {
     /// The adjusted (true) source points; equal to the observed ones without
     /// source errors.
     pub true_source: Vec<Vector3<f64>>,
+    /// The adjusted target points, `S xi + T`.
+    pub true_target: Vec<Vector3<f64>>,
     pub cost: f64,
     /// The reduced normal matrix at the solution (inverse: cofactor matrix).
     pub normal: SMatrix<f64, P, P>,
@@ -81,60 +91,60 @@ pub(crate) struct Solution<const P: usize, M> {
     pub termination: Termination,
 }
 
+/// Everything that depends only on the parameters.
+struct Evaluation {
+    true_source: Vec<Vector3<f64>>,
+    /// `M_i`, the weight of the misclosure.
+    weight: Vec<Matrix3<f64>>,
+    /// `M_i r_i`.
+    weighted_misclosure: Vec<Vector3<f64>>,
+    cost: f64,
+}
+
 impl Problem<'_> {
-    /// The best true source points for given parameters, and the cost there.
-    fn true_source<const P: usize, M: Parametrisation<P>>(
-        &self,
-        m: &M,
-    ) -> (Vec<Vector3<f64>>, f64) {
+    fn evaluate<const P: usize, M: Parametrisation<P>>(&self, m: &M) -> Evaluation {
         let (s, t) = (m.matrix(), m.translation());
-        let mut cost = 0.0;
-        let xi = (0..self.source.len())
-            .map(|i| {
-                let (x, y, wt) = (&self.source[i], &self.target[i], &self.target_weight[i]);
-                let xi = match self.source_weight {
-                    Some(ws) => {
-                        let u = ws[i] + s.transpose() * wt * s;
-                        let rhs = ws[i] * x + s.transpose() * wt * (y - t);
-                        // U is SPD as a sum of an SPD and a PSD matrix.
-                        u.cholesky().expect("SPD point block").solve(&rhs)
-                    }
-                    None => *x,
-                };
-                let (fs, ft) = (xi - x, s * xi + t - y);
-                cost += ft.dot(&(wt * ft));
-                if let Some(ws) = self.source_weight {
-                    cost += fs.dot(&(ws[i] * fs));
-                }
-                xi
-            })
-            .collect();
-        (xi, cost)
+        let n = self.source.len();
+        let mut e = Evaluation {
+            true_source: Vec::with_capacity(n),
+            weight: Vec::with_capacity(n),
+            weighted_misclosure: Vec::with_capacity(n),
+            cost: 0.0,
+        };
+        for i in 0..n {
+            let x = &self.source[i];
+            let r = s * x + t - self.target[i];
+            let mut q = self.target_cov[i];
+            if let Some(cs) = self.source_cov {
+                q += s * cs[i] * s.transpose();
+            }
+            // Q is SPD: the sum of an SPD and a PSD matrix.
+            let w = q.cholesky().expect("SPD misclosure covariance").inverse();
+            let wr = w * r;
+            e.cost += r.dot(&wr);
+            e.true_source.push(match self.source_cov {
+                Some(cs) => x - cs[i] * s.transpose() * wr,
+                None => *x,
+            });
+            e.weight.push(w);
+            e.weighted_misclosure.push(wr);
+        }
+        e
     }
 
-    /// Reduced normal matrix and right-hand side at the given parameters and
-    /// optimal true points.
+    /// Reduced normal matrix and right-hand side.
     fn normal_equations<const P: usize, M: Parametrisation<P>>(
         &self,
         m: &M,
-        xi: &[Vector3<f64>],
+        e: &Evaluation,
     ) -> (SMatrix<f64, P, P>, SVector<f64, P>) {
-        let (s, t) = (m.matrix(), m.translation());
         let mut n = SMatrix::<f64, P, P>::zeros();
         let mut b = SVector::<f64, P>::zeros();
-        for (i, xi) in xi.iter().enumerate() {
-            let wt = &self.target_weight[i];
-            let g = m.jacobian(xi);
-            let ft = s * xi + t - self.target[i];
-            let gw = g.transpose() * wt;
+        for i in 0..e.true_source.len() {
+            let g = m.jacobian(&e.true_source[i]);
+            let gw = g.transpose() * e.weight[i];
             n += gw * g;
-            b -= gw * ft;
-            if let Some(ws) = self.source_weight {
-                let u = ws[i] + s.transpose() * wt * s;
-                let c = gw * s; // P x 3 coupling block
-                let u_inv_ct = u.cholesky().expect("SPD point block").solve(&c.transpose());
-                n -= c * u_inv_ct;
-            }
+            b -= g.transpose() * e.weighted_misclosure[i];
         }
         (n, b)
     }
@@ -147,21 +157,21 @@ impl Problem<'_> {
         tolerance: f64,
     ) -> Result<Solution<P, M>> {
         let mut m = start;
-        let (mut xi, mut cost) = self.true_source(&m);
+        let mut e = self.evaluate(&m);
         let mut termination = Termination::MaxIterations;
         let mut iterations = 0;
         while iterations < max_iterations {
             iterations += 1;
-            let (n, b) = self.normal_equations(&m, &xi);
+            let (n, b) = self.normal_equations(&m, &e);
             let step = n.cholesky().ok_or_else(|| singular(&n))?.solve(&b);
             // Step halving keeps the cost from rising far from the solution.
             let mut scale = 1.0;
             let accepted = loop {
                 let mut trial = m.clone();
                 trial.update(&(step * scale));
-                let (trial_xi, trial_cost) = self.true_source(&trial);
-                if trial_cost <= cost * (1.0 + 1e-12) + f64::MIN_POSITIVE {
-                    break Some((trial, trial_xi, trial_cost));
+                let trial_e = self.evaluate(&trial);
+                if trial_e.cost <= e.cost * (1.0 + 1e-12) + f64::MIN_POSITIVE {
+                    break Some((trial, trial_e));
                 }
                 scale *= 0.5;
                 if scale < 1e-6 {
@@ -170,9 +180,7 @@ impl Problem<'_> {
             };
             let size = m.step_size(&step, self.spread);
             match accepted {
-                Some((trial, trial_xi, trial_cost)) => {
-                    (m, xi, cost) = (trial, trial_xi, trial_cost);
-                }
+                Some((trial, trial_e)) => (m, e) = (trial, trial_e),
                 None => {
                     termination = if size < tolerance {
                         Termination::Converged
@@ -189,11 +197,16 @@ impl Problem<'_> {
                 break;
             }
         }
-        let (normal, _) = self.normal_equations(&m, &xi);
+        m.tidy();
+        let e = self.evaluate(&m);
+        let (normal, _) = self.normal_equations(&m, &e);
+        let (s, t) = (m.matrix(), m.translation());
+        let true_target = e.true_source.iter().map(|xi| s * xi + t).collect();
         Ok(Solution {
             params: m,
-            true_source: xi,
-            cost,
+            true_source: e.true_source,
+            true_target,
+            cost: e.cost,
             normal,
             iterations,
             termination,

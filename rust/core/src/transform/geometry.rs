@@ -37,12 +37,24 @@ pub(crate) fn check(model: Model, centred: &[Vector3<f64>]) -> Result<()> {
         });
     }
     let scatter: Matrix3<f64> = centred.iter().map(|x| x * x.transpose()).sum();
+    // Eigenvalues alone on the common path; the axes only to name a defect.
+    let mut values: Vec<f64> = scatter
+        .symmetric_eigenvalues()
+        .iter()
+        .map(|v| v.max(0.0).sqrt())
+        .collect();
+    values.sort_by(|a, b| b.total_cmp(a));
+    let coincident = values[0] <= f64::EPSILON * 1e3;
+    let collinear = values[1] < DEGENERACY_RATIO * values[0];
+    let coplanar = model == Model::Affine && values[2] < DEGENERACY_RATIO * values[0];
+    if !(coincident || collinear || coplanar) {
+        return Ok(());
+    }
     let eig = scatter.symmetric_eigen();
     let mut order = [0usize, 1, 2];
     order.sort_by(|a, b| eig.eigenvalues[*b].total_cmp(&eig.eigenvalues[*a]));
-    let extent = |k: usize| eig.eigenvalues[order[k]].max(0.0).sqrt();
     let axis = |k: usize| eig.eigenvectors.column(order[k]).into_owned();
-    let free = if extent(0) <= f64::EPSILON * 1e3 {
+    let free = if coincident {
         vec![match model {
             Model::Rigid => "rotation about x, y and z (all points coincide)".to_string(),
             Model::Similarity => {
@@ -50,7 +62,7 @@ pub(crate) fn check(model: Model, centred: &[Vector3<f64>]) -> Result<()> {
             }
             Model::Affine => "all nine matrix terms (all points coincide)".to_string(),
         }]
-    } else if extent(1) < DEGENERACY_RATIO * extent(0) {
+    } else if collinear {
         vec![match model {
             Model::Rigid | Model::Similarity => format!(
                 "rotation about the line of the points (collinear, direction {})",
@@ -61,13 +73,11 @@ pub(crate) fn check(model: Model, centred: &[Vector3<f64>]) -> Result<()> {
                 fmt_axis(&axis(0))
             ),
         }]
-    } else if model == Model::Affine && extent(2) < DEGENERACY_RATIO * extent(0) {
+    } else {
         vec![format!(
             "the matrix column along the plane normal (coplanar points, normal {}): an affine map needs points off one plane",
             fmt_axis(&axis(2))
         )]
-    } else {
-        return Ok(());
     };
     Err(Error::DatumDefect { free_motions: free })
 }

@@ -356,10 +356,6 @@ fn validate(
     }
 }
 
-fn inverse_spd(c: &Matrix3<f64>) -> Matrix3<f64> {
-    c.cholesky().expect("validated SPD").inverse()
-}
-
 fn mean(points: &[Vector3<f64>]) -> Vector3<f64> {
     points.iter().sum::<Vector3<f64>>() / points.len() as f64
 }
@@ -382,34 +378,26 @@ pub fn fit(
     let tgt: Vec<_> = target.iter().map(|x| x - c_t).collect();
     geometry::check(model, &src)?;
 
-    let unit = || vec![Matrix3::identity(); source.len()];
-    let weights_of = |cov: Option<&[Matrix3<f64>]>| {
-        cov.map_or_else(unit, |c| c.iter().map(inverse_spd).collect())
+    let unit = vec![Matrix3::identity(); source.len()];
+    let target_cov = match method {
+        Method::Ls => None,
+        Method::Wls | Method::Wtls => target_cov,
     };
-    let target_weight = match method {
-        Method::Ls => unit(),
-        Method::Wls | Method::Wtls => weights_of(target_cov),
-    };
-    let source_weight = (method == Method::Wtls).then(|| weights_of(source_cov));
+    let source_cov = (method == Method::Wtls).then(|| source_cov.unwrap_or(&unit));
     let spread = (src.iter().map(|x| x.norm_squared()).sum::<f64>() / src.len() as f64).sqrt();
     let problem = Problem {
         source: &src,
         target: &tgt,
-        source_weight: source_weight.as_deref(),
-        target_weight: &target_weight,
+        source_cov,
+        target_cov: target_cov.unwrap_or(&unit),
         spread,
     };
 
     // Scalar weights for the closed-form start: the inverse mean variance.
     let scalar: Vec<f64> = (0..src.len())
         .map(|i| {
-            let mut var = match method {
-                Method::Ls => 3.0,
-                _ => target_cov.map_or(3.0, |c| c[i].trace()),
-            };
-            if method == Method::Wtls {
-                var += source_cov.map_or(3.0, |c| c[i].trace());
-            }
+            let var =
+                target_cov.map_or(3.0, |c| c[i].trace()) + source_cov.map_or(0.0, |c| c[i].trace());
             3.0 / var
         })
         .collect();
@@ -502,7 +490,7 @@ impl Centring<'_> {
             .map(|i| self.problem.source[i] - sol.true_source[i])
             .collect();
         let residual_target = (0..n)
-            .map(|i| self.problem.target[i] - (s * sol.true_source[i] + t_centred))
+            .map(|i| self.problem.target[i] - sol.true_target[i])
             .collect();
         Ok(Fit {
             transform: Transform {

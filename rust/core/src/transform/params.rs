@@ -26,6 +26,9 @@ pub(crate) trait Parametrisation<const P: usize>: Clone {
     /// `spread` (the size of the point set), angles in radians, scale and
     /// matrix terms as they are.
     fn step_size(&self, delta: &SVector<f64, P>, spread: f64) -> f64;
+    /// Remove the rounding that repeated updates leave (re-orthonormalise a
+    /// rotation); called once after the iteration.
+    fn tidy(&mut self) {}
 }
 
 #[derive(Clone, Debug)]
@@ -55,13 +58,17 @@ fn max_abs(delta: &[f64]) -> f64 {
     delta.iter().fold(0.0_f64, |m, d| m.max(d.abs()))
 }
 
-/// Left-perturb a rotation, `R <- exp([w]x) R`, kept orthonormal.
+/// Left-perturb a rotation, `R <- exp([w]x) R`. The product of two rotations
+/// drifts from orthonormality only by rounding; `tidy` removes it at the end.
 fn rotate(rotation: &Matrix3<f64>, w: Vector3<f64>) -> Matrix3<f64> {
-    orthonormalize(&(rotation_from_vector(&w) * rotation))
+    rotation_from_vector(&w) * rotation
 }
 
 impl Parametrisation<6> for Rigid {
     const TRANSLATION_INDEX: usize = 0;
+    fn tidy(&mut self) {
+        self.rotation = orthonormalize(&self.rotation);
+    }
     fn matrix(&self) -> Matrix3<f64> {
         self.rotation
     }
@@ -91,6 +98,9 @@ impl Parametrisation<6> for Rigid {
 
 impl Parametrisation<7> for Similarity {
     const TRANSLATION_INDEX: usize = 0;
+    fn tidy(&mut self) {
+        self.rotation = orthonormalize(&self.rotation);
+    }
     fn matrix(&self) -> Matrix3<f64> {
         self.scale * self.rotation
     }

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +54,9 @@ def wtls_similarity_numpy(src, tgt, cs, ct, tol=1e-12, max_iterations=100):
 
     xi, cost, uu = true_points(r, s, t)
     spread = np.sqrt((x**2).sum(1).mean())
-    for iteration in range(1, max_iterations + 1):
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
         m = s * r
         rx = xi @ r.T
         g = np.concatenate([np.broadcast_to(np.eye(3), (len(x), 3, 3)), -s * skew(rx), rx[..., None]], axis=2)
@@ -76,7 +79,7 @@ def wtls_similarity_numpy(src, tgt, cs, ct, tol=1e-12, max_iterations=100):
         size = max(np.abs(step[0:3]).max() / spread, np.abs(step[3:6]).max(), abs(step[6] / s))
         if size < tol:
             break
-    return s * r, ct_mean + t - s * r @ cs_mean, cost, iteration
+    return s * r, ct_mean + t - s * r @ cs_mean, cost, iterations
 
 
 def problem(n: int, seed: int = 1):
@@ -122,8 +125,8 @@ def main() -> None:
         m, t, cost, _ = wtls_similarity_numpy(src, tgt, cs, ct)
         assert np.allclose(m, fit.matrix, atol=1e-10) and np.allclose(t, fit.translation, atol=1e-6), n
         assert abs(cost - fit.cost) < 1e-8 * cost, (cost, fit.cost)
-        t_metronet = best_time(lambda: metronet.fit_transform(src, tgt, source_cov=cs, target_cov=ct), budget)
-        t_numpy = best_time(lambda: wtls_similarity_numpy(src, tgt, cs, ct), budget)
+        t_metronet = best_time(partial(metronet.fit_transform, src, tgt, source_cov=cs, target_cov=ct), budget)
+        t_numpy = best_time(partial(wtls_similarity_numpy, src, tgt, cs, ct), budget)
         rows.append({"points": n, "iterations": fit.iterations, "metronet_s": t_metronet, "numpy_s": t_numpy,
                      "speedup": t_numpy / t_metronet, "metronet_us_per_point": 1e6 * t_metronet / n})
     print("similarity WTLS, full 3x3 covariances on both sides; baseline: the same algorithm in numpy/scipy")

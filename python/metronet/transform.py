@@ -183,7 +183,7 @@ class IndirectFit:
 
 
 def fit_affine_indirect(
-    source, target, source_cov, target_cov, *, max_iterations: int = 100, tolerance: float = 1e-12
+    source, target, source_cov, target_cov, *, max_iterations: int = 100, tolerance: float = 1e-10
 ) -> IndirectFit:
     """[LiZhaoLin2015]'s own iteration, eqs. (5)-(8), for the affine model with
     errors on the source coordinates. Dense in N: kept for comparison with

@@ -36,7 +36,8 @@ pub struct IndirectFit {
 }
 
 /// Affine fit by [LiZhaoLin2015] eqs. (5)-(8) with full 3x3 weights per point
-/// (`source_cov`, `target_cov` in mm^2).
+/// (`source_cov`, `target_cov` in mm^2). Converged when no unknown (matrix
+/// term, translation or source error in mm) changes by `tolerance` or more.
 pub fn fit_affine_indirect(
     source: &[Vector3<f64>],
     target: &[Vector3<f64>],
@@ -105,8 +106,10 @@ pub fn fit_affine_indirect(
             .solve(&(&btp * l_tilde));
         xi += zeta.rows(0, 12);
         e_x += zeta.rows(12, 3 * n);
-        let size = zeta.rows(0, 12).amax();
-        if size < tolerance {
+        // The paper stops on the change of the parameters alone; from a
+        // least-squares start the first step moves mostly e_x, and the
+        // parameters follow only in the next, so the whole step is tested.
+        if zeta.amax() < tolerance {
             converged = true;
             break;
         }

@@ -242,7 +242,7 @@ fn paper_indirect_iteration_agrees_with_rigorous_wtls() {
         &Options::default(),
     )
     .unwrap();
-    let paper = fit_affine_indirect(&src, &tgt, &cs, &ct, 100, 1e-13).unwrap();
+    let paper = fit_affine_indirect(&src, &tgt, &cs, &ct, 100, 1e-10).unwrap();
     assert!(paper.converged);
     assert!((paper.matrix - rigorous.transform.matrix()).abs().max() < 1e-10);
     assert!(

@@ -96,33 +96,85 @@ class TransformFit:
             self._cache[name] = getattr(self._core, name)
         return self._cache[name]
 
-    #: "rigid", "similarity" or "affine"
-    model = property(lambda self: self._core.model)
-    #: "ls", "wls" or "wtls"
-    method = property(lambda self: self._core.method)
-    #: S of target = S @ source + T, (3, 3)
-    matrix = property(lambda self: self._get("matrix"))
-    #: T, (3,) mm
-    translation = property(lambda self: self._get("translation"))
-    #: s; 1 for rigid, cbrt(det S) for affine
-    scale = property(lambda self: self._core.scale)
-    #: R for rigid and similarity, else None
-    rotation = property(lambda self: self._get("rotation"))
-    #: parameter covariance (a posteriori, scaled by sigma0^2; a priori when dof = 0)
-    covariance = property(lambda self: self._get("covariance"))
-    parameter_names = property(lambda self: tuple(self._core.parameter_names))
-    #: a-posteriori standard deviation of unit weight; None when dof = 0
-    sigma0 = property(lambda self: self._core.sigma0)
-    dof = property(lambda self: self._core.dof)
-    #: weighted sum of squared residuals
-    cost = property(lambda self: self._core.cost)
-    #: measured minus adjusted, (N, 3); zero where the source is taken as exact
-    residual_source = property(lambda self: self._get("residual_source"))
-    residual_target = property(lambda self: self._get("residual_target"))
-    iterations = property(lambda self: self._core.iterations)
-    #: "converged", "no_further_decrease", "line_search_failed" or "max_iterations"
-    termination = property(lambda self: self._core.termination)
-    converged = property(lambda self: self._core.converged)
+    @property
+    def model(self) -> str:
+        """"rigid", "similarity" or "affine"."""
+        return self._core.model
+
+    @property
+    def method(self) -> str:
+        """"ls", "wls" or "wtls"."""
+        return self._core.method
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """S of target = S @ source + T, (3, 3)."""
+        return self._get("matrix")
+
+    @property
+    def translation(self) -> np.ndarray:
+        """T, (3,), mm."""
+        return self._get("translation")
+
+    @property
+    def scale(self) -> float:
+        """s; 1 for rigid, cbrt(det S) for affine."""
+        return self._core.scale
+
+    @property
+    def rotation(self) -> Optional[np.ndarray]:
+        """R for rigid and similarity, else None."""
+        return self._get("rotation")
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Parameter covariance in the order of `parameter_names`: a posteriori
+        (scaled by sigma0^2), a priori when dof = 0."""
+        return self._get("covariance")
+
+    @property
+    def sigma0(self) -> Optional[float]:
+        """A-posteriori standard deviation of unit weight; None when dof = 0."""
+        return self._core.sigma0
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom, 3N minus the number of parameters."""
+        return self._core.dof
+
+    @property
+    def cost(self) -> float:
+        """Weighted sum of squared residuals."""
+        return self._core.cost
+
+    @property
+    def residual_source(self) -> np.ndarray:
+        """Measured minus adjusted source points, (N, 3); zero where the source is exact (ls, wls)."""
+        return self._get("residual_source")
+
+    @property
+    def residual_target(self) -> np.ndarray:
+        """Measured minus adjusted target points, (N, 3)."""
+        return self._get("residual_target")
+
+    @property
+    def iterations(self) -> int:
+        """Gauss-Newton iterations."""
+        return self._core.iterations
+
+    @property
+    def termination(self) -> str:
+        """"converged", "no_further_decrease", "line_search_failed" or "max_iterations"."""
+        return self._core.termination
+
+    @property
+    def converged(self) -> bool:
+        """True for a usable termination."""
+        return self._core.converged
+
+    @property
+    def parameter_names(self) -> Tuple[str, ...]:
+        return tuple(self._core.parameter_names)
 
     @property
     def transformation(self) -> Transformation:

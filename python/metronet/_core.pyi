@@ -1,0 +1,73 @@
+# Type stubs for the Rust extension metronet._core (rust/python/src/lib.rs).
+from typing import Optional, Tuple
+
+import numpy as np
+import numpy.typing as npt
+
+F64 = npt.NDArray[np.float64]
+
+DEGENERACY_RATIO: float
+
+class TransformFit:
+    @property
+    def model(self) -> str: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def matrix(self) -> F64: ...
+    @property
+    def translation(self) -> F64: ...
+    @property
+    def scale(self) -> float: ...
+    @property
+    def rotation(self) -> Optional[F64]: ...
+    @property
+    def covariance(self) -> F64: ...
+    @property
+    def parameter_names(self) -> list[str]: ...
+    @property
+    def sigma0(self) -> Optional[float]: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def cost(self) -> float: ...
+    @property
+    def residual_source(self) -> F64: ...
+    @property
+    def residual_target(self) -> F64: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def termination(self) -> str: ...
+    @property
+    def converged(self) -> bool: ...
+
+def fit_transform(
+    source: F64,
+    target: F64,
+    source_cov: Optional[F64],
+    target_cov: Optional[F64],
+    model: str,
+    method: str,
+    max_iterations: int,
+    tolerance: float,
+) -> TransformFit: ...
+def apply_transform(
+    model: str,
+    matrix: F64,
+    translation: F64,
+    scale: float,
+    covariance: F64,
+    points_: F64,
+    points_cov: Optional[F64],
+) -> Tuple[F64, F64]: ...
+def fit_affine_indirect(
+    source: F64, target: F64, source_cov: F64, target_cov: F64, max_iterations: int, tolerance: float
+) -> dict: ...
+def helmert_forward(
+    translation: F64, rotation_rad: F64, ds_ppm: float, convention: str, exact: bool
+) -> Tuple[float, F64, F64]: ...
+def helmert_inverse(
+    scale: float, matrix: F64, translation: F64, convention: str, exact: bool
+) -> Tuple[F64, F64, float]: ...
+def error_kinds() -> list[str]: ...

@@ -70,17 +70,34 @@ impl Model {
     }
 }
 
+/// The member of `all` whose `name` is `value`, or the error that lists them.
+fn parse_option<T: Copy>(
+    all: &[T],
+    name: fn(&T) -> &'static str,
+    option: &'static str,
+    expected: &'static str,
+    value: &str,
+) -> Result<T> {
+    all.iter()
+        .copied()
+        .find(|m| name(m) == value)
+        .ok_or_else(|| Error::UnknownOption {
+            option,
+            value: value.to_string(),
+            expected,
+        })
+}
+
 impl FromStr for Model {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Model::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| Error::UnknownOption {
-                option: "model",
-                value: s.to_string(),
-                expected: "rigid, similarity, affine",
-            })
+        parse_option(
+            &Model::ALL,
+            Model::as_str,
+            "model",
+            "rigid, similarity, affine",
+            s,
+        )
     }
 }
 
@@ -105,14 +122,7 @@ impl Method {
 impl FromStr for Method {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| Error::UnknownOption {
-                option: "method",
-                value: s.to_string(),
-                expected: "ls, wls, wtls",
-            })
+        parse_option(&Method::ALL, Method::as_str, "method", "ls, wls, wtls", s)
     }
 }
 

@@ -1,0 +1,180 @@
+//! The network as the core sees it: instruments, stations, points,
+//! observations and scale bars, indexed by position (the adapters map ids).
+//! Units and senses: [`crate::conventions`] (mm, radians, hz counter-clockwise;
+//! a clockwise instrument is converted at the edge).
+
+use nalgebra::Vector3;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InstrumentKind {
+    LaserTracker,
+    TotalStation,
+    Generic,
+}
+
+/// An instrument's uncertainty model, already as one-sigma values (the
+/// adapters divide the specified U by the coverage factor k).
+#[derive(Clone, Debug)]
+pub struct Instrument {
+    pub kind: InstrumentKind,
+    /// `sigma_sd = distance_a_mm + distance_b_ppm 1e-6 sd`
+    pub distance_a_mm: f64,
+    pub distance_b_ppm: f64,
+    /// sigma of hz and of v
+    pub angle_rad: f64,
+    /// Isotropic point model for Cartesian readings:
+    /// `sigma = point_a_mm + point_b_ppm 1e-6 D` per axis.
+    pub point_a_mm: f64,
+    pub point_b_ppm: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Station {
+    pub instrument: usize,
+    /// The instrument's z axis is the local vertical: 4 unknowns
+    /// (position and azimuth) instead of 6.
+    pub levelled: bool,
+    /// One more unknown: the station's scale `s` of `X = s R x + t`.
+    pub free_scale: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Marker,
+    Temporary,
+    ScaleBar,
+    Control,
+}
+
+#[derive(Clone, Debug)]
+pub struct Point {
+    pub role: Role,
+    /// Approximate coordinates (or known ones for control).
+    pub approx: Option<Vector3<f64>>,
+    /// Control points: standard deviation of the known coordinates; 0 = fixed.
+    pub control_sigma_mm: Option<f64>,
+}
+
+/// One reading of a station to a point: the mean of `n` repeats.
+#[derive(Clone, Debug)]
+pub enum Reading {
+    /// Any subset of horizontal angle, zenith angle and slope distance.
+    Spherical {
+        hz_rad: Option<f64>,
+        v_rad: Option<f64>,
+        sd_mm: Option<f64>,
+        /// Sample standard deviations of the repeats (Type A), same order.
+        s_hz_rad: Option<f64>,
+        s_v_rad: Option<f64>,
+        s_sd_mm: Option<f64>,
+    },
+    /// A point in the instrument frame.
+    Cartesian {
+        xyz_mm: Vector3<f64>,
+        s_xyz_mm: Option<Vector3<f64>>,
+    },
+}
+
+#[derive(Clone, Debug)]
+pub struct Observation {
+    pub station: usize,
+    pub point: usize,
+    pub reading: Reading,
+    /// Number of repeats averaged.
+    pub n: u32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BarUse {
+    /// The calibrated length joins the adjustment.
+    Constraint,
+    /// The length is only compared with the adjusted points.
+    Check,
+}
+
+#[derive(Clone, Debug)]
+pub struct ScaleBar {
+    pub point_a: usize,
+    pub point_b: usize,
+    pub length_mm: f64,
+    pub sigma_mm: f64,
+    pub use_: BarUse,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Datum {
+    /// Origin at `first`, +X towards `last` in plan, +Z up (levelled stations).
+    Track { first: usize, last: usize },
+    /// The control points (fixed or weighted).
+    Control,
+    /// Inner constraints over all markers (minimum trace).
+    Free,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Weighting {
+    Instrument,
+    TypeA,
+    Combined,
+    Lagrange,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum EarthModel {
+    /// Every levelled station's z axis is the global +Z.
+    Flat,
+    /// A levelled station's z axis is the normal of a sphere of this radius
+    /// through the origin, centre (0, 0, -R); zenith angles of levelled
+    /// stations carry refraction `k d / (2R)`.
+    Sphere { radius_mm: f64, refraction_k: f64 },
+}
+
+impl EarthModel {
+    pub fn centre(&self) -> Option<Vector3<f64>> {
+        match self {
+            EarthModel::Flat => None,
+            EarthModel::Sphere { radius_mm, .. } => Some(Vector3::new(0.0, 0.0, -radius_mm)),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Settings {
+    pub datum: Datum,
+    pub weighting: Weighting,
+    pub earth: EarthModel,
+    pub max_iterations: usize,
+    /// Relative decrease of the cost, and largest step relative to the
+    /// network's size, below which the solver stops.
+    pub tolerance: f64,
+    pub confidence: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            datum: Datum::Free,
+            weighting: Weighting::Instrument,
+            earth: EarthModel::Sphere {
+                radius_mm: 6_371_000_000.0,
+                refraction_k: 0.13,
+            },
+            max_iterations: 50,
+            tolerance: 1e-10,
+            confidence: 0.95,
+        }
+    }
+}
+
+/// A network ready to adjust; the adapters build it and name its ids.
+#[derive(Clone, Debug, Default)]
+pub struct Network {
+    pub instruments: Vec<Instrument>,
+    pub stations: Vec<Station>,
+    pub points: Vec<Point>,
+    pub observations: Vec<Observation>,
+    pub scale_bars: Vec<ScaleBar>,
+    /// Names for messages: `station_names[i]`, `point_names[j]`.
+    pub station_names: Vec<String>,
+    pub point_names: Vec<String>,
+}

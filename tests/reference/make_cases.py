@@ -115,6 +115,11 @@ def failures() -> None:
     })
 
 
+def network(reference: Path) -> None:
+    src = reference / "datasets" / "synthetic_network_cases.json"
+    (HERE / "network" / "synthetic_network_cases.json").write_text(json.dumps(json.load(open(src)), indent=1) + "\n")
+
+
 def helmert(reference: Path) -> None:
     for name in ("iogp_gn7-2_helmert_examples.json", "proj_helmert_gie_cases.json"):
         data = json.load(open(reference / "datasets" / name))
@@ -127,3 +132,4 @@ if __name__ == "__main__":
     lizhaolin()
     failures()
     helmert(reference)
+    network(reference)

@@ -1,7 +1,13 @@
 //! Network adjustment of combined laser-tracker and total-station networks
 //! ([LiQuLi2020]), rigorous and sparse. Conventions: [`crate::conventions`].
 
+mod adjust;
+mod initial;
 pub mod model;
+mod selinv;
+pub mod simulate;
+mod sparse;
 pub mod types;
 
+pub use adjust::{adjust, Adjustment, BarResult, RowKind, RowResult, StationResult, Termination};
 pub use types::*;

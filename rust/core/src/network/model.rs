@@ -73,7 +73,11 @@ impl Pose {
         &self,
         earth: &EarthModel,
         point: &Vector3<f64>,
-    ) -> (Vector3<f64>, SMatrix<f64, 3, MAX_STATION_PARAMS>, Matrix3<f64>) {
+    ) -> (
+        Vector3<f64>,
+        SMatrix<f64, 3, MAX_STATION_PARAMS>,
+        Matrix3<f64>,
+    ) {
         let d = point - self.t;
         let mut js = SMatrix::<f64, 3, MAX_STATION_PARAMS>::zeros();
         let (x, rt, next) = if self.levelled {
@@ -95,7 +99,8 @@ impl Pose {
             let x = rt * d / self.s;
             js.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-rt / self.s));
             // x(w) = R^T exp(-[w]) d / s, so dx/dw = R^T [d]x / s.
-            js.fixed_view_mut::<3, 3>(0, 3).copy_from(&(rt * skew(&d) / self.s));
+            js.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&(rt * skew(&d) / self.s));
             (x, rt, 6)
         };
         if self.free_scale {
@@ -212,7 +217,10 @@ mod tests {
     fn station_and_point_jacobians_match_finite_differences() {
         let earths = [
             EarthModel::Flat,
-            EarthModel::Sphere { radius_mm: 6.371e9, refraction_k: 0.13 },
+            EarthModel::Sphere {
+                radius_mm: 6.371e9,
+                refraction_k: 0.13,
+            },
         ];
         let point = Vector3::new(1_560_000.0, -10_000.0, 800.0);
         for earth in &earths {
@@ -228,14 +236,21 @@ mod tests {
                     plus.update(&delta);
                     delta[k] = -h;
                     minus.update(&delta);
-                    let numeric = (plus.local(earth, &point).0 - minus.local(earth, &point).0) / (2.0 * h);
+                    let numeric =
+                        (plus.local(earth, &point).0 - minus.local(earth, &point).0) / (2.0 * h);
                     let err = (numeric - js.column(k)).norm() / js.column(k).norm().max(1e-12);
-                    assert!(err < 1e-6, "{earth:?} levelled={} param {k}: {err}", pose.levelled);
+                    assert!(
+                        err < 1e-6,
+                        "{earth:?} levelled={} param {k}: {err}",
+                        pose.levelled
+                    );
                 }
                 for k in 0..3 {
                     let mut e = Vector3::zeros();
                     e[k] = 1e-3;
-                    let numeric = (pose.local(earth, &(point + e)).0 - pose.local(earth, &(point - e)).0) / 2e-3;
+                    let numeric = (pose.local(earth, &(point + e)).0
+                        - pose.local(earth, &(point - e)).0)
+                        / 2e-3;
                     // Rounding of a central difference at 1e6 mm with a 1e-3 step: ~1e-7.
                     assert!((numeric - jp.column(k)).norm() < 1e-6 * jp.column(k).norm());
                 }
@@ -246,13 +261,23 @@ mod tests {
     #[test]
     fn component_gradients_match_finite_differences() {
         let x = Vector3::new(12_000.0, -5_000.0, 700.0);
-        for c in [Component::Hz, Component::V, Component::Sd, Component::X, Component::Y, Component::Z] {
+        for c in [
+            Component::Hz,
+            Component::V,
+            Component::Sd,
+            Component::X,
+            Component::Y,
+            Component::Z,
+        ] {
             let (_, g) = c.predict(&x);
             for k in 0..3 {
                 let mut e = Vector3::zeros();
                 e[k] = 1e-3;
                 let numeric = (c.predict(&(x + e)).0 - c.predict(&(x - e)).0) / 2e-3;
-                assert!((numeric - g[k]).abs() < 1e-9 * g.norm().max(1.0), "{c:?} {k}");
+                assert!(
+                    (numeric - g[k]).abs() < 1e-9 * g.norm().max(1.0),
+                    "{c:?} {k}"
+                );
             }
         }
     }
@@ -261,7 +286,10 @@ mod tests {
     fn vertical_points_away_from_the_centre() {
         // DATAMODEL: the local vertical of a levelled station at t is
         // (t - c)/|t - c| with c = (0, 0, -R).
-        let earth = EarthModel::Sphere { radius_mm: 6.371e9, refraction_k: 0.0 };
+        let earth = EarthModel::Sphere {
+            radius_mm: 6.371e9,
+            refraction_k: 0.0,
+        };
         let t = Vector3::new(3.0e6, -2.0e5, 1.0e3);
         let (v, _) = vertical(&t, &earth);
         let n = (t - earth.centre().unwrap()).normalize();

@@ -1,0 +1,1119 @@
+//! The adjustment: weights, datum, a sparse Levenberg-Marquardt solver
+//! ([LiQuLi2020] eqs. 15-20, with Marquardt's diagonal scaling) on the
+//! normal equations `N = J^T W J`, and the statistics of the result.
+//!
+//! The unknowns are the free coordinates of every point and the pose
+//! parameters of every station (`model.rs`). A datum is a set of coordinates
+//! held fixed (track, free) or the control points; the free datum is solved
+//! with a minimal set held fixed and then carried to the inner constraints
+//! over the markers by an S-transformation, points and covariances alike.
+
+use super::initial::{self, local_point};
+use super::model::{Component, Pose, MAX_STATION_PARAMS};
+use super::selinv::SelectedInverse;
+use super::sparse::SparseSpd;
+use super::types::*;
+use crate::conventions::rot_z;
+use crate::{Error, InputProblem, Result};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+const NONE: usize = usize::MAX;
+/// Most unknowns in one block: a station and a point.
+const MAX_BLOCK: usize = MAX_STATION_PARAMS + 3;
+
+/// What a scalar observation row measures.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RowKind {
+    /// A component of observation `obs`.
+    Reading { obs: usize, component: Component },
+    /// The length of scale bar `bar` (constraint bars only).
+    Bar { bar: usize },
+    /// Coordinate `axis` of weighted control point `point`.
+    Control { point: usize, axis: usize },
+}
+
+#[derive(Clone, Debug)]
+struct Row {
+    kind: RowKind,
+    /// Measured value (zenith angles corrected for refraction).
+    value: f64,
+    sigma: f64,
+}
+
+/// The result of one scalar observation.
+#[derive(Clone, Debug)]
+pub struct RowResult {
+    pub kind: RowKind,
+    /// Measured minus adjusted (radians for angles, mm for lengths).
+    pub residual: f64,
+    pub sigma: f64,
+    /// Redundancy number r = 1 - (J Q J^T)_ii / sigma_i^2.
+    pub redundancy: f64,
+    /// Normalised residual (Baarda's w), a priori: v / (sigma sqrt(r)).
+    pub w: Option<f64>,
+}
+
+#[derive(Clone, Debug)]
+pub struct StationResult {
+    pub t: Vector3<f64>,
+    pub rotation: Matrix3<f64>,
+    pub scale: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct BarResult {
+    pub adjusted_mm: f64,
+    /// Adjusted minus calibrated.
+    pub error_mm: f64,
+    /// Standard deviation of the adjusted length.
+    pub sigma_mm: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Termination {
+    /// The step or the relative decrease of the cost fell below the tolerance.
+    Converged,
+    MaxIterations,
+}
+
+#[derive(Clone, Debug)]
+pub struct Adjustment {
+    pub points: Vec<Vector3<f64>>,
+    /// A-posteriori 3x3 covariance of every point (sigma0^2 Q).
+    pub point_covariance: Vec<Matrix3<f64>>,
+    /// A-posteriori 3x3 covariance of every station's position (before an
+    /// S-transformation to the free datum, which moves only the points').
+    pub station_position_covariance: Vec<Matrix3<f64>>,
+    pub stations: Vec<StationResult>,
+    pub rows: Vec<RowResult>,
+    pub bars: Vec<BarResult>,
+    pub sigma0: f64,
+    pub dof: usize,
+    /// Weighted sum of squared residuals (the chi-square statistic, a priori sigma0 = 1).
+    pub cost: f64,
+    pub chi2_lower: f64,
+    pub chi2_upper: f64,
+    pub global_test_passed: bool,
+    pub iterations: usize,
+    pub termination: Termination,
+    pub cost_history: Vec<f64>,
+    /// Number of unknowns and of non-zeros in the normal matrix.
+    pub unknowns: usize,
+    pub normal_nonzeros: usize,
+}
+
+/// Validate, weight and correct the readings into scalar rows.
+fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
+    let mut out = Vec::new();
+    let mut problems = Vec::new();
+    let lagrange = (settings.weighting == Weighting::Lagrange).then(|| lagrange_weights(net));
+    for (i, o) in net.observations.iter().enumerate() {
+        let inst = &net.instruments[net.stations[o.station].instrument];
+        let n = f64::from(o.n.max(1)).sqrt();
+        let full = local_point(&o.reading);
+        let mut push = |component: Component,
+                        value: f64,
+                        instrument: f64,
+                        type_a: Option<f64>,
+                        unit: f64| {
+            let sigma = match settings.weighting {
+                Weighting::Instrument => Some(instrument),
+                Weighting::TypeA => type_a.map(|s| s / n),
+                Weighting::Combined => Some(type_a.map_or(instrument, |s| instrument.hypot(s / n))),
+                // [LiQuLi2020] eq. (12): the weight multiplies the residual, in mm.
+                Weighting::Lagrange => lagrange.as_ref().and_then(|w| w[i]).map(|w| unit / w),
+            };
+            match sigma {
+                Some(s) if s > 0.0 && s.is_finite() => out.push(Row {
+                    kind: RowKind::Reading { obs: i, component },
+                    value,
+                    sigma: s,
+                }),
+                _ => problems.push(InputProblem {
+                    field: "observations".into(),
+                    index: i,
+                    reason: format!(
+                        "no usable standard deviation for {} under {:?} weighting (the s_* column of the \
+                         repeats, or a positive instrument uncertainty)",
+                        component.as_str(),
+                        settings.weighting
+                    ),
+                }),
+            }
+        };
+        match &o.reading {
+            Reading::Spherical {
+                hz_rad,
+                v_rad,
+                sd_mm,
+                s_hz_rad,
+                s_v_rad,
+                s_sd_mm,
+            } => {
+                let sd_for_units = sd_mm.or_else(|| full.map(|x| x.norm())).unwrap_or(1.0);
+                let sin_v = v_rad.map_or(1.0, |v| v.sin().abs().max(1e-3));
+                if let Some(hz) = hz_rad {
+                    push(
+                        Component::Hz,
+                        *hz,
+                        inst.angle_rad,
+                        *s_hz_rad,
+                        1.0 / (sd_for_units * sin_v),
+                    );
+                }
+                if let Some(v) = v_rad {
+                    let mut v = *v;
+                    if let (
+                        EarthModel::Sphere {
+                            radius_mm,
+                            refraction_k,
+                        },
+                        true,
+                        Some(sd),
+                    ) = (settings.earth, net.stations[o.station].levelled, sd_mm)
+                    {
+                        // DATAMODEL: v_observed = v_geometric - k d / (2R), d = sd sin v.
+                        v += refraction_k * sd * v.sin() / (2.0 * radius_mm);
+                    }
+                    push(
+                        Component::V,
+                        v,
+                        inst.angle_rad,
+                        *s_v_rad,
+                        1.0 / sd_for_units,
+                    );
+                }
+                if let Some(sd) = sd_mm {
+                    push(
+                        Component::Sd,
+                        *sd,
+                        inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * sd,
+                        *s_sd_mm,
+                        1.0,
+                    );
+                }
+            }
+            Reading::Cartesian { xyz_mm, s_xyz_mm } => {
+                let sigma = inst.point_a_mm + inst.point_b_ppm * 1e-6 * xyz_mm.norm();
+                for (k, c) in [Component::X, Component::Y, Component::Z]
+                    .into_iter()
+                    .enumerate()
+                {
+                    push(c, xyz_mm[k], sigma, s_xyz_mm.map(|s| s[k]), 1.0);
+                }
+            }
+        }
+    }
+    for (b, bar) in net.scale_bars.iter().enumerate() {
+        if bar.use_ == BarUse::Constraint {
+            out.push(Row {
+                kind: RowKind::Bar { bar: b },
+                value: bar.length_mm,
+                sigma: bar.sigma_mm,
+            });
+        }
+    }
+    if settings.datum == Datum::Control {
+        for (p, point) in net.points.iter().enumerate() {
+            if let (Some(s), Some(xyz)) = (point.control_sigma_mm, point.approx) {
+                if s > 0.0 {
+                    for axis in 0..3 {
+                        out.push(Row {
+                            kind: RowKind::Control { point: p, axis },
+                            value: xyz[axis],
+                            sigma: s,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    if problems.is_empty() {
+        Ok(out)
+    } else {
+        Err(Error::InvalidInput { problems })
+    }
+}
+
+/// [LiQuLi2020] eqs. (7)-(11): for every point, the stations that see it get
+/// weights proportional to 1 / (u_x^2 + u_y^2 + u_z^2) of their Type A
+/// uncertainties of the mean, normalised to sum 1 (the closed form of the
+/// Lagrange minimisation). `None` where a reading has no Type A figures.
+fn lagrange_weights(net: &Network) -> Vec<Option<f64>> {
+    let u2: Vec<Option<f64>> = net
+        .observations
+        .iter()
+        .map(|o| {
+            let n = f64::from(o.n.max(1));
+            match &o.reading {
+                Reading::Cartesian { s_xyz_mm, .. } => s_xyz_mm.map(|s| s.norm_squared() / n),
+                Reading::Spherical {
+                    v_rad,
+                    sd_mm,
+                    s_hz_rad,
+                    s_v_rad,
+                    s_sd_mm,
+                    ..
+                } => {
+                    let (sd, v) = (
+                        sd_mm.unwrap_or(0.0),
+                        v_rad.unwrap_or(std::f64::consts::FRAC_PI_2),
+                    );
+                    Some(
+                        (s_sd_mm.unwrap_or(0.0).powi(2)
+                            + sd * sd
+                                * (s_v_rad.unwrap_or(0.0).powi(2)
+                                    + (v.sin() * s_hz_rad.unwrap_or(0.0)).powi(2)))
+                            / n,
+                    )
+                    .filter(|u| *u > 0.0)
+                }
+            }
+        })
+        .collect();
+    let mut total = vec![0.0; net.points.len()];
+    for (o, u) in net.observations.iter().zip(&u2) {
+        if let Some(u) = u {
+            total[o.point] += 1.0 / u;
+        }
+    }
+    net.observations
+        .iter()
+        .zip(&u2)
+        .map(|(o, u)| u.map(|u| (1.0 / u) / total[o.point]))
+        .collect()
+}
+
+/// Where each unknown lives.
+struct Layout {
+    point: Vec<[usize; 3]>,
+    station: Vec<usize>,
+    n: usize,
+}
+
+impl Layout {
+    fn new(fixed: &[[bool; 3]], poses: &[Pose]) -> Layout {
+        let mut n = 0;
+        let mut next = |free: bool| {
+            if free {
+                n += 1;
+                n - 1
+            } else {
+                NONE
+            }
+        };
+        let point = fixed
+            .iter()
+            .map(|f| [next(!f[0]), next(!f[1]), next(!f[2])])
+            .collect();
+        let mut station = Vec::with_capacity(poses.len());
+        for p in poses {
+            station.push(n);
+            n += p.param_count();
+        }
+        Layout { point, station, n }
+    }
+
+    fn describe(&self, net: &Network, poses: &[Pose], i: usize) -> String {
+        for (p, idx) in self.point.iter().enumerate() {
+            if let Some(axis) = idx.iter().position(|j| *j == i) {
+                return format!(
+                    "the {} coordinate of point {}",
+                    ["x", "y", "z"][axis],
+                    net.point_names[p]
+                );
+            }
+        }
+        for (s, start) in self.station.iter().enumerate() {
+            let k = i.wrapping_sub(*start);
+            if k < poses[s].param_count() {
+                let what = match (k, poses[s].levelled) {
+                    (0..=2, _) => format!("the {} position", ["x", "y", "z"][k]),
+                    (3, true) => "the azimuth".to_string(),
+                    (3..=5, false) => format!("the rotation about {}", ["x", "y", "z"][k - 3]),
+                    _ => "the scale".to_string(),
+                };
+                return format!("{what} of station {}", net.station_names[s]);
+            }
+        }
+        format!("unknown {i}")
+    }
+}
+
+/// One linearised block: the rows of one observation (or bar, or control
+/// point) and the unknowns they touch.
+struct Block {
+    idx: [usize; MAX_BLOCK],
+    k: usize,
+    rows: std::ops::Range<usize>,
+}
+
+/// The network being solved.
+struct Solver<'a> {
+    net: &'a Network,
+    earth: EarthModel,
+    rows: Vec<Row>,
+    layout: Layout,
+    blocks: Vec<Block>,
+    /// Per block, the value positions of its (a <= b) unknown pairs.
+    positions: Vec<Vec<usize>>,
+    normal: SparseSpd,
+    diag: Vec<usize>,
+}
+
+#[derive(Clone)]
+struct State {
+    points: Vec<Vector3<f64>>,
+    poses: Vec<Pose>,
+}
+
+/// Residuals and Jacobian rows of every block at a state.
+struct Linearised {
+    residual: Vec<f64>,
+    /// Row-major, MAX_BLOCK entries per row, in the block's unknown order.
+    jacobian: Vec<[f64; MAX_BLOCK]>,
+}
+
+impl<'a> Solver<'a> {
+    fn new(
+        net: &'a Network,
+        earth: EarthModel,
+        rows: Vec<Row>,
+        layout: Layout,
+        poses: &[Pose],
+    ) -> Solver<'a> {
+        let mut blocks = Vec::new();
+        let mut r = 0;
+        while r < rows.len() {
+            let start = r;
+            let mut idx = [NONE; MAX_BLOCK];
+            let k;
+            match rows[r].kind {
+                RowKind::Reading { obs, .. } => {
+                    while r < rows.len()
+                        && matches!(rows[r].kind, RowKind::Reading { obs: o, .. } if o == obs)
+                    {
+                        r += 1;
+                    }
+                    let o = &net.observations[obs];
+                    let np = poses[o.station].param_count();
+                    for (j, slot) in idx.iter_mut().take(np).enumerate() {
+                        *slot = layout.station[o.station] + j;
+                    }
+                    idx[np..np + 3].copy_from_slice(&layout.point[o.point]);
+                    k = np + 3;
+                }
+                RowKind::Bar { bar } => {
+                    r += 1;
+                    let b = &net.scale_bars[bar];
+                    idx[0..3].copy_from_slice(&layout.point[b.point_a]);
+                    idx[3..6].copy_from_slice(&layout.point[b.point_b]);
+                    k = 6;
+                }
+                RowKind::Control { point, .. } => {
+                    while r < rows.len()
+                        && matches!(rows[r].kind, RowKind::Control { point: p, .. } if p == point)
+                    {
+                        r += 1;
+                    }
+                    idx[0..3].copy_from_slice(&layout.point[point]);
+                    k = 3;
+                }
+            }
+            blocks.push(Block {
+                idx,
+                k,
+                rows: start..r,
+            });
+        }
+        let pairs = blocks.iter().flat_map(|b| {
+            let idx = b.idx;
+            (0..b.k).flat_map(move |a| (a..b.k).map(move |c| (idx[a], idx[c])))
+        });
+        let normal = SparseSpd::new(layout.n, pairs.filter(|(a, c)| *a != NONE && *c != NONE));
+        let positions = blocks
+            .iter()
+            .map(|b| {
+                let mut pos = Vec::with_capacity(b.k * (b.k + 1) / 2);
+                for a in 0..b.k {
+                    for c in a..b.k {
+                        pos.push(if b.idx[a] == NONE || b.idx[c] == NONE {
+                            NONE
+                        } else {
+                            normal.position(b.idx[a], b.idx[c])
+                        });
+                    }
+                }
+                pos
+            })
+            .collect();
+        let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
+        Solver {
+            net,
+            earth,
+            rows,
+            layout,
+            blocks,
+            positions,
+            normal,
+            diag,
+        }
+    }
+
+    fn linearise(&self, s: &State) -> Linearised {
+        let mut residual = vec![0.0; self.rows.len()];
+        let mut jacobian = vec![[0.0; MAX_BLOCK]; self.rows.len()];
+        for b in &self.blocks {
+            match self.rows[b.rows.start].kind {
+                RowKind::Reading { obs, .. } => {
+                    let o = &self.net.observations[obs];
+                    let pose = &s.poses[o.station];
+                    let np = pose.param_count();
+                    let (x, js, jp) = pose.local(&self.earth, &s.points[o.point]);
+                    for r in b.rows.clone() {
+                        let RowKind::Reading { component, .. } = self.rows[r].kind else {
+                            unreachable!()
+                        };
+                        let (value, g) = component.predict(&x);
+                        residual[r] = component.residual(self.rows[r].value, value);
+                        let gs = g * js;
+                        let gp = g * jp;
+                        jacobian[r][..np].copy_from_slice(&gs.as_slice()[..np]);
+                        jacobian[r][np..np + 3].copy_from_slice(gp.as_slice());
+                    }
+                }
+                RowKind::Bar { bar } => {
+                    let bar = &self.net.scale_bars[bar];
+                    let d = s.points[bar.point_b] - s.points[bar.point_a];
+                    let len = d.norm();
+                    let u = d / len;
+                    let r = b.rows.start;
+                    residual[r] = self.rows[r].value - len;
+                    jacobian[r][0..3].copy_from_slice((-u).as_slice());
+                    jacobian[r][3..6].copy_from_slice(u.as_slice());
+                }
+                RowKind::Control { point, .. } => {
+                    for r in b.rows.clone() {
+                        let RowKind::Control { axis, .. } = self.rows[r].kind else {
+                            unreachable!()
+                        };
+                        residual[r] = self.rows[r].value - s.points[point][axis];
+                        jacobian[r][axis] = 1.0;
+                    }
+                }
+            }
+        }
+        Linearised { residual, jacobian }
+    }
+
+    fn cost(&self, lin: &Linearised) -> f64 {
+        lin.residual
+            .iter()
+            .zip(&self.rows)
+            .map(|(r, row)| (r / row.sigma).powi(2))
+            .sum()
+    }
+
+    /// `N = J^T W J` into pattern-ordered values, and `g = J^T W r`.
+    fn normal_equations(&self, lin: &Linearised) -> (Vec<f64>, Vec<f64>) {
+        let mut values = vec![0.0; self.normal.nnz()];
+        let mut g = vec![0.0; self.layout.n];
+        for (b, pos) in self.blocks.iter().zip(&self.positions) {
+            for r in b.rows.clone() {
+                let w = 1.0 / (self.rows[r].sigma * self.rows[r].sigma);
+                let j = &lin.jacobian[r];
+                let mut p = 0;
+                for a in 0..b.k {
+                    if b.idx[a] != NONE {
+                        g[b.idx[a]] += j[a] * w * lin.residual[r];
+                    }
+                    for c in a..b.k {
+                        if pos[p] != NONE {
+                            values[pos[p]] += j[a] * w * j[c];
+                        }
+                        p += 1;
+                    }
+                }
+            }
+        }
+        (values, g)
+    }
+
+    fn step(&self, s: &State, delta: &[f64]) -> State {
+        let mut next = s.clone();
+        for (p, idx) in self.layout.point.iter().enumerate() {
+            for axis in 0..3 {
+                if idx[axis] != NONE {
+                    next.points[p][axis] += delta[idx[axis]];
+                }
+            }
+        }
+        for (st, start) in self.layout.station.iter().enumerate() {
+            let np = next.poses[st].param_count();
+            next.poses[st].update(&delta[*start..start + np]);
+        }
+        next
+    }
+
+    /// Factorise the undamped normal matrix and name every unknown whose
+    /// pivot vanishes: the motions the data leave free.
+    fn check_defect(&mut self, values: &[f64], s: &State) -> Result<()> {
+        self.normal.factorize(values);
+        let pivots = self.normal.pivots();
+        let free: Vec<String> = (0..self.layout.n)
+            // A vanishing (or negative, or NaN) pivot: nothing determines it.
+            .filter(|i| {
+                pivots[*i].partial_cmp(&(1e-10 * values[self.diag[*i]]))
+                    != Some(std::cmp::Ordering::Greater)
+            })
+            .map(|i| self.layout.describe(self.net, &s.poses, i))
+            .collect();
+        if free.is_empty() {
+            Ok(())
+        } else {
+            Err(Error::DatumDefect { free_motions: free })
+        }
+    }
+}
+
+fn rotate_network(state: &mut State, origin: &Vector3<f64>, angle: f64, earth: &EarthModel) {
+    // X' = Rz(angle) (X - origin): points and station poses alike.
+    let r = rot_z(angle);
+    for p in &mut state.points {
+        *p = r * (*p - origin);
+    }
+    for pose in &mut state.poses {
+        let rot = pose.rotation(earth);
+        pose.t = r * (pose.t - origin);
+        if pose.levelled {
+            pose.kappa += angle;
+        } else {
+            pose.r = r * rot;
+        }
+    }
+}
+
+/// The markers (or every point, if none is a marker).
+fn datum_points(net: &Network) -> Vec<usize> {
+    let markers: Vec<usize> = (0..net.points.len())
+        .filter(|p| net.points[*p].role == Role::Marker)
+        .collect();
+    if markers.is_empty() {
+        (0..net.points.len()).collect()
+    } else {
+        markers
+    }
+}
+
+/// A minimal set of coordinates to hold for the free datum: the first datum
+/// point (3), then components of the farthest one (2, or 1 when the stations
+/// are levelled), then one of a third point off their line (not levelled).
+fn minimal_fixing(
+    net: &Network,
+    points: &[Vector3<f64>],
+    levelled: bool,
+    scale_free: bool,
+) -> Vec<[bool; 3]> {
+    let mut fixed = vec![[false; 3]; points.len()];
+    let candidates = datum_points(net);
+    let a = candidates[0];
+    fixed[a] = [true; 3];
+    let far = *candidates
+        .iter()
+        .max_by(|i, j| {
+            (points[**i] - points[a])
+                .norm()
+                .total_cmp(&(points[**j] - points[a]).norm())
+        })
+        .unwrap();
+    let u = (points[far] - points[a]).normalize();
+    if levelled {
+        // Rotation about the vertical: the horizontal component across the line.
+        fixed[far][if u.x.abs() > u.y.abs() { 1 } else { 0 }] = true;
+    } else {
+        let dominant = u.iamax();
+        for (axis, f) in fixed[far].iter_mut().enumerate() {
+            *f = axis != dominant;
+        }
+        // Rotation about the line a-far: the point that it moves most, along
+        // the axis it moves it most.
+        let (c, d) = candidates
+            .iter()
+            .map(|c| (*c, u.cross(&(points[*c] - points[a]))))
+            .max_by(|x, y| x.1.norm().total_cmp(&y.1.norm()))
+            .unwrap();
+        fixed[c][d.iamax()] = true;
+    }
+    if scale_free {
+        fixed[far] = [true; 3];
+    }
+    fixed
+}
+
+/// Adjust the network.
+pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
+    let earth = settings.earth;
+    let rows = rows(net, settings)?;
+    let start = initial::chain(net, &earth)?;
+    let mut state = State {
+        points: start.points,
+        poses: start.poses,
+    };
+    let any_levelled = net.stations.iter().any(|s| s.levelled);
+    let scale_free = net.stations.iter().all(|s| s.free_scale)
+        && !net.scale_bars.iter().any(|b| b.use_ == BarUse::Constraint);
+    let mut fixed = vec![[false; 3]; net.points.len()];
+    match &settings.datum {
+        Datum::Track { first, last } => {
+            if !any_levelled {
+                return Err(Error::DatumDefect {
+                    free_motions: vec![
+                        "the rotations about x and y: the track datum needs at least one levelled \
+                                        station to say which way is up"
+                            .into(),
+                    ],
+                });
+            }
+            let origin = state.points[*first];
+            let d = state.points[*last] - origin;
+            rotate_network(&mut state, &origin, -d.y.atan2(d.x), &earth);
+            state.points[*first] = Vector3::zeros();
+            state.points[*last].y = 0.0;
+            fixed[*first] = [true; 3];
+            fixed[*last][1] = true;
+        }
+        Datum::Control => {
+            let control: Vec<usize> = (0..net.points.len())
+                .filter(|p| {
+                    net.points[*p].control_sigma_mm.is_some() && net.points[*p].approx.is_some()
+                })
+                .collect();
+            let needed = if any_levelled { 2 } else { 3 };
+            if control.len() < needed {
+                return Err(Error::DatumDefect {
+                    free_motions: vec![format!(
+                        "the position and orientation of the network: the control datum needs at least {needed} \
+                         control points with coordinates, {} given",
+                        control.len()
+                    )],
+                });
+            }
+            move_to_control(&mut state, net, &control, any_levelled, &earth)?;
+            for p in control {
+                if net.points[p].control_sigma_mm == Some(0.0) {
+                    fixed[p] = [true; 3];
+                    state.points[p] = net.points[p].approx.unwrap();
+                }
+            }
+        }
+        Datum::Free => fixed = minimal_fixing(net, &state.points, any_levelled, scale_free),
+    }
+    let approx = state.points.clone();
+    let layout = Layout::new(&fixed, &state.poses);
+    let mut solver = Solver::new(net, earth, rows, layout, &state.poses);
+    let n = solver.layout.n;
+    let nrows = solver.rows.len();
+    if nrows <= n {
+        return Err(Error::DatumDefect {
+            free_motions: vec![format!(
+                "the network as a whole: {nrows} observations for {n} unknowns"
+            )],
+        });
+    }
+
+    // Levenberg-Marquardt with Marquardt's scaling and Nielsen's update of mu.
+    let mut lin = solver.linearise(&state);
+    let mut cost = solver.cost(&lin);
+    let (mut values, mut g) = solver.normal_equations(&lin);
+    solver.check_defect(&values, &state)?;
+    let mut mu = 1e-8;
+    let mut nu = 2.0;
+    let mut history = vec![cost];
+    let mut iterations = 0;
+    let mut termination = Termination::MaxIterations;
+    let extent = state
+        .points
+        .iter()
+        .map(|p| (p - state.points[0]).norm())
+        .fold(1.0, f64::max);
+    while iterations < settings.max_iterations {
+        iterations += 1;
+        let mut damped = values.clone();
+        for &d in &solver.diag {
+            damped[d] += mu * values[d].max(f64::MIN_POSITIVE);
+        }
+        solver.normal.factorize(&damped);
+        let mut delta = g.clone();
+        solver.normal.solve(&mut delta);
+        let trial = solver.step(&state, &delta);
+        let trial_lin = solver.linearise(&trial);
+        let trial_cost = solver.cost(&trial_lin);
+        let predicted: f64 = delta
+            .iter()
+            .zip(&g)
+            .enumerate()
+            .map(|(i, (d, gi))| d * (gi + mu * values[solver.diag[i]] * d))
+            .sum();
+        let rho = (cost - trial_cost) / predicted.max(f64::MIN_POSITIVE);
+        let step_size = delta.iter().fold(0.0_f64, |m, d| m.max(d.abs())) / extent;
+        if rho > 0.0 && trial_cost <= cost {
+            let decrease = (cost - trial_cost) / cost.max(f64::MIN_POSITIVE);
+            state = trial;
+            lin = trial_lin;
+            cost = trial_cost;
+            history.push(cost);
+            (values, g) = solver.normal_equations(&lin);
+            mu *= (1.0 / 3.0_f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+            nu = 2.0;
+            if step_size < settings.tolerance || decrease < settings.tolerance * 1e-3 {
+                termination = Termination::Converged;
+                break;
+            }
+        } else {
+            if step_size < settings.tolerance {
+                termination = Termination::Converged;
+                break;
+            }
+            mu *= nu;
+            nu *= 2.0;
+        }
+    }
+
+    // Covariance: the undamped normal matrix at the solution.
+    solver.check_defect(&values, &state)?;
+    let z = SelectedInverse::new(&solver.normal.factor());
+    let dof = nrows - n;
+    let sigma0 = (cost / dof as f64).sqrt();
+    let variance = sigma0 * sigma0;
+    let cofactor = |a: usize, b: usize| -> f64 {
+        if a == NONE || b == NONE {
+            0.0
+        } else {
+            z.get(a, b).expect("block on the pattern")
+        }
+    };
+    let mut point_cofactor: Vec<Matrix3<f64>> = solver
+        .layout
+        .point
+        .iter()
+        .map(|idx| Matrix3::from_fn(|r, c| cofactor(idx[r], idx[c])))
+        .collect();
+
+    let station_cofactor: Vec<Matrix3<f64>> = solver
+        .layout
+        .station
+        .iter()
+        .map(|s| Matrix3::from_fn(|r, c| cofactor(s + r, s + c)))
+        .collect();
+
+    // Redundancy numbers and normalised residuals from the same blocks.
+    let mut results = Vec::with_capacity(nrows);
+    for b in &solver.blocks {
+        for r in b.rows.clone() {
+            let j = &lin.jacobian[r];
+            let mut q = 0.0;
+            for a in 0..b.k {
+                for c in 0..b.k {
+                    q += j[a] * cofactor(b.idx[a], b.idx[c]) * j[c];
+                }
+            }
+            let sigma = solver.rows[r].sigma;
+            let redundancy = 1.0 - q / (sigma * sigma);
+            let residual = lin.residual[r];
+            results.push(RowResult {
+                kind: solver.rows[r].kind,
+                residual,
+                sigma,
+                redundancy,
+                w: (redundancy > 1e-9).then(|| residual / (sigma * redundancy.sqrt())),
+            });
+        }
+    }
+
+    // Scale bars: both endpoints' covariance, cross term by solves.
+    let mut bar_cofactor = Vec::with_capacity(net.scale_bars.len());
+    for bar in &net.scale_bars {
+        bar_cofactor.push(cross_cofactor(&mut solver, bar.point_a, bar.point_b));
+    }
+
+    if settings.datum == Datum::Free {
+        s_transform(
+            &mut solver,
+            net,
+            &mut state,
+            &approx,
+            &mut point_cofactor,
+            &mut bar_cofactor,
+            any_levelled,
+            scale_free,
+        );
+    }
+
+    let bars = net
+        .scale_bars
+        .iter()
+        .zip(&bar_cofactor)
+        .map(|(bar, cross)| {
+            let d = state.points[bar.point_b] - state.points[bar.point_a];
+            let u = d.normalize();
+            let q = point_cofactor[bar.point_a] + point_cofactor[bar.point_b]
+                - cross
+                - cross.transpose();
+            BarResult {
+                adjusted_mm: d.norm(),
+                error_mm: d.norm() - bar.length_mm,
+                sigma_mm: (variance * u.dot(&(q * u))).max(0.0).sqrt(),
+            }
+        })
+        .collect();
+    let chi2 = ChiSquared::new(dof as f64).expect("dof > 0");
+    let alpha = 1.0 - settings.confidence;
+    let (lower, upper) = (
+        chi2.inverse_cdf(alpha / 2.0),
+        chi2.inverse_cdf(1.0 - alpha / 2.0),
+    );
+    Ok(Adjustment {
+        stations: state
+            .poses
+            .iter()
+            .map(|p| StationResult {
+                t: p.t,
+                rotation: p.rotation(&earth),
+                scale: p.s,
+            })
+            .collect(),
+        points: state.points,
+        point_covariance: point_cofactor.iter().map(|q| q * variance).collect(),
+        station_position_covariance: station_cofactor.iter().map(|q| q * variance).collect(),
+        rows: results,
+        bars,
+        sigma0,
+        dof,
+        cost,
+        chi2_lower: lower,
+        chi2_upper: upper,
+        global_test_passed: (lower..=upper).contains(&cost),
+        iterations,
+        termination,
+        cost_history: history,
+        unknowns: n,
+        normal_nonzeros: solver.normal.nnz(),
+    })
+}
+
+/// The 3x3 cofactor block between two points, from three solves (the block
+/// need not lie on the factor's pattern).
+fn cross_cofactor(solver: &mut Solver<'_>, a: usize, b: usize) -> Matrix3<f64> {
+    let mut out = Matrix3::zeros();
+    let (ia, ib) = (solver.layout.point[a], solver.layout.point[b]);
+    for c in 0..3 {
+        if ib[c] == NONE {
+            continue;
+        }
+        let mut e = vec![0.0; solver.layout.n];
+        e[ib[c]] = 1.0;
+        solver.normal.solve(&mut e);
+        for r in 0..3 {
+            if ia[r] != NONE {
+                out[(r, c)] = e[ia[r]];
+            }
+        }
+    }
+    out
+}
+
+/// Carry the initial chain into the frame of the control points: a
+/// rotation about the vertical and a translation with levelled stations,
+/// a rigid fit otherwise.
+fn move_to_control(
+    state: &mut State,
+    net: &Network,
+    control: &[usize],
+    levelled: bool,
+    earth: &EarthModel,
+) -> Result<()> {
+    let local: Vec<_> = control.iter().map(|p| state.points[*p]).collect();
+    let known: Vec<_> = control
+        .iter()
+        .map(|p| net.points[*p].approx.unwrap())
+        .collect();
+    let (r, t) = if levelled {
+        let fit = crate::transform::fit(
+            &local,
+            &known,
+            None,
+            None,
+            crate::transform::Model::Rigid,
+            crate::transform::Method::Ls,
+            &Default::default(),
+        );
+        // A rigid fit with levelled stations only turns about z; take its azimuth.
+        let rot = match fit {
+            Ok(f) => f.transform.rotation().unwrap(),
+            Err(_) => Matrix3::identity(),
+        };
+        let angle = rot[(1, 0)].atan2(rot[(0, 0)]);
+        let rz = rot_z(angle);
+        let mean_l = local.iter().sum::<Vector3<f64>>() / local.len() as f64;
+        let mean_k = known.iter().sum::<Vector3<f64>>() / known.len() as f64;
+        (rz, mean_k - rz * mean_l)
+    } else {
+        let f = crate::transform::fit(
+            &local,
+            &known,
+            None,
+            None,
+            crate::transform::Model::Rigid,
+            crate::transform::Method::Ls,
+            &Default::default(),
+        )?;
+        (f.transform.rotation().unwrap(), f.transform.translation())
+    };
+    for p in &mut state.points {
+        *p = r * *p + t;
+    }
+    for pose in &mut state.poses {
+        let rot = pose.rotation(earth);
+        pose.t = r * pose.t + t;
+        if pose.levelled {
+            pose.kappa += r[(1, 0)].atan2(r[(0, 0)]);
+        } else {
+            pose.r = r * rot;
+        }
+    }
+    Ok(())
+}
+
+/// From the minimal datum to the inner constraints over the datum points
+/// (minimum trace): the motion of the datum's symmetry group that brings the
+/// datum points closest to their approximate coordinates is applied to the
+/// network, and every covariance block goes through
+/// `S = I - G (G^T W G)^-1 G^T W`, G the null-space motions, W the selection
+/// of the datum points' coordinates.
+#[allow(clippy::too_many_arguments)]
+fn s_transform(
+    solver: &mut Solver<'_>,
+    net: &Network,
+    state: &mut State,
+    approx: &[Vector3<f64>],
+    point_cofactor: &mut [Matrix3<f64>],
+    bar_cofactor: &mut [Matrix3<f64>],
+    levelled: bool,
+    scale_free: bool,
+) {
+    let datum = datum_points(net);
+    let centre = datum.iter().map(|p| state.points[*p]).sum::<Vector3<f64>>() / datum.len() as f64;
+    // The null-space motions at a point: translations, rotations (about z
+    // only when levelled) and scale, about the datum centroid.
+    let motions = |x: &Vector3<f64>| -> DMatrix<f64> {
+        let d = x - centre;
+        let mut cols: Vec<Vector3<f64>> = vec![Vector3::x(), Vector3::y(), Vector3::z()];
+        if levelled {
+            cols.push(Vector3::z().cross(&d));
+        } else {
+            cols.extend([
+                Vector3::x().cross(&d),
+                Vector3::y().cross(&d),
+                Vector3::z().cross(&d),
+            ]);
+        }
+        if scale_free {
+            cols.push(d);
+        }
+        DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
+    };
+    let dims = motions(&centre).ncols();
+
+    // The motion: least squares of G xi = approx - current over the datum points.
+    let mut gtg = DMatrix::<f64>::zeros(dims, dims);
+    let mut gtr = DMatrix::<f64>::zeros(dims, 1);
+    for p in &datum {
+        let g = motions(&state.points[*p]);
+        gtg += g.transpose() * &g;
+        gtr += g.transpose()
+            * DMatrix::from_column_slice(3, 1, (approx[*p] - state.points[*p]).as_slice());
+    }
+    let a = gtg
+        .clone()
+        .try_inverse()
+        .expect("datum points span the motions");
+    let xi = &a * gtr;
+    // Apply it exactly: translation, rotation (vector xi[3..]), scale.
+    let t = Vector3::new(xi[0], xi[1], xi[2]);
+    let w = if levelled {
+        Vector3::new(0.0, 0.0, xi[3])
+    } else {
+        Vector3::new(xi[3], xi[4], xi[5])
+    };
+    let scale = if scale_free { 1.0 + xi[dims - 1] } else { 1.0 };
+    let r = crate::conventions::rotation_from_vector(&w);
+    let earth = solver.earth;
+    for p in state.points.iter_mut() {
+        *p = centre + scale * r * (*p - centre) + t;
+    }
+    for pose in state.poses.iter_mut() {
+        let rot = pose.rotation(&earth);
+        pose.t = centre + scale * r * (pose.t - centre) + t;
+        pose.s *= scale;
+        if pose.levelled {
+            pose.kappa += w.z;
+        } else {
+            pose.r = r * rot;
+        }
+    }
+
+    // Covariances: Y = Q W G by solves (one per motion), then per block.
+    let n = solver.layout.n;
+    let mut wg = vec![vec![0.0; n]; dims];
+    for p in &datum {
+        let g = motions(&state.points[*p]);
+        for (axis, &i) in solver.layout.point[*p].iter().enumerate() {
+            if i != NONE {
+                for m in 0..dims {
+                    wg[m][i] = g[(axis, m)];
+                }
+            }
+        }
+    }
+    let y: Vec<Vec<f64>> = wg
+        .iter()
+        .map(|col| {
+            let mut v = col.clone();
+            solver.normal.solve(&mut v);
+            v
+        })
+        .collect();
+    let mut gwy = DMatrix::<f64>::zeros(dims, dims);
+    for m1 in 0..dims {
+        for m2 in 0..dims {
+            gwy[(m1, m2)] = wg[m1].iter().zip(&y[m2]).map(|(a, b)| a * b).sum();
+        }
+    }
+    let middle = &a * gwy * a.transpose();
+    let y_of = |p: usize| -> DMatrix<f64> {
+        // rows: the point's three coordinates; columns: motions
+        DMatrix::from_fn(3, dims, |axis, m| {
+            let i = solver.layout.point[p][axis];
+            if i == NONE {
+                0.0
+            } else {
+                y[m][i]
+            }
+        })
+    };
+    let transform_block = |qab: &Matrix3<f64>, pa: usize, pb: usize| -> Matrix3<f64> {
+        let (ga, gb) = (motions(&state.points[pa]), motions(&state.points[pb]));
+        let (ya, yb) = (y_of(pa), y_of(pb));
+        let q = DMatrix::from_column_slice(3, 3, qab.as_slice());
+        let out = &q - &ga * &a * yb.transpose() - &ya * a.transpose() * gb.transpose()
+            + &ga * &middle * gb.transpose();
+        Matrix3::from_column_slice(out.as_slice())
+    };
+    for (p, q) in point_cofactor.iter_mut().enumerate() {
+        *q = transform_block(q, p, p);
+    }
+    for (bar, cross) in net.scale_bars.iter().zip(bar_cofactor.iter_mut()) {
+        *cross = transform_block(cross, bar.point_a, bar.point_b);
+    }
+}

@@ -1,0 +1,241 @@
+//! Initial values from the observations alone ([LiQuLi2020] section on the
+//! solver: station poses from multi-point transformations).
+//!
+//! Every reading with all three components is a point in its instrument's
+//! frame. A reference station is placed at the origin (a levelled one when
+//! there is one, so that +Z is up); then, repeatedly, the unplaced station
+//! sharing the most points with those already placed is fitted to them: rigid
+//! (or similarity, with a free scale) by the transformation estimators, a
+//! levelled station in closed form (rotation about the vertical and a
+//! translation), and its other points are placed.
+
+use super::model::{vertical, Pose};
+use super::types::{EarthModel, Network, Reading};
+use crate::conventions::rot_z;
+use crate::transform::{self, Method, Model, Options};
+use crate::{Error, Result};
+use nalgebra::{Matrix3, Vector3};
+
+/// The instrument-frame point of a full reading.
+pub(crate) fn local_point(reading: &Reading) -> Option<Vector3<f64>> {
+    match reading {
+        Reading::Spherical {
+            hz_rad: Some(hz),
+            v_rad: Some(v),
+            sd_mm: Some(sd),
+            ..
+        } => Some(crate::conventions::spherical_to_cartesian(*hz, *v, *sd)),
+        Reading::Cartesian { xyz_mm, .. } => Some(*xyz_mm),
+        _ => None,
+    }
+}
+
+/// Rotation about the vertical and translation, `X = Rz(kappa) x + t`, by
+/// least squares (horizontal Procrustes, mean height difference).
+fn levelled_fit(local: &[Vector3<f64>], global: &[Vector3<f64>]) -> (f64, Vector3<f64>) {
+    let n = local.len() as f64;
+    let ml = local.iter().sum::<Vector3<f64>>() / n;
+    let mg = global.iter().sum::<Vector3<f64>>() / n;
+    let (mut sxx, mut sxy) = (0.0, 0.0);
+    for (l, g) in local.iter().zip(global) {
+        let (a, b) = (l - ml, g - mg);
+        sxx += a.x * b.x + a.y * b.y;
+        sxy += a.x * b.y - a.y * b.x;
+    }
+    let kappa = sxy.atan2(sxx);
+    (kappa, mg - rot_z(kappa) * ml)
+}
+
+/// Whether points determine a station: for a free set-up, three or more off
+/// a line (lateral spread at least 1e-3 of the length: a station seeing only
+/// the markers of a straight track is not fixed about it); for a levelled
+/// one, two or more apart in plan.
+fn well_spread(points: &[Vector3<f64>], levelled: bool) -> bool {
+    if points.len() < if levelled { 2 } else { 3 } {
+        return false;
+    }
+    let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let scatter: Matrix3<f64> = points
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum();
+    let mut ev: Vec<f64> = scatter
+        .symmetric_eigenvalues()
+        .iter()
+        .map(|v| v.max(0.0).sqrt())
+        .collect();
+    ev.sort_by(|a, b| b.total_cmp(a));
+    if levelled {
+        ev[0] > 1.0
+    } else {
+        ev[1] > 1e-3 * ev[0]
+    }
+}
+
+pub(crate) struct Initial {
+    pub poses: Vec<Pose>,
+    pub points: Vec<Vector3<f64>>,
+}
+
+/// Chain the stations; `readings[s]` lists (point, local point) of station s.
+pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
+    let ns = net.stations.len();
+    let mut readings: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
+    for o in &net.observations {
+        if let Some(x) = local_point(&o.reading) {
+            readings[o.station].push((o.point, x));
+        }
+    }
+    let mut points: Vec<Option<Vector3<f64>>> = vec![None; net.points.len()];
+    let mut poses: Vec<Option<Pose>> = vec![None; ns];
+    let reference = (0..ns)
+        .filter(|s| !readings[*s].is_empty())
+        .max_by_key(|s| (net.stations[*s].levelled, readings[*s].len()))
+        .ok_or_else(|| Error::DatumDefect {
+            free_motions: vec![
+                "everything: no station has a reading with hz, v and sd (or x, y, z)".into(),
+            ],
+        })?;
+    let place = |s: usize,
+                 pose: Pose,
+                 points: &mut Vec<Option<Vector3<f64>>>,
+                 poses: &mut Vec<Option<Pose>>| {
+        let r = pose.rotation(earth);
+        for (p, x) in &readings[s] {
+            if points[*p].is_none() {
+                points[*p] = Some(pose.s * r * x + pose.t);
+            }
+        }
+        poses[s] = Some(pose);
+    };
+    let st = &net.stations[reference];
+    place(
+        reference,
+        Pose {
+            t: Vector3::zeros(),
+            r: Matrix3::identity(),
+            kappa: 0.0,
+            s: 1.0,
+            levelled: st.levelled,
+            free_scale: st.free_scale,
+        },
+        &mut points,
+        &mut poses,
+    );
+    loop {
+        // The unplaced station whose placed points fix it best: enough of
+        // them, and spread off a line (a station that sees only markers on
+        // the track would take a wrong rotation about it), most first.
+        let candidates: Vec<(usize, usize, bool)> = (0..ns)
+            .filter(|s| poses[*s].is_none())
+            .map(|s| {
+                let common: Vec<Vector3<f64>> =
+                    readings[s].iter().filter_map(|(p, _)| points[*p]).collect();
+                (
+                    s,
+                    common.len(),
+                    well_spread(&common, net.stations[s].levelled),
+                )
+            })
+            .collect();
+        let Some(&(s, _, _)) = candidates.iter().filter(|c| c.2).max_by_key(|c| c.1) else {
+            if candidates.is_empty() {
+                break;
+            }
+            let names: Vec<String> = candidates
+                .iter()
+                .map(|c| net.station_names[c.0].clone())
+                .collect();
+            let (worst, common, _) = *candidates.iter().max_by_key(|c| c.1).unwrap();
+            let needed = if net.stations[worst].levelled { 2 } else { 3 };
+            return Err(Error::DatumDefect {
+                free_motions: vec![format!(
+                    "the pose of station{} {}: {} shares {common} points with the rest of the network{}",
+                    if names.len() > 1 { "s" } else { "" },
+                    names.join(", "),
+                    net.station_names[worst],
+                    if common < needed {
+                        format!(", needs {needed}")
+                    } else {
+                        " and they lie on a line, so its rotation about that line is free (add points off the \
+                         line, such as temporary markers)"
+                            .to_string()
+                    }
+                )],
+            });
+        };
+        let st = &net.stations[s];
+        let (local, global): (Vec<_>, Vec<_>) = readings[s]
+            .iter()
+            .filter_map(|(p, x)| points[*p].map(|g| (*x, g)))
+            .unzip();
+        let pose = if st.levelled {
+            // Flat first, then once more in the vertical frame at that place.
+            let (_, t) = levelled_fit(&local, &global);
+            let v = vertical(&t, earth).0;
+            let in_vertical: Vec<_> = global.iter().map(|g| v.transpose() * g).collect();
+            let (kappa, tv) = levelled_fit(&local, &in_vertical);
+            Pose {
+                t: v * tv,
+                r: Matrix3::identity(),
+                kappa,
+                s: 1.0,
+                levelled: true,
+                free_scale: st.free_scale,
+            }
+        } else {
+            let model = if st.free_scale {
+                Model::Similarity
+            } else {
+                Model::Rigid
+            };
+            let fit = transform::fit(
+                &local,
+                &global,
+                None,
+                None,
+                model,
+                Method::Ls,
+                &Options::default(),
+            )
+            .map_err(|e| Error::DatumDefect {
+                free_motions: vec![format!("the pose of station {}: {e}", net.station_names[s])],
+            })?;
+            Pose {
+                t: fit.transform.translation(),
+                r: fit.transform.rotation().expect("rigid or similarity"),
+                kappa: 0.0,
+                s: fit.transform.scale(),
+                levelled: false,
+                free_scale: st.free_scale,
+            }
+        };
+        place(s, pose, &mut points, &mut poses);
+    }
+    let mut out = Vec::with_capacity(points.len());
+    let mut missing = Vec::new();
+    for (i, p) in points.iter().enumerate() {
+        match (p, net.points[i].approx) {
+            (Some(x), _) => out.push(*x),
+            (None, Some(a)) => out.push(a),
+            (None, None) => {
+                missing.push(net.point_names[i].clone());
+                out.push(Vector3::zeros());
+            }
+        }
+    }
+    if !missing.is_empty() {
+        return Err(Error::DatumDefect {
+            free_motions: vec![format!(
+                "the position of {}: no station has a full reading (hz, v and sd) of {}, and no approximate \
+                 coordinates are given",
+                missing.join(", "),
+                if missing.len() > 1 { "them" } else { "it" }
+            )],
+        });
+    }
+    Ok(Initial {
+        poses: poses.into_iter().map(|p| p.expect("all placed")).collect(),
+        points: out,
+    })
+}

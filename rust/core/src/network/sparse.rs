@@ -1,0 +1,163 @@
+//! The sparse symmetric normal matrix: its pattern (upper triangle, CSC) is
+//! built once, faer's symbolic analysis with an AMD fill-reducing ordering is
+//! done once, and every iteration only refactorises numerically (LDL^T,
+//! simplicial, so that the factor can be read for selected inversion).
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, SymbolicCholesky,
+    SymbolicCholeskyRaw, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+pub(crate) struct SparseSpd {
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    mem: MemBuffer,
+    factored: bool,
+}
+
+/// The simplicial LDL^T factor of `P A P^T`: column `j` of `L` starts with
+/// `d_j` at `col_ptr[j]`, followed by its sorted sub-diagonal entries.
+pub(crate) struct Factor<'a> {
+    pub col_ptr: &'a [usize],
+    pub row_idx: &'a [usize],
+    pub values: &'a [f64],
+    /// Permuted index of each original unknown.
+    pub perm_inv: Vec<usize>,
+}
+
+impl SparseSpd {
+    /// The pattern from every (row, column) pair that may be non-zero; pairs
+    /// are folded into the upper triangle and the diagonal is always present.
+    pub fn new(n: usize, pairs: impl IntoIterator<Item = (usize, usize)>) -> SparseSpd {
+        let mut columns: Vec<Vec<usize>> = (0..n).map(|j| vec![j]).collect();
+        for (i, j) in pairs {
+            let (r, c) = if i <= j { (i, j) } else { (j, i) };
+            columns[c].push(r);
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for mut rows in columns {
+            rows.sort_unstable();
+            rows.dedup();
+            row_idx.extend(rows);
+            col_ptr.push(row_idx.len());
+        }
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(pattern, Side::Upper, SymmetricOrdering::Amd, params)
+                .expect("symbolic analysis of the normal matrix");
+        let scratch = StackReq::any_of(&[
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let l_values = vec![0.0; symbolic.len_val()];
+        SparseSpd {
+            n,
+            col_ptr,
+            row_idx,
+            symbolic,
+            l_values,
+            mem: MemBuffer::new(scratch),
+            factored: false,
+        }
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    /// Position of entry (i, j) in the value array (the upper triangle).
+    pub fn position(&self, i: usize, j: usize) -> usize {
+        let (r, c) = if i <= j { (i, j) } else { (j, i) };
+        let rows = &self.row_idx[self.col_ptr[c]..self.col_ptr[c + 1]];
+        self.col_ptr[c] + rows.binary_search(&r).expect("entry in the pattern")
+    }
+
+    /// Factorise the matrix with these values (in pattern order).
+    pub fn factorize(&mut self, values: &[f64]) {
+        let a = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_checked(
+                self.n,
+                self.n,
+                &self.col_ptr,
+                None,
+                &self.row_idx,
+            ),
+            values,
+        );
+        let stack = MemStack::new(&mut self.mem);
+        let regularization = LdltRegularization {
+            dynamic_regularization_signs: None,
+            dynamic_regularization_delta: 0.0,
+            dynamic_regularization_epsilon: 0.0,
+        };
+        // Without regularization LDL^T does not fail on an indefinite or
+        // singular matrix: the pivots tell (see `pivots`).
+        self.symbolic
+            .factorize_numeric_ldlt(
+                &mut self.l_values,
+                a,
+                Side::Upper,
+                regularization,
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .expect("LDL^T without regularization");
+        self.factored = true;
+    }
+
+    /// Solve `A x = b` in place.
+    pub fn solve(&mut self, b: &mut [f64]) {
+        assert!(self.factored);
+        let ldlt = LdltRef::new(&self.symbolic, &self.l_values);
+        let stack = MemStack::new(&mut self.mem);
+        ldlt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(b, self.n, 1),
+            Par::Seq,
+            stack,
+        );
+    }
+
+    /// The permutation, as the permuted position of each original index.
+    fn perm_inv(&self) -> Vec<usize> {
+        match self.symbolic.perm() {
+            Some(p) => p.arrays().1.to_vec(),
+            None => (0..self.n).collect(),
+        }
+    }
+
+    /// The pivot `d` of every original unknown.
+    pub fn pivots(&self) -> Vec<f64> {
+        let f = self.factor();
+        (0..self.n)
+            .map(|i| f.values[f.col_ptr[f.perm_inv[i]]])
+            .collect()
+    }
+
+    pub fn factor(&self) -> Factor<'_> {
+        let SymbolicCholeskyRaw::Simplicial(s) = self.symbolic.raw() else {
+            unreachable!("simplicial factorization was forced");
+        };
+        Factor {
+            col_ptr: s.col_ptr(),
+            row_idx: s.row_idx(),
+            values: &self.l_values,
+            perm_inv: self.perm_inv(),
+        }
+    }
+}

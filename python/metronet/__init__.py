@@ -8,6 +8,7 @@ conventions in rust/core/src/conventions.rs.
 
 from .errors import ConvergenceError, InputError, InternalError, MetronetError, Problem, UndeterminedError
 from .helmert import Helmert
+from .network import Network, NetworkResult, load_network
 from .transform import Transformation, TransformFit, fit_affine_indirect, fit_transform
 
 __version__ = "0.1.0"
@@ -18,10 +19,13 @@ __all__ = [
     "InputError",
     "InternalError",
     "MetronetError",
+    "Network",
+    "NetworkResult",
     "Problem",
     "TransformFit",
     "Transformation",
     "UndeterminedError",
     "fit_affine_indirect",
     "fit_transform",
+    "load_network",
 ]

@@ -50,6 +50,45 @@ def _print_transform(res: dict, out: Optional[Path]) -> None:
         print(f"  results: {out}")
 
 
+def _adjust(args: argparse.Namespace) -> int:
+    from . import documents, network
+    from .output import check_target, default_output
+
+    path = Path(args.input)
+    out = Path(args.output) if args.output else default_output(path)
+    documents._kind(out)
+    check_target(out, [path], args.force)
+    net = network.load_network(path)
+    result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model)
+    s = result.summary
+    if not s["converged"]:
+        raise ConvergenceError(f"{path}: the adjustment did not converge in {s['iterations']} iterations "
+                               f"(cost history {', '.join(f'{c:.6g}' for c in s['cost_history'][-4:])})")
+    res = result.to_dict()
+    documents.save(out, res, network.sheets, [path], args.force)
+    test = "passed" if s["global_test_passed"] else "FAILED"
+    print(f"network: {len(net.station_ids)} stations, {len(net.point_ids)} points, {s['observations']} observations, "
+          f"{s['unknowns']} unknowns")
+    print(f"  datum {s['datum']}, weighting {s['weighting']}, earth {s['earth_model']}: {s['iterations']} iterations")
+    print(f"  sigma0 {s['sigma0']:.4f}, dof {s['dof']}, chi2 {s['chi2']:.1f} in [{s['chi2_lower']:.1f}, "
+          f"{s['chi2_upper']:.1f}]: global test {test}")
+    for bar in res["scale_bars"]:
+        print(f"  scale bar {bar['id']}: error {bar['error_mm']:+.4f} mm (sigma {bar['sigma_mm']:.4f})")
+    print(f"  results: {out}")
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from . import documents, network
+
+    doc = network.simulate_rocket_sled(markers=args.markers, spacing_m=args.spacing, seed=args.seed,
+                                       noise=args.noise, repeats=args.repeats)
+    documents.save_document(Path(args.output), doc, args.force)
+    print(f"rocket-sled survey: {len(doc['stations'])} stations, {len(doc['points'])} points, "
+          f"{len(doc['observations'])} observations -> {args.output}")
+    return 0
+
+
 def _template(args: argparse.Namespace) -> int:
     from . import templates
     from .output import check_target, write_atomic
@@ -98,6 +137,26 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--force", action="store_true", help="overwrite an existing file")
     t.set_defaults(run=_template)
 
+    a = sub.add_parser("adjust", help="adjust a network of laser trackers and total stations")
+    a.add_argument("input", metavar="IN.(json|xlsx)")
+    a.add_argument("-o", "--output", metavar="OUT.(json|xlsx)", help="default: IN-results with the input's kind")
+    a.add_argument("--datum", choices=["track", "control", "free"], help="override the settings table")
+    a.add_argument("--weighting", choices=["instrument", "type_a", "combined", "lagrange"])
+    a.add_argument("--earth-model", choices=["sphere", "flat"])
+    a.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    a.set_defaults(run=_adjust)
+
+    s = sub.add_parser("simulate", help="simulate a survey with known truth")
+    s.add_argument("case", choices=["rocket-sled"])
+    s.add_argument("output", metavar="OUT.(json|xlsx)")
+    s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--markers", type=int, default=1000)
+    s.add_argument("--spacing", type=float, default=3.0, help="marker spacing, m (default 3)")
+    s.add_argument("--noise", type=float, default=1.0, help="multiplies the instruments' noise (0: exact)")
+    s.add_argument("--repeats", type=int, default=10, help="readings averaged per point (default 10)")
+    s.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    s.set_defaults(run=_simulate)
+
     f = sub.add_parser("transform", help="best-fit transformation between two frames")
     f.add_argument("input", metavar="IN.(json|xlsx)")
     f.add_argument("-o", "--output", metavar="OUT.(json|xlsx)", help="default: IN-results with the input's kind")
@@ -123,6 +182,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         return e.exit_code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # Output piped into a program that stopped reading (head, less).
+        sys.stderr.close()
+        return 0
     except Exception:
         traceback.print_exc()
         print("metronet: internal error; please report it with the traceback above", file=sys.stderr)

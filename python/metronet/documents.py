@@ -43,3 +43,23 @@ def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], 
         write_atomic(out, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     else:
         write_atomic(out, lambda tmp: excel.write(tmp, sheets(results)))
+
+
+def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:
+    """Write an input document (tables of row objects and `settings`) as JSON
+    or as a workbook with one sheet per table."""
+    out = Path(out)
+    suffix = _kind(out)
+    check_target(out, [], force)
+    if suffix == ".json":
+        text = jsonio.dumps(doc)
+        write_atomic(out, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+        return
+    sheets = []
+    for name, rows in doc.items():
+        if name == "settings":
+            sheets.append(("settings", ["key", "value"], list(rows.items())))
+        else:
+            header = list(rows[0]) if rows else ["id"]
+            sheets.append((name, header, [[r.get(k) for k in header] for r in rows]))
+    write_atomic(out, lambda tmp: excel.write(tmp, sheets))

@@ -18,6 +18,8 @@ class Column:
     choices: Tuple[str, ...] = ()
     #: numbers must be > 0 (standard deviations, counts)
     positive: bool = False
+    #: numbers must be >= 0
+    nonnegative: bool = False
 
 
 @dataclass(frozen=True)
@@ -95,4 +97,85 @@ TRANSFORM = DocumentSchema(
     ),
 )
 
-DOCUMENTS = {TRANSFORM.kind: TRANSFORM}
+def _number(name: str, help: str, required: bool = False, **kw) -> Column:
+    return Column(name, "number", required, help, **kw)
+
+
+NETWORK = DocumentSchema(
+    kind="network",
+    tables=(
+        Table("instruments", (
+            Column("id", "text", True, "instrument name"),
+            Column("kind", "choice", True, "laser_tracker, total_station or generic",
+                   choices=("laser_tracker", "total_station", "generic")),
+            _number("distance_a_mm", "range uncertainty U = a + b 1e-6 sd: a, mm", nonnegative=True),
+            _number("distance_b_ppm", "range uncertainty: b, ppm", nonnegative=True),
+            _number("angle_arcsec", "uncertainty U of hz and of v, arcsec", nonnegative=True),
+            _number("point_a_mm", "point model U = a + b 1e-6 D for Cartesian readings: a, mm", nonnegative=True),
+            _number("point_b_ppm", "point model: b, ppm", nonnegative=True),
+            _number("coverage_k", "coverage factor of the U above; default 2", positive=True),
+            Column("hz_direction", "choice", False, "ccw (default) or cw", choices=("ccw", "cw")),
+        ), "instrument uncertainty models (expanded uncertainties U)"),
+        Table("stations", (
+            Column("id", "text", True, "station name"),
+            Column("instrument", "text", True, "an instruments id"),
+            Column("levelled", "bool", False, "true: z axis is the local vertical (4 unknowns); default false"),
+            Column("free_scale", "bool", False, "true: one more unknown, the station's scale; default false"),
+        ), "instrument set-ups"),
+        Table("points", (
+            Column("id", "text", True, "point name"),
+            Column("role", "choice", True, "marker, temporary, scalebar or control",
+                   choices=("marker", "temporary", "scalebar", "control")),
+            _number("x_mm", "approximate x (known, for control), mm"),
+            _number("y_mm", "approximate y, mm"),
+            _number("z_mm", "approximate z, mm"),
+            _number("sigma_mm", "control points: standard deviation of the known coordinates (0 = fixed)",
+                    nonnegative=True),
+        ), "markers, temporary markers, scale-bar ends and control points"),
+        Table("observations", (
+            Column("station", "text", True, "a stations id"),
+            Column("point", "text", True, "a points id"),
+            _number("hz_deg", "horizontal angle, degrees (ccw from the instrument's x axis unless cw)"),
+            _number("v_deg", "zenith angle, degrees"),
+            _number("sd_mm", "slope distance, mm", positive=True),
+            _number("x_mm", "Cartesian reading in the instrument frame, mm"),
+            _number("y_mm", "Cartesian reading, mm"),
+            _number("z_mm", "Cartesian reading, mm"),
+            Column("n", "int", False, "number of repeats averaged; default 1", positive=True),
+            _number("s_hz_arcsec", "sample standard deviation of the repeats (Type A)", nonnegative=True),
+            _number("s_v_arcsec", "Type A, arcsec", nonnegative=True),
+            _number("s_sd_mm", "Type A, mm", nonnegative=True),
+            _number("s_x_mm", "Type A, mm", nonnegative=True),
+            _number("s_y_mm", "Type A, mm", nonnegative=True),
+            _number("s_z_mm", "Type A, mm", nonnegative=True),
+        ), "one row per station and point: the mean of the repeats", key=None),
+        Table("scale_bars", (
+            Column("id", "text", True, "scale bar name"),
+            Column("point_a", "text", True, "a points id"),
+            Column("point_b", "text", True, "a points id"),
+            _number("length_mm", "calibrated length, mm", True, positive=True),
+            _number("sigma_mm", "standard deviation of the length, mm", True, positive=True),
+            Column("use", "choice", False, "constraint or check (default)", choices=("constraint", "check")),
+        ), "calibrated lengths", required=False),
+    ),
+    settings=(
+        Setting("datum", "choice", "track", "track, control or free", ("track", "control", "free")),
+        Setting("first_point", "text", None, "track datum origin; default the first marker"),
+        Setting("last_point", "text", None, "track datum +X direction; default the last marker"),
+        Setting("weighting", "choice", "instrument", "instrument, type_a, combined or lagrange",
+                ("instrument", "type_a", "combined", "lagrange")),
+        Setting("earth_model", "choice", "sphere", "sphere or flat", ("sphere", "flat")),
+        Setting("earth_radius_m", "number", 6371000.0, "radius of the sphere, m"),
+        Setting("refraction_k", "number", 0.13, "coefficient of refraction for levelled stations"),
+        Setting("max_iterations", "int", 50, "solver iteration limit"),
+        Setting("tolerance", "number", 1e-10, "largest step relative to the network's size at convergence"),
+        Setting("confidence", "number", 0.95, "for ellipsoids and the global test"),
+    ),
+    note=(
+        "Units: millimetres; angles in degrees (_deg) or arc seconds (_arcsec). Frames right-handed, global +Z up. "
+        "Spherical readings: x = sd sin(v) cos(hz), y = sd sin(v) sin(hz), z = sd cos(v). A station's pose maps "
+        "instrument to global: X = s R x + t. Instrument figures are expanded uncertainties U (sigma = U / k)."
+    ),
+)
+
+DOCUMENTS = {TRANSFORM.kind: TRANSFORM, NETWORK.kind: NETWORK}

@@ -92,7 +92,8 @@ def _parse_bool(value: Any) -> Optional[bool]:
     raise ValueError(f"'{value}'")
 
 
-def convert(value: Any, kind: str, choices: Sequence[str] = (), positive: bool = False) -> Any:
+def convert(value: Any, kind: str, choices: Sequence[str] = (), positive: bool = False,
+            nonnegative: bool = False) -> Any:
     """Convert one raw cell; raises ValueError with what was wrong."""
     if kind == "text":
         if value is None:
@@ -118,6 +119,8 @@ def convert(value: Any, kind: str, choices: Sequence[str] = (), positive: bool =
         v = int(v)
     if positive and v <= 0:
         raise ValueError(f"{value} must be greater than 0")
+    if nonnegative and v < 0:
+        raise ValueError(f"{value} must not be negative")
     return v
 
 
@@ -128,7 +131,7 @@ def _expectation(col: Column) -> str:
         "bool": "true or false",
         "choice": "one of " + ", ".join(col.choices),
         "text": "text",
-    }[col.kind] + (" greater than 0" if col.positive else "")
+    }[col.kind] + (" greater than 0" if col.positive else "") + (" of at least 0" if col.nonnegative else "")
 
 
 def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> tuple:
@@ -155,7 +158,7 @@ def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> 
             if name not in raw.header:
                 continue
             try:
-                v = convert(values.get(name), col.kind, col.choices, col.positive)
+                v = convert(values.get(name), col.kind, col.choices, col.positive, col.nonnegative)
             except ValueError as e:
                 problem(f"expected {_expectation(col)}, got {e}", row, name)
                 continue

@@ -13,12 +13,14 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-type Vec3Py<'py> = Bound<'py, numpy::PyArray1<f64>>;
-type RowsPy<'py> = Bound<'py, numpy::PyArray2<f64>>;
-type MatricesPy<'py> = Bound<'py, numpy::PyArray3<f64>>;
+mod network;
+
+pub(crate) type Vec3Py<'py> = Bound<'py, numpy::PyArray1<f64>>;
+pub(crate) type RowsPy<'py> = Bound<'py, numpy::PyArray2<f64>>;
+pub(crate) type MatricesPy<'py> = Bound<'py, numpy::PyArray3<f64>>;
 
 /// Raise the `metronet.errors` class that matches a core error.
-fn core_error(py: Python<'_>, e: Error) -> PyErr {
+pub(crate) fn core_error(py: Python<'_>, e: Error) -> PyErr {
     let details = PyDict::new(py);
     let filled = (|| -> PyResult<()> {
         match &e {
@@ -54,7 +56,10 @@ fn core_error(py: Python<'_>, e: Error) -> PyErr {
 }
 
 /// Run core work without the GIL; a panic becomes `metronet.errors.InternalError`.
-fn run<T: Send>(py: Python<'_>, work: impl FnOnce() -> Result<T, Error> + Send) -> PyResult<T> {
+pub(crate) fn run<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce() -> Result<T, Error> + Send,
+) -> PyResult<T> {
     let outcome = py.detach(|| catch_unwind(AssertUnwindSafe(work)));
     match outcome {
         Ok(Ok(v)) => Ok(v),
@@ -416,6 +421,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(helmert_forward, m)?)?;
     m.add_function(wrap_pyfunction!(helmert_inverse, m)?)?;
     m.add_function(wrap_pyfunction!(error_kinds, m)?)?;
+    m.add_class::<network::PyNetworkAdjustment>()?;
+    m.add_function(wrap_pyfunction!(network::adjust_network, m)?)?;
+    m.add_function(wrap_pyfunction!(network::simulate_rocket_sled, m)?)?;
     m.add("DEGENERACY_RATIO", transform::DEGENERACY_RATIO)?;
     Ok(())
 }

@@ -82,6 +82,13 @@ pub struct Adjustment {
     pub points: Vec<Vector3<f64>>,
     /// A-posteriori 3x3 covariance of every point (sigma0^2 Q).
     pub point_covariance: Vec<Matrix3<f64>>,
+    /// Semi-axes of every point's confidence ellipsoid at `confidence`
+    /// (largest first): sqrt of the covariance's eigenvalues times
+    /// sqrt(chi2_3(confidence)).
+    pub point_ellipsoids: Vec<[f64; 3]>,
+    /// Earth model `sphere`: every point's height above the sphere through
+    /// the origin, `|X - c| - R`.
+    pub heights: Option<Vec<f64>>,
     /// A-posteriori 3x3 covariance of every station's position (before an
     /// S-transformation to the free datum, which moves only the points').
     pub station_position_covariance: Vec<Matrix3<f64>>,
@@ -873,6 +880,36 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
         chi2.inverse_cdf(alpha / 2.0),
         chi2.inverse_cdf(1.0 - alpha / 2.0),
     );
+    let point_covariance: Vec<Matrix3<f64>> = point_cofactor.iter().map(|q| q * variance).collect();
+    let k3 = ChiSquared::new(3.0)
+        .expect("3 dof")
+        .inverse_cdf(settings.confidence)
+        .sqrt();
+    let point_ellipsoids = point_covariance
+        .iter()
+        .map(|c| {
+            let mut ev: Vec<f64> = c
+                .symmetric_eigenvalues()
+                .iter()
+                .map(|v| k3 * v.max(0.0).sqrt())
+                .collect();
+            ev.sort_by(|a, b| b.total_cmp(a));
+            [ev[0], ev[1], ev[2]]
+        })
+        .collect();
+    let heights = match earth {
+        EarthModel::Sphere { radius_mm, .. } => {
+            let c = earth.centre().expect("sphere");
+            Some(
+                state
+                    .points
+                    .iter()
+                    .map(|x| (x - c).norm() - radius_mm)
+                    .collect(),
+            )
+        }
+        EarthModel::Flat => None,
+    };
     Ok(Adjustment {
         stations: state
             .poses
@@ -884,7 +921,9 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
             })
             .collect(),
         points: state.points,
-        point_covariance: point_cofactor.iter().map(|q| q * variance).collect(),
+        point_covariance,
+        point_ellipsoids,
+        heights,
         station_position_covariance: station_cofactor.iter().map(|q| q * variance).collect(),
         rows: results,
         bars,

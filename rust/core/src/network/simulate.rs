@@ -10,8 +10,10 @@
 //! their zenith angles carry refraction `k d / 2R`; laser trackers are set up
 //! free (six degrees of freedom), so the temporary markers are what fixes
 //! their rotations. Every point in an instrument's range is read `repeats`
-//! times with noise from the instrument model; a reading is the mean, with
-//! the sample standard deviation of the repeats (Type A).
+//! times; a reading is the mean, with the sample standard deviation of the
+//! repeats (Type A). The instrument specification describes a reading as the
+//! instrument reports it, the mean ([LiQuLi2020]'s U of a point measured ten
+//! times), so each repeat scatters sqrt(repeats) times more.
 
 use super::adjust::StationResult;
 use super::model::{vertical, Pose};
@@ -181,8 +183,10 @@ impl RocketSled {
             s += self.temporary_every_m;
         }
         let mut bars = 0;
-        let mut s = 0.0;
-        while s <= length + 1e-9 {
+        // [LiQuLi2020]: 11 bars about every 300 m over 3 km, the last at the end.
+        let count = (length / self.scale_bar_every_m).round() as usize + 1;
+        for i in 0..count {
+            let s = (i as f64 * self.scale_bar_every_m).min(length);
             let base = self.on_track(s, 5.0, 1.2);
             let (vertical_frame, _) = vertical(
                 &base,
@@ -215,7 +219,6 @@ impl RocketSled {
                 sigma_mm: 0.002,
                 use_: BarUse::Check,
             });
-            s += self.scale_bar_every_m;
         }
 
         let earth = EarthModel::Sphere {
@@ -294,7 +297,7 @@ impl RocketSled {
                     inst.angle_rad,
                     inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * sd,
                 ]
-                .map(|s| s * self.noise);
+                .map(|s| s * self.noise * f64::from(n.min(32)).sqrt());
                 let mut samples = [[0.0; 3]; 32];
                 let reads = (n as usize).min(32);
                 for sample in samples.iter_mut().take(reads) {
@@ -334,10 +337,6 @@ impl RocketSled {
                 });
             }
         }
-        // The instruments keep their specification for one reading (as a
-        // file states it); the means of `repeats` readings are better by
-        // sqrt(repeats), which Type A weighting sees and the instrument rule
-        // does not (DATAMODEL).
         let instrument_u = net.instruments.iter().map(doubled).collect();
         let truth_stations = poses
             .iter()

@@ -1,0 +1,321 @@
+"""Network adjustment of combined laser-tracker and total-station networks
+([LiQuLi2020]): the network document (DATAMODEL.md) resolved to the core's
+input, the adjustment, and its results in the DATAMODEL's shape.
+
+    net = metronet.load_network("survey.json")
+    result = net.adjust(datum="free")
+    result.summary["sigma0"], result.points_table(), result.to_dict()
+
+Units at this level are the files': millimetres, degrees, arc seconds.
+Conventions: rust/core/src/conventions.rs.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from . import _core
+from .errors import InputError, Problem
+from .schema import NETWORK
+from .tables import Document, Record
+
+ARCSEC = math.pi / (180 * 3600)
+DEG = math.pi / 180
+NAN = float("nan")
+
+
+def _num(v: Optional[float]) -> float:
+    return NAN if v is None else float(v)
+
+
+class Network:
+    """A validated network document with its ids resolved."""
+
+    def __init__(self, doc: Document):
+        self.doc = doc
+        self._problems: List[Problem] = []
+        self.payload = self._payload()
+        if self._problems:
+            raise InputError(f"{doc.file}: {len(self._problems)} problem(s) in the network document", self._problems)
+
+    def _problem(self, table: str, rec: Optional[Record], column: Optional[str], message: str) -> None:
+        label = "record" if self.doc.file.lower().endswith(".json") else "row"
+        self._problems.append(Problem(message, file=self.doc.file, table=table, row=rec.row if rec else None,
+                                      column=column, row_label=label))
+
+    def _index(self, table: str) -> Dict[str, int]:
+        return {r.values["id"]: i for i, r in enumerate(self.doc.tables[table])}
+
+    def _ref(self, index: Dict[str, int], table: str, rec: Record, column: str, target: str) -> int:
+        key = rec.values.get(column)
+        if key not in index:
+            self._problem(table, rec, column, f"'{key}' is not an id of table '{target}'")
+            return 0
+        return index[key]
+
+    def _payload(self) -> Dict[str, Any]:
+        t = self.doc.tables
+        instruments, stations, points = t["instruments"], t["stations"], t["points"]
+        inst_index, station_index, point_index = self._index("instruments"), self._index("stations"), \
+            self._index("points")
+        kinds, sigma, clockwise = [], [], []
+        for rec in instruments:
+            v = rec.values
+            k = v.get("coverage_k") or 2.0
+            kinds.append(v["kind"])
+            clockwise.append(v.get("hz_direction") == "cw")
+            sigma.append([(v.get("distance_a_mm") or 0.0) / k, (v.get("distance_b_ppm") or 0.0) / k,
+                          (v.get("angle_arcsec") or 0.0) * ARCSEC / k, (v.get("point_a_mm") or 0.0) / k,
+                          (v.get("point_b_ppm") or 0.0) / k])
+        station_instrument = [self._ref(inst_index, "stations", r, "instrument", "instruments") for r in stations]
+        roles = [r.values["role"] for r in points]
+        approx = np.array([[_num(r.values.get(c)) for c in ("x_mm", "y_mm", "z_mm")] for r in points], float)
+        control = np.array([_num(r.values.get("sigma_mm")) if r.values["role"] == "control" else NAN for r in points])
+        obs = t["observations"]
+        m = len(obs)
+        obs_station = np.zeros(m, np.int64)
+        obs_point = np.zeros(m, np.int64)
+        cartesian = np.zeros(m, np.int64)
+        values = np.full((m, 3), NAN)
+        sdev = np.full((m, 3), NAN)
+        n = np.ones(m, np.int64)
+        spherical_cols, cartesian_cols = ("hz_deg", "v_deg", "sd_mm"), ("x_mm", "y_mm", "z_mm")
+        for i, rec in enumerate(obs):
+            v = rec.values
+            obs_station[i] = self._ref(station_index, "observations", rec, "station", "stations")
+            obs_point[i] = self._ref(point_index, "observations", rec, "point", "points")
+            n[i] = v.get("n") or 1
+            sph = [v.get(c) for c in spherical_cols]
+            car = [v.get(c) for c in cartesian_cols]
+            if any(x is not None for x in car):
+                if any(x is not None for x in sph):
+                    self._problem("observations", rec, None, "give a spherical reading (hz_deg, v_deg, sd_mm) or a "
+                                  "Cartesian one (x_mm, y_mm, z_mm), not both")
+                elif any(x is None for x in car):
+                    missing = [c for c, x in zip(cartesian_cols, car) if x is None]
+                    self._problem("observations", rec, missing[0], "a Cartesian reading needs x_mm, y_mm and z_mm")
+                cartesian[i] = 1
+                values[i] = [_num(x) for x in car]
+                sdev[i] = [_num(v.get(c)) for c in ("s_x_mm", "s_y_mm", "s_z_mm")]
+            elif all(x is None for x in sph):
+                self._problem("observations", rec, None, "no reading: give hz_deg, v_deg, sd_mm (any of them) or "
+                              "x_mm, y_mm, z_mm")
+            else:
+                hz, vz, sd = sph
+                cw = clockwise[station_instrument[obs_station[i]]] if stations else False
+                values[i] = [NAN if hz is None else (-hz if cw else hz) * DEG, NAN if vz is None else vz * DEG,
+                             _num(sd)]
+                sdev[i] = [_num(v.get("s_hz_arcsec")) * ARCSEC, _num(v.get("s_v_arcsec")) * ARCSEC,
+                           _num(v.get("s_sd_mm"))]
+        bars = t["scale_bars"]
+        bar_a = [self._ref(point_index, "scale_bars", r, "point_a", "points") for r in bars]
+        bar_b = [self._ref(point_index, "scale_bars", r, "point_b", "points") for r in bars]
+        for r, a, b in zip(bars, bar_a, bar_b):
+            if a == b and r.values.get("point_a") in point_index:
+                self._problem("scale_bars", r, "point_b", "a scale bar needs two different points")
+        self.point_ids = [r.values["id"] for r in points]
+        self.station_ids = [r.values["id"] for r in stations]
+        return {
+            "instrument_kind": kinds, "instrument_sigma": np.array(sigma, float).reshape(-1, 5),
+            "station_instrument": station_instrument,
+            "station_levelled": [bool(r.values.get("levelled")) for r in stations],
+            "station_free_scale": [bool(r.values.get("free_scale")) for r in stations],
+            "point_role": roles, "point_approx": approx.reshape(-1, 3), "point_control_sigma": control,
+            "obs_station": obs_station, "obs_point": obs_point, "obs_cartesian": cartesian, "obs_values": values,
+            "obs_sdev": sdev, "obs_n": n,
+            "bar_a": bar_a, "bar_b": bar_b, "bar_length": [r.values["length_mm"] for r in bars],
+            "bar_sigma": [r.values["sigma_mm"] for r in bars],
+            "bar_constraint": [r.values.get("use") == "constraint" for r in bars],
+            "station_names": self.station_ids, "point_names": self.point_ids,
+        }
+
+    def _options(self, overrides: Dict[str, Any]) -> Dict[str, Any]:
+        s = {**self.doc.settings, **{k: v for k, v in overrides.items() if v is not None}}
+        index = {p: i for i, p in enumerate(self.point_ids)}
+        markers = [i for i, r in enumerate(self.payload["point_role"]) if r == "marker"]
+        first, last = 0, 0
+        if s["datum"] == "track":
+            problems = []
+            for key, default in (("first_point", markers[0] if markers else None),
+                                 ("last_point", markers[-1] if markers else None)):
+                name = s.get(key)
+                if name is None and default is None:
+                    problems.append(Problem(f"the track datum needs {key} or markers in the points table",
+                                            file=self.doc.file, table="settings", column=key))
+                elif name is not None and name not in index:
+                    problems.append(Problem(f"'{name}' is not an id of table 'points'", file=self.doc.file,
+                                            table="settings", column=key))
+            if problems:
+                raise InputError(f"{self.doc.file}: the track datum is not defined", problems)
+            first = index[s["first_point"]] if s.get("first_point") else markers[0]
+            last = index[s["last_point"]] if s.get("last_point") else markers[-1]
+        return {
+            "datum": s["datum"], "first": first, "last": last, "weighting": s["weighting"],
+            "earth_model": s["earth_model"], "earth_radius_mm": float(s["earth_radius_m"]) * 1000.0,
+            "refraction_k": float(s["refraction_k"]), "max_iterations": int(s["max_iterations"]),
+            "tolerance": float(s["tolerance"]), "confidence": float(s["confidence"]),
+        }
+
+    def adjust(self, *, datum: Optional[str] = None, weighting: Optional[str] = None,
+               earth_model: Optional[str] = None, **settings: Any) -> "NetworkResult":
+        """Adjust the network; keyword arguments override the settings table."""
+        options = self._options({"datum": datum, "weighting": weighting, "earth_model": earth_model, **settings})
+        try:
+            core = _core.adjust_network(self.payload, options)
+        except InputError as e:
+            raise self._locate(e) from None
+        return NetworkResult(self, core, options)
+
+    def _locate(self, e: InputError) -> InputError:
+        """Core problems name observation indices; give them file rows."""
+        obs = self.doc.tables["observations"]
+        problems = []
+        for p in e.problems:
+            if p.table == "observations" and p.index is not None and p.index < len(obs):
+                rec = obs[p.index]
+                label = "record" if self.doc.file.lower().endswith(".json") else "row"
+                problems.append(Problem(p.message, file=self.doc.file, table="observations", row=rec.row,
+                                        row_label=label))
+            else:
+                problems.append(p)
+        return InputError(f"{self.doc.file}: {len(problems)} problem(s) in the network document", problems)
+
+
+def load_network(path) -> Network:
+    """Read and validate a network document (.json or .xlsx)."""
+    from .documents import load
+
+    return Network(load(Path(path), "network"))
+
+
+COMPONENT_UNITS = {"hz": ("arcsec", 1 / ARCSEC), "v": ("arcsec", 1 / ARCSEC), "sd": ("mm", 1.0),
+                   "x": ("mm", 1.0), "y": ("mm", 1.0), "z": ("mm", 1.0)}
+
+
+class NetworkResult:
+    """An adjusted network with its ids; `to_dict()` is the results object."""
+
+    def __init__(self, network: Network, core, options: Dict[str, Any]):
+        self.network = network
+        self._core = core
+        self.options = options
+        self.summary = dict(core.summary)
+        self.summary.update(datum=options["datum"], weighting=options["weighting"],
+                            earth_model=options["earth_model"], confidence=options["confidence"])
+        self.points = core.points
+        self.point_covariance = core.point_covariance
+
+    def points_table(self) -> List[Dict[str, Any]]:
+        cov = self.point_covariance
+        sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
+        ell = self._core.point_ellipsoids
+        h = self._core.heights
+        out = []
+        for i, pid in enumerate(self.network.point_ids):
+            row = {"id": pid, "role": self.network.payload["point_role"][i],
+                   "x_mm": self.points[i, 0], "y_mm": self.points[i, 1], "z_mm": self.points[i, 2],
+                   "sx_mm": sd[i, 0], "sy_mm": sd[i, 1], "sz_mm": sd[i, 2], "ellipsoid_mm": ell[i].tolist()}
+            if h is not None:
+                row["h_mm"] = h[i]
+            out.append(row)
+        return out
+
+    def stations_table(self) -> List[Dict[str, Any]]:
+        t, r, s = self._core.station_positions, self._core.station_rotations, self._core.station_scales
+        return [{"id": sid, "x_mm": t[i, 0], "y_mm": t[i, 1], "z_mm": t[i, 2], "rotation": r[i].ravel().tolist(),
+                 "scale": s[i]} for i, sid in enumerate(self.network.station_ids)]
+
+    def observations_table(self) -> List[Dict[str, Any]]:
+        """One row per observation: residual (measured minus adjusted), w and
+        redundancy per component, and `w` the largest in magnitude."""
+        payload = self.network.payload
+        rows: Dict[int, Dict[str, Any]] = {}
+        for (kind, index, component), (res, _sigma, red, w) in zip(self._core.row_keys, self._core.row_values):
+            if kind != "reading":
+                continue
+            row = rows.setdefault(index, {
+                "station": self.network.station_ids[payload["obs_station"][index]],
+                "point": self.network.point_ids[payload["obs_point"][index]], "w": None})
+            unit, factor = COMPONENT_UNITS[component]
+            row[f"res_{component}_{unit}"] = res * factor
+            row[f"w_{component}"] = None if math.isnan(w) else w
+            row[f"r_{component}"] = red
+            if not math.isnan(w) and (row["w"] is None or abs(w) > abs(row["w"])):
+                row["w"] = w
+        return [rows[i] for i in sorted(rows)]
+
+    def scale_bars_table(self) -> List[Dict[str, Any]]:
+        bars = self.network.doc.tables["scale_bars"]
+        values = self._core.bars
+        return [{"id": r.values["id"], "use": r.values.get("use") or "check", "length_mm": r.values["length_mm"],
+                 "adjusted_mm": values[i, 0], "error_mm": values[i, 1], "sigma_mm": values[i, 2]}
+                for i, r in enumerate(bars)]
+
+    def to_dict(self) -> Dict[str, Any]:
+        summary = {k: v for k, v in self.summary.items() if k != "cost_history"}
+        return {"summary": summary, "points": self.points_table(), "stations": self.stations_table(),
+                "observations": self.observations_table(), "scale_bars": self.scale_bars_table(),
+                "solver": {"cost_history": self.summary["cost_history"]}}
+
+
+def sheets(res: Dict[str, Any]) -> list:
+    """The results workbook's sheets (issue 5 adds charts and formats)."""
+    def table(name, rows, flatten=()):
+        if not rows:
+            return (name, ["id"], [])
+        header = [k for k in rows[0] if k not in flatten]
+        extra = []
+        for k in flatten:
+            if k in rows[0]:
+                extra += [f"{k}_{i + 1}" for i in range(len(rows[0][k]))]
+        return (name, header + extra, [[r.get(k) for k in header] + [x for k in flatten for x in r.get(k, [])]
+                                       for r in rows])
+    summary = [(k, v) for k, v in res["summary"].items()]
+    keys = sorted({k for r in res["observations"] for k in r}, key=lambda k: (k not in ("station", "point"), k))
+    obs = [[r.get(k) for k in keys] for r in res["observations"]]
+    return [
+        ("Summary", ["key", "value"], summary),
+        table("Points", res["points"], ("ellipsoid_mm",)),
+        table("Stations", res["stations"], ("rotation",)),
+        ("Observations", keys, obs),
+        table("ScaleBars", res["scale_bars"]),
+    ]
+
+
+def simulate_rocket_sled(markers: int = 1000, spacing_m: float = 3.0, seed: int = 1, noise: float = 1.0,
+                         repeats: int = 10) -> Dict[str, Any]:
+    """[LiQuLi2020]'s field test as a network document (a dict of tables, as
+    a JSON file holds it), with the truth in an extra table `truth`."""
+    d = _core.simulate_rocket_sled(markers, spacing_m, seed, noise, repeats)
+    names = {"total_station": "TM50", "laser_tracker": "AT402"}
+    instruments = []
+    for kind, u in zip(d["instrument_kind"], d["instrument_u"]):
+        instruments.append({"id": names[kind], "kind": kind, "distance_a_mm": u[0], "distance_b_ppm": u[1],
+                            "angle_arcsec": u[2] / ARCSEC, "point_a_mm": u[3], "point_b_ppm": u[4],
+                            "coverage_k": 2, "hz_direction": "ccw"})
+    ids = [i["id"] for i in instruments]
+    stations = [{"id": s, "instrument": ids[i], "levelled": lev, "free_scale": fs}
+                for s, i, lev, fs in zip(d["station_names"], d["station_instrument"], d["station_levelled"],
+                                         d["station_free_scale"])]
+    points = [{"id": p, "role": r} for p, r in zip(d["point_names"], d["point_role"])]
+    observations = []
+    for s, p, n, v in zip(d["obs_station"], d["obs_point"], d["obs_n"], d["obs_spherical"]):
+        observations.append({"station": d["station_names"][s], "point": d["point_names"][p],
+                             "hz_deg": v[0] / DEG, "v_deg": v[1] / DEG, "sd_mm": v[2], "n": n,
+                             "s_hz_arcsec": v[3] / ARCSEC, "s_v_arcsec": v[4] / ARCSEC, "s_sd_mm": v[5]})
+    bars = [{"id": f"SB{i + 1:02d}", "point_a": d["point_names"][a], "point_b": d["point_names"][b],
+             "length_mm": length, "sigma_mm": sigma, "use": "check"}
+            for i, (a, b, length, sigma) in enumerate(zip(d["bar_a"], d["bar_b"], d["bar_length"], d["bar_sigma"]))]
+    markers_ids = [p["id"] for p in points if p["role"] == "marker"]
+    truth = [{"id": p, "x_mm": x[0], "y_mm": x[1], "z_mm": x[2]} for p, x in zip(d["point_names"], d["truth_points"])]
+    return {
+        "instruments": instruments, "stations": stations, "points": points, "observations": observations,
+        "scale_bars": bars,
+        "settings": {"datum": "track", "first_point": markers_ids[0], "last_point": markers_ids[-1],
+                     "weighting": "instrument", "earth_model": "sphere"},
+        "truth": truth,
+    }

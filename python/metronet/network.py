@@ -20,7 +20,6 @@ import numpy as np
 
 from . import _core
 from .errors import InputError, Problem
-from .schema import NETWORK
 from .tables import Document, Record
 
 ARCSEC = math.pi / (180 * 3600)
@@ -161,7 +160,7 @@ class Network:
         }
 
     def adjust(self, *, datum: Optional[str] = None, weighting: Optional[str] = None,
-               earth_model: Optional[str] = None, **settings: Any) -> "NetworkResult":
+               earth_model: Optional[str] = None, **settings: Any) -> NetworkResult:
         """Adjust the network; keyword arguments override the settings table."""
         options = self._options({"datum": datum, "weighting": weighting, "earth_model": earth_model, **settings})
         try:

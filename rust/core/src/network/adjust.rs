@@ -714,7 +714,20 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
                 }
             }
         }
-        Datum::Free => fixed = minimal_fixing(net, &state.points, any_levelled, scale_free),
+        Datum::Free => {
+            if any_levelled {
+                // The sphere's centre is tied to the frame's origin, so the
+                // free datum starts from the track frame (origin at the first
+                // datum point, +X towards the last) and the inner constraints
+                // then move it by no more than the adjustment's corrections.
+                let datum = datum_points(net);
+                let (first, last) = (datum[0], datum[datum.len() - 1]);
+                let origin = state.points[first];
+                let d = state.points[last] - origin;
+                rotate_network(&mut state, &origin, -d.y.atan2(d.x), &earth);
+            }
+            fixed = minimal_fixing(net, &state.points, any_levelled, scale_free);
+        }
     }
     let approx = state.points.clone();
     let layout = Layout::new(&fixed, &state.poses);

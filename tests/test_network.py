@@ -1,0 +1,215 @@
+"""The network adjustment from Python and the command line: an independent
+scipy solution, simulated surveys with known truth, datum invariance, and bad
+input (exit 2 located, exit 3 naming what is undetermined)."""
+
+import copy
+import hashlib
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import REFERENCE
+
+import metronet
+from metronet import cli
+from metronet.network import simulate_rocket_sled
+
+ARCSEC = math.pi / (180 * 3600)
+
+
+def run(*argv):
+    return cli.main([str(a) for a in argv])
+
+
+def write(tmp_path, doc, name="net.json"):
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.fixture(scope="module")
+def sled():
+    # A 600 m track: 200 markers at 3 m, one total station, five trackers.
+    return simulate_rocket_sled(markers=200, seed=7)
+
+
+def test_scipy_reference_network(tmp_path):
+    # tests/reference/generate_network_cases.py: least_squares on all
+    # unknowns; datum-invariant quantities compared.
+    case = json.loads((REFERENCE / "network" / "scipy_tracker_noisy.json").read_text())
+    s = case["instrument_sigma"]
+    doc = {
+        "instruments": [{"id": "LT", "kind": "laser_tracker", "distance_a_mm": 2 * s["distance_a_mm"],
+                         "distance_b_ppm": 2 * s["distance_b_ppm"], "angle_arcsec": 2 * s["angle_rad"] / ARCSEC,
+                         "coverage_k": 2}],
+        "stations": [{"id": st, "instrument": "LT"} for st in case["stations"]],
+        "points": [{"id": p, "role": "marker"} for p in case["points"]],
+        "observations": [{"station": o["station"], "point": o["point"], "hz_deg": math.degrees(o["hz"]),
+                          "v_deg": math.degrees(o["v"]), "sd_mm": o["sd"]} for o in case["observations"]],
+        "scale_bars": [{"id": f"D{i}", "point_a": d["a"], "point_b": d["b"], "length_mm": d["distance_mm"],
+                        "sigma_mm": 1.0, "use": "check"} for i, d in enumerate(case["expected"]["distances"])],
+        "settings": {"datum": "free", "earth_model": "flat"},
+    }
+    result = metronet.load_network(write(tmp_path, doc)).adjust()
+    e, tol = case["expected"], case["tolerance"]
+    assert result.summary["dof"] == e["dof"]
+    assert result.summary["chi2"] == pytest.approx(e["omega"], rel=tol["omega_relative"])
+    for bar, d in zip(result.scale_bars_table(), e["distances"]):
+        assert bar["adjusted_mm"] == pytest.approx(d["distance_mm"], abs=tol["distance_mm"])
+        assert bar["sigma_mm"] == pytest.approx(d["sigma_mm"], rel=tol["sigma_relative"])
+
+
+def test_simulated_sled_against_its_truth(tmp_path, sled):
+    result = metronet.load_network(write(tmp_path, sled)).adjust()
+    s = result.summary
+    assert s["converged"] and s["global_test_passed"]
+    assert 0.9 < s["sigma0"] < 1.1
+    truth = np.array([[t["x_mm"], t["y_mm"], t["z_mm"]] for t in sled["truth"]])
+    err = result.points - truth
+    # Errors within their stated standard deviations (one survey: the errors
+    # of neighbouring points share their station's, so the honesty of the
+    # covariance is tested over many surveys in rust/core/tests/network_simulated.rs).
+    sd = np.sqrt(np.diagonal(result.point_covariance, axis1=1, axis2=2))
+    held = sd == 0
+    assert np.all(np.abs(err[~held]) < 5 * sd[~held])
+    assert np.abs(err).max() < 1.0
+
+
+def test_every_datum_gives_the_same_shape(tmp_path, sled):
+    net = metronet.load_network(write(tmp_path, sled))
+    track, free = net.adjust(datum="track"), net.adjust(datum="free")
+    assert free.summary["sigma0"] == pytest.approx(track.summary["sigma0"], rel=1e-9)
+    assert free.summary["dof"] == track.summary["dof"]
+    ids = net.point_ids
+    for a, b in [(0, 199), (10, 150), (5, 220)]:
+        da = np.linalg.norm(track.points[a] - track.points[b])
+        db = np.linalg.norm(free.points[a] - free.points[b])
+        assert da == pytest.approx(db, abs=1e-6), (ids[a], ids[b])
+    for bt, bf in zip(track.scale_bars_table(), free.scale_bars_table()):
+        assert bt["adjusted_mm"] == pytest.approx(bf["adjusted_mm"], abs=1e-7)
+        assert bt["sigma_mm"] == pytest.approx(bf["sigma_mm"], rel=1e-6)
+    # The free datum's covariance has the smaller trace (minimum trace).
+    assert np.trace(free.point_covariance, axis1=1, axis2=2).sum() < \
+        np.trace(track.point_covariance, axis1=1, axis2=2).sum()
+
+
+def test_flat_model_shows_the_earth_curvature(tmp_path):
+    doc = simulate_rocket_sled(markers=1000, seed=3)
+    net = metronet.load_network(write(tmp_path, doc))
+    sphere, flat = net.adjust(earth_model="sphere"), net.adjust(earth_model="flat")
+    assert sphere.summary["global_test_passed"]
+    assert not flat.summary["global_test_passed"] and flat.summary["sigma0"] > 2 * sphere.summary["sigma0"]
+    # h_mm: the track's markers lie on the level surface.
+    heights = [p["h_mm"] for p in sphere.points_table() if p["role"] == "marker"]
+    assert max(abs(h) for h in heights) < 1.0
+
+
+def test_cli_simulate_adjust_json_and_xlsx(tmp_path, capsys):
+    sim = tmp_path / "sled.json"
+    assert run("simulate", "rocket-sled", sim, "--markers", "120", "--seed", "2") == 0
+    assert run("adjust", sim) == 0
+    res = json.loads((tmp_path / "sled-results.json").read_text())
+    assert set(res) >= {"summary", "points", "stations", "observations", "scale_bars"}
+    assert set(res["summary"]) >= {"sigma0", "dof", "iterations", "converged", "chi2", "chi2_lower", "chi2_upper",
+                                   "global_test_passed"}
+    p = res["points"][0]
+    assert set(p) >= {"id", "role", "x_mm", "y_mm", "z_mm", "sx_mm", "sy_mm", "sz_mm", "ellipsoid_mm", "h_mm"}
+    assert len(res["stations"][0]["rotation"]) == 9
+    assert "w" in res["observations"][0] and "res_hz_arcsec" in res["observations"][0]
+    # The same survey as a workbook gives the same answer.
+    book = tmp_path / "sled.xlsx"
+    assert run("simulate", "rocket-sled", book, "--markers", "120", "--seed", "2") == 0
+    assert run("adjust", book, "-o", tmp_path / "b.json") == 0
+    res_b = json.loads((tmp_path / "b.json").read_text())
+    # Numbers pass through the spreadsheet's decimal text: 1e-12 relative.
+    assert res_b["summary"]["sigma0"] == pytest.approx(res["summary"]["sigma0"], rel=1e-9)
+    assert run("adjust", book) == 0
+    assert (tmp_path / "sled-results.xlsx").exists()
+    assert "global test passed" in capsys.readouterr().out
+
+
+def _broken(sled):
+    small = {k: copy.deepcopy(v) for k, v in sled.items()}
+
+    def edit(table, i, **kw):
+        d = copy.deepcopy(small)
+        d[table][i].update(kw)
+        return d
+
+    yield "unknown instrument", edit("stations", 0, instrument="TS99"), ["table 'stations'", "record 1",
+                                                                          "'instrument'", "TS99"]
+    yield "unknown point", edit("observations", 4, point="X1"), ["table 'observations'", "record 5", "'X1'"]
+    yield "text in a number", edit("observations", 2, sd_mm="12o4.5"), ["record 3", "'sd_mm'", "12o4.5"]
+    yield "NaN", edit("observations", 3, v_deg="nan"), ["record 4", "'v_deg'", "not finite"]
+    yield "duplicate id", edit("points", 1, id=small["points"][0]["id"]), ["duplicate id", "table 'points'"]
+    yield "negative sigma", edit("scale_bars", 0, sigma_mm=-0.1), ["table 'scale_bars'", "'sigma_mm'"]
+    yield "both readings", edit("observations", 0, x_mm=1.0, y_mm=2.0, z_mm=3.0), ["record 1", "not both"]
+    yield "bad choice", edit("points", 0, role="benchmark"), ["'role'", "benchmark"]
+    d = copy.deepcopy(small)
+    for s in d["stations"]:
+        del s["instrument"]
+    yield "missing column", d, ["missing required column 'instrument'"]
+    d = copy.deepcopy(small)
+    d["settings"]["datum"] = "gauss"
+    yield "bad setting", d, ["setting 'datum'", "gauss"]
+
+
+CASES = list(_broken(simulate_rocket_sled(markers=60, seed=1)))
+
+
+@pytest.mark.parametrize("name,doc,needles", CASES, ids=[c[0] for c in CASES])
+def test_bad_network_input_exit_2(tmp_path, capsys, name, doc, needles):
+    path = write(tmp_path, doc)
+    before = hashlib.sha256(path.read_bytes()).hexdigest()
+    assert run("adjust", path, "-o", tmp_path / "out.json") == 2
+    err = capsys.readouterr().err
+    for n in needles:
+        assert n in err, f"{name}: {n!r} not in {err!r}"
+    assert not (tmp_path / "out.json").exists()
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == before
+
+
+def test_markers_on_a_line_without_temporaries_exit_3(tmp_path, capsys):
+    doc = simulate_rocket_sled(markers=100, seed=4)
+    temporary = {p["id"] for p in doc["points"] if p["role"] == "temporary"}
+    doc["observations"] = [o for o in doc["observations"] if o["point"] not in temporary]
+    doc["scale_bars"], doc["points"] = [], [p for p in doc["points"] if p["role"] == "marker"]
+    doc["observations"] = [o for o in doc["observations"] if o["point"].startswith("M")]
+    assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "o.json") == 3
+    err = capsys.readouterr().err
+    assert "LT" in err and "line" in err
+
+
+def test_station_seeing_too_few_points_exit_3(tmp_path, capsys):
+    doc = simulate_rocket_sled(markers=100, seed=5)
+    seen = [o for o in doc["observations"] if o["station"] == "LT02"]
+    keep = {id(o) for o in seen[:2]}
+    doc["observations"] = [o for o in doc["observations"] if o["station"] != "LT02" or id(o) in keep]
+    assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "o.json") == 3
+    err = capsys.readouterr().err
+    assert "LT02" in err and "needs 3" in err
+
+
+def test_no_convergence_exit_3(tmp_path, capsys):
+    doc = simulate_rocket_sled(markers=100, seed=6)
+    doc["settings"]["max_iterations"] = 1
+    assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "o.json") == 3
+    assert "did not converge" in capsys.readouterr().err
+    assert not (tmp_path / "o.json").exists()
+
+
+def test_unknown_track_points_are_located(tmp_path, capsys):
+    doc = simulate_rocket_sled(markers=60, seed=1)
+    doc["settings"]["first_point"] = "NOPE"
+    assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "o.json") == 2
+    assert "table 'settings', column 'first_point'" in capsys.readouterr().err
+
+
+def test_type_a_weighting_needs_the_repeats(tmp_path, capsys):
+    doc = simulate_rocket_sled(markers=60, seed=1)
+    del doc["observations"][3]["s_sd_mm"]
+    doc["settings"]["weighting"] = "type_a"
+    assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "o.json") == 2
+    err = capsys.readouterr().err
+    assert "table 'observations', record 4" in err and "sd" in err

@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import REFERENCE
 
 import metronet
+from conftest import REFERENCE
 from metronet import cli
 from metronet.network import simulate_rocket_sled
 

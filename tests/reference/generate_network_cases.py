@@ -76,8 +76,8 @@ def main():
     # Polish: lm stops on its relative tolerances; restart from its answer
     # with the Jacobian's scaling until the cost no longer moves.
     for _ in range(5):
-        sol = least_squares(residuals, sol.x, method="lm", jac="3-point", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                            max_nfev=20000)
+        sol = least_squares(residuals, sol.x, method="lm", jac="3-point", x_scale="jac", xtol=1e-15, ftol=1e-15,
+                            gtol=1e-15, max_nfev=20000)
     print("status", sol.status, "gradient", np.abs(sol.jac.T @ sol.fun).max())
     omega = float(sol.fun @ sol.fun)
     dof = len(sol.fun) - len(z0)

@@ -55,4 +55,7 @@ fn main() {
     println!(
         "  largest error against the truth {worst:.3} mm; mean squared normalised error {z2:.3}"
     );
+    if std::env::var("HISTORY").is_ok() {
+        println!("  cost history {:?}", adj.cost_history);
+    }
 }

@@ -438,7 +438,19 @@ impl<'a> Solver<'a> {
             let idx = b.idx;
             (0..b.k).flat_map(move |a| (a..b.k).map(move |c| (idx[a], idx[c])))
         });
-        let normal = SparseSpd::new(layout.n, pairs.filter(|(a, c)| *a != NONE && *c != NONE));
+        // Every scale bar's endpoint pair joins the pattern (as structural
+        // zeros for check bars), so the selected inverse holds the cross
+        // covariance of the two ends without a solve.
+        let bar_pairs = net.scale_bars.iter().flat_map(|b| {
+            let (pa, pb) = (layout.point[b.point_a], layout.point[b.point_b]);
+            (0..3).flat_map(move |i| (0..3).map(move |j| (pa[i], pb[j])))
+        });
+        let normal = SparseSpd::new(
+            layout.n,
+            pairs
+                .chain(bar_pairs)
+                .filter(|(a, c)| *a != NONE && *c != NONE),
+        );
         let positions = blocks
             .iter()
             .map(|b| {
@@ -784,7 +796,10 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
             cost = trial_cost;
             history.push(cost);
             (values, g) = solver.normal_equations(&lin);
-            mu *= (1.0 / 3.0_f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+            // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
+            // weakly determined directions (heights on the sphere over tens of
+            // km) otherwise creep under a damping they no longer need.
+            mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
             nu = 2.0;
             if step_size < settings.tolerance || decrease < settings.tolerance * 1e-3 {
                 termination = Termination::Converged;
@@ -851,11 +866,18 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
         }
     }
 
-    // Scale bars: both endpoints' covariance, cross term by solves.
-    let mut bar_cofactor = Vec::with_capacity(net.scale_bars.len());
-    for bar in &net.scale_bars {
-        bar_cofactor.push(cross_cofactor(&mut solver, bar.point_a, bar.point_b));
-    }
+    // Scale bars: the cross term of the two ends, on the pattern by construction.
+    let mut bar_cofactor: Vec<Matrix3<f64>> = net
+        .scale_bars
+        .iter()
+        .map(|bar| {
+            let (ia, ib) = (
+                solver.layout.point[bar.point_a],
+                solver.layout.point[bar.point_b],
+            );
+            Matrix3::from_fn(|r, c| cofactor(ia[r], ib[c]))
+        })
+        .collect();
 
     if settings.datum == Datum::Free {
         s_transform(
@@ -952,27 +974,6 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
         unknowns: n,
         normal_nonzeros: solver.normal.nnz(),
     })
-}
-
-/// The 3x3 cofactor block between two points, from three solves (the block
-/// need not lie on the factor's pattern).
-fn cross_cofactor(solver: &mut Solver<'_>, a: usize, b: usize) -> Matrix3<f64> {
-    let mut out = Matrix3::zeros();
-    let (ia, ib) = (solver.layout.point[a], solver.layout.point[b]);
-    for c in 0..3 {
-        if ib[c] == NONE {
-            continue;
-        }
-        let mut e = vec![0.0; solver.layout.n];
-        e[ib[c]] = 1.0;
-        solver.normal.solve(&mut e);
-        for r in 0..3 {
-            if ia[r] != NONE {
-                out[(r, c)] = e[ia[r]];
-            }
-        }
-    }
-    out
 }
 
 /// Carry the initial chain into the frame of the control points: a

@@ -96,20 +96,24 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 "everything: no station has a reading with hz, v and sd (or x, y, z)".into(),
             ],
         })?;
+    // Place a station and the points it is first to see; returns those points.
     let place = |s: usize,
                  pose: Pose,
                  points: &mut Vec<Option<Vector3<f64>>>,
                  poses: &mut Vec<Option<Pose>>| {
         let r = pose.rotation(earth);
+        let mut new = Vec::new();
         for (p, x) in &readings[s] {
             if points[*p].is_none() {
                 points[*p] = Some(pose.s * r * x + pose.t);
+                new.push(*p);
             }
         }
         poses[s] = Some(pose);
+        new
     };
     let st = &net.stations[reference];
-    place(
+    let first = place(
         reference,
         Pose {
             t: Vector3::zeros(),
@@ -122,31 +126,49 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         &mut points,
         &mut poses,
     );
+    // Stations seeing each point, and every station's count of placed points.
+    let mut seen_by: Vec<Vec<usize>> = vec![Vec::new(); net.points.len()];
+    for (s, list) in readings.iter().enumerate() {
+        for (p, _) in list {
+            seen_by[*p].push(s);
+        }
+    }
+    let mut placed_count = vec![0usize; ns];
+    let count_new = |new: &[usize], placed_count: &mut Vec<usize>| {
+        for p in new {
+            for s in &seen_by[*p] {
+                placed_count[*s] += 1;
+            }
+        }
+    };
+    count_new(&first, &mut placed_count);
     loop {
         // The unplaced station whose placed points fix it best: enough of
         // them, and spread off a line (a station that sees only markers on
         // the track would take a wrong rotation about it), most first.
-        let candidates: Vec<(usize, usize, bool)> = (0..ns)
-            .filter(|s| poses[*s].is_none())
-            .map(|s| {
-                let common: Vec<Vector3<f64>> =
-                    readings[s].iter().filter_map(|(p, _)| points[*p]).collect();
-                (
-                    s,
-                    common.len(),
-                    well_spread(&common, net.stations[s].levelled),
-                )
-            })
-            .collect();
-        let Some(&(s, _, _)) = candidates.iter().filter(|c| c.2).max_by_key(|c| c.1) else {
-            if candidates.is_empty() {
-                break;
-            }
-            let names: Vec<String> = candidates
+        let mut order: Vec<usize> = (0..ns).filter(|s| poses[*s].is_none()).collect();
+        if order.is_empty() {
+            break;
+        }
+        order.sort_by_key(|s| std::cmp::Reverse(placed_count[*s]));
+        let chosen = order
+            .iter()
+            .copied()
+            .take_while(|s| placed_count[*s] > 0)
+            .find(|s| {
+                let common: Vec<Vector3<f64>> = readings[*s]
+                    .iter()
+                    .filter_map(|(p, _)| points[*p])
+                    .collect();
+                well_spread(&common, net.stations[*s].levelled)
+            });
+        let Some(s) = chosen else {
+            let names: Vec<String> = order
                 .iter()
-                .map(|c| net.station_names[c.0].clone())
+                .map(|s| net.station_names[*s].clone())
                 .collect();
-            let (worst, common, _) = *candidates.iter().max_by_key(|c| c.1).unwrap();
+            let worst = order[0];
+            let common = placed_count[worst];
             let needed = if net.stations[worst].levelled { 2 } else { 3 };
             return Err(Error::DatumDefect {
                 free_motions: vec![format!(
@@ -210,7 +232,8 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 free_scale: st.free_scale,
             }
         };
-        place(s, pose, &mut points, &mut poses);
+        let new = place(s, pose, &mut points, &mut poses);
+        count_new(&new, &mut placed_count);
     }
     let mut out = Vec::with_capacity(points.len());
     let mut missing = Vec::new();

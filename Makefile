@@ -32,6 +32,7 @@ test: lint test-rust test-python
 bench: install
 	cargo run --release -q -p metronet-core --example fit_timing
 	$(PY) bench/transform_bench.py
+	$(PY) bench/network_bench.py
 
 clean:
 	rm -rf $(VENV) target bench/out

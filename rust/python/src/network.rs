@@ -456,5 +456,11 @@ pub fn simulate_rocket_sled<'py>(
     d.set_item("truth_points", rows_of(&sim.truth_points).into_pyarray(py))?;
     let st: Vec<_> = sim.truth_stations.iter().map(|s| s.t).collect();
     d.set_item("truth_station_positions", rows_of(&st).into_pyarray(py))?;
+    let ts = &sim.truth_stations;
+    d.set_item(
+        "truth_station_rotations",
+        Array3::from_shape_fn((ts.len(), 3, 3), |(i, r, k)| ts[i].rotation[(r, k)])
+            .into_pyarray(py),
+    )?;
     Ok(d)
 }

@@ -261,7 +261,8 @@ def main() -> None:
     (HERE / "out" / "network.json").write_text(json.dumps({
         "metronet_s": t_metronet, "scipy_s": t_scipy, "speedup": t_scipy / t_metronet,
         "max_coordinate_difference_mm": diff, "max_sd_relative_difference_scipy": sd_diff,
-        "max_sd_relative_difference_3point_at_metronet": sd_check, "chi2_metronet": res.summary["chi2"], "chi2_scipy": scipy_cost,
+        "max_sd_relative_difference_3point_at_metronet": sd_check,
+        "chi2_metronet": res.summary["chi2"], "chi2_scipy": scipy_cost,
         "chi2_baseline_model_at_metronet_solution": model_at_metronet,
         "scaling": rows}, indent=1))
 

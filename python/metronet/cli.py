@@ -82,7 +82,8 @@ def _simulate(args: argparse.Namespace) -> int:
     from . import documents, network
 
     doc = network.simulate_rocket_sled(markers=args.markers, spacing_m=args.spacing, seed=args.seed,
-                                       noise=args.noise, repeats=args.repeats)
+                                       noise=args.noise, repeats=args.repeats,
+                                       temporary_offset_m=args.temporary_offset)
     documents.save_document(Path(args.output), doc, args.force)
     print(f"rocket-sled survey: {len(doc['stations'])} stations, {len(doc['points'])} points, "
           f"{len(doc['observations'])} observations -> {args.output}")
@@ -154,6 +155,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--spacing", type=float, default=3.0, help="marker spacing, m (default 3)")
     s.add_argument("--noise", type=float, default=1.0, help="multiplies the instruments' noise (0: exact)")
     s.add_argument("--repeats", type=int, default=10, help="readings averaged per point (default 10)")
+    s.add_argument("--temporary-offset", type=float, default=60.0,
+                   help="temporary markers' distance either side of the track, m (default 60)")
     s.add_argument("--force", action="store_true", help="overwrite an existing output file")
     s.set_defaults(run=_simulate)
 

@@ -286,10 +286,12 @@ def sheets(res: Dict[str, Any]) -> list:
 
 
 def simulate_rocket_sled(markers: int = 1000, spacing_m: float = 3.0, seed: int = 1, noise: float = 1.0,
-                         repeats: int = 10) -> Dict[str, Any]:
+                         repeats: int = 10, temporary_offset_m: float = 60.0,
+                         tracker_range_m: float = 80.0) -> Dict[str, Any]:
     """[LiQuLi2020]'s field test as a network document (a dict of tables, as
     a JSON file holds it), with the truth in an extra table `truth`."""
-    d = _core.simulate_rocket_sled(markers, spacing_m, seed, noise, repeats)
+    d = _core.simulate_rocket_sled(markers, spacing_m, seed, noise, repeats, temporary_offset_m=temporary_offset_m,
+                                   tracker_range_m=tracker_range_m)
     names = {"total_station": "TM50", "laser_tracker": "AT402"}
     instruments = []
     for kind, u in zip(d["instrument_kind"], d["instrument_u"]):

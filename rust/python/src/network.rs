@@ -337,7 +337,7 @@ pub fn adjust_network(
 /// Simulate [LiQuLi2020]'s rocket-sled survey; returns a payload (as
 /// `adjust_network` takes it) with the truth.
 #[pyfunction]
-#[pyo3(signature = (markers, spacing_m, seed, noise=1.0, repeats=10, total_station_range_m=700.0, tracker_range_m=80.0))]
+#[pyo3(signature = (markers, spacing_m, seed, noise=1.0, repeats=10, total_station_range_m=700.0, tracker_range_m=80.0, temporary_offset_m=60.0))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_rocket_sled<'py>(
     py: Python<'py>,
@@ -348,6 +348,7 @@ pub fn simulate_rocket_sled<'py>(
     repeats: u32,
     total_station_range_m: f64,
     tracker_range_m: f64,
+    temporary_offset_m: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     if markers < 2 || spacing_m <= 0.0 || repeats == 0 {
         return Err(PyValueError::new_err(

@@ -391,3 +391,179 @@ fn free_station_resection_rounded() {
     // Station 1e-7 m, orientation 1e-7 gon, Omega 1e-6 relative.
     check_resection(true, 1e-4, 1e-7);
 }
+
+fn to_cartesian(net: &mut Network) {
+    for o in &mut net.observations {
+        if let Reading::Spherical {
+            hz_rad: Some(hz),
+            v_rad: Some(v),
+            sd_mm: Some(sd),
+            ..
+        } = o.reading
+        {
+            o.reading = Reading::Cartesian {
+                xyz_mm: metronet_core::conventions::spherical_to_cartesian(hz, v, sd),
+                s_xyz_mm: None,
+            };
+        }
+    }
+}
+
+#[test]
+fn cartesian_readings_recover_the_truth() {
+    let (mut net, truth) = tracker_network();
+    to_cartesian(&mut net);
+    let adj = adjust(
+        &net,
+        &Settings {
+            datum: Datum::Free,
+            earth: EarthModel::Flat,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let f = fit(
+        &adj.points,
+        &truth,
+        None,
+        None,
+        Model::Rigid,
+        Method::Ls,
+        &Options::default(),
+    )
+    .unwrap();
+    let worst = f
+        .residual_target
+        .iter()
+        .map(|r| r.norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "{worst} mm");
+}
+
+#[test]
+fn a_free_scale_station_finds_its_scale() {
+    // Station T2's distances read 50 ppm short: with a free scale it comes
+    // out as s = 1 / (1 - 50e-6) and the network is exact again.
+    let (mut net, truth) = tracker_network();
+    let t2 = net.station_names.iter().position(|s| s == "T2").unwrap();
+    net.stations[t2].free_scale = true;
+    for o in &mut net.observations {
+        if o.station == t2 {
+            if let Reading::Spherical {
+                sd_mm: Some(sd), ..
+            } = &mut o.reading
+            {
+                *sd *= 1.0 - 50e-6;
+            }
+        }
+    }
+    let adj = adjust(
+        &net,
+        &Settings {
+            datum: Datum::Free,
+            earth: EarthModel::Flat,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        (adj.stations[t2].scale - 1.0 / (1.0 - 50e-6)).abs() < 1e-12,
+        "{}",
+        adj.stations[t2].scale
+    );
+    assert!(adj.cost < 1e-12);
+    let f = fit(
+        &adj.points,
+        &truth,
+        None,
+        None,
+        Model::Rigid,
+        Method::Ls,
+        &Options::default(),
+    )
+    .unwrap();
+    assert!(f.residual_target.iter().all(|r| r.norm() < 1e-6));
+}
+
+#[test]
+fn weighted_control_and_constraint_bars_join_the_adjustment() {
+    let (mut net, truth) = tracker_network();
+    // Weighted control on four points at their true coordinates, and a bar
+    // of the true length: an exact network stays exact, in the control frame.
+    for p in [0, 3, 5, 8] {
+        net.points[p].approx = Some(truth[p]);
+        net.points[p].control_sigma_mm = Some(0.01);
+    }
+    net.scale_bars.push(ScaleBar {
+        point_a: 1,
+        point_b: 10,
+        length_mm: (truth[1] - truth[10]).norm(),
+        sigma_mm: 0.001,
+        use_: BarUse::Constraint,
+    });
+    let adj = adjust(
+        &net,
+        &Settings {
+            datum: Datum::Control,
+            earth: EarthModel::Flat,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let worst = adj
+        .points
+        .iter()
+        .zip(&truth)
+        .map(|(a, t)| (a - t).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "{worst}");
+    // 12 control rows and one bar row beyond the 108 readings; no datum
+    // fixing: dof = 121 - (36 + 18).
+    assert_eq!(adj.dof, 121 - 54);
+    assert!(adj.bars[0].error_mm.abs() < 1e-9);
+}
+
+#[test]
+fn lagrange_weights_follow_the_type_a_uncertainties() {
+    // [LiQuLi2020] eqs. (7)-(11): a station with half the Type A uncertainty
+    // of another gets four times its weight, so its residuals are halved...
+    // checked through the sigmas the rows carry: sigma = 1 mm / weight.
+    let (mut net, _) = tracker_network();
+    to_cartesian(&mut net);
+    for o in &mut net.observations {
+        if let Reading::Cartesian { s_xyz_mm, .. } = &mut o.reading {
+            let s = if o.station == 0 { 0.01 } else { 0.02 };
+            *s_xyz_mm = Some(Vector3::new(s, s, s));
+        }
+        o.n = 4;
+    }
+    let adj = adjust(
+        &net,
+        &Settings {
+            datum: Datum::Free,
+            earth: EarthModel::Flat,
+            weighting: Weighting::Lagrange,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // Point P01 is seen by all three stations: u^2 = 3 s^2 / n; weights
+    // proportional to 1/u^2 -> 4 : 1 : 1, normalised: 2/3, 1/6, 1/6.
+    let sigmas: Vec<(usize, f64)> = adj
+        .rows
+        .iter()
+        .filter_map(|r| match r.kind {
+            RowKind::Reading { obs, .. } if net.observations[obs].point == 0 => {
+                Some((net.observations[obs].station, r.sigma))
+            }
+            _ => None,
+        })
+        .collect();
+    for (station, sigma) in sigmas {
+        let want = if station == 0 { 1.5 } else { 6.0 };
+        assert!(
+            (sigma - want).abs() < 1e-12,
+            "station {station}: sigma {sigma}"
+        );
+    }
+}

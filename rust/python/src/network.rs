@@ -363,6 +363,7 @@ pub fn simulate_rocket_sled<'py>(
         repeats,
         total_station_range_m,
         tracker_range_m,
+        temporary_offset_m,
         ..Default::default()
     };
     let sim = py.detach(|| layout.simulate());

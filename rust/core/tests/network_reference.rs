@@ -32,6 +32,25 @@ fn v3(v: &Value) -> Vector3<f64> {
     )
 }
 
+/// The largest distance of the adjusted points from the truth after a rigid
+/// fit (the datum of an adjustment is not the truth's).
+fn deviation_from_truth(adj: &Adjustment, truth: &[Vector3<f64>]) -> f64 {
+    let f = fit(
+        &adj.points,
+        truth,
+        None,
+        None,
+        Model::Rigid,
+        Method::Ls,
+        &Options::default(),
+    )
+    .unwrap();
+    f.residual_target
+        .iter()
+        .map(|r| r.norm())
+        .fold(0.0, f64::max)
+}
+
 fn tracker() -> Instrument {
     // Half the AT500 MPEs (the case's suggested noise model), in mm and rad.
     Instrument {
@@ -126,21 +145,7 @@ fn noise_free_tracker_network_recovers_the_truth() {
     };
     let adj = adjust(&net, &settings).unwrap();
     assert_eq!(adj.termination, Termination::Converged);
-    let f = fit(
-        &adj.points,
-        &truth,
-        None,
-        None,
-        Model::Rigid,
-        Method::Ls,
-        &Options::default(),
-    )
-    .unwrap();
-    let worst = f
-        .residual_target
-        .iter()
-        .map(|r| r.norm())
-        .fold(0.0, f64::max);
+    let worst = deviation_from_truth(&adj, &truth);
     assert!(worst < 1e-6, "largest deviation from the truth {worst} mm");
     assert!(adj.cost < 1e-12, "cost {}", adj.cost);
     // dof: 36 readings x 3 - (12 points x 3 + 3 stations x 6 - 6 datum) = 60.
@@ -422,21 +427,7 @@ fn cartesian_readings_recover_the_truth() {
         },
     )
     .unwrap();
-    let f = fit(
-        &adj.points,
-        &truth,
-        None,
-        None,
-        Model::Rigid,
-        Method::Ls,
-        &Options::default(),
-    )
-    .unwrap();
-    let worst = f
-        .residual_target
-        .iter()
-        .map(|r| r.norm())
-        .fold(0.0, f64::max);
+    let worst = deviation_from_truth(&adj, &truth);
     assert!(worst < 1e-6, "{worst} mm");
 }
 
@@ -472,17 +463,7 @@ fn a_free_scale_station_finds_its_scale() {
         adj.stations[t2].scale
     );
     assert!(adj.cost < 1e-12);
-    let f = fit(
-        &adj.points,
-        &truth,
-        None,
-        None,
-        Model::Rigid,
-        Method::Ls,
-        &Options::default(),
-    )
-    .unwrap();
-    assert!(f.residual_target.iter().all(|r| r.norm() < 1e-6));
+    assert!(deviation_from_truth(&adj, &truth) < 1e-6);
 }
 
 #[test]

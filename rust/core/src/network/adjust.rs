@@ -977,8 +977,8 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
 }
 
 /// Carry the initial chain into the frame of the control points: a
-/// rotation about the vertical and a translation with levelled stations,
-/// a rigid fit otherwise.
+/// rotation about the vertical and a translation with levelled stations
+/// (closed form), a rigid fit otherwise.
 fn move_to_control(
     state: &mut State,
     net: &Network,
@@ -992,25 +992,8 @@ fn move_to_control(
         .map(|p| net.points[*p].approx.unwrap())
         .collect();
     let (r, t) = if levelled {
-        let fit = crate::transform::fit(
-            &local,
-            &known,
-            None,
-            None,
-            crate::transform::Model::Rigid,
-            crate::transform::Method::Ls,
-            &Default::default(),
-        );
-        // A rigid fit with levelled stations only turns about z; take its azimuth.
-        let rot = match fit {
-            Ok(f) => f.transform.rotation().unwrap(),
-            Err(_) => Matrix3::identity(),
-        };
-        let angle = rot[(1, 0)].atan2(rot[(0, 0)]);
-        let rz = rot_z(angle);
-        let mean_l = local.iter().sum::<Vector3<f64>>() / local.len() as f64;
-        let mean_k = known.iter().sum::<Vector3<f64>>() / known.len() as f64;
-        (rz, mean_k - rz * mean_l)
+        let (angle, t) = initial::levelled_fit(&local, &known);
+        (rot_z(angle), t)
     } else {
         let f = crate::transform::fit(
             &local,
@@ -1021,7 +1004,10 @@ fn move_to_control(
             crate::transform::Method::Ls,
             &Default::default(),
         )?;
-        (f.transform.rotation().unwrap(), f.transform.translation())
+        (
+            f.transform.rotation().expect("rigid"),
+            f.transform.translation(),
+        )
     };
     for p in &mut state.points {
         *p = r * *p + t;

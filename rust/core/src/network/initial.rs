@@ -32,7 +32,7 @@ pub(crate) fn local_point(reading: &Reading) -> Option<Vector3<f64>> {
 
 /// Rotation about the vertical and translation, `X = Rz(kappa) x + t`, by
 /// least squares (horizontal Procrustes, mean height difference).
-fn levelled_fit(local: &[Vector3<f64>], global: &[Vector3<f64>]) -> (f64, Vector3<f64>) {
+pub(crate) fn levelled_fit(local: &[Vector3<f64>], global: &[Vector3<f64>]) -> (f64, Vector3<f64>) {
     let n = local.len() as f64;
     let ml = local.iter().sum::<Vector3<f64>>() / n;
     let mg = global.iter().sum::<Vector3<f64>>() / n;

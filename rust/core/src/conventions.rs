@@ -48,6 +48,12 @@
 //! counts clockwise is converted at the edge, `hz -> -hz`); `v` is measured from
 //! the instrument's +z axis. See [`spherical_to_cartesian`].
 //!
+//! # Laser-target attitude
+//! [Yang2015] eq. (7): yaw (azimuth) `alpha`, pitch `beta`, roll `gamma` in Z-X-Y
+//! order; a point of the target frame reaches the reference (instrument)
+//! frame by `R = Rz(alpha) Rx(beta) Ry(gamma)` ([`target_attitude`]). The
+//! inclinometer's x reading is `gamma'`, its y reading `beta'`.
+//!
 //! # Standard deviations
 //! One sigma everywhere. Instrument specifications quoted as expanded
 //! uncertainties `U` with coverage factor `k` become `sigma = U / k` at the edge.
@@ -98,6 +104,11 @@ pub enum HelmertConvention {
     PositionVector,
     /// EPSG 9607: the transpose, every rotation sign reversed.
     CoordinateFrame,
+}
+
+/// [Yang2015] eq. (7): `R = Rz(yaw) Rx(pitch) Ry(roll)`, target to reference.
+pub fn target_attitude(yaw_rad: f64, pitch_rad: f64, roll_rad: f64) -> Matrix3<f64> {
+    rot_z(yaw_rad) * rot_x(pitch_rad) * rot_y(roll_rad)
 }
 
 /// Spherical reading to instrument-frame Cartesian ([LiQuLi2020] eq. 1).

@@ -8,6 +8,7 @@ pub mod conventions;
 pub mod error;
 pub mod helmert;
 pub mod network;
+pub mod target;
 pub mod transform;
 
 pub use error::{Error, InputProblem, Result};

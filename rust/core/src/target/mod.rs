@@ -1,0 +1,5 @@
+//! The laser target ([Yang2015]): attitude from inclinometer, camera and
+//! instrument; the camera's calibration; uncertainty.
+
+pub mod calibration;
+pub mod pose;

@@ -52,7 +52,13 @@
 //! [Yang2015] eq. (7): yaw (azimuth) `alpha`, pitch `beta`, roll `gamma` in Z-X-Y
 //! order; a point of the target frame reaches the reference (instrument)
 //! frame by `R = Rz(alpha) Rx(beta) Ry(gamma)` ([`target_attitude`]). The
-//! inclinometer's x reading is `gamma'`, its y reading `beta'`.
+//! inclinometer reads `gamma' = asin(-R[2,0])` on its x axis and
+//! `beta' = asin(R[2,1])` on its y axis. The camera sees the beam along
+//! `(tan mu', 1, tan nu)` in the target frame, `mu' = mu + delta_alpha`; eq. (4)
+//! `alpha = theta + alpha'` takes `theta` as the azimuth of the beam's
+//! direction of travel from the reference frame's +y axis, counter-clockwise,
+//! i.e. `theta = hz - 90 deg` for the instrument's horizontal angle `hz` to the
+//! target (converted at the edge).
 //!
 //! # Standard deviations
 //! One sigma everywhere. Instrument specifications quoted as expanded

@@ -2,4 +2,6 @@
 //! instrument; the camera's calibration; uncertainty.
 
 pub mod calibration;
+pub mod offset;
 pub mod pose;
+pub mod spot;

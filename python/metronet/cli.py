@@ -79,14 +79,36 @@ def _adjust(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from . import documents, network
+    from . import documents, network, pose_doc
 
+    if args.case == "laser-target":
+        doc = pose_doc.simulate(seed=args.seed)
+        documents.save_document(Path(args.output), doc, args.force)
+        print(f"laser-target readings: {len(doc['readings'])} poses -> {args.output}")
+        return 0
     doc = network.simulate_rocket_sled(markers=args.markers, spacing_m=args.spacing, seed=args.seed,
                                        noise=args.noise, repeats=args.repeats,
                                        temporary_offset_m=args.temporary_offset)
     documents.save_document(Path(args.output), doc, args.force)
     print(f"rocket-sled survey: {len(doc['stations'])} stations, {len(doc['points'])} points, "
           f"{len(doc['observations'])} observations -> {args.output}")
+    return 0
+
+
+def _pose(args: argparse.Namespace) -> int:
+    from . import documents, pose_doc
+    from .output import check_target, default_output
+
+    path = Path(args.input)
+    out = Path(args.output) if args.output else default_output(path)
+    documents._kind(out)
+    check_target(out, [path], args.force)
+    res = pose_doc.run(documents.load(path, "pose"))
+    documents.save(out, res, pose_doc.sheets, [path], args.force)
+    print(f"laser target: {len(res['readings'])} poses, delta_alpha {res['delta_alpha_deg']:.5f} deg "
+          f"(sd {res['s_delta_alpha_deg']:.5f})")
+    worst = max(res["readings"], key=lambda r: r["s_yaw_deg"])
+    print(f"  largest yaw sd {worst['s_yaw_deg']:.5f} deg at {worst['id']}; results: {out}")
     return 0
 
 
@@ -148,7 +170,7 @@ def parser() -> argparse.ArgumentParser:
     a.set_defaults(run=_adjust)
 
     s = sub.add_parser("simulate", help="simulate a survey with known truth")
-    s.add_argument("case", choices=["rocket-sled"])
+    s.add_argument("case", choices=["rocket-sled", "laser-target"])
     s.add_argument("output", metavar="OUT.(json|xlsx)")
     s.add_argument("--seed", type=int, default=1)
     s.add_argument("--markers", type=int, default=1000)
@@ -159,6 +181,12 @@ def parser() -> argparse.ArgumentParser:
                    help="temporary markers' distance either side of the track, m (default 60)")
     s.add_argument("--force", action="store_true", help="overwrite an existing output file")
     s.set_defaults(run=_simulate)
+
+    q = sub.add_parser("pose", help="laser-target yaw, pitch and roll with their uncertainties")
+    q.add_argument("input", metavar="IN.(json|xlsx)")
+    q.add_argument("-o", "--output", metavar="OUT.(json|xlsx)", help="default: IN-results with the input's kind")
+    q.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    q.set_defaults(run=_pose)
 
     f = sub.add_parser("transform", help="best-fit transformation between two frames")
     f.add_argument("input", metavar="IN.(json|xlsx)")

@@ -178,4 +178,44 @@ NETWORK = DocumentSchema(
     ),
 )
 
-DOCUMENTS = {TRANSFORM.kind: TRANSFORM, NETWORK.kind: NETWORK}
+POSE = DocumentSchema(
+    kind="pose",
+    tables=(
+        Table("calibration", (
+            _number("x_px", "spot centre x, pixels", True),
+            _number("y_px", "spot centre y, pixels", True),
+            _number("mu_deg", "incident beam azimuth in the camera frame, degrees", True),
+            _number("nu_deg", "incident beam elevation in the camera frame, degrees", True),
+        ), "the camera's look-up table (a regular grid or scattered points)", required=False, key=None),
+        Table("readings", (
+            Column("id", "text", True, "reading name"),
+            _number("theta_deg", "the instrument's horizontal angle to the target (ccw from its +x), degrees", True),
+            _number("incl_x_deg", "inclinometer x reading (gamma'), degrees", True),
+            _number("incl_y_deg", "inclinometer y reading (beta'), degrees", True),
+            _number("spot_x_px", "spot centre x, pixels (or give mu_deg, nu_deg, or image)"),
+            _number("spot_y_px", "spot centre y, pixels"),
+            _number("mu_deg", "beam azimuth in the camera frame, degrees (instead of the spot)"),
+            _number("nu_deg", "beam elevation in the camera frame, degrees"),
+            Column("image", "text", False, "a camera frame file (.npy or an image), relative to the document"),
+            *[_number(f"target_{a}_mm", f"the target's prism in the instrument frame, {a}, mm (calibration)")
+              for a in "xyz"],
+            *[_number(f"prism_{a}_mm", f"the reference prism in the instrument frame, {a}, mm (calibration)")
+              for a in "xyz"],
+        ), "one row per pose"),
+    ),
+    settings=(
+        Setting("delta_alpha_deg", "number", 0.0, "camera-to-target azimuth offset, degrees (when known)"),
+        Setting("calibrate", "bool", False, "estimate delta_alpha (and the prism offset) from the prism readings"),
+        Setting("s_delta_alpha_deg", "number", 0.0, "standard deviation of a known delta_alpha, degrees"),
+        Setting("s_incl_deg", "number", 0.005, "inclinometer standard deviation, degrees (DA-A45: 0.005)"),
+        Setting("s_spot_px", "number", 0.1, "spot-centre standard deviation, pixels"),
+        Setting("s_mapping_deg", "number", 0.0, "calibration map standard deviation, degrees"),
+        Setting("s_theta_arcsec", "number", 1.0, "instrument horizontal angle standard deviation, arcsec"),
+        Setting("s_prism_mm", "number", 0.01, "prism coordinate standard deviation for the calibration, mm"),
+        Setting("inclinometer_range_deg", "number", 15.0, "the inclinometer's range, degrees"),
+    ),
+    note=("Angles in degrees (_deg) or arc seconds (_arcsec), positions in mm, spots in pixels. "
+          "Attitude R = Rz(yaw) Rx(pitch) Ry(roll), target to instrument frame ([Yang2015] eq. 7)."),
+)
+
+DOCUMENTS = {TRANSFORM.kind: TRANSFORM, NETWORK.kind: NETWORK, POSE.kind: POSE}

@@ -14,6 +14,7 @@ use pyo3::types::PyDict;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 mod network;
+mod target;
 
 pub(crate) type Vec3Py<'py> = Bound<'py, numpy::PyArray1<f64>>;
 pub(crate) type RowsPy<'py> = Bound<'py, numpy::PyArray2<f64>>;
@@ -424,6 +425,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<network::PyNetworkAdjustment>()?;
     m.add_function(wrap_pyfunction!(network::adjust_network, m)?)?;
     m.add_function(wrap_pyfunction!(network::simulate_rocket_sled, m)?)?;
+    target::register(m)?;
     m.add("DEGENERACY_RATIO", transform::DEGENERACY_RATIO)?;
     Ok(())
 }

@@ -5,3 +5,51 @@ pub mod calibration;
 pub mod offset;
 pub mod pose;
 pub mod spot;
+
+use rand::{rngs::StdRng, Rng, SeedableRng};
+use rand_distr::StandardNormal;
+
+/// Monte Carlo of one pose: the inclinometer readings (both axes), mu, nu,
+/// delta_alpha and theta perturbed with `sigmas = [incl, mu, nu,
+/// delta_alpha, theta]`; returns the standard deviations of yaw, pitch, roll.
+/// Samples whose perturbed readings no attitude can give are skipped.
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo(
+    theta: f64,
+    mu: f64,
+    nu: f64,
+    incl_x: f64,
+    incl_y: f64,
+    delta_alpha: f64,
+    sigmas: [f64; 5],
+    samples: usize,
+    seed: u64,
+) -> (f64, f64, f64) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let (b0, g0) = pose::pitch_roll(incl_x, incl_y).unwrap_or((f64::NAN, f64::NAN));
+    let a0 = pose::yaw(theta, mu, nu, b0, g0, delta_alpha);
+    let (mut sa, mut sb, mut sg, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for _ in 0..samples {
+        let mut e = || rng.sample::<f64, _>(StandardNormal);
+        let (x, y) = (incl_x + sigmas[0] * e(), incl_y + sigmas[0] * e());
+        let Some((b, g)) = pose::pitch_roll(x, y) else {
+            continue;
+        };
+        let a = pose::yaw(
+            theta + sigmas[4] * e(),
+            mu + sigmas[1] * e(),
+            nu + sigmas[2] * e(),
+            b,
+            g,
+            delta_alpha + sigmas[3] * e(),
+        );
+        let da = (a - a0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        sa += da * da;
+        sb += (b - b0).powi(2);
+        sg += (g - g0).powi(2);
+        n += 1;
+    }
+    let n = n.max(1) as f64;
+    ((sa / n).sqrt(), (sb / n).sqrt(), (sg / n).sqrt())
+}

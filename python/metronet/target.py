@@ -1,0 +1,148 @@
+"""Laser-target pose ([Yang2015]): yaw, pitch and roll of a laser target
+from its dual-axis inclinometer, the beam's angles in its camera frame (a
+spot centre mapped through a calibration table) and the instrument's azimuth;
+the camera-to-target offset delta_alpha; first-order and Monte Carlo
+uncertainty. Angles in radians; vectorised over numpy arrays.
+
+Conventions (rust/core/src/conventions.rs): R = Rz(yaw) Rx(pitch) Ry(roll)
+maps target to instrument frame; the inclinometer reads incl_x = gamma' and
+incl_y = beta'; theta is the beam's azimuth as eq. (4) takes it
+(`theta_from_hz`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, Tuple
+
+import numpy as np
+
+from . import _core
+
+#: DA-A45 inclinometer range ([Yang2015]): +-15 degrees.
+INCLINOMETER_RANGE = math.radians(15.0)
+
+
+def _cols(*arrays) -> Tuple[np.ndarray, ...]:
+    b = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in arrays])
+    return tuple(np.ascontiguousarray(x).ravel() for x in b) + (b[0].shape,)
+
+
+def theta_from_hz(hz):
+    """Eq. (4)'s theta from the instrument's horizontal angle to the target
+    (counter-clockwise from its +x axis, as the data model has it)."""
+    return np.asarray(hz, dtype=float) - math.pi / 2
+
+
+def pitch_roll(incl_x, incl_y, range_rad: float = INCLINOMETER_RANGE):
+    """Pitch and roll from the inclinometer's x (gamma') and y (beta')
+    readings, eq. (1). Raises InputError for readings outside the range or
+    with |sin(incl_x)| >= cos(incl_y), listing them."""
+    x, y, shape = _cols(incl_x, incl_y)
+    p, r = _core.target_pitch_roll(x, y, float(range_rad))
+    return p.reshape(shape), r.reshape(shape)
+
+
+def yaw(theta, mu, nu, pitch, roll, delta_alpha=0.0):
+    """Yaw, eqs. (4) and (8)."""
+    *cols, shape = _cols(theta, mu, nu, pitch, roll, delta_alpha)
+    return _core.target_yaw(*cols).reshape(shape)
+
+
+def roll_std(incl_x, incl_y, s_incl):
+    """Roll standard deviation, eq. (9)."""
+    *cols, shape = _cols(incl_x, incl_y, s_incl)
+    return _core.target_roll_std(*cols).reshape(shape)
+
+
+def yaw_std(mu, nu, pitch, roll, *, s_mu, s_nu, s_pitch, s_roll, s_delta_alpha=0.0, s_theta=0.0, delta_alpha=0.0):
+    """Yaw standard deviation, eq. (10) (independent sigmas, the paper's form)."""
+    *cols, shape = _cols(mu, nu, pitch, roll, delta_alpha, s_pitch, s_roll, s_mu, s_nu, s_delta_alpha, s_theta)
+    return _core.target_yaw_std(np.column_stack(cols)).reshape(shape)
+
+
+def monte_carlo(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.0, s_theta=0.0,
+                delta_alpha=0.0, samples: int = 100_000, seed: int = 1) -> Dict[str, float]:
+    """Standard deviations of yaw, pitch and roll of one pose by Monte Carlo
+    (the inputs perturbed by their sigmas, both inclinometer axes)."""
+    s = [float(s_incl), float(s_mu), float(s_nu), float(s_delta_alpha), float(s_theta)]
+    a, b, g = _core.target_monte_carlo(float(theta), float(mu), float(nu), float(incl_x), float(incl_y),
+                                       float(delta_alpha), s, int(samples), int(seed))
+    return {"yaw": a, "pitch": b, "roll": g}
+
+
+def spot_centre(frame, *, threshold_sigmas: float = 6.0, saturation: float = math.inf, min_pixels: int = 10):
+    """The laser spot's centre (x, y) in pixels of a camera frame (a 2-D
+    array, or a .npy or image file); refused with the reason (InputError) if
+    saturated, clipped by the frame's edge or smaller than `min_pixels`."""
+    if isinstance(frame, (str, bytes)) or hasattr(frame, "__fspath__"):
+        frame = read_frame(frame)
+    f = np.ascontiguousarray(frame, dtype=float)
+    if f.ndim != 2:
+        raise ValueError(f"a camera frame is a 2-D array, got shape {f.shape}")
+    return _core.target_spot_centre(f, float(threshold_sigmas), float(saturation), int(min_pixels))
+
+
+def read_frame(path) -> np.ndarray:
+    """A camera frame from a .npy file, or an image file (needs Pillow)."""
+    from pathlib import Path
+
+    from .errors import InputError
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such camera frame")
+    if p.suffix.lower() == ".npy":
+        return np.load(p)
+    try:
+        from PIL import Image
+    except ImportError:
+        raise InputError(f"{p}: reading image files needs Pillow: pip install pillow") from None
+    try:
+        with Image.open(p) as im:
+            return np.asarray(im.convert("F") if im.mode not in ("I;16", "I", "F", "L") else im, dtype=float)
+    except OSError as e:
+        raise InputError(f"{p}: not a readable image ({e})") from None
+
+
+class CalibrationMap:
+    """The camera's look-up table from spot centre (px) to (mu, nu) (rad):
+    bicubic on a regular grid, a thin-plate spline on scattered points; no
+    extrapolation."""
+
+    def __init__(self, x_px, y_px, mu, nu):
+        table = np.column_stack([np.asarray(v, dtype=float).ravel() for v in (x_px, y_px, mu, nu)])
+        self._core = _core.CalibrationMap(np.ascontiguousarray(table))
+
+    @property
+    def kind(self) -> str:
+        return self._core.kind
+
+    def __call__(self, x, y):
+        xs, ys, shape = _cols(x, y)
+        mu, nu = self._core.map(xs, ys)
+        return mu.reshape(shape), nu.reshape(shape)
+
+    def sigma(self, x, y, s_spot: float, step: float = 0.5):
+        """Standard deviations of (mu, nu) for a spot-centre sigma `s_spot` (px),
+        from the map's local derivatives."""
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        mx1, nx1 = self(x + step, y)
+        mx0, nx0 = self(x - step, y)
+        my1, ny1 = self(x, y + step)
+        my0, ny0 = self(x, y - step)
+        d = 2 * step
+        s_mu = s_spot * np.hypot((mx1 - mx0) / d, (my1 - my0) / d)
+        s_nu = s_spot * np.hypot((nx1 - nx0) / d, (ny1 - ny0) / d)
+        return s_mu, s_nu
+
+
+def calibrate_offset(theta, mu, nu, pitch, roll, target_mm, prism_mm, sigma_mm: float) -> Dict:
+    """delta_alpha and the reference prism's offset in the target frame from
+    poses of the target with the prism (eqs. 5-6), jointly by least squares
+    with their covariance (order: delta_alpha, p_x, p_y, p_z); `per_pose` is
+    the paper's back-calculation for that offset."""
+    *cols, _ = _cols(theta, mu, nu, pitch, roll)
+    poses = np.column_stack(cols + [np.asarray(target_mm, float).reshape(-1, 3),
+                                    np.asarray(prism_mm, float).reshape(-1, 3)])
+    return _core.target_calibrate_offset(np.ascontiguousarray(poses), float(sigma_mm))

@@ -33,6 +33,7 @@ bench: install
 	cargo run --release -q -p metronet-core --example fit_timing
 	$(PY) bench/transform_bench.py
 	$(PY) bench/network_bench.py
+	$(PY) bench/pose_bench.py
 
 clean:
 	rm -rf $(VENV) target bench/out

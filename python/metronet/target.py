@@ -61,6 +61,17 @@ def yaw_std(mu, nu, pitch, roll, *, s_mu, s_nu, s_pitch, s_roll, s_delta_alpha=0
     return _core.target_yaw_std(np.column_stack(cols)).reshape(shape)
 
 
+def poses(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.0, s_theta=0.0,
+          delta_alpha=0.0, range_rad: float = INCLINOMETER_RANGE) -> Dict[str, np.ndarray]:
+    """Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) in
+    one pass, for arrays of readings (broadcast): keys yaw, pitch, roll,
+    s_yaw, s_pitch, s_roll. Raises InputError listing readings outside the
+    inclinometer's range or that no attitude can give."""
+    *cols, shape = _cols(theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu, s_nu, s_delta_alpha, s_theta)
+    out = _core.target_poses(list(cols), float(range_rad))
+    return {k: out[:, i].reshape(shape) for i, k in enumerate(("yaw", "pitch", "roll", "s_yaw", "s_pitch", "s_roll"))}
+
+
 def monte_carlo(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.0, s_theta=0.0,
                 delta_alpha=0.0, samples: int = 100_000, seed: int = 1) -> Dict[str, float]:
     """Standard deviations of yaw, pitch and roll of one pose by Monte Carlo

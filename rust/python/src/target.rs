@@ -126,6 +126,97 @@ pub fn target_yaw_std<'py>(
     Ok(Array1::from(out).into_pyarray(py))
 }
 
+/// Yaw, pitch, roll and their standard deviations of N readings in one pass
+/// over the arrays (borrowed, not copied), split across the cores; `values`
+/// are the columns theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu,
+/// s_nu, s_delta_alpha, s_theta, each contiguous and of length N. Returns
+/// (N, 6): yaw, pitch, roll, s_yaw, s_pitch, s_roll; readings no attitude can
+/// give are raised, listed.
+#[pyfunction]
+pub fn target_poses<'py>(
+    py: Python<'py>,
+    values: Vec<PyReadonlyArray1<'py, f64>>,
+    range_rad: f64,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    if values.len() != 11 {
+        return Err(PyValueError::new_err("poses: expected 11 columns"));
+    }
+    let cols: Vec<&[f64]> = values
+        .iter()
+        .map(|c| {
+            c.as_slice()
+                .map_err(|_| PyValueError::new_err("poses: columns must be contiguous"))
+        })
+        .collect::<PyResult<_>>()?;
+    let n = cols[0].len();
+    if cols.iter().any(|c| c.len() != n) {
+        return Err(PyValueError::new_err("poses: columns of different lengths"));
+    }
+    let mut out = vec![0.0; 6 * n];
+    let bad = py.detach(|| {
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |t| t.get())
+            .min(8);
+        let chunk = n.div_ceil(threads).max(1);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = out
+                .chunks_mut(6 * chunk)
+                .enumerate()
+                .map(|(k, block)| {
+                    let cols = &cols;
+                    scope.spawn(move || {
+                        let mut bad = Vec::new();
+                        for (j, row) in block.chunks_mut(6).enumerate() {
+                            let i = k * chunk + j;
+                            let c = |m: usize| cols[m][i];
+                            let sigmas = pose::PoseSigmas {
+                                incl: c(6),
+                                mu: c(7),
+                                nu: c(8),
+                                delta_alpha: c(9),
+                                theta: c(10),
+                            };
+                            let (x, y) = (c(3), c(4));
+                            match pose::pose_with_sigmas(c(0), c(1), c(2), x, y, c(5), &sigmas) {
+                                Some(v) if x.abs() <= range_rad && y.abs() <= range_rad => {
+                                    row.copy_from_slice(&v)
+                                }
+                                _ => bad.push(i),
+                            }
+                        }
+                        bad
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().expect("pose thread"))
+                .collect::<Vec<usize>>()
+        })
+    });
+    if !bad.is_empty() {
+        let readings: Vec<(f64, f64)> = bad.iter().map(|i| (cols[3][*i], cols[4][*i])).collect();
+        let err = pose::check_inclinometer(&readings, range_rad)
+            .err()
+            .map(|e| match e {
+                Error::InvalidInput { problems } => Error::InvalidInput {
+                    problems: problems
+                        .into_iter()
+                        .map(|p| InputProblem {
+                            index: bad[p.index],
+                            ..p
+                        })
+                        .collect(),
+                },
+                other => other,
+            });
+        return Err(core_error(py, err.expect("a refused reading")));
+    }
+    Ok(numpy::ndarray::Array2::from_shape_vec((n, 6), out)
+        .expect("n x 6")
+        .into_pyarray(py))
+}
+
 /// Monte Carlo of one pose: inclinometer, beam angles, delta_alpha and theta
 /// perturbed by their sigmas; returns the standard deviations of yaw, pitch
 /// and roll over `samples`.
@@ -320,6 +411,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyCalibrationMap>()?;
     for f in [
         wrap_pyfunction!(target_pitch_roll, m)?,
+        wrap_pyfunction!(target_poses, m)?,
         wrap_pyfunction!(target_yaw, m)?,
         wrap_pyfunction!(target_roll_std, m)?,
         wrap_pyfunction!(target_yaw_std, m)?,

@@ -198,6 +198,53 @@ mod tests {
     }
 
     #[test]
+    fn the_one_pass_form_equals_the_separate_formulas() {
+        let sigmas = PoseSigmas {
+            incl: 1e-4,
+            mu: 2e-4,
+            nu: 3e-4,
+            delta_alpha: 5e-5,
+            theta: 5e-6,
+        };
+        for (t, m, n, x, y, da) in [
+            (0.3, 0.08, 0.05, 0.17, 0.15, 0.005),
+            (-2.0, -0.1, 0.12, -0.2, 0.1, -0.01),
+        ] {
+            let v = pose_with_sigmas(t, m, n, x, y, da, &sigmas).unwrap();
+            let (b, g) = pitch_roll(x, y).unwrap();
+            let s_roll = roll_std(x, y, sigmas.incl).unwrap();
+            let want = [
+                yaw(t, m, n, b, g, da),
+                b,
+                g,
+                yaw_std(
+                    m,
+                    n,
+                    b,
+                    g,
+                    da,
+                    sigmas.incl,
+                    s_roll,
+                    sigmas.mu,
+                    sigmas.nu,
+                    sigmas.delta_alpha,
+                    sigmas.theta,
+                ),
+                sigmas.incl,
+                s_roll,
+            ];
+            for k in 0..6 {
+                assert!(
+                    (v[k] - want[k]).abs() < 1e-15 * want[k].abs().max(1e-3),
+                    "{k}: {} vs {}",
+                    v[k],
+                    want[k]
+                );
+            }
+        }
+    }
+
+    #[test]
     fn impossible_readings_are_refused() {
         assert!(pitch_roll(80.0 * D, 30.0 * D).is_none());
         let e = check_inclinometer(&[(1.0 * D, 2.0 * D), (16.0 * D, 0.0), (0.0, 0.0)], 15.0 * D)
@@ -208,4 +255,56 @@ mod tests {
         assert_eq!(problems.len(), 1);
         assert_eq!(problems[0].index, 1);
     }
+}
+
+/// Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) of one
+/// reading, every trigonometric term computed once (the same formulas as
+/// `pitch_roll`, `yaw`, `roll_partials`, `yaw_partials`; a test holds them
+/// equal). `None` where no attitude gives the inclinometer readings;
+/// `s_pitch = s_incl` (eq. 1: beta = beta').
+#[allow(clippy::too_many_arguments)]
+pub fn pose_with_sigmas(
+    theta: f64,
+    mu: f64,
+    nu: f64,
+    incl_x: f64,
+    incl_y: f64,
+    delta_alpha: f64,
+    sigmas: &PoseSigmas,
+) -> Option<[f64; 6]> {
+    let (sb, cb) = incl_y.sin_cos();
+    let (sx, cx) = incl_x.sin_cos();
+    let sg = sx / cb;
+    if sg.abs() >= 1.0 || cb <= 0.0 {
+        return None;
+    }
+    let cg = (1.0 - sg * sg).sqrt();
+    let (a, b) = ((mu + delta_alpha).tan(), nu.tan());
+    let (sec2a, sec2b) = (1.0 + a * a, 1.0 + b * b);
+    let x0 = cg * a + sg * b;
+    let w = sg * a - cg * b;
+    let y0 = cb + sb * w;
+    let r2 = x0 * x0 + y0 * y0;
+    let d = |dx: f64, dy: f64| (y0 * dx - x0 * dy) / r2;
+    let (dg, db) = (d(-sg * a + cg * b, sb * x0), d(0.0, -sb + cb * w));
+    let (dm, dn) = (
+        d(cg * sec2a, sb * sg * sec2a),
+        d(sg * sec2b, -sb * cg * sec2b),
+    );
+    let s_roll = sigmas.incl * (cx / (cb * cg)).hypot((sb / cb) * (sg / cg));
+    let s_yaw = ((dg * s_roll).powi(2)
+        + (db * sigmas.incl).powi(2)
+        + (dm * sigmas.mu).powi(2)
+        + (dn * sigmas.nu).powi(2)
+        + (dm * sigmas.delta_alpha).powi(2)
+        + sigmas.theta * sigmas.theta)
+        .sqrt();
+    Some([
+        theta + x0.atan2(y0),
+        incl_y,
+        sg.asin(),
+        s_yaw,
+        sigmas.incl,
+        s_roll,
+    ])
 }

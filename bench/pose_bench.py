@@ -1,0 +1,80 @@
+"""Benchmark: 1 000 000 laser-target poses with their uncertainties
+(pitch and roll, eq. 1; yaw, eq. 8; roll and yaw standard deviations,
+eqs. 9, 10) by metronet, against the same formulas written in numpy, in the
+same run; and the Monte Carlo of one pose with 1 000 000 samples.
+
+    make bench   (or: python bench/pose_bench.py)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from metronet import target
+
+D = math.pi / 180
+N = 1_000_000
+
+
+def numpy_poses(theta, mu, nu, incl_x, incl_y, da, s_incl, s_mu, s_nu):
+    """eqs. (1), (8), (9), (10) in numpy."""
+    beta = incl_y
+    gamma = np.arcsin(np.sin(incl_x) / np.cos(beta))
+    a, b = np.tan(mu + da), np.tan(nu)
+    sb, cb, sg, cg = np.sin(beta), np.cos(beta), np.sin(gamma), np.cos(gamma)
+    x0 = cg * a + sg * b
+    y0 = cb + sb * (sg * a - cg * b)
+    yaw = theta + np.arctan2(x0, y0)
+    r2 = x0 * x0 + y0 * y0
+    dg = (y0 * (-sg * a + cg * b) - x0 * sb * x0) / r2
+    db = (-x0 * (-sb + cb * (sg * a - cg * b))) / r2
+    dm = (y0 * cg * (1 + a * a) - x0 * sb * sg * (1 + a * a)) / r2
+    dn = (y0 * sg * (1 + b * b) + x0 * sb * cg * (1 + b * b)) / r2
+    s_roll = s_incl * np.hypot(np.cos(incl_x) / (cb * cg), np.tan(beta) * np.tan(gamma))
+    s_yaw = np.sqrt((dg * s_roll) ** 2 + (db * s_incl) ** 2 + (dm * s_mu) ** 2 + (dn * s_nu) ** 2)
+    return yaw, beta, gamma, s_yaw, s_roll
+
+
+def metronet_poses(theta, mu, nu, incl_x, incl_y, da, s_incl, s_mu, s_nu):
+    p = target.poses(theta, mu, nu, incl_x, incl_y, s_incl=s_incl, s_mu=s_mu, s_nu=s_nu, delta_alpha=da)
+    return p["yaw"], p["pitch"], p["roll"], p["s_yaw"], p["s_roll"]
+
+
+def timed(fn, *args, repeats=5):
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), out
+
+
+def main():
+    rng = np.random.default_rng(1)
+    args = (rng.uniform(-3, 3, N), rng.uniform(-8, 8, N) * D, rng.uniform(-8, 8, N) * D,
+            rng.uniform(-12, 12, N) * D, rng.uniform(-12, 12, N) * D, np.full(N, 0.3 * D),
+            np.full(N, 0.005 * D), np.full(N, 0.01 * D), np.full(N, 0.01 * D))
+    t_m, out_m = timed(metronet_poses, *args)
+    t_n, out_n = timed(numpy_poses, *args)
+    worst = max(float(np.abs(a - b).max()) for a, b in zip(out_m, out_n))
+    print(f"{N:,} poses with uncertainties (eqs. 1, 8, 9, 10)")
+    print(f"  metronet {t_m * 1e3:8.1f} ms   numpy {t_n * 1e3:8.1f} ms   speed-up {t_n / t_m:5.1f}x   "
+          f"largest difference {worst:.1e} rad")
+    t0 = time.perf_counter()
+    mc = target.monte_carlo(0.0, 5 * D, 5 * D, math.asin(math.cos(10 * D) * math.sin(10 * D)), 10 * D,
+                            s_incl=0.005 * D, s_mu=0.01 * D, s_nu=0.01 * D, samples=N, seed=1)
+    t_mc = time.perf_counter() - t0
+    print(f"  Monte Carlo of one pose, {N:,} samples: {t_mc * 1e3:.1f} ms (yaw sd {mc['yaw'] / D:.6f} deg)")
+    out = Path(__file__).parent / "out"
+    out.mkdir(exist_ok=True)
+    (out / "pose.json").write_text(json.dumps({"metronet_s": t_m, "numpy_s": t_n, "speedup": t_n / t_m,
+                                               "max_difference_rad": worst, "monte_carlo_s": t_mc}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

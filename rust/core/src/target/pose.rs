@@ -132,6 +132,58 @@ pub fn check_inclinometer(readings: &[(f64, f64)], range_rad: f64) -> Result<()>
     }
 }
 
+/// Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) of one
+/// reading, every trigonometric term computed once (the same formulas as
+/// `pitch_roll`, `yaw`, `roll_partials`, `yaw_partials`; a test holds them
+/// equal). `None` where no attitude gives the inclinometer readings;
+/// `s_pitch = s_incl` (eq. 1: beta = beta').
+#[allow(clippy::too_many_arguments)]
+pub fn pose_with_sigmas(
+    theta: f64,
+    mu: f64,
+    nu: f64,
+    incl_x: f64,
+    incl_y: f64,
+    delta_alpha: f64,
+    sigmas: &PoseSigmas,
+) -> Option<[f64; 6]> {
+    let (sb, cb) = incl_y.sin_cos();
+    let (sx, cx) = incl_x.sin_cos();
+    let sg = sx / cb;
+    if sg.abs() >= 1.0 || cb <= 0.0 {
+        return None;
+    }
+    let cg = (1.0 - sg * sg).sqrt();
+    let (a, b) = ((mu + delta_alpha).tan(), nu.tan());
+    let (sec2a, sec2b) = (1.0 + a * a, 1.0 + b * b);
+    let x0 = cg * a + sg * b;
+    let w = sg * a - cg * b;
+    let y0 = cb + sb * w;
+    let r2 = x0 * x0 + y0 * y0;
+    let d = |dx: f64, dy: f64| (y0 * dx - x0 * dy) / r2;
+    let (dg, db) = (d(-sg * a + cg * b, sb * x0), d(0.0, -sb + cb * w));
+    let (dm, dn) = (
+        d(cg * sec2a, sb * sg * sec2a),
+        d(sg * sec2b, -sb * cg * sec2b),
+    );
+    let s_roll = sigmas.incl * (cx / (cb * cg)).hypot((sb / cb) * (sg / cg));
+    let s_yaw = ((dg * s_roll).powi(2)
+        + (db * sigmas.incl).powi(2)
+        + (dm * sigmas.mu).powi(2)
+        + (dn * sigmas.nu).powi(2)
+        + (dm * sigmas.delta_alpha).powi(2)
+        + sigmas.theta * sigmas.theta)
+        .sqrt();
+    Some([
+        theta + x0.atan2(y0),
+        incl_y,
+        sg.asin(),
+        s_yaw,
+        sigmas.incl,
+        s_roll,
+    ])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -255,56 +307,4 @@ mod tests {
         assert_eq!(problems.len(), 1);
         assert_eq!(problems[0].index, 1);
     }
-}
-
-/// Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) of one
-/// reading, every trigonometric term computed once (the same formulas as
-/// `pitch_roll`, `yaw`, `roll_partials`, `yaw_partials`; a test holds them
-/// equal). `None` where no attitude gives the inclinometer readings;
-/// `s_pitch = s_incl` (eq. 1: beta = beta').
-#[allow(clippy::too_many_arguments)]
-pub fn pose_with_sigmas(
-    theta: f64,
-    mu: f64,
-    nu: f64,
-    incl_x: f64,
-    incl_y: f64,
-    delta_alpha: f64,
-    sigmas: &PoseSigmas,
-) -> Option<[f64; 6]> {
-    let (sb, cb) = incl_y.sin_cos();
-    let (sx, cx) = incl_x.sin_cos();
-    let sg = sx / cb;
-    if sg.abs() >= 1.0 || cb <= 0.0 {
-        return None;
-    }
-    let cg = (1.0 - sg * sg).sqrt();
-    let (a, b) = ((mu + delta_alpha).tan(), nu.tan());
-    let (sec2a, sec2b) = (1.0 + a * a, 1.0 + b * b);
-    let x0 = cg * a + sg * b;
-    let w = sg * a - cg * b;
-    let y0 = cb + sb * w;
-    let r2 = x0 * x0 + y0 * y0;
-    let d = |dx: f64, dy: f64| (y0 * dx - x0 * dy) / r2;
-    let (dg, db) = (d(-sg * a + cg * b, sb * x0), d(0.0, -sb + cb * w));
-    let (dm, dn) = (
-        d(cg * sec2a, sb * sg * sec2a),
-        d(sg * sec2b, -sb * cg * sec2b),
-    );
-    let s_roll = sigmas.incl * (cx / (cb * cg)).hypot((sb / cb) * (sg / cg));
-    let s_yaw = ((dg * s_roll).powi(2)
-        + (db * sigmas.incl).powi(2)
-        + (dm * sigmas.mu).powi(2)
-        + (dn * sigmas.nu).powi(2)
-        + (dm * sigmas.delta_alpha).powi(2)
-        + sigmas.theta * sigmas.theta)
-        .sqrt();
-    Some([
-        theta + x0.atan2(y0),
-        incl_y,
-        sg.asin(),
-        s_yaw,
-        sigmas.incl,
-        s_roll,
-    ])
 }

@@ -100,6 +100,14 @@ def test_spot_centre_and_refusals(tmp_path):
     path = tmp_path / "frame.npy"
     np.save(path, _frame(25.25, 18.5))
     assert target.spot_centre(path) == pytest.approx((25.25, 18.5), abs=0.1)
+    from PIL import Image
+
+    png = tmp_path / "frame.png"
+    Image.fromarray(np.clip(_frame(40.5, 22.25, peak=200.0) - 150, 0, 255).astype(np.uint8)).save(png)
+    assert target.spot_centre(png) == pytest.approx((40.5, 22.25), abs=0.1)
+    with pytest.raises(metronet.InputError, match="not a readable image"):
+        (tmp_path / "bad.png").write_text("not an image")
+        target.spot_centre(tmp_path / "bad.png")
     with pytest.raises(metronet.InputError, match="saturated"):
         target.spot_centre(_frame(30, 20), saturation=2000.0)
     with pytest.raises(metronet.InputError, match="edge"):
@@ -164,6 +172,15 @@ def test_bad_pose_input(tmp_path, capsys, name, doc, needles, code):
     for n in needles:
         assert n in err, f"{name}: {n!r} not in {err!r}"
     assert not out.exists()
+
+
+def test_a_bad_calibration_pose_is_flagged(tmp_path, capsys):
+    doc = simulate(poses=10, seed=5)
+    doc["readings"][3]["prism_x_mm"] += 5.0
+    path = tmp_path / "lt.json"
+    path.write_text(json.dumps(doc))
+    assert run("pose", path, "-o", tmp_path / "o.json") == 0
+    assert "sigma0" in capsys.readouterr().err
 
 
 def test_cli_simulate_and_pose_xlsx(tmp_path):

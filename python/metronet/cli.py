@@ -109,6 +109,10 @@ def _pose(args: argparse.Namespace) -> int:
           f"(sd {res['s_delta_alpha_deg']:.5f})")
     worst = max(res["readings"], key=lambda r: r["s_yaw_deg"])
     print(f"  largest yaw sd {worst['s_yaw_deg']:.5f} deg at {worst['id']}; results: {out}")
+    cal = res.get("calibration")
+    if cal and cal["sigma0"] > 3.0:
+        print(f"  warning: the calibration's sigma0 is {cal['sigma0']:.1f}: the prism readings do not fit their "
+              "stated s_prism_mm; look for a bad pose before trusting delta_alpha", file=sys.stderr)
     return 0
 
 

@@ -154,7 +154,11 @@ pub fn pose_with_sigmas(
         return None;
     }
     let cg = (1.0 - sg * sg).sqrt();
-    let (a, b) = ((mu + delta_alpha).tan(), nu.tan());
+    // tan from sin_cos (one call each), and sqrt for hypot: the values are
+    // far from overflow, and libm's hypot pays for guarding against it.
+    let (sa, ca) = (mu + delta_alpha).sin_cos();
+    let (sn, cn) = nu.sin_cos();
+    let (a, b) = (sa / ca, sn / cn);
     let (sec2a, sec2b) = (1.0 + a * a, 1.0 + b * b);
     let x0 = cg * a + sg * b;
     let w = sg * a - cg * b;
@@ -166,7 +170,8 @@ pub fn pose_with_sigmas(
         d(cg * sec2a, sb * sg * sec2a),
         d(sg * sec2b, -sb * cg * sec2b),
     );
-    let s_roll = sigmas.incl * (cx / (cb * cg)).hypot((sb / cb) * (sg / cg));
+    let (rx, rb) = (cx / (cb * cg), (sb / cb) * (sg / cg));
+    let s_roll = sigmas.incl * (rx * rx + rb * rb).sqrt();
     let s_yaw = ((dg * s_roll).powi(2)
         + (db * sigmas.incl).powi(2)
         + (dm * sigmas.mu).powi(2)

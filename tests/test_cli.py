@@ -86,9 +86,13 @@ def test_console_script_and_module_run():
 
 def test_demo(tmp_path, capsys):
     assert run("demo", tmp_path / "demo") == 0
-    for name in ("transform.xlsx", "transform-results.xlsx", "transform-results.json"):
-        assert (tmp_path / "demo" / name).exists()
-    assert "sigma0" in capsys.readouterr().out
+    for name in ("rocket-sled.xlsx", "rocket-sled-results.xlsx", "rocket-sled-results.json", "error-along-track.png",
+                 "residuals.png", "transform-results.json", "laser-target-results.json"):
+        assert (tmp_path / "demo" / name).exists(), name
+    out = capsys.readouterr().out
+    assert "[7/7]" in out and "global test passed" in out
+    res = json.loads((tmp_path / "demo" / "rocket-sled-results.json").read_text())
+    assert len(res["points"]) == 1118 and len(res["scale_bars"]) == 11
 
 
 def _example(table):

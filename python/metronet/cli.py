@@ -129,22 +129,77 @@ def _template(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Steps:
+    """A progress display: one line a step, with its time."""
+
+    def __init__(self, total: int):
+        self.total, self.n = total, 0
+
+    def __call__(self, what: str, fn, *args, **kw):
+        import time
+
+        self.n += 1
+        print(f"[{self.n}/{self.total}] {what} ...", end=" ", flush=True)
+        t0 = time.perf_counter()
+        out = fn(*args, **kw)
+        print(f"done ({time.perf_counter() - t0:.1f} s)")
+        return out
+
+
 def _demo(args: argparse.Namespace) -> int:
-    from . import documents, templates, transform_doc
+    from . import documents, network, plots, pose_doc, templates, transform_doc
 
     folder = Path(args.dir)
     folder.mkdir(parents=True, exist_ok=True)
-    survey = folder / "transform.xlsx"
-    if not survey.exists() or args.force:
-        templates.write("transform", survey)
-    print(f"1. survey workbook: {survey} ([LiZhaoLin2015] Table 2, two tracker stations, six common points)")
-    doc = documents.load(survey, "transform")
-    res = transform_doc.run(doc)
-    print("2. station transformation:")
-    _print_transform(res, None)
-    for name in ("transform-results.xlsx", "transform-results.json"):
-        documents.save(folder / name, res, transform_doc.sheets, [survey], force=True)
-        print(f"3. results: {folder / name}")
+    step = _Steps(7)
+    survey = folder / "rocket-sled.xlsx"
+    doc = step("simulating [LiQuLi2020]'s rocket-sled field test (1000 markers, 3 km)",
+               network.simulate_rocket_sled, markers=1000, seed=args.seed)
+    step(f"writing the survey workbook {survey}", documents.save_document, survey, doc, force=True)
+    net = step("reading the workbook back", network.load_network, survey)
+    result = step("adjusting the network (sphere, refraction, track datum)", net.adjust)
+    res = result.to_dict()
+    outputs = [folder / "rocket-sled-results.xlsx", folder / "rocket-sled-results.json"]
+
+    def write_results():
+        for out in outputs:
+            documents.save(out, res, network.sheets, [survey], force=True)
+
+    step("writing the results workbook and JSON", write_results)
+    made = step("plotting", plots.network_plots, res, doc.get("truth"), folder)
+
+    def examples():
+        transform_survey = folder / "transform.xlsx"
+        templates.write("transform", transform_survey)
+        fit = transform_doc.run(documents.load(transform_survey, "transform"))
+        documents.save(folder / "transform-results.json", fit, transform_doc.sheets, [transform_survey], force=True)
+        pose_survey = folder / "laser-target.json"
+        documents.save_document(pose_survey, pose_doc.simulate(seed=args.seed), force=True)
+        poses = pose_doc.run(documents.load(pose_survey, "pose"))
+        documents.save(folder / "laser-target-results.json", poses, pose_doc.sheets, [pose_survey], force=True)
+        return fit, poses
+
+    fit, poses = step("the station transformation and laser-target examples", examples)
+    try:
+        import cadquery  # noqa: F401
+
+        cad = "installed (STEP export arrives with the CAD issue)"
+    except ImportError:
+        cad = "not installed: pip install metronet[cad] for STEP output"
+    s = res["summary"]
+    errors = [abs(b["error_mm"]) for b in res["scale_bars"]]
+    print()
+    print(f"rocket sled: {s['unknowns']} unknowns, {s['observations']} observations, {s['iterations']} iterations; "
+          f"sigma0 {s['sigma0']:.3f}, global test {'passed' if s['global_test_passed'] else 'FAILED'}")
+    print(f"  scale-bar checks: largest error {max(errors):.3f} mm over {len(errors)} bars")
+    if "truth" in doc:
+        print(f"  against the simulation's truth: largest error {plots.largest_truth_error(res, doc['truth']):.2f} mm")
+    print(f"station transformation ([LiZhaoLin2015] Table 2): sigma0 {fit['sigma0']:.3f}, scale {fit['scale']:.8f}")
+    print(f"laser target: delta_alpha {poses['delta_alpha_deg']:.4f} deg from {len(poses['readings'])} poses")
+    print(f"CAD: {cad}")
+    print("files:")
+    for f in [survey, *outputs, *made, folder / "transform-results.json", folder / "laser-target-results.json"]:
+        print(f"  {f}")
     return 0
 
 
@@ -153,9 +208,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True)
 
-    d = sub.add_parser("demo", help="run the bundled example end to end")
+    d = sub.add_parser("demo", help="the rocket-sled field test end to end, and the other examples")
     d.add_argument("dir", nargs="?", default="metronet-demo", help="output folder (default metronet-demo)")
-    d.add_argument("--force", action="store_true", help="rewrite the survey workbook")
+    d.add_argument("--seed", type=int, default=1, help="simulation seed")
     d.set_defaults(run=_demo)
 
     t = sub.add_parser("template", help="write an empty Excel template with example rows")

@@ -41,9 +41,18 @@ def sheet_values(path):
     return {ws.title: [list(r) for r in ws.iter_rows(values_only=True)] for ws in wb.worksheets}
 
 
-def test_committed_template_is_what_the_generator_writes(tmp_path):
-    run("template", "transform", tmp_path / "t.xlsx")
-    assert sheet_values(tmp_path / "t.xlsx") == sheet_values(REPO / "templates" / "transform.xlsx")
+@pytest.mark.parametrize("kind", ["transform", "network", "pose"])
+def test_committed_template_is_what_the_generator_writes(tmp_path, kind):
+    run("template", kind, tmp_path / "t.xlsx")
+    assert sheet_values(tmp_path / "t.xlsx") == sheet_values(REPO / "templates" / f"{kind}.xlsx")
+
+
+@pytest.mark.parametrize("kind,command", [("network", "adjust"), ("pose", "pose")])
+def test_templates_run_as_they_are(tmp_path, kind, command):
+    book = tmp_path / f"{kind}.xlsx"
+    assert run("template", kind, book) == 0
+    assert run(command, book) == 0
+    assert (tmp_path / f"{kind}-results.xlsx").exists()
 
 
 def test_template_round_trip_xlsx_and_json_agree(tmp_path):

@@ -65,7 +65,7 @@ def _adjust(args: argparse.Namespace) -> int:
         raise ConvergenceError(f"{path}: the adjustment did not converge in {s['iterations']} iterations "
                                f"(cost history {', '.join(f'{c:.6g}' for c in s['cost_history'][-4:])})")
     res = result.to_dict()
-    documents.save(out, res, network.sheets, [path], args.force)
+    documents.save(out, res, network.sheets, [path], args.force, charts=network.charts)
     test = "passed" if s["global_test_passed"] else "FAILED"
     print(f"network: {len(net.station_ids)} stations, {len(net.point_ids)} points, {s['observations']} observations, "
           f"{s['unknowns']} unknowns")
@@ -163,7 +163,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     def write_results():
         for out in outputs:
-            documents.save(out, res, network.sheets, [survey], force=True)
+            documents.save(out, res, network.sheets, [survey], force=True, charts=network.charts)
 
     step("writing the results workbook and JSON", write_results)
     made = step("plotting", plots.network_plots, res, doc.get("truth"), folder)
@@ -214,7 +214,7 @@ def parser() -> argparse.ArgumentParser:
     d.set_defaults(run=_demo)
 
     t = sub.add_parser("template", help="write an empty Excel template with example rows")
-    t.add_argument("kind", choices=["transform"])
+    t.add_argument("kind", choices=["network", "transform", "pose"])
     t.add_argument("output", metavar="OUT.xlsx")
     t.add_argument("--force", action="store_true", help="overwrite an existing file")
     t.set_defaults(run=_template)

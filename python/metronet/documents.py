@@ -4,7 +4,7 @@ or `.xlsx`, chosen by the file's suffix."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable, Dict, Sequence
+from typing import Any, Callable, Dict, Optional, Sequence
 
 from . import excel, jsonio
 from .errors import InputError
@@ -33,8 +33,10 @@ def load(path: Path, kind: str) -> Document:
 
 
 def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], Sequence],
-         inputs: Sequence[Path], force: bool = False) -> None:
-    """Write results as JSON or as a workbook, atomically, never over an input."""
+         inputs: Sequence[Path], force: bool = False,
+         charts: Optional[Callable[[Dict[str, Any]], Sequence]] = None) -> None:
+    """Write results as JSON or as a workbook (with `charts(results)` if given),
+    atomically, never over an input."""
     out = Path(out)
     suffix = _kind(out)
     check_target(out, [Path(p) for p in inputs], force)
@@ -42,7 +44,7 @@ def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], 
         text = jsonio.dumps(results)
         write_atomic(out, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     else:
-        write_atomic(out, lambda tmp: excel.write(tmp, sheets(results)))
+        write_atomic(out, lambda tmp: excel.write(tmp, sheets(results), charts(results) if charts else None))
 
 
 def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:

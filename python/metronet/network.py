@@ -274,7 +274,7 @@ def sheets(res: Dict[str, Any]) -> list:
         return (name, header + extra, [[r.get(k) for k in header] + [x for k in flatten for x in r.get(k, [])]
                                        for r in rows])
     summary = [(k, v) for k, v in res["summary"].items()]
-    keys = sorted({k for r in res["observations"] for k in r}, key=lambda k: (k not in ("station", "point"), k))
+    keys = ["station", "point"] + sorted({k for r in res["observations"] for k in r} - {"station", "point"})
     obs = [[r.get(k) for k in keys] for r in res["observations"]]
     return [
         ("Summary", ["key", "value"], summary),
@@ -282,6 +282,30 @@ def sheets(res: Dict[str, Any]) -> list:
         table("Stations", res["stations"], ("rotation",)),
         ("Observations", keys, obs),
         table("ScaleBars", res["scale_bars"]),
+        ("Histogram", ["w", "count", "expected"], _histogram(res)),
+    ]
+
+
+def _histogram(res: Dict[str, Any]) -> list:
+    """Counts of the normalised residuals in bins of 0.25, and the counts
+    N(0, 1) would give."""
+    w = np.array([r[k] for r in res["observations"] for k in r if k.startswith("w_") and r[k] is not None])
+    edges = np.arange(-5.0, 5.01, 0.25)
+    counts, _ = np.histogram(np.clip(w, -4.999, 4.999), edges)
+    centres = (edges[:-1] + edges[1:]) / 2
+    expected = len(w) * 0.25 * np.exp(-centres**2 / 2) / math.sqrt(2 * math.pi)
+    return [[float(c), int(n), float(e)] for c, n, e in zip(centres, counts, expected)]
+
+
+def charts(res: Dict[str, Any]) -> list:
+    """The results workbook's charts: standard deviations along the track and
+    the distribution of normalised residuals."""
+    return [
+        {"title": "standard deviations of the points along the track", "x": ("Points", "x_mm"),
+         "y": [("Points", c, c) for c in ("sx_mm", "sy_mm", "sz_mm")], "x_title": "x, mm", "y_title": "mm"},
+        {"title": "normalised residuals w", "type": "column", "x": ("Histogram", "w"),
+         "y": [("Histogram", "count", "count"), ("Histogram", "expected", "N(0, 1)")], "x_title": "w",
+         "y_title": "count"},
     ]
 
 

@@ -35,7 +35,23 @@ TRANSFORM_EXAMPLE = {
     "apply": [["Q1", -1000.0, -2000.0, 500.0, 0.3, 0.3, 0.3, 1]],
 }
 
-EXAMPLES: Dict[str, Dict[str, List[Sequence]]] = {"transform": TRANSFORM_EXAMPLE}
+def _examples(kind: str) -> Dict[str, List]:
+    """Example rows: the transformation example above; for networks and laser
+    targets a small simulated survey (deterministic), so that a filled
+    template runs as it is."""
+    if kind == "transform":
+        return TRANSFORM_EXAMPLE
+    if kind == "network":
+        from .network import simulate_rocket_sled
+
+        doc = simulate_rocket_sled(markers=40, seed=1)
+    else:
+        from .pose_doc import simulate
+
+        doc = simulate(poses=4, seed=1)
+        # A coarser grid keeps the template short (every 80 px).
+        doc["calibration"] = [r for r in doc["calibration"] if r["x_px"] % 80 == 0 and r["y_px"] % 80 == 0]
+    return {name: rows for name, rows in doc.items() if name not in ("settings", "truth")}
 
 
 def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
@@ -92,8 +108,9 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
                 continue
             ws.add_data_validation(dv)
             dv.add(rng)
+        names = [c.name for c in t.columns]
         for row in examples.get(t.name, []):
-            ws.append(list(row))
+            ws.append([row.get(n) for n in names] if isinstance(row, dict) else list(row))
         ws.freeze_panes = "A2"
 
     ws = wb.create_sheet("settings")
@@ -101,7 +118,7 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
     for cell in ws[1]:
         cell.font = bold
     for s in schema.settings:
-        ws.append([s.key, s.default, s.help])
+        ws.append([s.key, s.default if not isinstance(s.default, bool) else str(s.default).lower(), s.help])
     for i, s in enumerate(schema.settings, start=2):
         if s.choices:
             dv = DataValidation(type="list", formula1='"' + ",".join(s.choices) + '"', allow_blank=True)
@@ -114,4 +131,4 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
 
 
 def write(kind: str, path: Path) -> None:
-    build(DOCUMENTS[kind], EXAMPLES.get(kind, {})).save(path)
+    build(DOCUMENTS[kind], _examples(kind)).save(path)

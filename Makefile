@@ -34,6 +34,7 @@ bench: install
 	$(PY) bench/transform_bench.py
 	$(PY) bench/network_bench.py
 	$(PY) bench/pose_bench.py
+	$(PY) bench/excel_bench.py
 
 clean:
 	rm -rf $(VENV) target bench/out

@@ -18,7 +18,8 @@ SOFFICE = shutil.which("soffice") or shutil.which("libreoffice")
 
 
 # Under CI (CI=true) a missing LibreOffice fails the test instead of skipping it.
-@pytest.mark.skipif(SOFFICE is None and not os.environ.get("CI"), reason="LibreOffice is not installed (CI installs it)")
+@pytest.mark.skipif(SOFFICE is None and not os.environ.get("CI"),
+                    reason="LibreOffice is not installed (CI installs it)")
 def test_results_workbook_survives_libreoffice(tmp_path):
     assert SOFFICE, "LibreOffice (soffice) is not installed"
     survey = tmp_path / "sled.json"
@@ -26,9 +27,9 @@ def test_results_workbook_survives_libreoffice(tmp_path):
     assert cli.main(["adjust", str(survey), "-o", str(tmp_path / "r.json")]) == 0
     assert cli.main(["adjust", str(survey), "-o", str(tmp_path / "r.xlsx")]) == 0
     out = tmp_path / "lo"
-    done = subprocess.run([SOFFICE, "--headless", "--norestore", f"-env:UserInstallation=file://{tmp_path}/profile",
-                           "--convert-to", "xlsx:Calc MS Excel 2007 XML", "--outdir", str(out), str(tmp_path / "r.xlsx")],
-                          capture_output=True, text=True, timeout=180)
+    command = [SOFFICE, "--headless", "--norestore", f"-env:UserInstallation=file://{tmp_path}/profile",
+               "--convert-to", "xlsx:Calc MS Excel 2007 XML", "--outdir", str(out), str(tmp_path / "r.xlsx")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr
     wb = openpyxl.load_workbook(out / "r.xlsx", data_only=True)
     res = json.loads((tmp_path / "r.json").read_text())

@@ -12,16 +12,23 @@ from typing import List, Optional
 from .errors import ConvergenceError, InputError, MetronetError
 
 
+def _paths(args: argparse.Namespace):
+    """The input and the output (default IN-results with the input's kind),
+    the output refused before any work if it is unusable."""
+    from . import documents
+    from .output import check_target, default_output
+
+    path = Path(args.input)
+    out = Path(args.output) if args.output else default_output(path)
+    documents.check_suffix(out)
+    check_target(out, [path], args.force)
+    return path, out
+
+
 def _transform(args: argparse.Namespace) -> int:
     from . import documents, transform_doc
 
-    path = Path(args.input)
-    out = Path(args.output) if args.output else documents_default(path)
-    # Refuse a bad output path before any work is done.
-    from .output import check_target
-
-    documents._kind(out)
-    check_target(out, [path], args.force)
+    path, out = _paths(args)
     doc = documents.load(path, "transform")
     res = transform_doc.run(doc, args.model, args.method)
     if not res["converged"]:
@@ -30,12 +37,6 @@ def _transform(args: argparse.Namespace) -> int:
     documents.save(out, res, transform_doc.sheets, [path], args.force)
     _print_transform(res, out)
     return 0
-
-
-def documents_default(path: Path) -> Path:
-    from .output import default_output
-
-    return default_output(path)
 
 
 def _print_transform(res: dict, out: Optional[Path]) -> None:
@@ -52,12 +53,8 @@ def _print_transform(res: dict, out: Optional[Path]) -> None:
 
 def _adjust(args: argparse.Namespace) -> int:
     from . import documents, network
-    from .output import check_target, default_output
 
-    path = Path(args.input)
-    out = Path(args.output) if args.output else default_output(path)
-    documents._kind(out)
-    check_target(out, [path], args.force)
+    path, out = _paths(args)
     net = network.load_network(path)
     result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model)
     s = result.summary
@@ -97,12 +94,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _pose(args: argparse.Namespace) -> int:
     from . import documents, pose_doc
-    from .output import check_target, default_output
 
-    path = Path(args.input)
-    out = Path(args.output) if args.output else default_output(path)
-    documents._kind(out)
-    check_target(out, [path], args.force)
+    path, out = _paths(args)
     res = pose_doc.run(documents.load(path, "pose"))
     documents.save(out, res, pose_doc.sheets, [path], args.force)
     print(f"laser target: {len(res['readings'])} poses, delta_alpha {res['delta_alpha_deg']:.5f} deg "
@@ -203,6 +196,16 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _document_command(sub, name: str, help: str, run) -> argparse.ArgumentParser:
+    """A command that reads a document and writes results: IN, -o OUT, --force."""
+    c = sub.add_parser(name, help=help)
+    c.add_argument("input", metavar="IN.(json|xlsx)")
+    c.add_argument("-o", "--output", metavar="OUT.(json|xlsx)", help="default: IN-results with the input's kind")
+    c.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    c.set_defaults(run=run)
+    return c
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="metronet", description="Large-scale dimensional metrology.")
     p.add_argument("--version", action="version", version=_version())
@@ -219,14 +222,10 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--force", action="store_true", help="overwrite an existing file")
     t.set_defaults(run=_template)
 
-    a = sub.add_parser("adjust", help="adjust a network of laser trackers and total stations")
-    a.add_argument("input", metavar="IN.(json|xlsx)")
-    a.add_argument("-o", "--output", metavar="OUT.(json|xlsx)", help="default: IN-results with the input's kind")
+    a = _document_command(sub, "adjust", "adjust a network of laser trackers and total stations", _adjust)
     a.add_argument("--datum", choices=["track", "control", "free"], help="override the settings table")
     a.add_argument("--weighting", choices=["instrument", "type_a", "combined", "lagrange"])
     a.add_argument("--earth-model", choices=["sphere", "flat"])
-    a.add_argument("--force", action="store_true", help="overwrite an existing output file")
-    a.set_defaults(run=_adjust)
 
     s = sub.add_parser("simulate", help="simulate a survey with known truth")
     s.add_argument("case", choices=["rocket-sled", "laser-target"])
@@ -241,19 +240,11 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="overwrite an existing output file")
     s.set_defaults(run=_simulate)
 
-    q = sub.add_parser("pose", help="laser-target yaw, pitch and roll with their uncertainties")
-    q.add_argument("input", metavar="IN.(json|xlsx)")
-    q.add_argument("-o", "--output", metavar="OUT.(json|xlsx)", help="default: IN-results with the input's kind")
-    q.add_argument("--force", action="store_true", help="overwrite an existing output file")
-    q.set_defaults(run=_pose)
+    _document_command(sub, "pose", "laser-target yaw, pitch and roll with their uncertainties", _pose)
 
-    f = sub.add_parser("transform", help="best-fit transformation between two frames")
-    f.add_argument("input", metavar="IN.(json|xlsx)")
-    f.add_argument("-o", "--output", metavar="OUT.(json|xlsx)", help="default: IN-results with the input's kind")
+    f = _document_command(sub, "transform", "best-fit transformation between two frames", _transform)
     f.add_argument("--model", choices=["rigid", "similarity", "affine"], help="override the settings table")
     f.add_argument("--method", choices=["ls", "wls", "wtls"], help="override the settings table")
-    f.add_argument("--force", action="store_true", help="overwrite an existing output file")
-    f.set_defaults(run=_transform)
     return p
 
 

@@ -15,7 +15,7 @@ from .tables import Document, validate
 SUFFIXES = (".json", ".xlsx")
 
 
-def _kind(path: Path) -> str:
+def check_suffix(path: Path) -> str:
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise InputError(f"{path}: unknown file kind '{path.suffix}'; expected .json or .xlsx")
@@ -25,7 +25,7 @@ def _kind(path: Path) -> str:
 def load(path: Path, kind: str) -> Document:
     """Read and validate a document of `kind` ("transform", ...)."""
     path = Path(path)
-    suffix = _kind(path)
+    suffix = check_suffix(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
     raw = jsonio.read(path) if suffix == ".json" else excel.read(path)
@@ -38,7 +38,7 @@ def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], 
     """Write results as JSON or as a workbook (with `charts(results)` if given),
     atomically, never over an input."""
     out = Path(out)
-    suffix = _kind(out)
+    suffix = check_suffix(out)
     check_target(out, [Path(p) for p in inputs], force)
     if suffix == ".json":
         text = jsonio.dumps(results)
@@ -51,7 +51,7 @@ def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:
     """Write an input document (tables of row objects and `settings`) as JSON
     or as a workbook with one sheet per table."""
     out = Path(out)
-    suffix = _kind(out)
+    suffix = check_suffix(out)
     check_target(out, [], force)
     if suffix == ".json":
         text = jsonio.dumps(doc)

@@ -213,3 +213,19 @@ def test_type_a_weighting_needs_the_repeats(tmp_path, capsys):
     assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "o.json") == 2
     err = capsys.readouterr().err
     assert "table 'observations', record 4" in err and "sd" in err
+
+
+def test_data_snooping_from_the_command_line(tmp_path, capsys):
+    # A 5 mm blunder on one tracker distance (some 700 sigma): found, named,
+    # and reported with its w in the results.
+    doc = simulate_rocket_sled(markers=120, seed=8)
+    target = next(i for i, o in enumerate(doc["observations"]) if o["station"] == "LT02" and o["point"] == "M0040")
+    doc["observations"][target]["sd_mm"] += 5.0
+    path = write(tmp_path, doc)
+    assert run("adjust", path, "-o", tmp_path / "r.json", "--snooping") == 0
+    res = json.loads((tmp_path / "r.json").read_text())
+    first = res["rejected"][0]
+    assert (first["station"], first["point"], first["component"]) == ("LT02", "M0040", "sd")
+    assert abs(first["w"]) > res["summary"]["critical_w"] > 3.2
+    assert "rejected (1): LT02 -> M0040 sd" in capsys.readouterr().out
+    assert res["summary"]["global_test_passed"]

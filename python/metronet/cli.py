@@ -56,7 +56,8 @@ def _adjust(args: argparse.Namespace) -> int:
 
     path, out = _paths(args)
     net = network.load_network(path)
-    result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model)
+    result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model,
+                        snooping=args.snooping)
     s = result.summary
     if not s["converged"]:
         raise ConvergenceError(f"{path}: the adjustment did not converge in {s['iterations']} iterations "
@@ -69,6 +70,9 @@ def _adjust(args: argparse.Namespace) -> int:
     print(f"  datum {s['datum']}, weighting {s['weighting']}, earth {s['earth_model']}: {s['iterations']} iterations")
     print(f"  sigma0 {s['sigma0']:.4f}, dof {s['dof']}, chi2 {s['chi2']:.1f} in [{s['chi2_lower']:.1f}, "
           f"{s['chi2_upper']:.1f}]: global test {test}")
+    for r in res.get("rejected", []):
+        where = r.get("station", "") + " -> " + r.get("point", r.get("scale_bar", ""))
+        print(f"  rejected ({r['round']}): {where} {r['component']}: {r['reason']}")
     for bar in res["scale_bars"]:
         print(f"  scale bar {bar['id']}: error {bar['error_mm']:+.4f} mm (sigma {bar['sigma_mm']:.4f})")
     print(f"  results: {out}")
@@ -226,6 +230,8 @@ def parser() -> argparse.ArgumentParser:
     a.add_argument("--datum", choices=["track", "control", "free"], help="override the settings table")
     a.add_argument("--weighting", choices=["instrument", "type_a", "combined", "lagrange"])
     a.add_argument("--earth-model", choices=["sphere", "flat"])
+    a.add_argument("--snooping", action="store_true", default=None,
+                   help="reject blunders one at a time by Baarda's w-test (settings: significance, max_rejections)")
 
     s = sub.add_parser("simulate", help="simulate a survey with known truth")
     s.add_argument("case", choices=["rocket-sled", "laser-target"])

@@ -157,12 +157,16 @@ class Network:
             "earth_model": s["earth_model"], "earth_radius_mm": float(s["earth_radius_m"]) * 1000.0,
             "refraction_k": float(s["refraction_k"]), "max_iterations": int(s["max_iterations"]),
             "tolerance": float(s["tolerance"]), "confidence": float(s["confidence"]),
+            "snooping": bool(s["snooping"]), "significance": float(s["significance"]),
+            "max_rejections": int(s["max_rejections"]),
         }
 
     def adjust(self, *, datum: Optional[str] = None, weighting: Optional[str] = None,
-               earth_model: Optional[str] = None, **settings: Any) -> NetworkResult:
+               earth_model: Optional[str] = None, snooping: Optional[bool] = None,
+               **settings: Any) -> NetworkResult:
         """Adjust the network; keyword arguments override the settings table."""
-        options = self._options({"datum": datum, "weighting": weighting, "earth_model": earth_model, **settings})
+        options = self._options({"datum": datum, "weighting": weighting, "earth_model": earth_model,
+                                 "snooping": snooping, **settings})
         try:
             core = _core.adjust_network(self.payload, options)
         except InputError as e:
@@ -254,11 +258,33 @@ class NetworkResult:
                  "adjusted_mm": values[i, 0], "error_mm": values[i, 1], "sigma_mm": values[i, 2]}
                 for i, r in enumerate(bars)]
 
+    def rejected_table(self) -> List[Dict[str, Any]]:
+        """Observations rejected by data snooping, in the order rejected."""
+        payload, out = self.network.payload, []
+        for kind, index, component, w, residual, rnd in self._core.rejected:
+            row: Dict[str, Any] = {"round": rnd, "w": w, "component": component}
+            if kind == "reading":
+                unit, factor = COMPONENT_UNITS[component]
+                row.update(station=self.network.station_ids[payload["obs_station"][index]],
+                           point=self.network.point_ids[payload["obs_point"][index]],
+                           **{f"residual_{unit}": residual * factor})
+            elif kind == "bar":
+                row.update(scale_bar=self.network.doc.tables["scale_bars"][index].values["id"], residual_mm=residual)
+            else:
+                row.update(point=self.network.point_ids[index], residual_mm=residual)
+            row["reason"] = f"|w| = {abs(w):.2f} > {self._core.critical_w:.2f}"
+            out.append(row)
+        return out
+
     def to_dict(self) -> Dict[str, Any]:
         summary = {k: v for k, v in self.summary.items() if k != "cost_history"}
-        return {"summary": summary, "points": self.points_table(), "stations": self.stations_table(),
-                "observations": self.observations_table(), "scale_bars": self.scale_bars_table(),
-                "solver": {"cost_history": self.summary["cost_history"]}}
+        out = {"summary": summary, "points": self.points_table(), "stations": self.stations_table(),
+               "observations": self.observations_table(), "scale_bars": self.scale_bars_table(),
+               "solver": {"cost_history": self.summary["cost_history"]}}
+        if self.options["snooping"]:
+            out["rejected"] = self.rejected_table()
+            summary["critical_w"] = self._core.critical_w
+        return out
 
 
 def sheets(res: Dict[str, Any]) -> list:
@@ -283,7 +309,7 @@ def sheets(res: Dict[str, Any]) -> list:
         ("Observations", keys, obs),
         table("ScaleBars", res["scale_bars"]),
         ("Histogram", ["w", "count", "expected"], _histogram(res)),
-    ]
+    ] + ([table("Rejected", res["rejected"])] if res.get("rejected") else [])
 
 
 def _histogram(res: Dict[str, Any]) -> list:

@@ -170,6 +170,9 @@ NETWORK = DocumentSchema(
         Setting("max_iterations", "int", 50, "solver iteration limit"),
         Setting("tolerance", "number", 1e-10, "largest step relative to the network's size at convergence"),
         Setting("confidence", "number", 0.95, "for ellipsoids and the global test"),
+        Setting("snooping", "bool", False, "data snooping: reject blunders one at a time by Baarda's w-test"),
+        Setting("significance", "number", 0.001, "significance of each w-test (0.001: critical |w| 3.29)"),
+        Setting("max_rejections", "int", 10, "most observations data snooping may reject"),
     ),
     note=(
         "Units: millimetres; angles in degrees (_deg) or arc seconds (_arcsec). Frames right-handed, global +Z up. "

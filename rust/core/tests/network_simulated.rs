@@ -1,6 +1,7 @@
 //! The adjustment on simulated rocket-sled surveys (network/simulate.rs),
 //! whose truth is known exactly.
 
+use metronet_core::network::model::Component;
 use metronet_core::network::simulate::RocketSled;
 use metronet_core::network::*;
 
@@ -109,4 +110,133 @@ fn stated_covariance_matches_the_spread_over_many_surveys() {
     }
     let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
     assert!((mean - 1.0).abs() < 0.1, "mean spread/stated {mean}");
+}
+
+fn snooping(significance: f64) -> Option<Snooping> {
+    Some(Snooping {
+        significance,
+        max_rejections: 30,
+    })
+}
+
+#[test]
+fn data_snooping_finds_injected_blunders() {
+    // Six blunders of 8 to 20 sigma on slope distances and angles; Baarda's
+    // w-test at alpha 0.001 (critical |w| 3.29) must find every one, and the
+    // coordinates must then agree with the clean survey's solution.
+    let sim = short_track(1.0, 11).simulate();
+    let sphere = EarthModel::Sphere {
+        radius_mm: 6.371e9,
+        refraction_k: 0.13,
+    };
+    let mut s = settings(&sim, sphere, Weighting::Instrument);
+    let clean = adjust(&sim.network, &s).unwrap();
+    // Blunders where something checks them: components whose redundancy in
+    // the clean adjustment is at least 0.3 (a point seen from one station only
+    // has none, and no test can find its blunder), spread over the survey.
+    let checked: Vec<(usize, Component)> = clean
+        .rows
+        .iter()
+        .filter_map(|r| match r.kind {
+            RowKind::Reading { obs, component } if r.redundancy >= 0.3 => Some((obs, component)),
+            _ => None,
+        })
+        .collect();
+    let sizes = [8.0, 12.0, 20.0, 15.0, 10.0, 9.0];
+    let picks: Vec<(usize, Component, f64)> = (0..6)
+        .map(|k| {
+            (
+                checked[k * checked.len() / 6].0,
+                checked[k * checked.len() / 6].1,
+                sizes[k],
+            )
+        })
+        .collect();
+    let mut net = sim.network.clone();
+    for &(obs, comp, size) in &picks {
+        let o = &mut net.observations[obs];
+        let inst = &sim.network.instruments[sim.network.stations[o.station].instrument];
+        if let Reading::Spherical {
+            hz_rad,
+            v_rad,
+            sd_mm,
+            ..
+        } = &mut o.reading
+        {
+            match comp {
+                Component::Hz => *hz_rad = hz_rad.map(|v| v + size * inst.angle_rad),
+                Component::V => *v_rad = v_rad.map(|v| v + size * inst.angle_rad),
+                _ => {
+                    *sd_mm = sd_mm
+                        .map(|v| v + size * (inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * v))
+                }
+            }
+        }
+    }
+    s.snooping = snooping(0.001);
+    let adj = adjust(&net, &s).unwrap();
+    let found: Vec<(usize, Component)> = adj
+        .rejected
+        .iter()
+        .filter_map(|r| match r.kind {
+            RowKind::Reading { obs, component } => Some((obs, component)),
+            _ => None,
+        })
+        .collect();
+    for &(obs, comp, size) in &picks {
+        assert!(
+            found.contains(&(obs, comp)),
+            "blunder of {size} sigma at {obs} {comp:?} not found: {found:?}"
+        );
+    }
+    assert!(
+        adj.rejected.len() <= picks.len() + 3,
+        "{} rejections",
+        adj.rejected.len()
+    );
+    // The largest remaining |w| is below the critical value.
+    assert!(adj
+        .rows
+        .iter()
+        .filter_map(|r| r.w)
+        .all(|w| w.abs() <= adj.critical_w.unwrap()));
+    for (p, (a, c)) in adj.points.iter().zip(&clean.points).enumerate() {
+        let sd = clean.point_covariance[p].diagonal().map(|v| v.sqrt());
+        for k in 0..3 {
+            if sd[k] > 0.0 {
+                assert!((a[k] - c[k]).abs() < 0.5 * sd[k], "point {p} axis {k}");
+            }
+        }
+    }
+}
+
+#[test]
+fn data_snooping_false_rejections_follow_the_significance() {
+    // Clean surveys: the rate of rejections per tested observation is about
+    // alpha (each of n tests rejects with probability alpha when it is the
+    // largest; iterating changes little at these rates).
+    let sphere = EarthModel::Sphere {
+        radius_mm: 6.371e9,
+        refraction_k: 0.13,
+    };
+    let (mut rejected, mut tested) = (0usize, 0usize);
+    for seed in 0..12 {
+        let sim = RocketSled {
+            markers: 100,
+            seed: 200 + seed,
+            ..Default::default()
+        }
+        .simulate();
+        let mut s = settings(&sim, sphere, Weighting::Instrument);
+        s.snooping = snooping(0.01);
+        let adj = adjust(&sim.network, &s).unwrap();
+        rejected += adj.rejected.len();
+        tested += adj.rows.len() + adj.rejected.len();
+    }
+    let rate = rejected as f64 / tested as f64;
+    // About 12 x 900 = 10 800 tests at alpha 0.01: about 108 expected.
+    assert!(
+        rate > 0.004 && rate < 0.02,
+        "false rejection rate {rate} ({rejected} of {tested})"
+    );
 }

@@ -182,6 +182,9 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
     let max_iterations: usize = item(d, "max_iterations")?;
     let tolerance: f64 = item(d, "tolerance")?;
     let confidence: f64 = item(d, "confidence")?;
+    let snooping: bool = item(d, "snooping")?;
+    let significance: f64 = item(d, "significance")?;
+    let max_rejections: usize = item(d, "max_rejections")?;
     Ok((|| {
         Ok(Settings {
             datum: match datum.as_str() {
@@ -214,8 +217,20 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
             max_iterations,
             tolerance,
             confidence,
+            snooping: snooping.then_some(Snooping {
+                significance,
+                max_rejections,
+            }),
         })
     })())
+}
+
+fn key(kind: RowKind) -> (&'static str, usize, &'static str) {
+    match kind {
+        RowKind::Reading { obs, component } => ("reading", obs, component.as_str()),
+        RowKind::Bar { bar } => ("bar", bar, "length"),
+        RowKind::Control { point, axis } => ("control", point, ["x", "y", "z"][axis]),
+    }
 }
 
 /// The adjusted network, held in Rust; arrays are made when read.
@@ -269,15 +284,7 @@ impl PyNetworkAdjustment {
     /// observation), "bar" (the scale bar) or "control" (the point).
     #[getter]
     fn row_keys(&self) -> Vec<(&'static str, usize, &'static str)> {
-        self.adj
-            .rows
-            .iter()
-            .map(|r| match r.kind {
-                RowKind::Reading { obs, component } => ("reading", obs, component.as_str()),
-                RowKind::Bar { bar } => ("bar", bar, "length"),
-                RowKind::Control { point, axis } => ("control", point, ["x", "y", "z"][axis]),
-            })
-            .collect()
+        self.adj.rows.iter().map(|r| key(r.kind)).collect()
     }
     /// Per row: residual, sigma, redundancy, w (NaN where undefined).
     #[getter]
@@ -290,6 +297,23 @@ impl PyNetworkAdjustment {
             _ => r[i].w.unwrap_or(f64::NAN),
         })
         .into_pyarray(py)
+    }
+    /// Observations rejected by data snooping: (kind, index, component, w,
+    /// residual, round), as `row_keys` names rows.
+    #[getter]
+    fn rejected(&self) -> Vec<(&'static str, usize, &'static str, f64, f64, usize)> {
+        self.adj
+            .rejected
+            .iter()
+            .map(|r| {
+                let (k, i, c) = key(r.kind);
+                (k, i, c, r.w, r.residual, r.round)
+            })
+            .collect()
+    }
+    #[getter]
+    fn critical_w(&self) -> Option<f64> {
+        self.adj.critical_w
     }
     /// Per scale bar: adjusted length, error, sigma.
     #[getter]

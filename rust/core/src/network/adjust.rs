@@ -108,6 +108,9 @@ pub struct Adjustment {
     /// Number of unknowns and of non-zeros in the normal matrix.
     pub unknowns: usize,
     pub normal_nonzeros: usize,
+    /// Observations rejected by data snooping, in order, and the critical |w|.
+    pub rejected: Vec<Rejection>,
+    pub critical_w: Option<f64>,
 }
 
 /// Validate, weight and correct the readings into scalar rows.
@@ -670,10 +673,61 @@ fn minimal_fixing(
     fixed
 }
 
-/// Adjust the network.
+/// An observation rejected by data snooping.
+#[derive(Clone, Debug)]
+pub struct Rejection {
+    pub kind: RowKind,
+    /// Its normalised residual when it was rejected.
+    pub w: f64,
+    /// The residual (measured minus adjusted) then.
+    pub residual: f64,
+    /// 1 for the first rejection.
+    pub round: usize,
+}
+
+/// Adjust the network; with `settings.snooping`, reject blunders one at a
+/// time (largest |w| first) and adjust again, until no |w| exceeds the
+/// critical value or `max_rejections` is reached.
 pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
+    let all = rows(net, settings)?;
+    let Some(snooping) = settings.snooping else {
+        return adjust_rows(net, settings, all);
+    };
+    let normal = statrs::distribution::Normal::new(0.0, 1.0).expect("standard normal");
+    let critical = normal.inverse_cdf(1.0 - snooping.significance / 2.0);
+    let mut rejected: Vec<Rejection> = Vec::new();
+    loop {
+        let active: Vec<Row> = all
+            .iter()
+            .filter(|r| !rejected.iter().any(|x| x.kind == r.kind))
+            .cloned()
+            .collect();
+        let mut adj = adjust_rows(net, settings, active)?;
+        let worst = adj
+            .rows
+            .iter()
+            .filter_map(|r| r.w.map(|w| (w, r)))
+            .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+        match worst {
+            Some((w, r)) if w.abs() > critical && rejected.len() < snooping.max_rejections => {
+                rejected.push(Rejection {
+                    kind: r.kind,
+                    w,
+                    residual: r.residual,
+                    round: rejected.len() + 1,
+                });
+            }
+            _ => {
+                adj.rejected = rejected;
+                adj.critical_w = Some(critical);
+                return Ok(adj);
+            }
+        }
+    }
+}
+
+fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adjustment> {
     let earth = settings.earth;
-    let rows = rows(net, settings)?;
     let start = initial::chain(net, &earth)?;
     let mut state = State {
         points: start.points,
@@ -973,6 +1027,8 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
         cost_history: history,
         unknowns: n,
         normal_nonzeros: solver.normal.nnz(),
+        rejected: Vec::new(),
+        critical_w: None,
     })
 }
 

@@ -9,5 +9,7 @@ pub mod simulate;
 mod sparse;
 pub mod types;
 
-pub use adjust::{adjust, Adjustment, BarResult, RowKind, RowResult, StationResult, Termination};
+pub use adjust::{
+    adjust, Adjustment, BarResult, Rejection, RowKind, RowResult, StationResult, Termination,
+};
 pub use types::*;

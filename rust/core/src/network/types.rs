@@ -148,6 +148,19 @@ pub struct Settings {
     /// network's size, below which the solver stops.
     pub tolerance: f64,
     pub confidence: f64,
+    /// Data snooping (Baarda's iterative w-test), if any.
+    pub snooping: Option<Snooping>,
+}
+
+/// Baarda's data snooping: after each adjustment the observation with the
+/// largest normalised residual |w| is rejected if |w| exceeds the two-sided
+/// critical value of the standard normal distribution at `significance`,
+/// and the network is adjusted again, one observation at a time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Snooping {
+    /// Significance of each test (alpha_0), e.g. 0.001: critical |w| = 3.29.
+    pub significance: f64,
+    pub max_rejections: usize,
 }
 
 impl Default for Settings {
@@ -162,6 +175,7 @@ impl Default for Settings {
             max_iterations: 50,
             tolerance: 1e-10,
             confidence: 0.95,
+            snooping: None,
         }
     }
 }

@@ -229,3 +229,19 @@ def test_data_snooping_from_the_command_line(tmp_path, capsys):
     assert abs(first["w"]) > res["summary"]["critical_w"] > 3.2
     assert "rejected (1): LT02 -> M0040 sd" in capsys.readouterr().out
     assert res["summary"]["global_test_passed"]
+
+
+def test_observations_nothing_checks_are_listed(tmp_path):
+    # A temporary marker seen from one station only: its readings have no
+    # redundancy, no minimal detectable bias, and are listed as unchecked.
+    doc = simulate_rocket_sled(markers=120, seed=9)
+    seen = [o for o in doc["observations"] if o["point"] == "T001"]
+    keep = seen[0]["station"]
+    doc["observations"] = [o for o in doc["observations"] if o["point"] != "T001" or o["station"] == keep]
+    res = metronet.load_network(write(tmp_path, doc)).adjust().to_dict()
+    assert {f"{keep} -> T001 hz", f"{keep} -> T001 v", f"{keep} -> T001 sd"} <= set(res["unchecked"])
+    assert res["summary"]["unchecked_observations"] >= 3
+    row = next(r for r in res["observations"] if r["point"] == "T001")
+    assert row["mdb_sd_mm"] is None
+    other = next(r for r in res["observations"] if r["point"] == "M0050")
+    assert other["mdb_sd_mm"] > 0

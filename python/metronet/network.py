@@ -237,7 +237,7 @@ class NetworkResult:
         redundancy per component, and `w` the largest in magnitude."""
         payload = self.network.payload
         rows: Dict[int, Dict[str, Any]] = {}
-        for (kind, index, component), (res, _sigma, red, w) in zip(self._core.row_keys, self._core.row_values):
+        for (kind, index, component), (res, _sigma, red, w, mdb) in zip(self._core.row_keys, self._core.row_values):
             if kind != "reading":
                 continue
             row = rows.setdefault(index, {
@@ -247,6 +247,8 @@ class NetworkResult:
             row[f"res_{component}_{unit}"] = res * factor
             row[f"w_{component}"] = None if math.isnan(w) else w
             row[f"r_{component}"] = red
+            # Minimal detectable bias, in the component's unit; None: nothing checks it.
+            row[f"mdb_{component}_{unit}"] = None if math.isnan(mdb) else mdb * factor
             if not math.isnan(w) and (row["w"] is None or abs(w) > abs(row["w"])):
                 row["w"] = w
         return [rows[i] for i in sorted(rows)]
@@ -284,6 +286,10 @@ class NetworkResult:
         if self.options["snooping"]:
             out["rejected"] = self.rejected_table()
             summary["critical_w"] = self._core.critical_w
+        unchecked = [f"{r['station']} -> {r['point']} {k[4:].split('_')[0]}" for r in out["observations"]
+                     for k, v in r.items() if k.startswith("mdb_") and v is None]
+        summary["unchecked_observations"] = len(unchecked)
+        out["unchecked"] = unchecked
         return out
 
 

@@ -240,3 +240,32 @@ fn data_snooping_false_rejections_follow_the_significance() {
         "false rejection rate {rate} ({rejected} of {tested})"
     );
 }
+
+#[test]
+fn minimal_detectable_bias_is_baardas() {
+    // Baarda (1968): delta0 = 4.13 for alpha 0.001 and power 0.80; the MDB of
+    // an observation is delta0 sigma / sqrt(r).
+    let sim = short_track(1.0, 3).simulate();
+    let sphere = EarthModel::Sphere {
+        radius_mm: 6.371e9,
+        refraction_k: 0.13,
+    };
+    let s = settings(&sim, sphere, Weighting::Instrument);
+    // z(0.9995) + z(0.80) = 3.2905 + 0.8416.
+    assert!(
+        (s.reliability_delta0() - 4.1321).abs() < 1e-4,
+        "{}",
+        s.reliability_delta0()
+    );
+    let adj = adjust(&sim.network, &s).unwrap();
+    let mut checked = 0;
+    for r in &adj.rows {
+        if let Some(mdb) = r.mdb {
+            assert!((mdb * r.redundancy.sqrt() / r.sigma - s.reliability_delta0()).abs() < 1e-9);
+            checked += 1;
+        } else {
+            assert!(r.redundancy < 1e-3);
+        }
+    }
+    assert!(checked > adj.rows.len() / 2);
+}

@@ -221,6 +221,7 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
                 significance,
                 max_rejections,
             }),
+            power: 0.80,
         })
     })())
 }
@@ -286,15 +287,17 @@ impl PyNetworkAdjustment {
     fn row_keys(&self) -> Vec<(&'static str, usize, &'static str)> {
         self.adj.rows.iter().map(|r| key(r.kind)).collect()
     }
-    /// Per row: residual, sigma, redundancy, w (NaN where undefined).
+    /// Per row: residual, sigma, redundancy, w, minimal detectable bias (NaN
+    /// where undefined).
     #[getter]
     fn row_values<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
         let r = &self.adj.rows;
-        Array2::from_shape_fn((r.len(), 4), |(i, j)| match j {
+        Array2::from_shape_fn((r.len(), 5), |(i, j)| match j {
             0 => r[i].residual,
             1 => r[i].sigma,
             2 => r[i].redundancy,
-            _ => r[i].w.unwrap_or(f64::NAN),
+            3 => r[i].w.unwrap_or(f64::NAN),
+            _ => r[i].mdb.unwrap_or(f64::NAN),
         })
         .into_pyarray(py)
     }

@@ -52,6 +52,11 @@ pub struct RowResult {
     pub redundancy: f64,
     /// Normalised residual (Baarda's w), a priori: v / (sigma sqrt(r)).
     pub w: Option<f64>,
+    /// Minimal detectable bias (internal reliability, Baarda 1968):
+    /// delta0 sigma / sqrt(r), the smallest error the w-test finds with the
+    /// chosen significance and power; `None` where nothing checks the
+    /// observation (r < 0.001).
+    pub mdb: Option<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -916,6 +921,8 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
                 sigma,
                 redundancy,
                 w: (redundancy > 1e-9).then(|| residual / (sigma * redundancy.sqrt())),
+                mdb: (redundancy > 1e-3)
+                    .then(|| settings.reliability_delta0() * sigma / redundancy.sqrt()),
             });
         }
     }

@@ -150,6 +150,20 @@ pub struct Settings {
     pub confidence: f64,
     /// Data snooping (Baarda's iterative w-test), if any.
     pub snooping: Option<Snooping>,
+    /// Power of the w-test for the minimal detectable biases (e.g. 0.80).
+    pub power: f64,
+}
+
+impl Settings {
+    /// Baarda's non-centrality delta0 = z(1 - alpha/2) + z(power), with alpha
+    /// the snooping significance (0.001 without snooping): 4.13 for 0.001 and
+    /// 0.80.
+    pub fn reliability_delta0(&self) -> f64 {
+        use statrs::distribution::{ContinuousCDF, Normal};
+        let n = Normal::new(0.0, 1.0).expect("standard normal");
+        let alpha = self.snooping.map_or(0.001, |s| s.significance);
+        n.inverse_cdf(1.0 - alpha / 2.0) + n.inverse_cdf(self.power)
+    }
 }
 
 /// Baarda's data snooping: after each adjustment the observation with the
@@ -176,6 +190,7 @@ impl Default for Settings {
             tolerance: 1e-10,
             confidence: 0.95,
             snooping: None,
+            power: 0.80,
         }
     }
 }

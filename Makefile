@@ -35,6 +35,7 @@ bench: install
 	$(PY) bench/network_bench.py
 	$(PY) bench/pose_bench.py
 	$(PY) bench/excel_bench.py
+	$(PY) bench/quality_bench.py
 
 clean:
 	rm -rf $(VENV) target bench/out

@@ -1,0 +1,79 @@
+"""Benchmark and check: data snooping on the simulated rocket-sled survey
+(1000 markers) with 10 injected blunders of 5 to 20 sigma on observations
+that something checks (redundancy >= 0.3): time for the snooping run (target
+10 s), how many of the blunders are found, and how far the coordinates end
+from the clean solution in units of their own (final) standard deviations.
+
+    make bench   (or: python bench/quality_bench.py)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import metronet
+from metronet import jsonio
+from metronet.network import simulate_rocket_sled
+
+ARCSEC = math.pi / (180 * 3600)
+
+
+def main() -> None:
+    doc = simulate_rocket_sled(markers=1000, seed=5)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "sled.json"
+        path.write_text(jsonio.dumps(doc))
+        net = metronet.load_network(path)
+        clean = net.adjust()
+        rows = clean.observations_table()
+        # Ten checked components, spread over the survey, 5 to 20 sigma.
+        candidates = [(i, c) for i, r in enumerate(rows) for c in ("sd", "hz", "v")
+                      if (r.get(f"r_{c}") or 0) >= 0.3]
+        picks = [candidates[k * len(candidates) // 10] for k in range(10)]
+        sizes = np.linspace(5, 20, 10)
+        instruments = {i["id"]: i for i in doc["instruments"]}
+        stations = {s["id"]: s["instrument"] for s in doc["stations"]}
+        bad = json.loads(jsonio.dumps(doc))
+        for (i, comp), size in zip(picks, sizes):
+            o = bad["observations"][i]
+            inst = instruments[stations[o["station"]]]
+            k = inst.get("coverage_k", 2)
+            if comp == "sd":
+                o["sd_mm"] += size * (inst["distance_a_mm"] + inst["distance_b_ppm"] * 1e-6 * o["sd_mm"]) / k
+            else:
+                o[f"{comp}_deg"] += size * inst["angle_arcsec"] / k / 3600
+        path.write_text(jsonio.dumps(bad))
+        net_bad = metronet.load_network(path)
+        t0 = time.perf_counter()
+        snooped = net_bad.adjust(snooping=True, max_rejections=20)
+        took = time.perf_counter() - t0
+    res = snooped.to_dict()
+    found = {(r["station"], r["point"], r["component"]) for r in res["rejected"] if "station" in r}
+    wanted = {(rows[i]["station"], rows[i]["point"], c) for i, c in picks}
+    # "Within their uncertainty": the snooped solution's own standard
+    # deviations (a rejected observation can leave its point less determined
+    # than it was in the clean solution).
+    sd = np.sqrt(np.diagonal(snooped.point_covariance, axis1=1, axis2=2))
+    held = sd == 0
+    shift = np.abs(snooped.points - clean.points)[~held] / sd[~held]
+    print("data snooping, rocket sled (1000 markers), 10 blunders of 5-20 sigma on checked observations")
+    print(f"  {took:.2f} s for {len(res['rejected'])} rejections (target 10 s)")
+    print(f"  blunders found {len(found & wanted)}/10; other rejections {len(found - wanted)}")
+    print(f"  coordinates against the clean solution: largest shift {shift.max():.2f} sigma, "
+          f"RMS {np.sqrt((shift ** 2).mean()):.3f} sigma; sigma0 {res['summary']['sigma0']:.3f}, global test "
+          f"{'passed' if res['summary']['global_test_passed'] else 'FAILED'}")
+    out = Path(__file__).parent / "out"
+    out.mkdir(exist_ok=True)
+    (out / "quality.json").write_text(json.dumps({"seconds": took, "rejections": len(res["rejected"]),
+                                                  "found": len(found & wanted), "largest_shift_sigma":
+                                                  float(shift.max())}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

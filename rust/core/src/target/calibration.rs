@@ -48,6 +48,25 @@ fn keys(t: f64) -> [f64; 4] {
     ]
 }
 
+/// The value at node `k` of a line of `n` nodes, `get(0..n)`; one node beyond
+/// either end by Keys' boundary rule `f(-1) = 3 f(0) - 3 f(1) + f(2)` (linear
+/// with only two nodes).
+fn keys_node(get: &dyn Fn(isize) -> f64, k: isize, n: usize) -> f64 {
+    let m = n as isize - 1;
+    let (edge, step) = if k < 0 {
+        (0, 1)
+    } else if k > m {
+        (m, -1)
+    } else {
+        return get(k);
+    };
+    if n >= 3 {
+        3.0 * get(edge) - 3.0 * get(edge + step) + get(edge + 2 * step)
+    } else {
+        2.0 * get(edge) - get(edge + step)
+    }
+}
+
 /// The convex hull of 2-D points, counter-clockwise (Andrew's monotone chain).
 fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let mut p = points.to_vec();
@@ -240,44 +259,11 @@ impl CalibrationMap {
                     (v.floor() as usize).min(ny - 2),
                 );
                 let (wx, wy) = (keys(u - i as f64), keys(v - j as f64));
-                // Nodes outside the grid by Keys' rule: f(-1) = 3 f(0) - 3 f(1) + f(2).
+                // Nodes outside the grid by Keys' rule, along each axis in turn.
                 let at = |f: &Vec<f64>, ii: isize, jj: isize| -> f64 {
-                    let node = |a: isize, b: isize| f[b as usize * nx + a as usize];
-                    let col = |a: isize| -> f64 {
-                        let fy = |b: isize| node(a, b);
-                        if jj < 0 {
-                            if ny >= 3 {
-                                3.0 * fy(0) - 3.0 * fy(1) + fy(2)
-                            } else {
-                                2.0 * fy(0) - fy(1)
-                            }
-                        } else if jj as usize >= ny {
-                            let m = ny as isize - 1;
-                            if ny >= 3 {
-                                3.0 * fy(m) - 3.0 * fy(m - 1) + fy(m - 2)
-                            } else {
-                                2.0 * fy(m) - fy(m - 1)
-                            }
-                        } else {
-                            fy(jj)
-                        }
-                    };
-                    if ii < 0 {
-                        if nx >= 3 {
-                            3.0 * col(0) - 3.0 * col(1) + col(2)
-                        } else {
-                            2.0 * col(0) - col(1)
-                        }
-                    } else if ii as usize >= nx {
-                        let m = nx as isize - 1;
-                        if nx >= 3 {
-                            3.0 * col(m) - 3.0 * col(m - 1) + col(m - 2)
-                        } else {
-                            2.0 * col(m) - col(m - 1)
-                        }
-                    } else {
-                        col(ii)
-                    }
+                    let col =
+                        |a: isize| keys_node(&|b: isize| f[b as usize * nx + a as usize], jj, ny);
+                    keys_node(&col, ii, nx)
                 };
                 let eval = |f: &Vec<f64>| {
                     let mut s = 0.0;

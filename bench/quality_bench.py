@@ -68,11 +68,23 @@ def main() -> None:
     print(f"  coordinates against the clean solution: largest shift {shift.max():.2f} sigma, "
           f"RMS {np.sqrt((shift ** 2).mean()):.3f} sigma; sigma0 {res['summary']['sigma0']:.3f}, global test "
           f"{'passed' if res['summary']['global_test_passed'] else 'FAILED'}")
+    # Monte Carlo, 1000 samples, against the linear (a priori) covariance.
+    t0 = time.perf_counter()
+    mc = net.adjust(monte_carlo_samples=1000, monte_carlo_seed=3)
+    t_mc = time.perf_counter() - t0
+    m = np.sqrt(np.diagonal(mc._core.monte_carlo_covariance, axis1=1, axis2=2))
+    lin = np.sqrt(np.diagonal(mc.point_covariance, axis1=1, axis2=2)) / mc.summary["sigma0"]
+    free = lin > 0
+    ratio = m[free] / lin[free]
+    print(f"Monte Carlo, 1000 samples: {t_mc:.2f} s (target 10 s; the adjustment included); Monte Carlo / linear "
+          f"standard deviations: mean {ratio.mean():.3f}, 5-95 % {np.percentile(ratio, 5):.3f}-"
+          f"{np.percentile(ratio, 95):.3f}")
     out = Path(__file__).parent / "out"
     out.mkdir(exist_ok=True)
     (out / "quality.json").write_text(json.dumps({"seconds": took, "rejections": len(res["rejected"]),
                                                   "found": len(found & wanted), "largest_shift_sigma":
-                                                  float(shift.max())}, indent=1))
+                                                  float(shift.max()), "monte_carlo_s": t_mc,
+                                                  "mc_linear_mean_ratio": float(ratio.mean())}, indent=1))
 
 
 if __name__ == "__main__":

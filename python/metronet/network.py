@@ -159,6 +159,7 @@ class Network:
             "tolerance": float(s["tolerance"]), "confidence": float(s["confidence"]),
             "snooping": bool(s["snooping"]), "significance": float(s["significance"]),
             "max_rejections": int(s["max_rejections"]),
+            "monte_carlo_samples": int(s["monte_carlo_samples"]), "monte_carlo_seed": int(s["monte_carlo_seed"]),
         }
 
     def adjust(self, *, datum: Optional[str] = None, weighting: Optional[str] = None,
@@ -217,6 +218,7 @@ class NetworkResult:
         sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
         ell = self._core.point_ellipsoids
         h = self._core.heights
+        mc = self._core.monte_carlo_covariance
         out = []
         for i, pid in enumerate(self.network.point_ids):
             row = {"id": pid, "role": self.network.payload["point_role"][i],
@@ -224,6 +226,9 @@ class NetworkResult:
                    "sx_mm": sd[i, 0], "sy_mm": sd[i, 1], "sz_mm": sd[i, 2], "ellipsoid_mm": ell[i].tolist()}
             if h is not None:
                 row["h_mm"] = h[i]
+            if mc is not None:
+                # Monte Carlo standard deviations, a priori (noise drawn from the weights).
+                row.update(zip(("mc_sx_mm", "mc_sy_mm", "mc_sz_mm"), np.sqrt(np.diagonal(mc[i])).tolist()))
             out.append(row)
         return out
 

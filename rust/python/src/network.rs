@@ -185,6 +185,8 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
     let snooping: bool = item(d, "snooping")?;
     let significance: f64 = item(d, "significance")?;
     let max_rejections: usize = item(d, "max_rejections")?;
+    let mc_samples: usize = item(d, "monte_carlo_samples")?;
+    let mc_seed: u64 = item(d, "monte_carlo_seed")?;
     Ok((|| {
         Ok(Settings {
             datum: match datum.as_str() {
@@ -222,6 +224,10 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
                 max_rejections,
             }),
             power: 0.80,
+            monte_carlo: (mc_samples > 0).then_some(MonteCarlo {
+                samples: mc_samples,
+                seed: mc_seed,
+            }),
         })
     })())
 }
@@ -313,6 +319,13 @@ impl PyNetworkAdjustment {
                 (k, i, c, r.w, r.residual, r.round)
             })
             .collect()
+    }
+    /// Monte Carlo point covariances (N, 3, 3), a priori, when asked for.
+    #[getter]
+    fn monte_carlo_covariance<'py>(&self, py: Python<'py>) -> Option<MatricesPy<'py>> {
+        self.adj.monte_carlo_covariance.as_ref().map(|c| {
+            Array3::from_shape_fn((c.len(), 3, 3), |(i, r, k)| c[i][(r, k)]).into_pyarray(py)
+        })
     }
     #[getter]
     fn critical_w(&self) -> Option<f64> {

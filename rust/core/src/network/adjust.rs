@@ -116,6 +116,9 @@ pub struct Adjustment {
     /// Observations rejected by data snooping, in order, and the critical |w|.
     pub rejected: Vec<Rejection>,
     pub critical_w: Option<f64>,
+    /// Monte Carlo 3x3 covariance of every point (a priori: the noise is
+    /// drawn from the weights), when asked for.
+    pub monte_carlo_covariance: Option<Vec<Matrix3<f64>>>,
 }
 
 /// Validate, weight and correct the readings into scalar rows.
@@ -383,6 +386,17 @@ struct State {
     poses: Vec<Pose>,
 }
 
+/// Where the iteration ended.
+struct Iterated {
+    state: State,
+    lin: Linearised,
+    cost: f64,
+    values: Vec<f64>,
+    iterations: usize,
+    termination: Termination,
+    history: Vec<f64>,
+}
+
 /// Residuals and Jacobian rows of every block at a state.
 struct Linearised {
     residual: Vec<f64>,
@@ -581,6 +595,79 @@ impl<'a> Solver<'a> {
             next.poses[st].update(&delta[*start..start + np]);
         }
         next
+    }
+
+    /// Levenberg-Marquardt with Marquardt's scaling and Nielsen's update of mu,
+    /// from `state` to the solution.
+    fn iterate(&mut self, state: State, settings: &Settings) -> Iterated {
+        let mut state = state;
+        let mut lin = self.linearise(&state);
+        let mut cost = self.cost(&lin);
+        let (mut values, mut g) = self.normal_equations(&lin);
+        let mut mu = 1e-8;
+        let mut nu = 2.0;
+        let mut history = vec![cost];
+        let mut iterations = 0;
+        let mut termination = Termination::MaxIterations;
+        let extent = state
+            .points
+            .iter()
+            .map(|p| (p - state.points[0]).norm())
+            .fold(1.0, f64::max);
+        while iterations < settings.max_iterations {
+            iterations += 1;
+            let mut damped = values.clone();
+            for &d in &self.diag {
+                damped[d] += mu * values[d].max(f64::MIN_POSITIVE);
+            }
+            self.normal.factorize(&damped);
+            let mut delta = g.clone();
+            self.normal.solve(&mut delta);
+            let trial = self.step(&state, &delta);
+            let trial_lin = self.linearise(&trial);
+            let trial_cost = self.cost(&trial_lin);
+            let predicted: f64 = delta
+                .iter()
+                .zip(&g)
+                .enumerate()
+                .map(|(i, (d, gi))| d * (gi + mu * values[self.diag[i]] * d))
+                .sum();
+            let rho = (cost - trial_cost) / predicted.max(f64::MIN_POSITIVE);
+            let step_size = delta.iter().fold(0.0_f64, |m, d| m.max(d.abs())) / extent;
+            if rho > 0.0 && trial_cost <= cost {
+                let decrease = (cost - trial_cost) / cost.max(f64::MIN_POSITIVE);
+                state = trial;
+                lin = trial_lin;
+                cost = trial_cost;
+                history.push(cost);
+                (values, g) = self.normal_equations(&lin);
+                // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
+                // weakly determined directions (heights on the sphere over tens of
+                // km) otherwise creep under a damping they no longer need.
+                mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
+                nu = 2.0;
+                if step_size < settings.tolerance || decrease < settings.tolerance * 1e-3 {
+                    termination = Termination::Converged;
+                    break;
+                }
+            } else {
+                if step_size < settings.tolerance {
+                    termination = Termination::Converged;
+                    break;
+                }
+                mu *= nu;
+                nu *= 2.0;
+            }
+        }
+        Iterated {
+            state,
+            lin,
+            cost,
+            values,
+            iterations,
+            termination,
+            history,
+        }
     }
 
     /// Factorise the undamped normal matrix and name every unknown whose
@@ -813,66 +900,20 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
         });
     }
 
-    // Levenberg-Marquardt with Marquardt's scaling and Nielsen's update of mu.
-    let mut lin = solver.linearise(&state);
-    let mut cost = solver.cost(&lin);
-    let (mut values, mut g) = solver.normal_equations(&lin);
-    solver.check_defect(&values, &state)?;
-    let mut mu = 1e-8;
-    let mut nu = 2.0;
-    let mut history = vec![cost];
-    let mut iterations = 0;
-    let mut termination = Termination::MaxIterations;
-    let extent = state
-        .points
-        .iter()
-        .map(|p| (p - state.points[0]).norm())
-        .fold(1.0, f64::max);
-    while iterations < settings.max_iterations {
-        iterations += 1;
-        let mut damped = values.clone();
-        for &d in &solver.diag {
-            damped[d] += mu * values[d].max(f64::MIN_POSITIVE);
-        }
-        solver.normal.factorize(&damped);
-        let mut delta = g.clone();
-        solver.normal.solve(&mut delta);
-        let trial = solver.step(&state, &delta);
-        let trial_lin = solver.linearise(&trial);
-        let trial_cost = solver.cost(&trial_lin);
-        let predicted: f64 = delta
-            .iter()
-            .zip(&g)
-            .enumerate()
-            .map(|(i, (d, gi))| d * (gi + mu * values[solver.diag[i]] * d))
-            .sum();
-        let rho = (cost - trial_cost) / predicted.max(f64::MIN_POSITIVE);
-        let step_size = delta.iter().fold(0.0_f64, |m, d| m.max(d.abs())) / extent;
-        if rho > 0.0 && trial_cost <= cost {
-            let decrease = (cost - trial_cost) / cost.max(f64::MIN_POSITIVE);
-            state = trial;
-            lin = trial_lin;
-            cost = trial_cost;
-            history.push(cost);
-            (values, g) = solver.normal_equations(&lin);
-            // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
-            // weakly determined directions (heights on the sphere over tens of
-            // km) otherwise creep under a damping they no longer need.
-            mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
-            nu = 2.0;
-            if step_size < settings.tolerance || decrease < settings.tolerance * 1e-3 {
-                termination = Termination::Converged;
-                break;
-            }
-        } else {
-            if step_size < settings.tolerance {
-                termination = Termination::Converged;
-                break;
-            }
-            mu *= nu;
-            nu *= 2.0;
-        }
-    }
+    solver.check_defect(
+        &solver.normal_equations(&solver.linearise(&state)).0,
+        &state,
+    )?;
+    let Iterated {
+        state: solved,
+        lin,
+        cost,
+        values,
+        iterations,
+        termination,
+        history,
+    } = solver.iterate(state, settings);
+    let mut state = solved;
 
     // Covariance: the undamped normal matrix at the solution.
     solver.check_defect(&values, &state)?;
@@ -939,6 +980,19 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
             Matrix3::from_fn(|r, c| cofactor(ia[r], ib[c]))
         })
         .collect();
+
+    let monte_carlo_covariance = match settings.monte_carlo {
+        None => None,
+        Some(_) if settings.datum == Datum::Free => return Err(Error::UnknownOption {
+            option: "monte_carlo datum",
+            value: "free".into(),
+            expected:
+                "track or control (the free datum's S-transformation per sample is not done yet)",
+        }),
+        Some(mc) => Some(monte_carlo(
+            net, settings, &solver, &state, &lin, &fixed, mc,
+        )),
+    };
 
     if settings.datum == Datum::Free {
         s_transform(
@@ -1036,7 +1090,76 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
         normal_nonzeros: solver.normal.nnz(),
         rejected: Vec::new(),
         critical_w: None,
+        monte_carlo_covariance,
     })
+}
+
+/// Monte Carlo point covariances: every sample perturbs the adjusted
+/// observations with noise from their standard deviations and iterates from
+/// the solution; the covariance is taken about the solution (the expectation
+/// of the perturbed estimates to first order). Each thread keeps one solver
+/// (pattern and symbolic analysis reused) for its samples.
+fn monte_carlo(
+    net: &Network,
+    settings: &Settings,
+    base: &Solver<'_>,
+    state: &State,
+    lin: &Linearised,
+    fixed: &[[bool; 3]],
+    mc: MonteCarlo,
+) -> Vec<Matrix3<f64>> {
+    use rand::{rngs::StdRng, Rng, SeedableRng};
+    use rand_distr::StandardNormal;
+    let predicted: Vec<f64> = base
+        .rows
+        .iter()
+        .zip(&lin.residual)
+        .map(|(r, v)| r.value - v)
+        .collect();
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |t| t.get())
+        .clamp(1, 8);
+    let per = mc.samples.div_ceil(threads);
+    let parts: Vec<Vec<Matrix3<f64>>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let predicted = &predicted;
+                scope.spawn(move || {
+                    let count = per.min(mc.samples.saturating_sub(t * per));
+                    let layout = Layout::new(fixed, &state.poses);
+                    let mut solver =
+                        Solver::new(net, base.earth, base.rows.clone(), layout, &state.poses);
+                    let mut rng = StdRng::seed_from_u64(mc.seed.wrapping_add(t as u64));
+                    let mut sums = vec![Matrix3::zeros(); state.points.len()];
+                    for _ in 0..count {
+                        for (row, p) in solver.rows.iter_mut().zip(predicted) {
+                            row.value = p + row.sigma * rng.sample::<f64, _>(StandardNormal);
+                        }
+                        let out = solver.iterate(state.clone(), settings);
+                        for (sum, (x, x0)) in sums
+                            .iter_mut()
+                            .zip(out.state.points.iter().zip(&state.points))
+                        {
+                            let d = x - x0;
+                            *sum += d * d.transpose();
+                        }
+                    }
+                    sums
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("Monte Carlo thread"))
+            .collect()
+    });
+    let mut total = vec![Matrix3::zeros(); state.points.len()];
+    for part in parts {
+        for (t, p) in total.iter_mut().zip(part) {
+            *t += p;
+        }
+    }
+    total.iter().map(|t| t / mc.samples as f64).collect()
 }
 
 /// Carry the initial chain into the frame of the control points: a

@@ -152,6 +152,17 @@ pub struct Settings {
     pub snooping: Option<Snooping>,
     /// Power of the w-test for the minimal detectable biases (e.g. 0.80).
     pub power: f64,
+    /// Monte Carlo point covariances, if any (track and control datums).
+    pub monte_carlo: Option<MonteCarlo>,
+}
+
+/// Monte Carlo uncertainty: the adjusted observations perturbed with noise
+/// from their standard deviations, the network adjusted again from the
+/// solution, `samples` times, in parallel over the cores.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonteCarlo {
+    pub samples: usize,
+    pub seed: u64,
 }
 
 impl Settings {
@@ -191,6 +202,7 @@ impl Default for Settings {
             confidence: 0.95,
             snooping: None,
             power: 0.80,
+            monte_carlo: None,
         }
     }
 }

@@ -48,7 +48,7 @@ def read(path: Path) -> RawDocument:
         tables[name] = RawTable(name, header, rows, row_label="record")
     if problems:
         raise InputError(f"{path}: {len(problems)} problem(s)", problems)
-    return RawDocument(str(path), tables, settings, settings_row_label="key")
+    return RawDocument(str(path), tables, settings, settings_row_label="key", row_label="record")
 
 
 def dumps(results: Any) -> str:

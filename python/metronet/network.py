@@ -42,9 +42,7 @@ class Network:
             raise InputError(f"{doc.file}: {len(self._problems)} problem(s) in the network document", self._problems)
 
     def _problem(self, table: str, rec: Optional[Record], column: Optional[str], message: str) -> None:
-        label = "record" if self.doc.file.lower().endswith(".json") else "row"
-        self._problems.append(Problem(message, file=self.doc.file, table=table, row=rec.row if rec else None,
-                                      column=column, row_label=label))
+        self._problems.append(self.doc.problem(table, rec, column, message))
 
     def _index(self, table: str) -> Dict[str, int]:
         return {r.values["id"]: i for i, r in enumerate(self.doc.tables[table])}
@@ -180,10 +178,7 @@ class Network:
         problems = []
         for p in e.problems:
             if p.table == "observations" and p.index is not None and p.index < len(obs):
-                rec = obs[p.index]
-                label = "record" if self.doc.file.lower().endswith(".json") else "row"
-                problems.append(Problem(p.message, file=self.doc.file, table="observations", row=rec.row,
-                                        row_label=label))
+                problems.append(self.doc.problem("observations", obs[p.index], None, p.message))
             else:
                 problems.append(p)
         return InputError(f"{self.doc.file}: {len(problems)} problem(s) in the network document", problems)

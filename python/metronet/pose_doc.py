@@ -18,12 +18,6 @@ D = math.pi / 180
 ARCSEC = D / 3600
 
 
-def _problem(doc: Document, rec, column, message) -> Problem:
-    label = "record" if doc.file.lower().endswith(".json") else "row"
-    return Problem(message, file=doc.file, table="readings", row=rec.row if rec else None, column=column,
-                   row_label=label)
-
-
 def run(doc: Document) -> Dict[str, Any]:
     s = doc.settings
     readings = doc.tables["readings"]
@@ -53,22 +47,23 @@ def run(doc: Document) -> Dict[str, Any]:
             try:
                 spot = target.spot_centre(Path(doc.file).parent / v["image"])
             except InputError as e:
-                problems.append(_problem(doc, rec, "image", "; ".join(p.message for p in e.problems) or str(e)))
+                reason = "; ".join(p.message for p in e.problems) or str(e)
+                problems.append(doc.problem("readings", rec, "image", reason))
                 continue
         elif v.get("spot_x_px") is not None and v.get("spot_y_px") is not None:
             spot = (v["spot_x_px"], v["spot_y_px"])
         else:
-            problems.append(_problem(doc, rec, None, "no beam angles: give spot_x_px and spot_y_px, an image, "
-                                     "or mu_deg and nu_deg"))
+            problems.append(doc.problem("readings", rec, None, "no beam angles: give spot_x_px and spot_y_px, an "
+                                        "image, or mu_deg and nu_deg"))
             continue
         if cmap is None:
-            problems.append(_problem(doc, rec, "spot_x_px", "a spot needs the 'calibration' table"))
+            problems.append(doc.problem("readings", rec, "spot_x_px", "a spot needs the 'calibration' table"))
             continue
         try:
             m, n = cmap(*spot)
             sm, sn = cmap.sigma(*spot, s["s_spot_px"])
         except InputError as e:
-            problems.append(_problem(doc, rec, "spot_x_px", e.problems[0].message if e.problems else str(e)))
+            problems.append(doc.problem("readings", rec, "spot_x_px", e.problems[0].message if e.problems else str(e)))
             continue
         mu[i], nu[i] = m, n
         s_mu[i] = math.hypot(sm, s_mu[i])
@@ -78,7 +73,7 @@ def run(doc: Document) -> Dict[str, Any]:
     try:
         pitch, roll = target.pitch_roll(incl_x, incl_y, s["inclinometer_range_deg"] * D)
     except InputError as e:
-        problems += [_problem(doc, readings[p.index], "incl_x_deg", p.message) for p in e.problems]
+        problems += [doc.problem("readings", readings[p.index], "incl_x_deg", p.message) for p in e.problems]
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the pose document", problems)
     theta = target.theta_from_hz(np.array([r.values["theta_deg"] for r in readings]) * D)

@@ -33,8 +33,10 @@ class RawDocument:
     tables: Dict[str, RawTable]
     #: key -> (row number, raw value)
     settings: Dict[str, tuple] = field(default_factory=dict)
-    #: the name of the settings table in this file kind ("settings")
+    #: how the settings' rows are counted in messages
     settings_row_label: str = "row"
+    #: how the tables' rows are counted in messages ("row" or "record")
+    row_label: str = "row"
 
 
 @dataclass
@@ -50,6 +52,13 @@ class Document:
     settings: Dict[str, Any]
     #: columns present in each table
     columns: Dict[str, List[str]]
+    #: how rows are counted in messages ("row" in a spreadsheet, "record" in JSON)
+    row_label: str = "row"
+
+    def problem(self, table: str, record: Optional[Record], column: Optional[str], message: str) -> Problem:
+        """A problem located in this document's file, table, row and column."""
+        return Problem(message, file=self.file, table=table, row=record.row if record else None, column=column,
+                       row_label=self.row_label)
 
 
 _NUMBER = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$")
@@ -211,4 +220,4 @@ def validate(doc: RawDocument, schema: DocumentSchema) -> Document:
     settings = _validate_settings(doc, schema.settings, problems)
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the {schema.kind} document", problems)
-    return Document(doc.file, tables, settings, columns)
+    return Document(doc.file, tables, settings, columns, doc.row_label)

@@ -35,16 +35,11 @@ def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.nd
         for j, c in enumerate(SIGMA_COLUMNS):
             s = rec.values.get(c)
             if s is None:
-                problems.append(Problem("empty; a standard deviation is needed for every point when the column "
-                                        "is given", file=doc.file, table=table, row=rec.row, column=c,
-                                        row_label=_label(doc)))
+                problems.append(doc.problem(table, rec, c, "empty; a standard deviation is needed for every point "
+                                            "when the column is given"))
                 s = math.nan
             out[i, j] = s / math.sqrt(n)
     return out
-
-
-def _label(doc: Document) -> str:
-    return "record" if doc.file.lower().endswith(".json") else "row"
 
 
 def _xyz(records: List[Record]) -> np.ndarray:
@@ -59,8 +54,8 @@ def _match(doc: Document, problems: List[Problem]) -> Tuple[List[Record], List[R
     for table, records, other in (("source", src, tgt_index), ("target", tgt, src_ids)):
         for r in records:
             if r.values["id"] not in other:
-                problems.append(Problem(f"point '{r.values['id']}' has no match in the other table",
-                                        file=doc.file, table=table, row=r.row, column="id", row_label=_label(doc)))
+                message = f"point '{r.values['id']}' has no match in the other table"
+                problems.append(doc.problem(table, r, "id", message))
     si = [i for i, r in enumerate(src) if r.values["id"] in tgt_index]
     ti = [tgt_index[src[i].values["id"]] for i in si]
     return [src[i] for i in si], [tgt[i] for i in ti], si, ti

@@ -386,6 +386,14 @@ struct State {
     poses: Vec<Pose>,
 }
 
+/// Where an iteration starts: a state, its linearisation and normal equations.
+struct Start {
+    state: State,
+    lin: Linearised,
+    values: Vec<f64>,
+    g: Vec<f64>,
+}
+
 /// Where the iteration ended.
 struct Iterated {
     state: State,
@@ -597,13 +605,29 @@ impl<'a> Solver<'a> {
         next
     }
 
+    /// The linearisation and normal equations at a state: where an
+    /// iteration starts.
+    fn start(&self, state: State) -> Start {
+        let lin = self.linearise(&state);
+        let (values, g) = self.normal_equations(&lin);
+        Start {
+            state,
+            lin,
+            values,
+            g,
+        }
+    }
+
     /// Levenberg-Marquardt with Marquardt's scaling and Nielsen's update of mu,
-    /// from `state` to the solution.
-    fn iterate(&mut self, state: State, settings: &Settings) -> Iterated {
-        let mut state = state;
-        let mut lin = self.linearise(&state);
+    /// from `start` to the solution.
+    fn iterate(&mut self, start: Start, settings: &Settings) -> Iterated {
+        let Start {
+            mut state,
+            mut lin,
+            mut values,
+            mut g,
+        } = start;
         let mut cost = self.cost(&lin);
-        let (mut values, mut g) = self.normal_equations(&lin);
         let mut mu = 1e-8;
         let mut nu = 2.0;
         let mut history = vec![cost];
@@ -900,10 +924,8 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
         });
     }
 
-    solver.check_defect(
-        &solver.normal_equations(&solver.linearise(&state)).0,
-        &state,
-    )?;
+    let start = solver.start(state);
+    solver.check_defect(&start.values, &start.state)?;
     let Iterated {
         state: solved,
         lin,
@@ -912,7 +934,7 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
         iterations,
         termination,
         history,
-    } = solver.iterate(state, settings);
+    } = solver.iterate(start, settings);
     let mut state = solved;
 
     // Covariance: the undamped normal matrix at the solution.
@@ -1135,7 +1157,8 @@ fn monte_carlo(
                         for (row, p) in solver.rows.iter_mut().zip(predicted) {
                             row.value = p + row.sigma * rng.sample::<f64, _>(StandardNormal);
                         }
-                        let out = solver.iterate(state.clone(), settings);
+                        let start = solver.start(state.clone());
+                        let out = solver.iterate(start, settings);
                         for (sum, (x, x0)) in sums
                             .iter_mut()
                             .zip(out.state.points.iter().zip(&state.points))

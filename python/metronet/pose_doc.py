@@ -97,15 +97,12 @@ def run(doc: Document) -> Dict[str, Any]:
                        "per_pose_delta_alpha_deg": (np.asarray(cal["per_pose"]) / D).tolist(),
                        "per_pose_mean_deg": float(np.mean(cal["per_pose"]) / D),
                        "readings": [readings[i].values["id"] for i in idx]}
-    yaw = target.yaw(theta, mu, nu, pitch, roll, delta_alpha)
-    s_incl = s["s_incl_deg"] * D
-    s_roll = target.roll_std(incl_x, incl_y, s_incl)
-    s_yaw = target.yaw_std(mu, nu, pitch, roll, s_mu=s_mu, s_nu=s_nu, s_pitch=s_incl, s_roll=s_roll,
-                           s_delta_alpha=s_da, s_theta=s["s_theta_arcsec"] * ARCSEC, delta_alpha=delta_alpha)
+    p = target.poses(theta, mu, nu, incl_x, incl_y, s_incl=s["s_incl_deg"] * D, s_mu=s_mu, s_nu=s_nu,
+                     s_delta_alpha=s_da, s_theta=s["s_theta_arcsec"] * ARCSEC, delta_alpha=delta_alpha,
+                     range_rad=s["inclinometer_range_deg"] * D)
     out = {
-        "readings": [{"id": r.values["id"], "yaw_deg": float(yaw[i] / D), "pitch_deg": float(pitch[i] / D),
-                      "roll_deg": float(roll[i] / D), "s_yaw_deg": float(s_yaw[i] / D),
-                      "s_pitch_deg": s_incl / D, "s_roll_deg": float(s_roll[i] / D),
+        "readings": [{"id": r.values["id"], **{f"{k}_deg": float(p[k][i] / D) for k in ("yaw", "pitch", "roll")},
+                      **{f"s_{k}_deg": float(p[f"s_{k}"][i] / D) for k in ("yaw", "pitch", "roll")},
                       "mu_deg": float(mu[i] / D), "nu_deg": float(nu[i] / D)}
                      for i, r in enumerate(readings)],
         "delta_alpha_deg": delta_alpha / D,

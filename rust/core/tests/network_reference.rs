@@ -51,18 +51,6 @@ fn deviation_from_truth(adj: &Adjustment, truth: &[Vector3<f64>]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn tracker() -> Instrument {
-    // Half the AT500 MPEs (the case's suggested noise model), in mm and rad.
-    Instrument {
-        kind: InstrumentKind::LaserTracker,
-        distance_a_mm: 0.005,
-        distance_b_ppm: 0.15,
-        angle_rad: 3e-6,
-        point_a_mm: 0.0075,
-        point_b_ppm: 3.0,
-    }
-}
-
 fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
     let c = case("synthetic_tracker_network_exact");
     let mut names: Vec<String> = c["truth"]["points"]
@@ -108,7 +96,8 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
         })
         .collect();
     let net = Network {
-        instruments: vec![tracker()],
+        // Half the AT500 MPEs: the case's suggested noise model.
+        instruments: vec![metronet_core::network::simulate::laser_tracker()],
         stations: stations
             .iter()
             .map(|_| Station {

@@ -151,7 +151,7 @@ def simulate(poses: int = 20, seed: int = 1, delta_alpha_deg: float = 0.3, s_inc
         # Face the instrument within the camera's field of view.
         for _ in range(100):
             yaw = theta + rng.uniform(-5, 5) * D
-            r = _attitude(yaw, pitch, roll)
+            r = target.attitude(yaw, pitch, roll)
             b = r.T @ beam
             mu0, nu0 = math.atan(b[0] / b[1]), math.atan(b[2] / b[1])
             mu = mu0 - da
@@ -176,13 +176,3 @@ def simulate(poses: int = 20, seed: int = 1, delta_alpha_deg: float = 0.3, s_inc
             "settings": {"calibrate": True, "s_incl_deg": s_incl_deg, "s_spot_px": s_spot_px,
                          "s_theta_arcsec": s_theta_arcsec, "s_prism_mm": s_prism_mm},
             "truth": truth + [{"id": "delta_alpha", "yaw_deg": delta_alpha_deg}]}
-
-
-def _attitude(yaw, pitch, roll):
-    """R = Rz(yaw) Rx(pitch) Ry(roll) ([Yang2015] eq. 7), for the simulator."""
-    cz, sz, cx, sx, cy, sy = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch), math.cos(roll), \
-        math.sin(roll)
-    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    return rz @ rx @ ry

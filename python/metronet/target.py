@@ -34,6 +34,12 @@ def theta_from_hz(hz):
     return np.asarray(hz, dtype=float) - math.pi / 2
 
 
+def attitude(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """The attitude matrix R = Rz(yaw) Rx(pitch) Ry(roll), target to
+    instrument frame ([Yang2015] eq. 7)."""
+    return _core.target_attitude(float(yaw), float(pitch), float(roll))
+
+
 def pitch_roll(incl_x, incl_y, range_rad: float = INCLINOMETER_RANGE):
     """Pitch and roll from the inclinometer's x (gamma') and y (beta')
     readings, eq. (1). Raises InputError for readings outside the range or

@@ -217,6 +217,18 @@ pub fn target_poses<'py>(
         .into_pyarray(py))
 }
 
+/// The attitude matrix R = Rz(yaw) Rx(pitch) Ry(roll) (conventions.rs).
+#[pyfunction]
+pub fn target_attitude<'py>(
+    py: Python<'py>,
+    yaw: f64,
+    pitch: f64,
+    roll: f64,
+) -> Bound<'py, numpy::PyArray2<f64>> {
+    let r = metronet_core::conventions::target_attitude(yaw, pitch, roll);
+    numpy::ndarray::Array2::from_shape_fn((3, 3), |(i, j)| r[(i, j)]).into_pyarray(py)
+}
+
 /// Monte Carlo of one pose: inclinometer, beam angles, delta_alpha and theta
 /// perturbed by their sigmas; returns the standard deviations of yaw, pitch
 /// and roll over `samples`.
@@ -412,6 +424,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     for f in [
         wrap_pyfunction!(target_pitch_roll, m)?,
         wrap_pyfunction!(target_poses, m)?,
+        wrap_pyfunction!(target_attitude, m)?,
         wrap_pyfunction!(target_yaw, m)?,
         wrap_pyfunction!(target_roll_std, m)?,
         wrap_pyfunction!(target_yaw_std, m)?,

@@ -9,9 +9,9 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-# Build the Rust extension and install metronet with its test extras.
+# Build the Rust extension and install metronet with its test and CAD extras.
 install: $(PY)
-	$(PY) -m pip install --quiet ".[test]"
+	$(PY) -m pip install --quiet ".[test,cad]"
 
 demo: install
 	$(VENV)/bin/metronet demo
@@ -36,6 +36,7 @@ bench: install
 	$(PY) bench/pose_bench.py
 	$(PY) bench/excel_bench.py
 	$(PY) bench/quality_bench.py
+	$(PY) bench/cad_bench.py
 
 clean:
 	rm -rf $(VENV) target bench/out

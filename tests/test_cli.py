@@ -99,7 +99,14 @@ def test_demo(tmp_path, capsys):
                  "residuals.png", "transform-results.json", "laser-target-results.json"):
         assert (tmp_path / "demo" / name).exists(), name
     out = capsys.readouterr().out
-    assert "[7/7]" in out and "global test passed" in out
+    assert "global test passed" in out
+    # The STEP step runs when the cad extra is installed (always under CI), and is skipped with a message otherwise.
+    try:
+        import cadquery  # noqa: F401
+
+        assert "[8/8]" in out and (tmp_path / "demo" / "rocket-sled.step").exists()
+    except ImportError:
+        assert "[7/7]" in out and "pip install metronet[cad]" in out
     res = json.loads((tmp_path / "demo" / "rocket-sled-results.json").read_text())
     assert len(res["points"]) == 1118 and len(res["scale_bars"]) == 11
 

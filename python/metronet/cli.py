@@ -13,28 +13,87 @@ from .errors import ConvergenceError, InputError, MetronetError
 
 
 def _paths(args: argparse.Namespace):
-    """The input and the output (default IN-results with the input's kind),
-    the output refused before any work if it is unusable."""
-    from . import documents
+    """The input, the output (default IN-results with the input's kind) and
+    the STEP file if asked for, each refused before any work if unusable."""
+    from . import cad, documents
     from .output import check_target, default_output
 
     path = Path(args.input)
     out = Path(args.output) if args.output else default_output(path)
     documents.check_suffix(out)
     check_target(out, [path], args.force)
-    return path, out
+    step = Path(args.step) if getattr(args, "step", None) else None
+    if step:
+        if cad.SUFFIXES.get(step.suffix.lower()) != "STEP":
+            raise InputError(f"{step}: --step writes a .step (or .stp) file")
+        if step.resolve() == out.resolve():
+            raise InputError(f"{step}: the STEP file and the results file must differ")
+        check_target(step, [path], args.force)
+        cad.kind_of(step)
+    return path, out, step
+
+
+def _save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], res: dict, sheets,
+          charts=None) -> None:
+    """The results file, and the STEP file if asked for, written together."""
+    from . import cad, documents
+    from .output import write_together
+
+    outputs = [(out, documents.results_writer(out, res, sheets, charts))]
+    if step:
+        outputs.append((step, cad.writer(step, res, path.stem, _cad_options(args), str(path))))
+    write_together(outputs)
+    if step:
+        print(f"  STEP: {step}")
+
+
+def _cad_options(args: argparse.Namespace):
+    from . import cad
+
+    return cad.Options(schema=args.schema, sphere_mm=args.sphere, ellipsoid_scale=args.ellipsoids,
+                       axis_mm=args.axis_length)
+
+
+def _cad_arguments(c: argparse.ArgumentParser, step: bool = True) -> None:
+    g = c.add_argument_group("CAD export (pip install metronet[cad])")
+    if step:
+        g.add_argument("--step", metavar="OUT.step", help="also write the points and frames as STEP for CAD")
+    g.add_argument("--schema", choices=["AP242", "AP214"], default="AP242", help="STEP application protocol")
+    g.add_argument("--sphere", type=float, metavar="MM", help="STEP: a sphere of this diameter at every point "
+                   "(an SMR: 38.1)")
+    g.add_argument("--ellipsoids", type=float, nargs="?", const=1.0, metavar="SCALE",
+                   help="STEP: every point's confidence ellipsoid, its semi-axes multiplied by SCALE (default 1)")
+    g.add_argument("--axis-length", type=float, default=100.0, metavar="MM", help="frames' axes, mm (default 100)")
+
+
+def _export(args: argparse.Namespace) -> int:
+    from . import cad, scene
+    from .output import check_target, write_atomic
+
+    path = Path(args.results)
+    out = Path(args.output) if args.output else path.with_suffix({"step": ".step", "dxf": ".dxf",
+                                                                   "points": ".csv"}[args.kind])
+    expected = {"step": "STEP", "dxf": "DXF", "points": "point list"}[args.kind]
+    if cad.SUFFIXES.get(out.suffix.lower()) != expected:
+        wanted = ", ".join(k for k, v in cad.SUFFIXES.items() if v == expected)
+        raise InputError(f"{out}: export {args.kind} writes {wanted}")
+    check_target(out, [path], args.force)
+    cad.kind_of(out)
+    write_atomic(out, cad.writer(out, scene.read(path), path.stem, _cad_options(args), str(path)))
+    print(f"{expected} of {path} -> {out}")
+    return 0
 
 
 def _transform(args: argparse.Namespace) -> int:
     from . import documents, transform_doc
 
-    path, out = _paths(args)
+    path, out, step = _paths(args)
     doc = documents.load(path, "transform")
     res = transform_doc.run(doc, args.model, args.method)
     if not res["converged"]:
         raise ConvergenceError(f"{path}: the fit did not converge ({res['termination']} after "
                                f"{res['iterations']} iterations)")
-    documents.save(out, res, transform_doc.sheets, [path], args.force)
+    _save(args, path, out, step, res, transform_doc.sheets)
     _print_transform(res, out)
     return 0
 
@@ -52,9 +111,9 @@ def _print_transform(res: dict, out: Optional[Path]) -> None:
 
 
 def _adjust(args: argparse.Namespace) -> int:
-    from . import documents, network
+    from . import network
 
-    path, out = _paths(args)
+    path, out, step = _paths(args)
     net = network.load_network(path)
     result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model,
                         snooping=args.snooping)
@@ -63,7 +122,7 @@ def _adjust(args: argparse.Namespace) -> int:
         raise ConvergenceError(f"{path}: the adjustment did not converge in {s['iterations']} iterations "
                                f"(cost history {', '.join(f'{c:.6g}' for c in s['cost_history'][-4:])})")
     res = result.to_dict()
-    documents.save(out, res, network.sheets, [path], args.force, charts=network.charts)
+    _save(args, path, out, step, res, network.sheets, network.charts)
     test = "passed" if s["global_test_passed"] else "FAILED"
     print(f"network: {len(net.station_ids)} stations, {len(net.point_ids)} points, {s['observations']} observations, "
           f"{s['unknowns']} unknowns")
@@ -99,9 +158,9 @@ def _simulate(args: argparse.Namespace) -> int:
 def _pose(args: argparse.Namespace) -> int:
     from . import documents, pose_doc
 
-    path, out = _paths(args)
+    path, out, step = _paths(args)
     res = pose_doc.run(documents.load(path, "pose"))
-    documents.save(out, res, pose_doc.sheets, [path], args.force)
+    _save(args, path, out, step, res, pose_doc.sheets)
     print(f"laser target: {len(res['readings'])} poses, delta_alpha {res['delta_alpha_deg']:.5f} deg "
           f"(sd {res['s_delta_alpha_deg']:.5f})")
     worst = max(res["readings"], key=lambda r: r["s_yaw_deg"])
@@ -144,11 +203,20 @@ class _Steps:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from . import cad as cad_module
     from . import documents, network, plots, pose_doc, templates, transform_doc
+    from .errors import MissingExtraError
+    from .output import write_atomic
 
     folder = Path(args.dir)
     folder.mkdir(parents=True, exist_ok=True)
-    step = _Steps(7)
+    step_file = folder / "rocket-sled.step"
+    try:
+        cad_module.kind_of(step_file)
+        cad = None
+    except MissingExtraError as e:
+        cad = f"STEP export skipped: {e}"
+    step = _Steps(7 if cad else 8)
     survey = folder / "rocket-sled.xlsx"
     doc = step("simulating [LiQuLi2020]'s rocket-sled field test (1000 markers, 3 km)",
                network.simulate_rocket_sled, markers=1000, seed=args.seed)
@@ -177,12 +245,11 @@ def _demo(args: argparse.Namespace) -> int:
         return fit, poses
 
     fit, poses = step("the station transformation and laser-target examples", examples)
-    try:
-        import cadquery  # noqa: F401
-
-        cad = "installed (STEP export arrives with the CAD issue)"
-    except ImportError:
-        cad = "not installed: pip install metronet[cad] for STEP output"
+    if not cad:
+        export = cad_module.writer(step_file, res, "rocket-sled", cad_module.Options(sphere_mm=38.1))
+        step(f"exporting the points and frames to STEP {step_file}", write_atomic, step_file, export)
+        made.append(step_file)
+        cad = f"{len(res['points'])} points (38.1 mm spheres) and {len(res['stations'])} station frames: {step_file}"
     s = res["summary"]
     errors = [abs(b["error_mm"]) for b in res["scale_bars"]]
     print()
@@ -246,11 +313,21 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="overwrite an existing output file")
     s.set_defaults(run=_simulate)
 
-    _document_command(sub, "pose", "laser-target yaw, pitch and roll with their uncertainties", _pose)
+    _cad_arguments(a)
+    _cad_arguments(_document_command(sub, "pose", "laser-target yaw, pitch and roll with their uncertainties", _pose))
 
     f = _document_command(sub, "transform", "best-fit transformation between two frames", _transform)
     f.add_argument("--model", choices=["rigid", "similarity", "affine"], help="override the settings table")
     f.add_argument("--method", choices=["ls", "wls", "wtls"], help="override the settings table")
+    _cad_arguments(f)
+
+    e = sub.add_parser("export", help="a results file's points and frames for CAD: STEP, DXF or a point list")
+    e.add_argument("kind", choices=["step", "dxf", "points"])
+    e.add_argument("results", metavar="RESULTS.(json|xlsx)")
+    e.add_argument("-o", "--output", metavar="OUT.(step|dxf|csv|txt)", help="default: RESULTS with the kind's suffix")
+    e.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    _cad_arguments(e, step=False)
+    e.set_defaults(run=_export)
     return p
 
 

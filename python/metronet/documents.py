@@ -38,13 +38,17 @@ def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], 
     """Write results as JSON or as a workbook (with `charts(results)` if given),
     atomically, never over an input."""
     out = Path(out)
-    suffix = check_suffix(out)
     check_target(out, [Path(p) for p in inputs], force)
-    if suffix == ".json":
+    write_atomic(out, results_writer(out, results, sheets, charts))
+
+
+def results_writer(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], Sequence],
+                   charts: Optional[Callable[[Dict[str, Any]], Sequence]] = None) -> Callable[[Path], None]:
+    """What writes the results to a file of `out`'s kind (JSON or workbook)."""
+    if check_suffix(Path(out)) == ".json":
         text = jsonio.dumps(results)
-        write_atomic(out, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-    else:
-        write_atomic(out, lambda tmp: excel.write(tmp, sheets(results), charts(results) if charts else None))
+        return lambda tmp: tmp.write_text(text, encoding="utf-8")
+    return lambda tmp: excel.write(tmp, sheets(results), charts(results) if charts else None)
 
 
 def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:

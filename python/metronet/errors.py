@@ -1,6 +1,7 @@
 """The metronet error hierarchy. Every error a user can cause is a
 `MetronetError`; its `exit_code` is what the command line returns
-(2 bad input, 3 the data cannot determine the answer)."""
+(2 bad input, 3 the data cannot determine the answer, 4 an optional extra
+is not installed)."""
 
 from __future__ import annotations
 
@@ -69,6 +70,25 @@ class ConvergenceError(MetronetError):
     """The solver stopped without converging."""
 
     exit_code = 3
+
+
+class MissingExtraError(MetronetError):
+    """An optional part of metronet (an extra) is not installed."""
+
+    exit_code = 4
+
+
+def require_extra(module: str, purpose: str):
+    """Import `module` of the `cad` extra, or raise MissingExtraError saying
+    how to install it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise MissingExtraError(f"{purpose} needs {module} ({e}); install it with: pip install metronet[cad] "
+                                "(on Debian or Ubuntu cadquery also needs the system libraries libgl1 and "
+                                "libx11-6)") from None
 
 
 class InternalError(MetronetError):

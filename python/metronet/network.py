@@ -211,14 +211,15 @@ class NetworkResult:
     def points_table(self) -> List[Dict[str, Any]]:
         cov = self.point_covariance
         sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
-        ell = self._core.point_ellipsoids
+        ell, axes = self._core.point_ellipsoids, self._core.point_ellipsoid_axes
         h = self._core.heights
         mc = self._core.monte_carlo_covariance
         out = []
         for i, pid in enumerate(self.network.point_ids):
             row = {"id": pid, "role": self.network.payload["point_role"][i],
                    "x_mm": self.points[i, 0], "y_mm": self.points[i, 1], "z_mm": self.points[i, 2],
-                   "sx_mm": sd[i, 0], "sy_mm": sd[i, 1], "sz_mm": sd[i, 2], "ellipsoid_mm": ell[i].tolist()}
+                   "sx_mm": sd[i, 0], "sy_mm": sd[i, 1], "sz_mm": sd[i, 2], "ellipsoid_mm": ell[i].tolist(),
+                   "ellipsoid_axes": axes[i].ravel().tolist()}
             if h is not None:
                 row["h_mm"] = h[i]
             if mc is not None:
@@ -256,7 +257,8 @@ class NetworkResult:
     def scale_bars_table(self) -> List[Dict[str, Any]]:
         bars = self.network.doc.tables["scale_bars"]
         values = self._core.bars
-        return [{"id": r.values["id"], "use": r.values.get("use") or "check", "length_mm": r.values["length_mm"],
+        return [{"id": r.values["id"], "point_a": r.values["point_a"], "point_b": r.values["point_b"],
+                 "use": r.values.get("use") or "check", "length_mm": r.values["length_mm"],
                  "adjusted_mm": values[i, 0], "error_mm": values[i, 1], "sigma_mm": values[i, 2]}
                 for i, r in enumerate(bars)]
 
@@ -310,7 +312,7 @@ def sheets(res: Dict[str, Any]) -> list:
     obs = [[r.get(k) for k in keys] for r in res["observations"]]
     return [
         ("Summary", ["key", "value"], summary),
-        table("Points", res["points"], ("ellipsoid_mm",)),
+        table("Points", res["points"], ("ellipsoid_mm", "ellipsoid_axes")),
         table("Stations", res["stations"], ("rotation",)),
         ("Observations", keys, obs),
         table("ScaleBars", res["scale_bars"]),

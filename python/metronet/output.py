@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Sequence, Tuple
 
 from .errors import InputError
 
@@ -29,11 +29,25 @@ def check_target(out: Path, inputs: Sequence[Path], force: bool) -> None:
 
 def write_atomic(out: Path, write: Callable[[Path], None]) -> None:
     """Call `write(tmp)` on a temporary file beside `out`, then rename it."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix, dir=out.parent)
-    os.close(fd)
+    write_together([(out, write)])
+
+
+def write_together(outputs: Sequence[Tuple[Path, Callable[[Path], None]]]) -> None:
+    """Write several files as one: each to a temporary file beside it, then
+    all renamed; if any write fails, none of them is left behind."""
+    temps = []
     try:
-        write(Path(tmp))
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        for out, write in outputs:
+            fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=out.suffix, dir=out.parent)
+            os.close(fd)
+            temps.append(Path(tmp))
+            write(Path(tmp))
+        # mkstemp makes the file private; a results file gets the user's usual permissions.
+        mask = os.umask(0)
+        os.umask(mask)
+        for (out, _), tmp in zip(outputs, temps):
+            os.chmod(tmp, 0o666 & ~mask)
+            os.replace(tmp, out)
+    finally:
+        for tmp in temps:
+            tmp.unlink(missing_ok=True)

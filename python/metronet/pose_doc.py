@@ -103,7 +103,10 @@ def run(doc: Document) -> Dict[str, Any]:
     out = {
         "readings": [{"id": r.values["id"], **{f"{k}_deg": float(p[k][i] / D) for k in ("yaw", "pitch", "roll")},
                       **{f"s_{k}_deg": float(p[f"s_{k}"][i] / D) for k in ("yaw", "pitch", "roll")},
-                      "mu_deg": float(mu[i] / D), "nu_deg": float(nu[i] / D)}
+                      "mu_deg": float(mu[i] / D), "nu_deg": float(nu[i] / D),
+                      # The target's position (instrument frame) where the reading gives it, and its attitude.
+                      **{f"{a}_mm": r.values.get(f"target_{a}_mm") for a in "xyz"},
+                      "rotation": target.attitude(p["yaw"][i], p["pitch"][i], p["roll"][i]).ravel().tolist()}
                      for i, r in enumerate(readings)],
         "delta_alpha_deg": delta_alpha / D,
         "s_delta_alpha_deg": s_da / D,
@@ -114,8 +117,9 @@ def run(doc: Document) -> Dict[str, Any]:
 
 
 def sheets(res: Dict[str, Any]) -> list:
-    keys = list(res["readings"][0])
-    out = [("Poses", keys, [[r[k] for k in keys] for r in res["readings"]]),
+    keys = [k for k in res["readings"][0] if k != "rotation"]
+    out = [("Poses", keys + [f"rotation_{i + 1}" for i in range(9)],
+            [[r[k] for k in keys] + r["rotation"] for r in res["readings"]]),
            ("Summary", ["key", "value"], [("delta_alpha_deg", res["delta_alpha_deg"]),
                                           ("s_delta_alpha_deg", res["s_delta_alpha_deg"])])]
     if "calibration" in res:

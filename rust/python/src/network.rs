@@ -264,7 +264,13 @@ impl PyNetworkAdjustment {
     #[getter]
     fn point_ellipsoids<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
         let e = &self.adj.point_ellipsoids;
-        Array2::from_shape_fn((e.len(), 3), |(i, j)| e[i][j]).into_pyarray(py)
+        Array2::from_shape_fn((e.len(), 3), |(i, j)| e[i].semi_axes_mm[j]).into_pyarray(py)
+    }
+    /// The ellipsoids' axes: row k of point i is the direction of semi-axis k.
+    #[getter]
+    fn point_ellipsoid_axes<'py>(&self, py: Python<'py>) -> MatricesPy<'py> {
+        let e = &self.adj.point_ellipsoids;
+        Array3::from_shape_fn((e.len(), 3, 3), |(i, k, j)| e[i].axes[(j, k)]).into_pyarray(py)
     }
     #[getter]
     fn heights<'py>(&self, py: Python<'py>) -> Option<Vec3Py<'py>> {

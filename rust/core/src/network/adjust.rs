@@ -82,15 +82,40 @@ pub enum Termination {
     MaxIterations,
 }
 
+/// A confidence ellipsoid: semi-axes (largest first), sqrt of the
+/// covariance's eigenvalues times sqrt(chi2_3(confidence)), and their
+/// directions, the columns of `axes` (a right-handed rotation).
+#[derive(Clone, Debug)]
+pub struct Ellipsoid {
+    pub semi_axes_mm: [f64; 3],
+    pub axes: Matrix3<f64>,
+}
+
+impl Ellipsoid {
+    pub fn of(covariance: &Matrix3<f64>, k: f64) -> Self {
+        let eig = covariance.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let semi = order.map(|j| k * eig.eigenvalues[j].max(0.0).sqrt());
+        let mut axes =
+            Matrix3::from_columns(&order.map(|j| eig.eigenvectors.column(j).into_owned()));
+        if axes.determinant() < 0.0 {
+            axes.set_column(2, &(-axes.column(2)));
+        }
+        Ellipsoid {
+            semi_axes_mm: semi,
+            axes,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Adjustment {
     pub points: Vec<Vector3<f64>>,
     /// A-posteriori 3x3 covariance of every point (sigma0^2 Q).
     pub point_covariance: Vec<Matrix3<f64>>,
-    /// Semi-axes of every point's confidence ellipsoid at `confidence`
-    /// (largest first): sqrt of the covariance's eigenvalues times
-    /// sqrt(chi2_3(confidence)).
-    pub point_ellipsoids: Vec<[f64; 3]>,
+    /// Every point's confidence ellipsoid at `confidence`.
+    pub point_ellipsoids: Vec<Ellipsoid>,
     /// Earth model `sphere`: every point's height above the sphere through
     /// the origin, `|X - c| - R`.
     pub heights: Option<Vec<f64>>,
@@ -1059,15 +1084,7 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
         .sqrt();
     let point_ellipsoids = point_covariance
         .iter()
-        .map(|c| {
-            let mut ev: Vec<f64> = c
-                .symmetric_eigenvalues()
-                .iter()
-                .map(|v| k3 * v.max(0.0).sqrt())
-                .collect();
-            ev.sort_by(|a, b| b.total_cmp(a));
-            [ev[0], ev[1], ev[2]]
-        })
+        .map(|c| Ellipsoid::of(c, k3))
         .collect();
     let heights = match earth {
         EarthModel::Sphere { radius_mm, .. } => {
@@ -1363,5 +1380,35 @@ fn s_transform(
     }
     for (bar, cross) in net.scale_bars.iter().zip(bar_cofactor.iter_mut()) {
         *cross = transform_block(cross, bar.point_a, bar.point_b);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Ellipsoid;
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+
+    /// A covariance built from known axes and variances gives them back:
+    /// semi-axes k sqrt(variance), largest first, and the axes up to sign,
+    /// as a right-handed rotation.
+    #[test]
+    fn ellipsoid_recovers_its_axes() {
+        let a = Rotation3::from_euler_angles(0.3, -0.7, 1.9).into_inner();
+        let variances = Vector3::new(0.04, 9.0, 0.25);
+        let cov = a * Matrix3::from_diagonal(&variances) * a.transpose();
+        let e = Ellipsoid::of(&cov, 2.0);
+        assert_eq!(
+            e.semi_axes_mm.map(|v| (v * 1e12).round() / 1e12),
+            [6.0, 1.0, 0.4]
+        );
+        for (k, j) in [(0, 1), (1, 2), (2, 0)] {
+            let along = e.axes.column(k).dot(&a.column(j)).abs();
+            assert!((along - 1.0).abs() < 1e-12, "axis {k}: {along}");
+        }
+        assert!((e.axes.determinant() - 1.0).abs() < 1e-12);
+        let back = e.axes
+            * Matrix3::from_diagonal(&Vector3::from(e.semi_axes_mm.map(|s| s * s / 4.0)))
+            * e.axes.transpose();
+        assert!((back - cov).norm() < 1e-12);
     }
 }

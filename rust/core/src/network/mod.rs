@@ -10,6 +10,7 @@ mod sparse;
 pub mod types;
 
 pub use adjust::{
-    adjust, Adjustment, BarResult, Rejection, RowKind, RowResult, StationResult, Termination,
+    adjust, Adjustment, BarResult, Ellipsoid, Rejection, RowKind, RowResult, StationResult,
+    Termination,
 };
 pub use types::*;

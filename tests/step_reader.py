@@ -1,0 +1,97 @@
+"""An independent reader for the round-trip tests: a STEP file read with
+Open CASCADE's XCAF reader (OCP), every leaf part by its path of instance
+names, with its placement (4x4, the product of the locations down the tree),
+its vertices and its bounding box in its own frame."""
+
+from dataclasses import dataclass
+
+import numpy as np
+from OCP.Bnd import Bnd_Box
+from OCP.BRep import BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Surface
+from OCP.BRepBndLib import BRepBndLib
+from OCP.IFSelect import IFSelect_ReturnStatus
+from OCP.STEPCAFControl import STEPCAFControl_Reader
+from OCP.TCollection import TCollection_ExtendedString
+from OCP.TDataStd import TDataStd_Name
+from OCP.TDF import TDF_Label, TDF_LabelSequence
+from OCP.TDocStd import TDocStd_Document
+from OCP.TopAbs import TopAbs_FACE, TopAbs_VERTEX
+from OCP.TopExp import TopExp_Explorer
+from OCP.TopoDS import TopoDS
+from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
+
+@dataclass
+class Part:
+    placement: np.ndarray
+    vertices: list
+    #: [[xmin, ymin, zmin], [xmax, ymax, zmax]] in the part's own frame
+    box: np.ndarray
+    shape: object
+
+    def surface_samples(self, n: int = 12) -> np.ndarray:
+        """Points of every face on an n x n grid of its parameters, in the
+        part's own frame."""
+        out = []
+        explorer = TopExp_Explorer(self.shape, TopAbs_FACE)
+        while explorer.More():
+            surface = BRepAdaptor_Surface(TopoDS.Face_s(explorer.Current()))
+            for u in np.linspace(surface.FirstUParameter(), surface.LastUParameter(), n):
+                for v in np.linspace(surface.FirstVParameter(), surface.LastVParameter(), n):
+                    p = surface.Value(u, v)
+                    out.append((p.X(), p.Y(), p.Z()))
+            explorer.Next()
+        return np.array(out)
+
+
+def _name(label):
+    attr = TDataStd_Name()
+    return attr.Get().ToExtString() if label.FindAttribute(TDataStd_Name.GetID_s(), attr) else None
+
+
+def _matrix(location):
+    t = location.Transformation()
+    m = np.eye(4)
+    for a in range(3):
+        for b in range(4):
+            m[a, b] = t.Value(a + 1, b + 1)
+    return m
+
+
+def read(path):
+    """{(root, group, ..., name): Part}"""
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
+    reader = STEPCAFControl_Reader()
+    reader.SetNameMode(True)
+    assert reader.ReadFile(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
+    reader.Transfer(doc)
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    out = {}
+
+    def walk(label, names, placement):
+        if tool.IsAssembly_s(label):
+            components = TDF_LabelSequence()
+            tool.GetComponents_s(label, components)
+            for i in range(1, components.Length() + 1):
+                c = components.Value(i)
+                referred = TDF_Label()
+                tool.GetReferredShape_s(c, referred)
+                walk(referred, names + (_name(c),), placement @ _matrix(tool.GetLocation_s(c)))
+            return
+        shape = tool.GetShape_s(label)
+        vertices = []
+        explorer = TopExp_Explorer(shape, TopAbs_VERTEX)
+        while explorer.More():
+            p = BRep_Tool.Pnt_s(TopoDS.Vertex_s(explorer.Current()))
+            vertices.append((p.X(), p.Y(), p.Z()))
+            explorer.Next()
+        box = Bnd_Box()
+        BRepBndLib.AddOptimal_s(shape, box, False, False)
+        out[names] = Part(placement, vertices, np.array(box.Get()).reshape(2, 3), shape)
+
+    roots = TDF_LabelSequence()
+    tool.GetFreeShapes(roots)
+    for i in range(1, roots.Length() + 1):
+        walk(roots.Value(i), (_name(roots.Value(i)),), np.eye(4))
+    return out

@@ -1,0 +1,202 @@
+"""CAD export: STEP through cadquery read back with Open CASCADE's own XCAF
+reader (tests/step_reader.py), DXF read back with ezdxf, the point list read
+back as CSV; every name, coordinate and frame against the results file."""
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from metronet import cli, network, pose_doc, scene, templates
+from metronet.documents import save_document
+
+# Under CI (CI=true) the extra is installed and its absence fails instead of skipping.
+if not os.environ.get("CI"):
+    pytest.importorskip("cadquery", reason="the cad extra (pip install metronet[cad]) is not installed")
+import ezdxf  # noqa: E402
+import step_reader  # noqa: E402
+
+GROUPS = {"marker": "markers", "temporary": "temporary", "scalebar": "scale_bars", "control": "control"}
+
+
+@pytest.fixture(scope="module")
+def sled(tmp_path_factory):
+    """The demo's rocket sled (1000 markers over 3 km) adjusted, its results
+    as JSON and workbook, and the STEP written by `adjust --step` with
+    spheres and ellipsoids, read back."""
+    d = tmp_path_factory.mktemp("sled")
+    save_document(d / "sled.json", network.simulate_rocket_sled(markers=1000, seed=3))
+    assert cli.main([
+        "adjust", str(d / "sled.json"), "-o", str(d / "sled-results.json"), "--step", str(d / "sled.step"),
+        "--sphere", "38.1", "--ellipsoids", "100"]) == 0
+    assert cli.main(["adjust", str(d / "sled.json"), "-o", str(d / "sled-results.xlsx")]) == 0
+    return d, json.loads((d / "sled-results.json").read_text()), step_reader.read(d / "sled.step")
+
+
+def _close(a, b, tol):
+    return np.max(np.abs(np.asarray(a, float) - np.asarray(b, float))) <= tol
+
+
+def test_rocket_sled_step_round_trip(sled):
+    d, res, parts = sled
+    root = "sled"
+    assert (root, "global") in parts and _close(parts[(root, "global")].placement, np.eye(4), 0)
+    for p in res["points"]:
+        part = parts[(root, GROUPS[p["role"]], p["id"])]
+        # One vertex at the point's coordinates, in a part at the identity.
+        assert _close(part.placement, np.eye(4), 0)
+        assert len(part.vertices) == 1
+        assert _close(part.vertices[0], [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9), p["id"]
+        sphere = parts[(root, "spheres", p["id"])]
+        assert _close(sphere.placement[:3, 3], [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
+        assert _close(sphere.box, [[-19.05] * 3, [19.05] * 3], 1e-6)
+    for s in res["stations"]:
+        m = parts[(root, "stations", s["id"])].placement
+        assert _close(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9), s["id"]
+        assert _close(m[:3, :3], np.reshape(s["rotation"], (3, 3)), 1e-14), s["id"]
+    # Scale bars: an edge between the ends.
+    coords = {p["id"]: [p["x_mm"], p["y_mm"], p["z_mm"]] for p in res["points"]}
+    for b in res["scale_bars"]:
+        ends = parts[(root, "scale_bars", "bars", b["id"])].vertices
+        assert _close(sorted(ends), sorted([coords[b["point_a"]], coords[b["point_b"]]]), 1e-9)
+    n = len(res["points"])
+    assert len(parts) == 1 + len(res["stations"]) + 3 * n - 1 + len(res["scale_bars"])
+
+
+def test_ellipsoids_are_the_points_confidence_ellipsoids(sled):
+    """Each ellipsoid part sits on its point with the ellipsoid's axes, its
+    surface the ellipsoid of the semi-axes (times the scale 100); the
+    semi-axes and axes give
+    back the covariance's diagonal, sx^2 = sum_k (a_k / c)^2 u_kx^2 with
+    c = sqrt(chi2_3(confidence)) from scipy."""
+    d, res, parts = sled
+    c = math.sqrt(chi2.ppf(res["summary"]["confidence"], 3))
+    assert ("sled", "ellipsoids", res["points"][0]["id"]) not in parts  # the track datum's origin
+    for p in res["points"][1::50]:
+        semi, axes = np.array(p["ellipsoid_mm"]), np.reshape(p["ellipsoid_axes"], (3, 3))
+        assert _close(axes @ axes.T, np.eye(3), 1e-12) and np.linalg.det(axes) > 0
+        variances = ((semi[:, None] / c) ** 2 * axes**2).sum(axis=0)
+        assert _close(np.sqrt(variances), [p["sx_mm"], p["sy_mm"], p["sz_mm"]], 1e-9)
+        part = parts[("sled", "ellipsoids", p["id"])]
+        assert _close(part.placement[:3, 3], [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
+        assert _close(part.placement[:3, :3], axes.T, 1e-12)
+        # Every point of its surface on the ellipsoid, and the surface reaching out to each semi-axis (the
+        # grid of the NURBS's parameters misses the extremes by a little).
+        q = part.surface_samples(61)
+        assert np.allclose(((q / (100 * semi)) ** 2).sum(axis=1), 1.0, rtol=0, atol=1e-9)
+        assert np.allclose(np.abs(q).max(axis=0), 100 * semi, rtol=3e-3, atol=0)
+
+
+def test_export_from_the_results_workbook(sled, tmp_path):
+    """`export step` from the .xlsx gives what the workbook holds."""
+    d = sled[0]
+    out = tmp_path / "from-xlsx.step"
+    assert cli.main(["export", "step", str(d / "sled-results.xlsx"), "-o", str(out), "--schema", "AP214"]) == 0
+    assert "AUTOMOTIVE_DESIGN" in out.read_text()[:2000]
+    assert "AP242_MANAGED_MODEL_BASED_3D_ENGINEERING" in (d / "sled.step").read_text()[:2000]
+    res = scene.read(d / "sled-results.xlsx")
+    parts = step_reader.read(out)
+    for p in res["points"]:
+        assert _close(parts[("sled-results", GROUPS[p["role"]], p["id"])].vertices[0],
+                      [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
+    for s in res["stations"]:
+        m = parts[("sled-results", "stations", s["id"])].placement
+        assert _close(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9)
+        assert _close(m[:3, :3], np.reshape(s["rotation"], (3, 3)), 1e-14)
+    # The workbook holds what the JSON holds (XlsxWriter writes 16 digits, so within a part in 1e16).
+    js = json.loads((d / "sled-results.json").read_text())
+    assert _close([[p["x_mm"], p["y_mm"], p["z_mm"]] for p in res["points"]],
+                  [[p["x_mm"], p["y_mm"], p["z_mm"]] for p in js["points"]], 1e-9)
+
+
+def test_dxf_and_point_list_round_trip(sled, tmp_path):
+    d, res, _ = sled
+    assert cli.main(["export", "dxf", str(d / "sled-results.json"), "-o", str(tmp_path / "s.dxf")]) == 0
+    doc = ezdxf.readfile(tmp_path / "s.dxf")
+    assert doc.units == ezdxf.units.MM
+    inserts = {}
+    for e in doc.modelspace().query("INSERT"):
+        inserts[(e.dxf.name, e.get_attrib_text("ID"))] = e
+    for p in res["points"]:
+        e = inserts[("METRONET_POINT", p["id"])]
+        assert e.dxf.layer == GROUPS[p["role"]]
+        assert _close(e.dxf.insert, [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
+    for s in res["stations"]:
+        m = inserts[("METRONET_FRAME", s["id"])].matrix44()
+        axes = np.array([m.ux, m.uy, m.uz]).T / 100.0
+        assert _close(m.origin, [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9)
+        assert _close(axes, np.reshape(s["rotation"], (3, 3)), 1e-12)
+    assert len(doc.modelspace().query("LINE")) == len(res["scale_bars"])
+
+    assert cli.main(["export", "points", str(d / "sled-results.json"), "-o", str(tmp_path / "p.csv")]) == 0
+    with open(tmp_path / "p.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["id"] for r in rows] == [p["id"] for p in res["points"]]
+    assert all(float(r[k]) == p[k] for r, p in zip(rows, res["points"]) for k in ("x_mm", "y_mm", "z_mm"))
+
+
+def test_transformation_and_pose_frames(tmp_path):
+    """The fit's source frame placed by its rotation and translation, the
+    applied points in the target frame; the poses' frames at the target's
+    position with the attitude R = Rz(yaw) Rx(pitch) Ry(roll)."""
+    templates.write("transform", tmp_path / "t.xlsx")
+    assert cli.main(["transform", str(tmp_path / "t.xlsx"), "-o", str(tmp_path / "t.json"),
+                     "--step", str(tmp_path / "t.step")]) == 0
+    fit = json.loads((tmp_path / "t.json").read_text())
+    parts = step_reader.read(tmp_path / "t.step")
+    source = parts[("t", "source")].placement
+    assert _close(parts[("t", "target")].placement, np.eye(4), 0)
+    assert _close(source[:3, :3], np.reshape(fit["rotation"], (3, 3)), 1e-14)
+    assert _close(source[:3, 3], fit["translation"], 1e-9)
+    assert fit["applied"]
+    for a in fit["applied"]:
+        assert _close(parts[("t", "applied", a["id"])].vertices[0], [a["x_mm"], a["y_mm"], a["z_mm"]], 1e-9)
+
+    save_document(tmp_path / "p.json", pose_doc.simulate(poses=6, seed=2))
+    assert cli.main(["pose", str(tmp_path / "p.json"), "-o", str(tmp_path / "p-res.json"),
+                     "--step", str(tmp_path / "p.step")]) == 0
+    poses = json.loads((tmp_path / "p-res.json").read_text())
+    parts = step_reader.read(tmp_path / "p.step")
+    d = math.pi / 180
+    for r in poses["readings"]:
+        m = parts[("p", "poses", r["id"])].placement
+        y, p, g = r["yaw_deg"] * d, r["pitch_deg"] * d, r["roll_deg"] * d
+        rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+        rx = np.array([[1, 0, 0], [0, math.cos(p), -math.sin(p)], [0, math.sin(p), math.cos(p)]])
+        ry = np.array([[math.cos(g), 0, math.sin(g)], [0, 1, 0], [-math.sin(g), 0, math.cos(g)]])
+        assert _close(m[:3, :3], rz @ rx @ ry, 1e-14)
+        assert _close(m[:3, 3], [r["x_mm"], r["y_mm"], r["z_mm"]], 1e-9)
+
+
+def test_bad_export_input(tmp_path, capsys):
+    (tmp_path / "in.json").write_text(json.dumps({"points": [{"id": "A"}]}))
+    assert cli.main(["export", "step", str(tmp_path / "in.json")]) == 2
+    assert "not a metronet results file" in capsys.readouterr().err
+    bad = {"points": [{"id": "A", "role": "marker", "x_mm": 1.0, "y_mm": "one", "z_mm": 0.0},
+                      {"id": "B", "role": "marker", "x_mm": 1.0, "y_mm": 2.0}],
+           "stations": [{"id": "S", "x_mm": 0.0, "y_mm": 0.0, "z_mm": 0.0, "rotation": [1, 0, 0]}]}
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    assert cli.main(["export", "dxf", str(tmp_path / "bad.json")]) == 2
+    err = capsys.readouterr().err
+    assert "3 problem(s)" in err and "points record 1 (A)" in err and "points record 2 (B)" in err
+    assert "stations record 1 (S): rotation" in err
+    assert cli.main(["export", "step", str(tmp_path / "bad.json"), "-o", str(tmp_path / "x.dxf")]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "in.json"]
+
+
+def test_without_the_extra_a_clear_message_and_nothing_written(tmp_path):
+    """cadquery hidden from the import system: exit 4 before any work, the
+    message names the extra, no results file either."""
+    save_document(tmp_path / "s.json", network.simulate_rocket_sled(markers=20, seed=1))
+    code = ("import sys; sys.modules['cadquery'] = None; from metronet import cli; "
+            f"sys.exit(cli.main(['adjust', {str(tmp_path / 's.json')!r}, '--step', {str(tmp_path / 's.step')!r}]))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 4, run.stderr
+    assert "pip install metronet[cad]" in run.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]

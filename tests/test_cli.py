@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import openpyxl
 import pytest
 
@@ -215,3 +216,32 @@ def test_output_rules(tmp_path, capsys):
     assert run("transform", path, "-o", out, "--force") == 0
     assert run("transform", path, "-o", tmp_path / "o.csv") == 2
     assert run("transform", tmp_path / "missing.json") == 2
+
+
+def test_transform_snooping_removes_the_point_that_does_not_fit(tmp_path, capsys):
+    """The template's [LiZhaoLin2015] points with 5 mm added to one target
+    point: `--snooping` removes that point (the chi-square test, the points
+    carry their sigmas), and the fit is then the fit without it."""
+    rows = [dict(zip([c.name for c in TRANSFORM.table("target").columns], r))
+            for r in templates.TRANSFORM_EXAMPLE["target"]]
+    rows[4]["y_mm"] += 5.0
+    path = transform_json(tmp_path, target=rows)
+    assert run("transform", path, "-o", tmp_path / "out.json", "--snooping") == 0
+    res = json.loads((tmp_path / "out.json").read_text())
+    assert [r["id"] for r in res["rejected"]] == [rows[4]["id"]] and res["test"] == "chi2(3)"
+    assert all(p["statistic"] is None or p["statistic"] <= res["critical"] for p in res["points"])
+    assert "rejected (1): point " + rows[4]["id"] in capsys.readouterr().out
+    assert run("transform", path, "-o", tmp_path / "out.xlsx", "--snooping") == 0
+    assert sheet_values(tmp_path / "out.xlsx")["Rejected"][1][0] == rows[4]["id"]
+    others = [r for r in rows if r["id"] != rows[4]["id"]]
+    source = [r for r in _example("source") if r["id"] != rows[4]["id"]]
+    assert run("transform", transform_json(tmp_path, source=source, target=others), "-o", tmp_path / "o2.json") == 0
+    direct = json.loads((tmp_path / "o2.json").read_text())
+    assert np.allclose(res["matrix"], direct["matrix"], rtol=0, atol=1e-14)
+    assert np.allclose(res["translation"], direct["translation"], rtol=0, atol=1e-9)
+    # The rejected point's misclosure is its own plus the 5 mm added.
+    s5 = next(r for r in _example("source") if r["id"] == rows[4]["id"])
+    t5 = [rows[4]["x_mm"], rows[4]["y_mm"] - 5.0, rows[4]["z_mm"]]
+    own = np.array(t5) - (np.reshape(direct["matrix"], (3, 3)) @ [s5["x_mm"], s5["y_mm"], s5["z_mm"]]
+                          + direct["translation"])
+    assert np.allclose(np.array(res["rejected"][0]["misclosure_mm"]) - own, [0, 5, 0], rtol=0, atol=1e-9)

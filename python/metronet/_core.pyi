@@ -1,5 +1,5 @@
 # Type stubs for the Rust extension metronet._core (rust/python/src/lib.rs).
-from typing import Optional, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -41,6 +41,16 @@ class TransformFit:
     def termination(self) -> str: ...
     @property
     def converged(self) -> bool: ...
+    @property
+    def kept(self) -> List[int]: ...
+    @property
+    def rejected(self) -> List[Tuple[int, float, float, int]]: ...
+    @property
+    def point_statistic(self) -> List[Optional[float]]: ...
+    @property
+    def critical(self) -> Optional[float]: ...
+    @property
+    def point_redundancy(self) -> List[float]: ...
 
 def fit_transform(
     source: F64,
@@ -51,6 +61,7 @@ def fit_transform(
     method: str,
     max_iterations: int,
     tolerance: float,
+    snooping: Optional[Tuple[float, int, bool]] = None,
 ) -> TransformFit: ...
 def apply_transform(
     model: str,

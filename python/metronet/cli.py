@@ -89,7 +89,7 @@ def _transform(args: argparse.Namespace) -> int:
 
     path, out, step = _paths(args)
     doc = documents.load(path, "transform")
-    res = transform_doc.run(doc, args.model, args.method)
+    res = transform_doc.run(doc, args.model, args.method, args.snooping)
     if not res["converged"]:
         raise ConvergenceError(f"{path}: the fit did not converge ({res['termination']} after "
                                f"{res['iterations']} iterations)")
@@ -106,6 +106,9 @@ def _print_transform(res: dict, out: Optional[Path]) -> None:
     worst = max(res["points"], key=lambda p: sum(v * v for v in p["residual_target_mm"]))
     norm = sum(v * v for v in worst["residual_target_mm"]) ** 0.5
     print(f"  largest target residual {norm:.4f} mm at {worst['id']}")
+    for r in res.get("rejected", []):
+        print(f"  rejected ({r['round']}): point {r['id']}, misclosure {r['misclosure_norm_mm']:.4f} mm, "
+              f"{res['test']} statistic {r['statistic']:.1f} > {r['critical']:.1f}")
     if out:
         print(f"  results: {out}")
 
@@ -319,6 +322,9 @@ def parser() -> argparse.ArgumentParser:
     f = _document_command(sub, "transform", "best-fit transformation between two frames", _transform)
     f.add_argument("--model", choices=["rigid", "similarity", "affine"], help="override the settings table")
     f.add_argument("--method", choices=["ls", "wls", "wtls"], help="override the settings table")
+    f.add_argument("--snooping", action="store_true", default=None,
+                   help="remove common points that do not fit, one at a time (settings: significance, "
+                        "max_rejections)")
     _cad_arguments(f)
 
     e = sub.add_parser("export", help="a results file's points and frames for CAD: STEP, DXF or a point list")

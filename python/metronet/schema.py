@@ -89,6 +89,9 @@ TRANSFORM = DocumentSchema(
                 "wtls: errors in both frames (errors-in-variables)", ("ls", "wls", "wtls")),
         Setting("max_iterations", "int", 100, "solver iteration limit"),
         Setting("tolerance", "number", 1e-12, "largest dimensionless parameter step at convergence"),
+        Setting("snooping", "bool", False, "data snooping: remove the common point that does not fit, one at a time"),
+        Setting("significance", "number", 0.001, "significance of each point's test"),
+        Setting("max_rejections", "int", 3, "most common points data snooping may remove"),
     ),
     note=(
         "Units: millimetres. Model: target = S * source + T (S = s R for similarity, R for rigid, general "

@@ -12,7 +12,7 @@ Conventions: rust/core/src/conventions.rs.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -177,6 +177,34 @@ class TransformFit:
         return tuple(self._core.parameter_names)
 
     @property
+    def kept(self) -> List[int]:
+        """Indices of the input points the fit uses: all of them, less those
+        data snooping rejected; the residuals are of these, in this order."""
+        return self._core.kept
+
+    @property
+    def rejected(self) -> List[Dict[str, Any]]:
+        """Points rejected by data snooping, in order: index, statistic, critical, round."""
+        return [dict(zip(("index", "statistic", "critical", "round"), r)) for r in self._core.rejected]
+
+    @property
+    def point_statistic(self) -> List[Optional[float]]:
+        """Per kept point, its outlier statistic: with snooping the one its test
+        used (`test`), without it the chi-square form r^T Q_r^-1 r (3 dof under
+        the stated weights); None where the fit leaves the point unchecked."""
+        return self._core.point_statistic
+
+    @property
+    def critical(self) -> Optional[float]:
+        """The critical value of the snooping test (None without snooping)."""
+        return self._core.critical
+
+    @property
+    def point_redundancy(self) -> List[float]:
+        """Per kept point, its share of the degrees of freedom."""
+        return self._core.point_redundancy
+
+    @property
     def transformation(self) -> Transformation:
         if "transformation" not in self._cache:
             self._cache["transformation"] = Transformation(
@@ -205,19 +233,37 @@ def fit_transform(
     target_sigma=None,
     max_iterations: int = 100,
     tolerance: float = 1e-12,
+    snooping: bool = False,
+    significance: float = 0.001,
+    max_rejections: int = 3,
 ) -> TransformFit:
     """Fit `target = S @ source + T` to matched (N, 3) point arrays.
 
     Uncertainties per point, on either side, as (N, 3, 3) covariances or
     (N, 3) standard deviations; a side without them gets unit weights
     (sigma = 1 mm). ``ls`` ignores them, ``wls`` uses the target's only.
+    With `snooping`, the common point that fits worst is removed while its
+    test fails at `significance` (Baarda's test of the point's misclosure:
+    chi-square(3) when every side the method weights has stated
+    uncertainties, else F(3, dof - 3) with the variance factor of the other
+    points), at most `max_rejections`; see `kept` and `rejected`.
     Raises `UndeterminedError` when the points cannot fix the model (too few,
     collinear, coplanar for affine) and `InputError` for unusable values.
     """
     src, tgt = _points(source, "source"), _points(target, "target")
     cs = _covariance(source_cov, source_sigma, len(src), "source")
     ct = _covariance(target_cov, target_sigma, len(src), "target")
-    return TransformFit(_core.fit_transform(src, tgt, cs, ct, model, method, int(max_iterations), float(tolerance)))
+    test = None
+    if snooping:
+        test = (float(significance), int(max_rejections), a_priori_test(method, cs is not None, ct is not None))
+    return TransformFit(_core.fit_transform(src, tgt, cs, ct, model, method, int(max_iterations), float(tolerance),
+                                            test))
+
+
+def a_priori_test(method: str, source_weighted: bool, target_weighted: bool) -> bool:
+    """Whether snooping may trust the stated uncertainties (chi-square test):
+    every side that `method` weights has them."""
+    return {"ls": False, "wls": target_weighted, "wtls": source_weighted and target_weighted}[method]
 
 
 @dataclass(frozen=True)

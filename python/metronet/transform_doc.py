@@ -13,7 +13,7 @@ from .errors import InputError, Problem
 from .helmert import CONVENTIONS, Helmert
 from .schema import TRANSFORM
 from .tables import Document, Record
-from .transform import TransformFit, fit_transform
+from .transform import TransformFit, a_priori_test, fit_transform
 
 ARCSEC_PER_RAD = 180.0 * 3600.0 / math.pi
 SIGMA_COLUMNS = ("s_x_mm", "s_y_mm", "s_z_mm")
@@ -61,11 +61,13 @@ def _match(doc: Document, problems: List[Problem]) -> Tuple[List[Record], List[R
     return [src[i] for i in si], [tgt[i] for i in ti], si, ti
 
 
-def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None) -> Dict[str, Any]:
+def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None,
+        snooping: Optional[bool] = None) -> Dict[str, Any]:
     """Fit the document's transformation; returns the results object."""
     problems: List[Problem] = []
     model = model or doc.settings["model"]
     method = method or doc.settings["method"]
+    snooping = doc.settings["snooping"] if snooping is None else snooping
     src, tgt, si, ti = _match(doc, problems)
     s_src, s_tgt = _sigma(doc, "source", problems), _sigma(doc, "target", problems)
     s_apply = _sigma(doc, "apply", problems) if doc.tables["apply"] else None
@@ -76,6 +78,8 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
         source_sigma=None if s_src is None else s_src[si],
         target_sigma=None if s_tgt is None else s_tgt[ti],
         max_iterations=doc.settings["max_iterations"], tolerance=doc.settings["tolerance"],
+        snooping=snooping, significance=doc.settings["significance"],
+        max_rejections=doc.settings["max_rejections"],
     )
     applied = []
     if doc.tables["apply"]:
@@ -84,7 +88,19 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
             sd = np.sqrt(np.diag(c))
             applied.append({"id": rec.values["id"], "x_mm": p[0], "y_mm": p[1], "z_mm": p[2],
                             "sx_mm": sd[0], "sy_mm": sd[1], "sz_mm": sd[2]})
-    return results(fit, [r.values["id"] for r in src], applied)
+    out = results(fit, [r.values["id"] for r in src], applied)
+    if snooping:
+        s_all, t_all = _xyz(src), _xyz(tgt)
+        out["test"] = "chi2(3)" if a_priori_test(method, s_src is not None, s_tgt is not None) else "F(3, dof-3)"
+        out["critical"] = fit.critical
+        out["rejected"] = []
+        for r in fit.rejected:
+            # The rejected point's misclosure under the final transformation.
+            m = t_all[r["index"]] - (fit.matrix @ s_all[r["index"]] + fit.translation)
+            out["rejected"].append({"id": src[r["index"]].values["id"], "round": r["round"],
+                                    "statistic": r["statistic"], "critical": r["critical"],
+                                    "misclosure_mm": m.tolist(), "misclosure_norm_mm": float(np.linalg.norm(m))})
+    return out
 
 
 def _diag(sigma: np.ndarray) -> np.ndarray:
@@ -113,8 +129,10 @@ def results(fit: TransformFit, ids: List[str], applied: List[dict]) -> Dict[str,
         "parameter_sd": np.sqrt(np.diag(fit.covariance)).tolist(),
         "covariance": fit.covariance.tolist(),
         "points": [
-            {"id": i, "residual_source_mm": rs.tolist(), "residual_target_mm": rt.tolist()}
-            for i, rs, rt in zip(ids, fit.residual_source, fit.residual_target)
+            {"id": ids[k], "residual_source_mm": rs.tolist(), "residual_target_mm": rt.tolist(), "statistic": t,
+             "redundancy": r}
+            for k, rs, rt, t, r in zip(fit.kept, fit.residual_source, fit.residual_target, fit.point_statistic,
+                                       fit.point_redundancy)
         ],
         "applied": applied,
     }
@@ -140,13 +158,18 @@ def sheets(res: Dict[str, Any]) -> list:
     matrix = [[f"row {r + 1}", *s[r], t[r]] for r in range(3)]
     params = list(zip(res["parameter_names"], _parameter_values(res), res["parameter_sd"]))
     points = [[p["id"], *p["residual_source_mm"], *p["residual_target_mm"],
-               float(np.linalg.norm(p["residual_target_mm"]))] for p in res["points"]]
+               float(np.linalg.norm(p["residual_target_mm"])), p["statistic"], p["redundancy"]] for p in res["points"]]
     out = [
         ("Summary", ["key", "value"], summary),
         ("Matrix", ["row", "S_1", "S_2", "S_3", "T_mm"], matrix),
         ("Parameters", ["name", "value", "sd"], params),
-        ("Points", ["id", "rs_x_mm", "rs_y_mm", "rs_z_mm", "rt_x_mm", "rt_y_mm", "rt_z_mm", "rt_norm_mm"], points),
+        ("Points", ["id", "rs_x_mm", "rs_y_mm", "rs_z_mm", "rt_x_mm", "rt_y_mm", "rt_z_mm", "rt_norm_mm", "statistic",
+                    "redundancy"], points),
     ]
+    if res.get("rejected"):
+        out.append(("Rejected", ["id", "round", "statistic", "critical", "m_x_mm", "m_y_mm", "m_z_mm", "m_norm_mm"],
+                    [[r["id"], r["round"], r["statistic"], r["critical"], *r["misclosure_mm"], r["misclosure_norm_mm"]]
+                     for r in res["rejected"]]))
     if res["applied"]:
         cols = ["id", "x_mm", "y_mm", "z_mm", "sx_mm", "sy_mm", "sz_mm"]
         out.append(("Applied", cols, [[a[c] for c in cols] for a in res["applied"]]))

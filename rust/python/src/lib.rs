@@ -173,10 +173,45 @@ fn convention(py: Python<'_>, s: &str) -> PyResult<HelmertConvention> {
 #[pyclass(frozen, name = "TransformFit", module = "metronet._core")]
 struct PyTransformFit {
     fit: transform::Fit,
+    snooped: Option<transform::Snooped>,
 }
 
 #[pymethods]
 impl PyTransformFit {
+    /// Indices of the points the fit uses (all without snooping).
+    #[getter]
+    fn kept(&self) -> Vec<usize> {
+        match &self.snooped {
+            Some(s) => s.kept.clone(),
+            None => (0..self.fit.residual_target.len()).collect(),
+        }
+    }
+    /// Points removed by data snooping: (index, statistic, critical, round).
+    #[getter]
+    fn rejected(&self) -> Vec<(usize, f64, f64, usize)> {
+        self.snooped.as_ref().map_or(Vec::new(), |s| {
+            s.rejected
+                .iter()
+                .map(|r| (r.index, r.statistic, r.critical, r.round))
+                .collect()
+        })
+    }
+    /// Per kept point, the snooping statistic (chi-square or F; without
+    /// snooping the chi-square form) and the critical value.
+    #[getter]
+    fn point_statistic(&self) -> Vec<Option<f64>> {
+        self.snooped
+            .as_ref()
+            .map_or_else(|| self.fit.point_test.clone(), |s| s.statistic.clone())
+    }
+    #[getter]
+    fn critical(&self) -> Option<f64> {
+        self.snooped.as_ref().and_then(|s| s.critical)
+    }
+    #[getter]
+    fn point_redundancy(&self) -> Vec<f64> {
+        self.fit.point_redundancy.clone()
+    }
     #[getter]
     fn model(&self) -> &'static str {
         self.fit.transform.model().as_str()
@@ -248,7 +283,7 @@ impl PyTransformFit {
 
 /// Fit `target = S source + T`.
 #[pyfunction]
-#[pyo3(signature = (source, target, source_cov, target_cov, model, method, max_iterations, tolerance))]
+#[pyo3(signature = (source, target, source_cov, target_cov, model, method, max_iterations, tolerance, snooping=None))]
 #[allow(clippy::too_many_arguments)]
 fn fit_transform<'py>(
     py: Python<'py>,
@@ -260,6 +295,7 @@ fn fit_transform<'py>(
     method: &str,
     max_iterations: usize,
     tolerance: f64,
+    snooping: Option<(f64, usize, bool)>,
 ) -> PyResult<PyTransformFit> {
     let src = points(&source, "source")?;
     let tgt = points(&target, "target")?;
@@ -270,8 +306,27 @@ fn fit_transform<'py>(
         max_iterations,
         tolerance,
     };
-    let fit = run(py, || {
-        transform::fit(
+    let Some((significance, max_rejections, a_priori)) = snooping else {
+        let fit = run(py, || {
+            transform::fit(
+                &src,
+                &tgt,
+                cs.as_deref(),
+                ct.as_deref(),
+                model,
+                method,
+                &options,
+            )
+        })?;
+        return Ok(PyTransformFit { fit, snooped: None });
+    };
+    let snooping = transform::PointSnooping {
+        significance,
+        max_rejections,
+        a_priori,
+    };
+    let snooped = run(py, || {
+        transform::fit_with_snooping(
             &src,
             &tgt,
             cs.as_deref(),
@@ -279,9 +334,13 @@ fn fit_transform<'py>(
             model,
             method,
             &options,
+            &snooping,
         )
     })?;
-    Ok(PyTransformFit { fit })
+    Ok(PyTransformFit {
+        fit: snooped.fit.clone(),
+        snooped: Some(snooped),
+    })
 }
 
 /// Carry points through a transformation with propagated covariance.

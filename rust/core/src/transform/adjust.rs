@@ -87,6 +87,12 @@ pub(crate) struct Solution<const P: usize, M> {
     pub cost: f64,
     /// The reduced normal matrix at the solution (inverse: cofactor matrix).
     pub normal: SMatrix<f64, P, P>,
+    /// Per point: the outlier test statistic `r^T Q_r^-1 r` of its
+    /// misclosure `r = S x + T - X` (chi-square with 3 degrees of freedom
+    /// under the stated weights), `None` where the fit leaves no redundancy.
+    pub point_test: Vec<Option<f64>>,
+    /// Per point: its share of the degrees of freedom, `trace(Q_r M)`.
+    pub point_redundancy: Vec<f64>,
     pub iterations: usize,
     pub termination: Termination,
 }
@@ -202,15 +208,50 @@ impl Problem<'_> {
         let (normal, _) = self.normal_equations(&m, &e);
         let (s, t) = (m.matrix(), m.translation());
         let true_target = e.true_source.iter().map(|xi| s * xi + t).collect();
+        let (point_test, point_redundancy) = self.point_tests(&m, &e, &normal)?;
         Ok(Solution {
             params: m,
             true_source: e.true_source,
             true_target,
             cost: e.cost,
             normal,
+            point_test,
+            point_redundancy,
             iterations,
             termination,
         })
+    }
+}
+
+impl Problem<'_> {
+    /// Every point's outlier test and redundancy: the misclosure's cofactor
+    /// is `Q_r = M^-1 - G N^-1 G^T` (the point's 3x3 block), and a bias of
+    /// the point shows in `T = r^T Q_r^-1 r` (Baarda's test for a 3-vector).
+    fn point_tests<const P: usize, M: Parametrisation<P>>(
+        &self,
+        m: &M,
+        e: &Evaluation,
+        normal: &SMatrix<f64, P, P>,
+    ) -> Result<(Vec<Option<f64>>, Vec<f64>)> {
+        let cofactor = normal.cholesky().ok_or_else(|| singular(normal))?.inverse();
+        let (s, t) = (m.matrix(), m.translation());
+        let mut tests = Vec::with_capacity(e.weight.len());
+        let mut redundancy = Vec::with_capacity(e.weight.len());
+        for i in 0..e.weight.len() {
+            let g = m.jacobian(&e.true_source[i]);
+            let sigma = e.weight[i].try_inverse().expect("SPD weight");
+            let q = sigma - g * cofactor * g.transpose();
+            let r = s * self.source[i] + t - self.target[i];
+            redundancy.push((q * e.weight[i]).trace());
+            // Below about 1e-6 of the point's own variance the fit leaves it nothing to check.
+            let checked = q.symmetric_eigenvalues().min() > 1e-6 * sigma.trace();
+            tests.push(if checked {
+                q.cholesky().map(|c| r.dot(&c.solve(&r)))
+            } else {
+                None
+            });
+        }
+        Ok((tests, redundancy))
     }
 }
 

@@ -16,10 +16,12 @@ mod closed_form;
 mod geometry;
 mod indirect;
 mod params;
+mod snooping;
 
 pub use adjust::Termination;
 pub use geometry::DEGENERACY_RATIO;
 pub use indirect::{fit_affine_indirect, IndirectFit};
+pub use snooping::{fit_with_snooping, PointRejection, PointSnooping, Snooped};
 
 use crate::{Error, InputProblem, Result};
 use adjust::{Problem, Solution};
@@ -299,6 +301,11 @@ pub struct Fit {
     /// Measured minus adjusted, per point (zero where the source is exact).
     pub residual_source: Vec<Vector3<f64>>,
     pub residual_target: Vec<Vector3<f64>>,
+    /// Per point, the outlier test statistic of its misclosure
+    /// (`snooping.rs`); `None` where the fit leaves the point unchecked.
+    pub point_test: Vec<Option<f64>>,
+    /// Per point, its redundancy (they sum to dof).
+    pub point_redundancy: Vec<f64>,
     pub iterations: usize,
     pub termination: Termination,
 }
@@ -513,6 +520,8 @@ impl Centring<'_> {
             cost,
             residual_source,
             residual_target,
+            point_test: sol.point_test,
+            point_redundancy: sol.point_redundancy,
             iterations: sol.iterations,
             termination: sol.termination,
         })

@@ -238,7 +238,8 @@ class NetworkResult:
         redundancy per component, and `w` the largest in magnitude."""
         payload = self.network.payload
         rows: Dict[int, Dict[str, Any]] = {}
-        for (kind, index, component), (res, _sigma, red, w, mdb) in zip(self._core.row_keys, self._core.row_values):
+        for (kind, index, component), (res, _sigma, red, w, mdb, effect, bnr) in zip(self._core.row_keys,
+                                                                                  self._core.row_values):
             if kind != "reading":
                 continue
             row = rows.setdefault(index, {
@@ -250,6 +251,9 @@ class NetworkResult:
             row[f"r_{component}"] = red
             # Minimal detectable bias, in the component's unit; None: nothing checks it.
             row[f"mdb_{component}_{unit}"] = None if math.isnan(mdb) else mdb * factor
+            # External reliability: the observed point's shift by an undetected bias of MDB size, and the BNR.
+            row[f"ext_{component}_mm"] = None if math.isnan(effect) else effect
+            row[f"bnr_{component}"] = None if math.isnan(bnr) else bnr
             if not math.isnan(w) and (row["w"] is None or abs(w) > abs(row["w"])):
                 row["w"] = w
         return [rows[i] for i in sorted(rows)]

@@ -316,3 +316,52 @@ fn monte_carlo_agrees_with_the_linear_covariance() {
         Err(metronet_core::Error::UnknownOption { .. })
     ));
 }
+
+#[test]
+fn external_reliability_is_the_shift_a_bias_of_mdb_size_causes() {
+    // Noise-free survey: bias one slope distance and one horizontal angle by
+    // their MDBs, adjust again; the observed point moves by what
+    // `mdb_effect_mm` says (first order: the bias is small), and the
+    // bias-to-noise ratio is delta0 sqrt((1 - r) / r).
+    let sim = short_track(0.0, 4).simulate();
+    let sphere = EarthModel::Sphere {
+        radius_mm: 6.371e9,
+        refraction_k: 0.13,
+    };
+    let s = settings(&sim, sphere, Weighting::Instrument);
+    let clean = adjust(&sim.network, &s).unwrap();
+    let mut tried = 0;
+    for want in [Component::Sd, Component::Hz] {
+        let row = clean
+            .rows
+            .iter()
+            .find(|r| {
+                matches!(r.kind, RowKind::Reading { component, .. } if component == want)
+                    && r.mdb.is_some()
+                    && r.redundancy > 0.3
+            })
+            .unwrap();
+        let RowKind::Reading { obs, .. } = row.kind else {
+            unreachable!()
+        };
+        let (mdb, effect) = (row.mdb.unwrap(), row.mdb_effect_mm.unwrap());
+        let bnr = s.reliability_delta0() * ((1.0 - row.redundancy) / row.redundancy).sqrt();
+        assert!((row.bnr.unwrap() - bnr).abs() < 1e-12);
+        let mut net = sim.network.clone();
+        if let Reading::Spherical { hz_rad, sd_mm, .. } = &mut net.observations[obs].reading {
+            match want {
+                Component::Sd => *sd_mm = sd_mm.map(|v| v + mdb),
+                _ => *hz_rad = hz_rad.map(|v| v + mdb),
+            }
+        }
+        let biased = adjust(&net, &s).unwrap();
+        let p = net.observations[obs].point;
+        let shift = (biased.points[p] - clean.points[p]).norm();
+        assert!(
+            (shift - effect).abs() < 1e-3 * effect + 1e-6,
+            "{want:?}: shift {shift} mm, predicted {effect} mm"
+        );
+        tried += 1;
+    }
+    assert_eq!(tried, 2);
+}

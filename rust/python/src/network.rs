@@ -299,17 +299,20 @@ impl PyNetworkAdjustment {
     fn row_keys(&self) -> Vec<(&'static str, usize, &'static str)> {
         self.adj.rows.iter().map(|r| key(r.kind)).collect()
     }
-    /// Per row: residual, sigma, redundancy, w, minimal detectable bias (NaN
+    /// Per row: residual, sigma, redundancy, w, minimal detectable bias, its
+    /// effect on the observed point (mm) and the bias-to-noise ratio (NaN
     /// where undefined).
     #[getter]
     fn row_values<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
         let r = &self.adj.rows;
-        Array2::from_shape_fn((r.len(), 5), |(i, j)| match j {
+        Array2::from_shape_fn((r.len(), 7), |(i, j)| match j {
             0 => r[i].residual,
             1 => r[i].sigma,
             2 => r[i].redundancy,
             3 => r[i].w.unwrap_or(f64::NAN),
-            _ => r[i].mdb.unwrap_or(f64::NAN),
+            4 => r[i].mdb.unwrap_or(f64::NAN),
+            5 => r[i].mdb_effect_mm.unwrap_or(f64::NAN),
+            _ => r[i].bnr.unwrap_or(f64::NAN),
         })
         .into_pyarray(py)
     }

@@ -57,6 +57,14 @@ pub struct RowResult {
     /// chosen significance and power; `None` where nothing checks the
     /// observation (r < 0.001).
     pub mdb: Option<f64>,
+    /// External reliability: how far a bias of the size of the MDB, left
+    /// undetected, moves the point(s) the observation measures (mm, the
+    /// largest); `None` with the MDB.
+    pub mdb_effect_mm: Option<f64>,
+    /// Baarda's bias-to-noise ratio delta0 sqrt((1 - r) / r): an undetected
+    /// bias of MDB size moves any function of the unknowns by at most this
+    /// many of its standard deviations.
+    pub bnr: Option<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -814,6 +822,15 @@ fn minimal_fixing(
     fixed
 }
 
+/// The points a row measures.
+fn observed_points(net: &Network, kind: RowKind) -> Vec<usize> {
+    match kind {
+        RowKind::Reading { obs, .. } => vec![net.observations[obs].point],
+        RowKind::Bar { bar } => vec![net.scale_bars[bar].point_a, net.scale_bars[bar].point_b],
+        RowKind::Control { point, .. } => vec![point],
+    }
+}
+
 /// An observation rejected by data snooping.
 #[derive(Clone, Debug)]
 pub struct Rejection {
@@ -1003,14 +1020,34 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
             let sigma = solver.rows[r].sigma;
             let redundancy = 1.0 - q / (sigma * sigma);
             let residual = lin.residual[r];
+            let delta0 = settings.reliability_delta0();
+            let mdb = (redundancy > 1e-3).then(|| delta0 * sigma / redundancy.sqrt());
+            // The bias moves the unknowns by Q j^T mdb / sigma^2; its points' rows of Q are in the block.
+            let mdb_effect_mm = mdb.map(|m| {
+                observed_points(net, solver.rows[r].kind)
+                    .iter()
+                    .map(|p| {
+                        let idx = solver.layout.point[*p];
+                        let shift = Vector3::from_fn(|axis, _| {
+                            (0..b.k)
+                                .map(|a| cofactor(idx[axis], b.idx[a]) * j[a])
+                                .sum::<f64>()
+                                * m
+                                / (sigma * sigma)
+                        });
+                        shift.norm()
+                    })
+                    .fold(0.0, f64::max)
+            });
             results.push(RowResult {
                 kind: solver.rows[r].kind,
                 residual,
                 sigma,
                 redundancy,
                 w: (redundancy > 1e-9).then(|| residual / (sigma * redundancy.sqrt())),
-                mdb: (redundancy > 1e-3)
-                    .then(|| settings.reliability_delta0() * sigma / redundancy.sqrt()),
+                mdb,
+                mdb_effect_mm,
+                bnr: mdb.map(|_| delta0 * ((1.0 - redundancy).max(0.0) / redundancy).sqrt()),
             });
         }
     }

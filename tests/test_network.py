@@ -231,6 +231,38 @@ def test_data_snooping_from_the_command_line(tmp_path, capsys):
     assert res["summary"]["global_test_passed"]
 
 
+@pytest.mark.parametrize("method", ["huber", "danish"])
+def test_robust_estimation_from_the_command_line(tmp_path, capsys, method):
+    # The same 5 mm blunder on LT02's distance to M0040 (w 205 by least
+    # squares, which moves M0040 2.2 mm along the track from where the clean
+    # survey puts it): robust estimation takes nearly all the distance's
+    # weight and brings M0040 back at least half way. Not all the way: the
+    # point's other tracker distance (LT01) took a share of the blunder in
+    # the first solution and is down-weighted too (docs/quality-study.md).
+    doc = simulate_rocket_sled(markers=120, seed=8)
+    clean = metronet.load_network(write(tmp_path, doc, "clean.json")).adjust().to_dict()
+    target = next(i for i, o in enumerate(doc["observations"]) if o["station"] == "LT02" and o["point"] == "M0040")
+    doc["observations"][target]["sd_mm"] += 5.0
+    path = write(tmp_path, doc)
+    ls = metronet.load_network(path).adjust().to_dict()
+    assert run("adjust", path, "-o", tmp_path / "r.json", "--robust", method) == 0
+    res = json.loads((tmp_path / "r.json").read_text())
+    row = next(r for r in res["downweighted"] if (r["station"], r["point"], r["component"]) == ("LT02", "M0040", "sd"))
+    assert row["factor"] < 0.01
+    assert res["summary"]["robust"] == method and res["summary"]["robust_k"] == {"huber": 2.0, "danish": 2.5}[method]
+    assert "LT02 -> M0040 sd: weight x" in capsys.readouterr().out
+    x = {r["id"]: r["x_mm"] for r in res["points"]}["M0040"]
+    x_clean = {r["id"]: r["x_mm"] for r in clean["points"]}["M0040"]
+    x_ls = {r["id"]: r["x_mm"] for r in ls["points"]}["M0040"]
+    assert abs(x - x_clean) < abs(x_ls - x_clean) / 2
+    assert run("adjust", path, "-o", tmp_path / "r.xlsx", "--robust", method) == 0
+    import openpyxl
+
+    assert "Downweighted" in openpyxl.load_workbook(tmp_path / "r.xlsx", read_only=True).sheetnames
+    assert run("adjust", path, "-o", tmp_path / "r2.json", "--robust", method, "--snooping") == 2
+    assert "choose one" in capsys.readouterr().err
+
+
 def test_observations_nothing_checks_are_listed(tmp_path):
     # A temporary marker seen from one station only: its readings have no
     # redundancy, no minimal detectable bias, and are listed as unchecked.

@@ -119,7 +119,7 @@ def _adjust(args: argparse.Namespace) -> int:
     path, out, step = _paths(args)
     net = network.load_network(path)
     result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model,
-                        snooping=args.snooping)
+                        snooping=args.snooping, robust=args.robust)
     s = result.summary
     if not s["converged"]:
         raise ConvergenceError(f"{path}: the adjustment did not converge in {s['iterations']} iterations "
@@ -135,6 +135,13 @@ def _adjust(args: argparse.Namespace) -> int:
     for r in res.get("rejected", []):
         where = r.get("station", "") + " -> " + r.get("point", r.get("scale_bar", ""))
         print(f"  rejected ({r['round']}): {where} {r['component']}: {r['reason']}")
+    if "downweighted" in res:
+        rs = res["summary"]
+        settled = "" if rs["robust_converged"] else " (the weights had not settled: read with care)"
+        print(f"  robust ({rs['robust']}, k {rs['robust_k']}): {rs['robust_rounds']} adjustments{settled}, "
+              f"{len(res['downweighted'])} observation components below half weight")
+        for r in sorted(res["downweighted"], key=lambda r: r["factor"])[:10]:
+            print(f"    {r['station']} -> {r['point']} {r['component']}: weight x {r['factor']:.3g} (w {r['w']:.1f})")
     for bar in res["scale_bars"]:
         print(f"  scale bar {bar['id']}: error {bar['error_mm']:+.4f} mm (sigma {bar['sigma_mm']:.4f})")
     print(f"  results: {out}")
@@ -302,6 +309,8 @@ def parser() -> argparse.ArgumentParser:
     a.add_argument("--earth-model", choices=["sphere", "flat"])
     a.add_argument("--snooping", action="store_true", default=None,
                    help="reject blunders one at a time by Baarda's w-test (settings: significance, max_rejections)")
+    a.add_argument("--robust", choices=["none", "huber", "danish"],
+                   help="robust estimation by reweighting (settings: robust_k)")
 
     s = sub.add_parser("simulate", help="simulate a survey with known truth")
     s.add_argument("case", choices=["rocket-sled", "laser-target"])

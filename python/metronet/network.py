@@ -158,14 +158,19 @@ class Network:
             "snooping": bool(s["snooping"]), "significance": float(s["significance"]),
             "max_rejections": int(s["max_rejections"]),
             "monte_carlo_samples": int(s["monte_carlo_samples"]), "monte_carlo_seed": int(s["monte_carlo_seed"]),
+            "robust": s["robust"],
+            "robust_k": float(s["robust_k"] if s.get("robust_k") is not None else ROBUST_K.get(s["robust"], 0.0)),
         }
 
     def adjust(self, *, datum: Optional[str] = None, weighting: Optional[str] = None,
-               earth_model: Optional[str] = None, snooping: Optional[bool] = None,
+               earth_model: Optional[str] = None, snooping: Optional[bool] = None, robust: Optional[str] = None,
                **settings: Any) -> NetworkResult:
         """Adjust the network; keyword arguments override the settings table."""
         options = self._options({"datum": datum, "weighting": weighting, "earth_model": earth_model,
-                                 "snooping": snooping, **settings})
+                                 "snooping": snooping, "robust": robust, **settings})
+        if options["snooping"] and options["robust"] != "none":
+            raise InputError(f"{self.doc.file}: data snooping and robust estimation ({options['robust']}) are two "
+                             "ways to handle blunders; choose one (settings snooping, robust or --snooping, --robust)")
         try:
             core = _core.adjust_network(self.payload, options)
         except InputError as e:
@@ -174,6 +179,8 @@ class Network:
 
     def _locate(self, e: InputError) -> InputError:
         """Core problems name observation indices; give them file rows."""
+        if not e.problems:
+            return InputError(f"{self.doc.file}: {e}")
         obs = self.doc.tables["observations"]
         problems = []
         for p in e.problems:
@@ -190,6 +197,11 @@ def load_network(path) -> Network:
 
     return Network(load(Path(path), "network"))
 
+
+#: The robust estimators' default k (on the normalised residual): Huber's 2.0
+#: leaves good observations nearly alone (4.6 % of them beyond it, slightly
+#: down-weighted); the Danish method's 2.5 removes blunders beyond about 4.
+ROBUST_K = {"huber": 2.0, "danish": 2.5}
 
 COMPONENT_UNITS = {"hz": ("arcsec", 1 / ARCSEC), "v": ("arcsec", 1 / ARCSEC), "sd": ("mm", 1.0),
                    "x": ("mm", 1.0), "y": ("mm", 1.0), "z": ("mm", 1.0)}
@@ -238,8 +250,9 @@ class NetworkResult:
         redundancy per component, and `w` the largest in magnitude."""
         payload = self.network.payload
         rows: Dict[int, Dict[str, Any]] = {}
-        for (kind, index, component), (res, _sigma, red, w, mdb, effect, bnr) in zip(self._core.row_keys,
-                                                                                  self._core.row_values):
+        robust = self.options["robust"] != "none"
+        for (kind, index, component), (res, _sigma, red, w, mdb, effect, bnr, weight) in zip(self._core.row_keys,
+                                                                                          self._core.row_values):
             if kind != "reading":
                 continue
             row = rows.setdefault(index, {
@@ -254,6 +267,8 @@ class NetworkResult:
             # External reliability: the observed point's shift by an undetected bias of MDB size, and the BNR.
             row[f"ext_{component}_mm"] = None if math.isnan(effect) else effect
             row[f"bnr_{component}"] = None if math.isnan(bnr) else bnr
+            if robust:
+                row[f"f_{component}"] = weight
             if not math.isnan(w) and (row["w"] is None or abs(w) > abs(row["w"])):
                 row["w"] = w
         return [rows[i] for i in sorted(rows)]
@@ -292,6 +307,12 @@ class NetworkResult:
         if self.options["snooping"]:
             out["rejected"] = self.rejected_table()
             summary["critical_w"] = self._core.critical_w
+        if self.options["robust"] != "none":
+            summary.update(robust=self.options["robust"], robust_k=self.options["robust_k"])
+            out["downweighted"] = [
+                {"station": r["station"], "point": r["point"], "component": k[2:], "factor": v,
+                 "w": r[f"w_{k[2:]}"]}
+                for r in out["observations"] for k, v in r.items() if k.startswith("f_") and v < 0.5]
         unchecked = [f"{r['station']} -> {r['point']} {k[4:].split('_')[0]}" for r in out["observations"]
                      for k, v in r.items() if k.startswith("mdb_") and v is None]
         summary["unchecked_observations"] = len(unchecked)
@@ -321,7 +342,8 @@ def sheets(res: Dict[str, Any]) -> list:
         ("Observations", keys, obs),
         table("ScaleBars", res["scale_bars"]),
         ("Histogram", ["w", "count", "expected"], _histogram(res)),
-    ] + ([table("Rejected", res["rejected"])] if res.get("rejected") else [])
+    ] + ([table("Rejected", res["rejected"])] if res.get("rejected") else []) + (
+        [table("Downweighted", res["downweighted"])] if res.get("downweighted") else [])
 
 
 def _histogram(res: Dict[str, Any]) -> list:

@@ -179,6 +179,9 @@ NETWORK = DocumentSchema(
         Setting("monte_carlo_samples", "int", 0, "Monte Carlo point uncertainties: samples (0: none; track and "
                 "control datums)"),
         Setting("monte_carlo_seed", "int", 1, "seed of the Monte Carlo noise"),
+        Setting("robust", "choice", "none", "robust estimation: none, huber or danish (reweighting; not with "
+                "snooping)", ("none", "huber", "danish")),
+        Setting("robust_k", "number", None, "robust threshold on the normalised residual (huber 2.0, danish 2.5)"),
     ),
     note=(
         "Units: millimetres; angles in degrees (_deg) or arc seconds (_arcsec). Frames right-handed, global +Z up. "

@@ -2,7 +2,7 @@
 //! whose truth is known exactly.
 
 use metronet_core::network::model::Component;
-use metronet_core::network::simulate::RocketSled;
+use metronet_core::network::simulate::{RocketSled, Simulation};
 use metronet_core::network::*;
 
 fn short_track(noise: f64, seed: u64) -> RocketSled {
@@ -119,21 +119,11 @@ fn snooping(significance: f64) -> Option<Snooping> {
     })
 }
 
-#[test]
-fn data_snooping_finds_injected_blunders() {
-    // Six blunders of 8 to 20 sigma on slope distances and angles; Baarda's
-    // w-test at alpha 0.001 (critical |w| 3.29) must find every one, and the
-    // coordinates must then agree with the clean survey's solution.
-    let sim = short_track(1.0, 11).simulate();
-    let sphere = EarthModel::Sphere {
-        radius_mm: 6.371e9,
-        refraction_k: 0.13,
-    };
-    let mut s = settings(&sim, sphere, Weighting::Instrument);
-    let clean = adjust(&sim.network, &s).unwrap();
-    // Blunders where something checks them: components whose redundancy in
-    // the clean adjustment is at least 0.3 (a point seen from one station only
-    // has none, and no test can find its blunder), spread over the survey.
+/// Six blunders of 8 to 20 sigma on slope distances and angles that
+/// something checks: components whose redundancy in the clean adjustment is
+/// at least 0.3 (a point seen from one station only has none, and no test
+/// can find its blunder), spread over the survey.
+fn with_blunders(sim: &Simulation, clean: &Adjustment) -> (Network, Vec<(usize, Component, f64)>) {
     let checked: Vec<(usize, Component)> = clean
         .rows
         .iter()
@@ -173,6 +163,41 @@ fn data_snooping_finds_injected_blunders() {
             }
         }
     }
+    (net, picks)
+}
+
+/// How far the coordinates of `adj` are from the clean solution, in units
+/// of the clean standard deviations: the largest and the RMS.
+fn from_clean(adj: &Adjustment, clean: &Adjustment) -> (f64, f64) {
+    let mut d: Vec<f64> = Vec::new();
+    for (p, (a, c)) in adj.points.iter().zip(&clean.points).enumerate() {
+        let sd = clean.point_covariance[p].diagonal().map(|v| v.sqrt());
+        d.extend(
+            (0..3)
+                .filter(|k| sd[*k] > 0.0)
+                .map(|k| (a[k] - c[k]).abs() / sd[k]),
+        );
+    }
+    let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+    (d.iter().copied().fold(0.0, f64::max), rms)
+}
+
+fn sphere() -> EarthModel {
+    EarthModel::Sphere {
+        radius_mm: 6.371e9,
+        refraction_k: 0.13,
+    }
+}
+
+#[test]
+fn data_snooping_finds_injected_blunders() {
+    // Baarda's w-test at alpha 0.001 (critical |w| 3.29) must find every
+    // blunder, and the coordinates must then agree with the clean survey's
+    // solution.
+    let sim = short_track(1.0, 11).simulate();
+    let mut s = settings(&sim, sphere(), Weighting::Instrument);
+    let clean = adjust(&sim.network, &s).unwrap();
+    let (net, picks) = with_blunders(&sim, &clean);
     s.snooping = snooping(0.001);
     let adj = adjust(&net, &s).unwrap();
     let found: Vec<(usize, Component)> = adj
@@ -200,14 +225,75 @@ fn data_snooping_finds_injected_blunders() {
         .iter()
         .filter_map(|r| r.w)
         .all(|w| w.abs() <= adj.critical_w.unwrap()));
-    for (p, (a, c)) in adj.points.iter().zip(&clean.points).enumerate() {
-        let sd = clean.point_covariance[p].diagonal().map(|v| v.sqrt());
-        for k in 0..3 {
-            if sd[k] > 0.0 {
-                assert!((a[k] - c[k]).abs() < 0.5 * sd[k], "point {p} axis {k}");
-            }
+    assert!(from_clean(&adj, &clean).0 < 0.5);
+}
+
+#[test]
+fn robust_estimation_downweights_injected_blunders() {
+    // The same blunders: plain least squares is pulled away from the clean
+    // solution (RMS 1.0 of the clean sigmas, the largest 2.5); the Danish
+    // method (k = 2.5) all but removes every blunder's weight and comes back
+    // to it in RMS (0.22), but also removes the clean survey's own few good
+    // observations beyond |w| = 3 (the largest shift 3.2 sigma, at such a
+    // point); Huber (k = 2) keeps a fraction of each blunder's weight (RMS
+    // 0.28, largest 1.3).
+    let sim = short_track(1.0, 11).simulate();
+    let mut s = settings(&sim, sphere(), Weighting::Instrument);
+    let clean = adjust(&sim.network, &s).unwrap();
+    let (net, picks) = with_blunders(&sim, &clean);
+    let (_, ls_rms) = from_clean(&adjust(&net, &s).unwrap(), &clean);
+    for (kind, k, floor, max_sd, rms_sd) in [
+        (RobustKind::Danish, 2.5, 1e-3, 4.0, 0.3),
+        (RobustKind::Huber, 2.0, 0.3, 2.0, 0.5),
+    ] {
+        s.robust = Some(Robust {
+            kind,
+            k,
+            max_rounds: 50,
+        });
+        let adj = adjust(&net, &s).unwrap();
+        assert!(adj.robust_rounds.unwrap() < 50, "{kind:?} did not settle");
+        for &(obs, comp, size) in &picks {
+            let row = adj
+                .rows
+                .iter()
+                .find(|r| {
+                    r.kind
+                        == RowKind::Reading {
+                            obs,
+                            component: comp,
+                        }
+                })
+                .unwrap();
+            assert!(
+                row.weight_factor < floor,
+                "{kind:?}: blunder of {size} sigma kept weight {}",
+                row.weight_factor
+            );
         }
+        let (worst, rms) = from_clean(&adj, &clean);
+        assert!(
+            worst < max_sd && rms < rms_sd,
+            "{kind:?}: {worst} sd, RMS {rms} sd"
+        );
+        assert!(
+            rms < ls_rms / 2.0,
+            "{kind:?}: RMS {rms} sd against least squares' {ls_rms}"
+        );
     }
+    // Weight functions: 1 inside k; Huber k/|u|, Danish exp(1 - (u/k)^2) beyond.
+    let h = Robust {
+        kind: RobustKind::Huber,
+        k: 2.0,
+        max_rounds: 1,
+    };
+    let d = Robust {
+        kind: RobustKind::Danish,
+        ..h
+    };
+    assert_eq!((h.factor(1.9), h.factor(-4.0)), (1.0, 0.5));
+    assert_eq!(d.factor(2.0), 1.0);
+    assert!((d.factor(4.0) - (-3.0f64).exp()).abs() < 1e-15);
 }
 
 #[test]

@@ -187,6 +187,8 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
     let max_rejections: usize = item(d, "max_rejections")?;
     let mc_samples: usize = item(d, "monte_carlo_samples")?;
     let mc_seed: u64 = item(d, "monte_carlo_seed")?;
+    let robust: String = item(d, "robust")?;
+    let robust_k: f64 = item(d, "robust_k")?;
     Ok((|| {
         Ok(Settings {
             datum: match datum.as_str() {
@@ -228,6 +230,19 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
                 samples: mc_samples,
                 seed: mc_seed,
             }),
+            robust: match robust.as_str() {
+                "none" => None,
+                "huber" | "danish" => Some(Robust {
+                    kind: if robust == "huber" {
+                        RobustKind::Huber
+                    } else {
+                        RobustKind::Danish
+                    },
+                    k: robust_k,
+                    max_rounds: 50,
+                }),
+                other => return Err(unknown("robust", other, "none, huber, danish")),
+            },
         })
     })())
 }
@@ -300,19 +315,20 @@ impl PyNetworkAdjustment {
         self.adj.rows.iter().map(|r| key(r.kind)).collect()
     }
     /// Per row: residual, sigma, redundancy, w, minimal detectable bias, its
-    /// effect on the observed point (mm) and the bias-to-noise ratio (NaN
-    /// where undefined).
+    /// effect on the observed point (mm), the bias-to-noise ratio (NaN
+    /// where undefined) and the robust weight factor.
     #[getter]
     fn row_values<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
         let r = &self.adj.rows;
-        Array2::from_shape_fn((r.len(), 7), |(i, j)| match j {
+        Array2::from_shape_fn((r.len(), 8), |(i, j)| match j {
             0 => r[i].residual,
             1 => r[i].sigma,
             2 => r[i].redundancy,
             3 => r[i].w.unwrap_or(f64::NAN),
             4 => r[i].mdb.unwrap_or(f64::NAN),
             5 => r[i].mdb_effect_mm.unwrap_or(f64::NAN),
-            _ => r[i].bnr.unwrap_or(f64::NAN),
+            6 => r[i].bnr.unwrap_or(f64::NAN),
+            _ => r[i].weight_factor,
         })
         .into_pyarray(py)
     }
@@ -366,6 +382,10 @@ impl PyNetworkAdjustment {
         d.set_item("observations", a.rows.len())?;
         d.set_item("normal_nonzeros", a.normal_nonzeros)?;
         d.set_item("cost_history", a.cost_history.clone())?;
+        if let Some(rounds) = a.robust_rounds {
+            d.set_item("robust_rounds", rounds)?;
+            d.set_item("robust_converged", a.robust_converged)?;
+        }
         Ok(d)
     }
 }

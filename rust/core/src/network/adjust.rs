@@ -23,7 +23,7 @@ const NONE: usize = usize::MAX;
 const MAX_BLOCK: usize = MAX_STATION_PARAMS + 3;
 
 /// What a scalar observation row measures.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum RowKind {
     /// A component of observation `obs`.
     Reading { obs: usize, component: Component },
@@ -65,6 +65,10 @@ pub struct RowResult {
     /// bias of MDB size moves any function of the unknowns by at most this
     /// many of its standard deviations.
     pub bnr: Option<f64>,
+    /// Robust estimation: the factor the final adjustment multiplied the
+    /// row's weight by (1 without robust estimation); `w` is then the
+    /// normalised residual with the stated sigma, `sigma` the stated one.
+    pub weight_factor: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -149,6 +153,10 @@ pub struct Adjustment {
     /// Observations rejected by data snooping, in order, and the critical |w|.
     pub rejected: Vec<Rejection>,
     pub critical_w: Option<f64>,
+    /// Robust estimation: the number of adjustments it took, and whether
+    /// the weights settled before `max_rounds`.
+    pub robust_rounds: Option<usize>,
+    pub robust_converged: bool,
     /// Monte Carlo 3x3 covariance of every point (a priori: the noise is
     /// drawn from the weights), when asked for.
     pub monte_carlo_covariance: Option<Vec<Matrix3<f64>>>,
@@ -822,6 +830,77 @@ fn minimal_fixing(
     fixed
 }
 
+/// The least-squares redundancy below which robust estimation leaves an
+/// observation's weight alone.
+pub const ROBUST_MIN_REDUNDANCY: f64 = 0.1;
+
+/// Robust estimation by iteratively reweighted least squares ([`Robust`]).
+fn robust_adjust(
+    net: &Network,
+    settings: &Settings,
+    all: Vec<Row>,
+    robust: Robust,
+) -> Result<Adjustment> {
+    use std::collections::HashMap;
+    let stated: HashMap<RowKind, f64> = all.iter().map(|r| (r.kind, r.sigma)).collect();
+    let mut factor: HashMap<RowKind, f64> = all.iter().map(|r| (r.kind, 1.0)).collect();
+    // The redundancy numbers of the least-squares adjustment normalise the
+    // residuals throughout: with the reweighted ones, the observations that
+    // check a downweighted one lose redundancy, their normalised residuals
+    // grow, and the downweighting cascades.
+    let mut redundancy: HashMap<RowKind, f64> = HashMap::new();
+    // A redescending function (Danish) needs a good start: Huber's with the
+    // same k until it settles, then its own.
+    let mut phase = Robust {
+        kind: RobustKind::Huber,
+        ..robust
+    };
+    for round in 1..=robust.max_rounds {
+        let rows = all
+            .iter()
+            .map(|r| Row {
+                sigma: r.sigma / factor[&r.kind].sqrt(),
+                ..r.clone()
+            })
+            .collect();
+        let mut adj = adjust_rows(net, settings, rows)?;
+        let mut change: f64 = 0.0;
+        let mut next = factor.clone();
+        for r in &mut adj.rows {
+            let sigma = stated[&r.kind];
+            let red = *redundancy.entry(r.kind).or_insert(r.redundancy);
+            r.w = (red > 1e-9).then(|| r.residual / (sigma * red.sqrt()));
+            r.weight_factor = factor[&r.kind];
+            r.sigma = sigma;
+            // An observation little else checks keeps its weight: taking it
+            // away lets its point drift, its residual grow, and its weight
+            // fall further.
+            let f = match r.w {
+                Some(u) if red > ROBUST_MIN_REDUNDANCY => phase.factor(u).max(1e-12),
+                _ => 1.0,
+            };
+            change = change.max((f - r.weight_factor).abs());
+            next.insert(r.kind, f);
+        }
+        if change < 1e-3 && phase.kind != robust.kind {
+            phase = robust;
+            change = 1.0;
+            for r in &adj.rows {
+                if let (Some(u), true) = (r.w, redundancy[&r.kind] > ROBUST_MIN_REDUNDANCY) {
+                    next.insert(r.kind, phase.factor(u).max(1e-12));
+                }
+            }
+        }
+        if change < 1e-3 || round == robust.max_rounds {
+            adj.robust_rounds = Some(round);
+            adj.robust_converged = change < 1e-3;
+            return Ok(adj);
+        }
+        factor = next;
+    }
+    unreachable!("max_rounds >= 1")
+}
+
 /// The points a row measures.
 fn observed_points(net: &Network, kind: RowKind) -> Vec<usize> {
     match kind {
@@ -848,6 +927,16 @@ pub struct Rejection {
 /// critical value or `max_rejections` is reached.
 pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
     let all = rows(net, settings)?;
+    if let Some(robust) = settings.robust {
+        if settings.snooping.is_some() {
+            return Err(Error::UnknownOption {
+                option: "robust",
+                value: "with snooping".into(),
+                expected: "data snooping or robust estimation, not both",
+            });
+        }
+        return robust_adjust(net, settings, all, robust);
+    }
     let Some(snooping) = settings.snooping else {
         return adjust_rows(net, settings, all);
     };
@@ -1048,6 +1137,7 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
                 mdb,
                 mdb_effect_mm,
                 bnr: mdb.map(|_| delta0 * ((1.0 - redundancy).max(0.0) / redundancy).sqrt()),
+                weight_factor: 1.0,
             });
         }
     }
@@ -1166,6 +1256,8 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
         normal_nonzeros: solver.normal.nnz(),
         rejected: Vec::new(),
         critical_w: None,
+        robust_rounds: None,
+        robust_converged: false,
         monte_carlo_covariance,
     })
 }

@@ -133,7 +133,7 @@ pub fn vertical(t: &Vector3<f64>, earth: &EarthModel) -> (Matrix3<f64>, [Matrix3
 }
 
 /// One scalar component of a reading.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Component {
     Hz,
     V,

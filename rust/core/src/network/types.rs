@@ -154,6 +154,44 @@ pub struct Settings {
     pub power: f64,
     /// Monte Carlo point covariances, if any (track and control datums).
     pub monte_carlo: Option<MonteCarlo>,
+    /// Robust estimation instead of plain least squares, if any.
+    pub robust: Option<Robust>,
+}
+
+/// The weight functions of robust estimation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RobustKind {
+    /// Huber (1981): f(u) = 1 for |u| <= k, k / |u| beyond.
+    Huber,
+    /// The Danish method (Krarup, Juhl and Kubik 1980), in its continuous
+    /// form: f(u) = 1 for |u| <= k, exp(1 - (u / k)^2) beyond.
+    Danish,
+}
+
+/// Robust estimation by iteratively reweighted least squares: after each
+/// adjustment every observation's weight is multiplied by f(u), u its
+/// normalised residual v / (sigma sqrt(r)) with its stated sigma and its
+/// redundancy number r in the least-squares adjustment, and the network
+/// adjusted again, until no factor changes by more than 0.001 or
+/// `max_rounds` adjustments.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Robust {
+    pub kind: RobustKind,
+    pub k: f64,
+    pub max_rounds: usize,
+}
+
+impl Robust {
+    pub fn factor(&self, u: f64) -> f64 {
+        let a = u.abs();
+        if a <= self.k {
+            return 1.0;
+        }
+        match self.kind {
+            RobustKind::Huber => self.k / a,
+            RobustKind::Danish => (1.0 - (a / self.k).powi(2)).exp(),
+        }
+    }
 }
 
 /// Monte Carlo uncertainty: the adjusted observations perturbed with noise
@@ -203,6 +241,7 @@ impl Default for Settings {
             snooping: None,
             power: 0.80,
             monte_carlo: None,
+            robust: None,
         }
     }
 }

@@ -19,7 +19,7 @@ import numpy as np
 
 import metronet
 from metronet import jsonio
-from metronet.network import simulate_rocket_sled
+from metronet.network import inject_blunders, simulate_rocket_sled
 
 ARCSEC = math.pi / (180 * 3600)
 
@@ -33,21 +33,7 @@ def main() -> None:
         clean = net.adjust()
         rows = clean.observations_table()
         # Ten checked components, spread over the survey, 5 to 20 sigma.
-        candidates = [(i, c) for i, r in enumerate(rows) for c in ("sd", "hz", "v")
-                      if (r.get(f"r_{c}") or 0) >= 0.3]
-        picks = [candidates[k * len(candidates) // 10] for k in range(10)]
-        sizes = np.linspace(5, 20, 10)
-        instruments = {i["id"]: i for i in doc["instruments"]}
-        stations = {s["id"]: s["instrument"] for s in doc["stations"]}
-        bad = json.loads(jsonio.dumps(doc))
-        for (i, comp), size in zip(picks, sizes):
-            o = bad["observations"][i]
-            inst = instruments[stations[o["station"]]]
-            k = inst.get("coverage_k", 2)
-            if comp == "sd":
-                o["sd_mm"] += size * (inst["distance_a_mm"] + inst["distance_b_ppm"] * 1e-6 * o["sd_mm"]) / k
-            else:
-                o[f"{comp}_deg"] += size * inst["angle_arcsec"] / k / 3600
+        bad, wanted = inject_blunders(doc, rows, np.linspace(5, 20, 10))
         path.write_text(jsonio.dumps(bad))
         net_bad = metronet.load_network(path)
         t0 = time.perf_counter()
@@ -55,7 +41,7 @@ def main() -> None:
         took = time.perf_counter() - t0
     res = snooped.to_dict()
     found = {(r["station"], r["point"], r["component"]) for r in res["rejected"] if "station" in r}
-    wanted = {(rows[i]["station"], rows[i]["point"], c) for i, c in picks}
+    wanted = set(wanted)
     # "Within their uncertainty": the snooped solution's own standard
     # deviations (a rejected observation can leave its point less determined
     # than it was in the clean solution).

@@ -12,6 +12,7 @@ Conventions: rust/core/src/conventions.rs.
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -404,3 +405,28 @@ def simulate_rocket_sled(markers: int = 1000, spacing_m: float = 3.0, seed: int 
                      "weighting": "instrument", "earth_model": "sphere"},
         "truth": truth,
     }
+
+
+def inject_blunders(doc: Dict[str, Any], observations: List[Dict[str, Any]], sizes,
+                    min_redundancy: float = 0.3) -> tuple:
+    """A copy of a simulated network document with blunders of `sizes`
+    sigma (each the stated sigma of its instrument) added to observation
+    components that something checks (redundancy >= `min_redundancy` in
+    `observations`, a results table of the clean document), spread evenly
+    over the survey. Returns the document and the (station, point,
+    component) of each blunder."""
+    candidates = [(i, c) for i, r in enumerate(observations) for c in ("sd", "hz", "v")
+                  if (r.get(f"r_{c}") or 0) >= min_redundancy]
+    picks = [candidates[k * len(candidates) // len(sizes)] for k in range(len(sizes))]
+    instruments = {i["id"]: i for i in doc["instruments"]}
+    stations = {s["id"]: s["instrument"] for s in doc["stations"]}
+    bad = copy.deepcopy(doc)
+    for (i, comp), size in zip(picks, sizes):
+        o = bad["observations"][i]
+        inst = instruments[stations[o["station"]]]
+        k = inst.get("coverage_k", 2)
+        if comp == "sd":
+            o["sd_mm"] += size * (inst["distance_a_mm"] + inst["distance_b_ppm"] * 1e-6 * o["sd_mm"]) / k
+        else:
+            o[f"{comp}_deg"] += size * inst["angle_arcsec"] / k / 3600
+    return bad, [(observations[i]["station"], observations[i]["point"], c) for i, c in picks]

@@ -239,7 +239,7 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
                         RobustKind::Danish
                     },
                     k: robust_k,
-                    max_rounds: 50,
+                    max_rounds: 100,
                 }),
                 other => return Err(unknown("robust", other, "none, huber, danish")),
             },

@@ -834,6 +834,10 @@ fn minimal_fixing(
 /// observation's weight alone.
 pub const ROBUST_MIN_REDUNDANCY: f64 = 0.1;
 
+/// Robust estimation has settled when no point moves by more than this
+/// many of its standard deviations from one adjustment to the next.
+pub const ROBUST_SETTLED_SD: f64 = 0.01;
+
 /// Robust estimation by iteratively reweighted least squares ([`Robust`]).
 fn robust_adjust(
     net: &Network,
@@ -850,11 +854,13 @@ fn robust_adjust(
     // grow, and the downweighting cascades.
     let mut redundancy: HashMap<RowKind, f64> = HashMap::new();
     // A redescending function (Danish) needs a good start: Huber's with the
-    // same k until it settles, then its own.
+    // same k until it nearly settles (or for 10 adjustments), then its own.
+
     let mut phase = Robust {
         kind: RobustKind::Huber,
         ..robust
     };
+    let mut previous: Option<Vec<Vector3<f64>>> = None;
     for round in 1..=robust.max_rounds {
         let rows = all
             .iter()
@@ -882,7 +888,26 @@ fn robust_adjust(
             change = change.max((f - r.weight_factor).abs());
             next.insert(r.kind, f);
         }
-        if change < 1e-3 && phase.kind != robust.kind {
+        // How far the points moved in this round, in their standard deviations.
+        let moved = previous.as_ref().map_or(f64::INFINITY, |before| {
+            adj.points
+                .iter()
+                .zip(before)
+                .zip(&adj.point_covariance)
+                .flat_map(|((x, b), c)| {
+                    (0..3)
+                        .filter(move |k| c[(*k, *k)] > 0.0)
+                        .map(move |k| (x[k] - b[k]).abs() / c[(k, k)].sqrt())
+                })
+                .fold(0.0, f64::max)
+        });
+        previous = Some(adj.points.clone());
+        // The weights of large blunders settle slowly (Huber's k / |u| by
+        // little each round) after the points have: settled is either.
+        let settled = change < 1e-3 || moved < ROBUST_SETTLED_SD;
+        // Huber's weights settle slowly under large blunders; a good enough start is enough.
+        if phase.kind != robust.kind && (change < 1e-2 || moved < ROBUST_SETTLED_SD || round >= 10)
+        {
             phase = robust;
             change = 1.0;
             for r in &adj.rows {
@@ -891,9 +916,9 @@ fn robust_adjust(
                 }
             }
         }
-        if change < 1e-3 || round == robust.max_rounds {
+        if (settled && phase.kind == robust.kind && change < 1.0) || round == robust.max_rounds {
             adj.robust_rounds = Some(round);
-            adj.robust_converged = change < 1e-3;
+            adj.robust_converged = settled;
             return Ok(adj);
         }
         factor = next;
@@ -950,9 +975,13 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
             .cloned()
             .collect();
         let mut adj = adjust_rows(net, settings, active)?;
+        // Only what something checks is tested (the rows with an MDB):
+        // removing an observation with next to no redundancy takes away what
+        // alone determines its point in some direction.
         let worst = adj
             .rows
             .iter()
+            .filter(|r| r.mdb.is_some())
             .filter_map(|r| r.w.map(|w| (w, r)))
             .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
         match worst {

@@ -173,7 +173,9 @@ pub enum RobustKind {
 /// normalised residual v / (sigma sqrt(r)) with its stated sigma and its
 /// redundancy number r in the least-squares adjustment, and the network
 /// adjusted again, until no factor changes by more than 0.001 or
-/// `max_rounds` adjustments.
+/// `max_rounds` adjustments. Observations with r < 0.1 keep their weight
+/// (taking weight from what little else checks lets its point drift), and
+/// the Danish method starts from Huber's weights.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Robust {
     pub kind: RobustKind,
@@ -218,7 +220,9 @@ impl Settings {
 /// Baarda's data snooping: after each adjustment the observation with the
 /// largest normalised residual |w| is rejected if |w| exceeds the two-sided
 /// critical value of the standard normal distribution at `significance`,
-/// and the network is adjusted again, one observation at a time.
+/// and the network is adjusted again, one observation at a time. Only
+/// observations that something checks are tested (redundancy r >= 0.001,
+/// those with a minimal detectable bias).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Snooping {
     /// Significance of each test (alpha_0), e.g. 0.001: critical |w| = 3.29.

@@ -176,8 +176,7 @@ NETWORK = DocumentSchema(
         Setting("snooping", "bool", False, "data snooping: reject blunders one at a time by Baarda's w-test"),
         Setting("significance", "number", 0.001, "significance of each w-test (0.001: critical |w| 3.29)"),
         Setting("max_rejections", "int", 10, "most observations data snooping may reject"),
-        Setting("monte_carlo_samples", "int", 0, "Monte Carlo point uncertainties: samples (0: none; track and "
-                "control datums)"),
+        Setting("monte_carlo_samples", "int", 0, "Monte Carlo point uncertainties: samples (0: none)"),
         Setting("monte_carlo_seed", "int", 1, "seed of the Monte Carlo noise"),
         Setting("robust", "choice", "none", "robust estimation: none, huber or danish (reweighting; not with "
                 "snooping)", ("none", "huber", "danish")),

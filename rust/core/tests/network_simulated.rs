@@ -361,46 +361,43 @@ fn monte_carlo_agrees_with_the_linear_covariance() {
     // 400 samples: the sampling error of a standard deviation is 3.5 %; the
     // mean ratio over all free coordinates must be within 5 % of 1 and each
     // within 25 %. The noise comes from the weights, so the linear covariance
-    // to compare is the a-priori one (sigma0 = 1).
+    // to compare is the a-priori one (sigma0 = 1). In the free datum each
+    // sample is carried to the inner constraints as the solution is, and
+    // the covariance to compare is the S-transformed one.
     let sim = RocketSled {
         markers: 100,
         seed: 17,
         ..Default::default()
     }
     .simulate();
-    let sphere = EarthModel::Sphere {
-        radius_mm: 6.371e9,
-        refraction_k: 0.13,
-    };
-    let mut s = settings(&sim, sphere, Weighting::Instrument);
+    let mut s = settings(&sim, sphere(), Weighting::Instrument);
     s.monte_carlo = Some(MonteCarlo {
         samples: 400,
         seed: 5,
     });
-    let adj = adjust(&sim.network, &s).unwrap();
-    let mc = adj.monte_carlo_covariance.as_ref().unwrap();
-    let variance = adj.sigma0 * adj.sigma0;
-    let mut ratios = Vec::new();
-    for (m, c) in mc.iter().zip(&adj.point_covariance) {
-        for k in 0..3 {
-            let linear = c[(k, k)] / variance;
-            if linear > 0.0 {
-                let r = (m[(k, k)] / linear).sqrt();
-                assert!((r - 1.0).abs() < 0.25, "{r}");
-                ratios.push(r);
+    for datum in [s.datum.clone(), Datum::Free] {
+        s.datum = datum;
+        let adj = adjust(&sim.network, &s).unwrap();
+        let mc = adj.monte_carlo_covariance.as_ref().unwrap();
+        let variance = adj.sigma0 * adj.sigma0;
+        let mut ratios = Vec::new();
+        for (m, c) in mc.iter().zip(&adj.point_covariance) {
+            for k in 0..3 {
+                let linear = c[(k, k)] / variance;
+                if linear > 0.0 {
+                    let r = (m[(k, k)] / linear).sqrt();
+                    assert!((r - 1.0).abs() < 0.25, "{:?}: {r}", s.datum);
+                    ratios.push(r);
+                }
             }
         }
+        let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+        assert!(
+            (mean - 1.0).abs() < 0.05,
+            "{:?}: mean Monte Carlo / linear sd {mean}",
+            s.datum
+        );
     }
-    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
-    assert!(
-        (mean - 1.0).abs() < 0.05,
-        "mean Monte Carlo / linear sd {mean}"
-    );
-    s.datum = Datum::Free;
-    assert!(matches!(
-        adjust(&sim.network, &s),
-        Err(metronet_core::Error::UnknownOption { .. })
-    ));
 }
 
 #[test]

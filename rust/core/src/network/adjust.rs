@@ -1184,29 +1184,32 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
         })
         .collect();
 
-    let monte_carlo_covariance = match settings.monte_carlo {
-        None => None,
-        Some(_) if settings.datum == Datum::Free => return Err(Error::UnknownOption {
-            option: "monte_carlo datum",
-            value: "free".into(),
-            expected:
-                "track or control (the free datum's S-transformation per sample is not done yet)",
-        }),
-        Some(mc) => Some(monte_carlo(
-            net, settings, &solver, &state, &lin, &fixed, mc,
-        )),
-    };
-
-    if settings.datum == Datum::Free {
+    let free = (settings.datum == Datum::Free).then(|| FreeDatum {
+        datum: datum_points(net),
+        approx: approx.clone(),
+        levelled: any_levelled,
+        scale_free,
+    });
+    let monte_carlo_covariance = settings.monte_carlo.map(|mc| {
+        monte_carlo(
+            net,
+            settings,
+            &solver,
+            &state,
+            &lin,
+            &fixed,
+            free.as_ref(),
+            mc,
+        )
+    });
+    if let Some(free) = &free {
         s_transform(
             &mut solver,
             net,
             &mut state,
-            &approx,
+            free,
             &mut point_cofactor,
             &mut bar_cofactor,
-            any_levelled,
-            scale_free,
         );
     }
 
@@ -1296,6 +1299,10 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
 /// the solution; the covariance is taken about the solution (the expectation
 /// of the perturbed estimates to first order). Each thread keeps one solver
 /// (pattern and symbolic analysis reused) for its samples.
+/// Monte Carlo point covariances: every sample's solution compared with the
+/// base solution, both in the free datum's frame when there is one (the
+/// S-transformation applied to each sample).
+#[allow(clippy::too_many_arguments)]
 fn monte_carlo(
     net: &Network,
     settings: &Settings,
@@ -1303,8 +1310,19 @@ fn monte_carlo(
     state: &State,
     lin: &Linearised,
     fixed: &[[bool; 3]],
+    free: Option<&FreeDatum>,
     mc: MonteCarlo,
 ) -> Vec<Matrix3<f64>> {
+    let in_datum = |points: &[Vector3<f64>]| -> Vec<Vector3<f64>> {
+        match free {
+            Some(f) => {
+                let m = f.motion(points);
+                points.iter().map(|x| m.apply(x)).collect()
+            }
+            None => points.to_vec(),
+        }
+    };
+    let reference = in_datum(&state.points);
     use rand::{rngs::StdRng, Rng, SeedableRng};
     use rand_distr::StandardNormal;
     let predicted: Vec<f64> = base
@@ -1320,7 +1338,7 @@ fn monte_carlo(
     let parts: Vec<Vec<Matrix3<f64>>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
-                let predicted = &predicted;
+                let (predicted, reference, in_datum) = (&predicted, &reference, &in_datum);
                 scope.spawn(move || {
                     let count = per.min(mc.samples.saturating_sub(t * per));
                     let layout = Layout::new(fixed, &state.poses);
@@ -1334,10 +1352,8 @@ fn monte_carlo(
                         }
                         let start = solver.start(state.clone());
                         let out = solver.iterate(start, settings);
-                        for (sum, (x, x0)) in sums
-                            .iter_mut()
-                            .zip(out.state.points.iter().zip(&state.points))
-                        {
+                        let sample = in_datum(&out.state.points);
+                        for (sum, (x, x0)) in sums.iter_mut().zip(sample.iter().zip(reference)) {
                             let d = x - x0;
                             *sum += d * d.transpose();
                         }
@@ -1415,81 +1431,121 @@ fn move_to_control(
 /// `S = I - G (G^T W G)^-1 G^T W`, G the null-space motions, W the selection
 /// of the datum points' coordinates.
 #[allow(clippy::too_many_arguments)]
+/// The free datum's motions at a point: translations, rotations (about z
+/// only when levelled) and scale, about `centre`; one column each.
+fn motion_columns(centre: &Vector3<f64>, x: &Vector3<f64>, free: &FreeDatum) -> DMatrix<f64> {
+    let d = x - centre;
+    let mut cols: Vec<Vector3<f64>> = vec![Vector3::x(), Vector3::y(), Vector3::z()];
+    if free.levelled {
+        cols.push(Vector3::z().cross(&d));
+    } else {
+        cols.extend([
+            Vector3::x().cross(&d),
+            Vector3::y().cross(&d),
+            Vector3::z().cross(&d),
+        ]);
+    }
+    if free.scale_free {
+        cols.push(d);
+    }
+    DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
+}
+
+/// What the free datum's S-transformation needs: the datum points, their
+/// approximate coordinates, and which motions are free.
+#[derive(Clone)]
+struct FreeDatum {
+    datum: Vec<usize>,
+    approx: Vec<Vector3<f64>>,
+    levelled: bool,
+    scale_free: bool,
+}
+
+/// The motion carrying a solution to the inner constraints: least squares
+/// of G xi = approx - x over the datum points, about their centroid.
+struct Motion {
+    centre: Vector3<f64>,
+    t: Vector3<f64>,
+    w: Vector3<f64>,
+    r: Matrix3<f64>,
+    scale: f64,
+    /// (G^T G)^-1
+    a: DMatrix<f64>,
+}
+
+impl FreeDatum {
+    fn motion(&self, points: &[Vector3<f64>]) -> Motion {
+        let centre =
+            self.datum.iter().map(|p| points[*p]).sum::<Vector3<f64>>() / self.datum.len() as f64;
+        let dims = motion_columns(&centre, &centre, self).ncols();
+        let mut gtg = DMatrix::<f64>::zeros(dims, dims);
+        let mut gtr = DMatrix::<f64>::zeros(dims, 1);
+        for p in &self.datum {
+            let g = motion_columns(&centre, &points[*p], self);
+            gtg += g.transpose() * &g;
+            gtr += g.transpose()
+                * DMatrix::from_column_slice(3, 1, (self.approx[*p] - points[*p]).as_slice());
+        }
+        let a = gtg.try_inverse().expect("datum points span the motions");
+        let xi = &a * gtr;
+        let w = if self.levelled {
+            Vector3::new(0.0, 0.0, xi[3])
+        } else {
+            Vector3::new(xi[3], xi[4], xi[5])
+        };
+        Motion {
+            centre,
+            t: Vector3::new(xi[0], xi[1], xi[2]),
+            w,
+            r: crate::conventions::rotation_from_vector(&w),
+            scale: if self.scale_free {
+                1.0 + xi[dims - 1]
+            } else {
+                1.0
+            },
+            a,
+        }
+    }
+}
+
+impl Motion {
+    /// Applied exactly: translation, rotation (vector w), scale.
+    fn apply(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.centre + self.scale * self.r * (x - self.centre) + self.t
+    }
+}
+
 fn s_transform(
     solver: &mut Solver<'_>,
     net: &Network,
     state: &mut State,
-    approx: &[Vector3<f64>],
+    free: &FreeDatum,
     point_cofactor: &mut [Matrix3<f64>],
     bar_cofactor: &mut [Matrix3<f64>],
-    levelled: bool,
-    scale_free: bool,
 ) {
-    let datum = datum_points(net);
-    let centre = datum.iter().map(|p| state.points[*p]).sum::<Vector3<f64>>() / datum.len() as f64;
-    // The null-space motions at a point: translations, rotations (about z
-    // only when levelled) and scale, about the datum centroid.
-    let motions = |x: &Vector3<f64>| -> DMatrix<f64> {
-        let d = x - centre;
-        let mut cols: Vec<Vector3<f64>> = vec![Vector3::x(), Vector3::y(), Vector3::z()];
-        if levelled {
-            cols.push(Vector3::z().cross(&d));
-        } else {
-            cols.extend([
-                Vector3::x().cross(&d),
-                Vector3::y().cross(&d),
-                Vector3::z().cross(&d),
-            ]);
-        }
-        if scale_free {
-            cols.push(d);
-        }
-        DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
-    };
-    let dims = motions(&centre).ncols();
-
-    // The motion: least squares of G xi = approx - current over the datum points.
-    let mut gtg = DMatrix::<f64>::zeros(dims, dims);
-    let mut gtr = DMatrix::<f64>::zeros(dims, 1);
-    for p in &datum {
-        let g = motions(&state.points[*p]);
-        gtg += g.transpose() * &g;
-        gtr += g.transpose()
-            * DMatrix::from_column_slice(3, 1, (approx[*p] - state.points[*p]).as_slice());
-    }
-    let a = gtg
-        .clone()
-        .try_inverse()
-        .expect("datum points span the motions");
-    let xi = &a * gtr;
-    // Apply it exactly: translation, rotation (vector xi[3..]), scale.
-    let t = Vector3::new(xi[0], xi[1], xi[2]);
-    let w = if levelled {
-        Vector3::new(0.0, 0.0, xi[3])
-    } else {
-        Vector3::new(xi[3], xi[4], xi[5])
-    };
-    let scale = if scale_free { 1.0 + xi[dims - 1] } else { 1.0 };
-    let r = crate::conventions::rotation_from_vector(&w);
+    let datum = &free.datum;
+    let m = free.motion(&state.points);
+    let (a, dims) = (&m.a, m.a.nrows());
+    let motions = |x: &Vector3<f64>| motion_columns(&m.centre, x, free);
     let earth = solver.earth;
     for p in state.points.iter_mut() {
-        *p = centre + scale * r * (*p - centre) + t;
+        *p = m.apply(p);
     }
     for pose in state.poses.iter_mut() {
         let rot = pose.rotation(&earth);
-        pose.t = centre + scale * r * (pose.t - centre) + t;
-        pose.s *= scale;
+        pose.t = m.apply(&pose.t);
+        pose.s *= m.scale;
         if pose.levelled {
-            pose.kappa += w.z;
+            pose.kappa += m.w.z;
         } else {
-            pose.r = r * rot;
+            pose.r = m.r * rot;
         }
     }
 
     // Covariances: Y = Q W G by solves (one per motion), then per block.
     let n = solver.layout.n;
     let mut wg = vec![vec![0.0; n]; dims];
-    for p in &datum {
+    for p in datum {
         let g = motions(&state.points[*p]);
         for (axis, &i) in solver.layout.point[*p].iter().enumerate() {
             if i != NONE {
@@ -1513,7 +1569,7 @@ fn s_transform(
             gwy[(m1, m2)] = wg[m1].iter().zip(&y[m2]).map(|(a, b)| a * b).sum();
         }
     }
-    let middle = &a * gwy * a.transpose();
+    let middle = a * gwy * a.transpose();
     let y_of = |p: usize| -> DMatrix<f64> {
         // rows: the point's three coordinates; columns: motions
         DMatrix::from_fn(3, dims, |axis, m| {
@@ -1529,7 +1585,7 @@ fn s_transform(
         let (ga, gb) = (motions(&state.points[pa]), motions(&state.points[pb]));
         let (ya, yb) = (y_of(pa), y_of(pb));
         let q = DMatrix::from_column_slice(3, 3, qab.as_slice());
-        let out = &q - &ga * &a * yb.transpose() - &ya * a.transpose() * gb.transpose()
+        let out = &q - &ga * a * yb.transpose() - &ya * a.transpose() * gb.transpose()
             + &ga * &middle * gb.transpose();
         Matrix3::from_column_slice(out.as_slice())
     };

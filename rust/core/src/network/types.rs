@@ -152,7 +152,7 @@ pub struct Settings {
     pub snooping: Option<Snooping>,
     /// Power of the w-test for the minimal detectable biases (e.g. 0.80).
     pub power: f64,
-    /// Monte Carlo point covariances, if any (track and control datums).
+    /// Monte Carlo point covariances, if any.
     pub monte_carlo: Option<MonteCarlo>,
     /// Robust estimation instead of plain least squares, if any.
     pub robust: Option<Robust>,

@@ -6,6 +6,7 @@ import copy
 import hashlib
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -283,3 +284,44 @@ def test_observations_nothing_checks_are_listed(tmp_path):
         r = other[f"r_{c}"]
         assert other[f"bnr_{c}"] == pytest.approx(4.1321 * math.sqrt((1 - r) / r), rel=1e-4)
         assert other[f"ext_{c}_mm"] > 0
+
+
+def test_datum_defects_are_named_as_motions(tmp_path, capsys):
+    # Every station with a free scale and no scale bar: the track datum
+    # holds the first marker at the origin, so the network's scale about the
+    # origin is free. A temporary marker read by one station without a
+    # distance (its approximate coordinates given): it can move along that
+    # station's line of sight, which the message gives.
+    doc = simulate_rocket_sled(markers=120, seed=3)
+    for s in doc["stations"]:
+        s["free_scale"] = True
+    bars = {p["id"] for p in doc["points"] if p["role"] == "scalebar"}
+    doc["scale_bars"] = []
+    doc["points"] = [p for p in doc["points"] if p["id"] not in bars]
+    doc["observations"] = [o for o in doc["observations"] if o["point"] not in bars]
+    assert run("adjust", write(tmp_path, doc, "scale.json"), "-o", tmp_path / "o.json") == 3
+    err = capsys.readouterr().err
+    assert "the whole network: a change of scale about (0, 0, 0) mm" in err and "translation" not in err
+
+    doc = simulate_rocket_sled(markers=120, seed=3)
+    truth = {t["id"]: np.array([t["x_mm"], t["y_mm"], t["z_mm"]]) for t in doc["truth"]}
+    station = next(o["station"] for o in doc["observations"] if o["point"] == "T001")
+    clean = metronet.load_network(write(tmp_path, doc, "clean.json")).adjust().to_dict()
+    at = {r["id"]: np.array([r["x_mm"], r["y_mm"], r["z_mm"]]) for r in clean["points"] + clean["stations"]}
+    doc["observations"] = [o for o in doc["observations"] if o["point"] != "T001" or o["station"] == station]
+    for o in doc["observations"]:
+        if o["point"] == "T001":
+            o["sd_mm"] = None
+    # Approximate coordinates for the markers too, which tie them to the network's frame.
+    for p in doc["points"]:
+        if p["id"] == "T001":
+            p.update(x_mm=truth["T001"][0] + 3.0, y_mm=truth["T001"][1] - 2.0, z_mm=truth["T001"][2])
+        elif p["role"] == "marker":
+            p.update(x_mm=truth[p["id"]][0], y_mm=truth[p["id"]][1], z_mm=truth[p["id"]][2])
+    assert run("adjust", write(tmp_path, doc, "sight.json"), "-o", tmp_path / "o.json") == 3
+    err = capsys.readouterr().err
+    found = re.search(r"point T001: it can move along \(([-\d.]+), ([-\d.]+), ([-\d.]+)\)", err)
+    assert found, err
+    sight = at["T001"] - at[station]
+    assert abs(abs(np.dot(np.array([float(v) for v in found.groups()]), sight / np.linalg.norm(sight))) - 1) < 1e-3
+    assert not (tmp_path / "o.json").exists()

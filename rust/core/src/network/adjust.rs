@@ -345,13 +345,23 @@ fn lagrange_weights(net: &Network) -> Vec<Option<f64>> {
 }
 
 /// Where each unknown lives.
-struct Layout {
-    point: Vec<[usize; 3]>,
-    station: Vec<usize>,
-    n: usize,
+pub(super) struct Layout {
+    /// Every point's unknown per axis (NONE: held by the datum).
+    pub(super) point: Vec<[usize; 3]>,
+    /// Every station's first unknown; its parameters follow.
+    pub(super) station: Vec<usize>,
+    pub(super) n: usize,
 }
 
 impl Layout {
+    /// The number of points the datum holds in all three coordinates.
+    pub(super) fn fixed_points(&self) -> usize {
+        self.point
+            .iter()
+            .filter(|p| p.iter().all(|i| *i == NONE))
+            .count()
+    }
+
     fn new(fixed: &[[bool; 3]], poses: &[Pose]) -> Layout {
         let mut n = 0;
         let mut next = |free: bool| {
@@ -740,19 +750,33 @@ impl<'a> Solver<'a> {
     fn check_defect(&mut self, values: &[f64], s: &State) -> Result<()> {
         self.normal.factorize(values);
         let pivots = self.normal.pivots();
-        let free: Vec<String> = (0..self.layout.n)
-            // A vanishing (or negative, or NaN) pivot: nothing determines it.
+        // A vanishing (or negative, or NaN) pivot: nothing determines it.
+        let zero: Vec<usize> = (0..self.layout.n)
             .filter(|i| {
                 pivots[*i].partial_cmp(&(1e-10 * values[self.diag[*i]]))
                     != Some(std::cmp::Ordering::Greater)
             })
-            .map(|i| self.layout.describe(self.net, &s.poses, i))
             .collect();
-        if free.is_empty() {
-            Ok(())
-        } else {
-            Err(Error::DatumDefect { free_motions: free })
+        if zero.is_empty() {
+            return Ok(());
         }
+        // Name the motions the null space holds; the unknowns whose pivots
+        // vanished, if that cannot be done.
+        let finite = values.iter().all(|v| v.is_finite());
+        let mut free_motions = if finite {
+            let null = super::defect::null_vectors(&mut self.normal, values, &zero);
+            super::defect::describe(self.net, &self.layout, &s.points, &null)
+        } else {
+            Vec::new()
+        };
+        free_motions.dedup();
+        if free_motions.is_empty() {
+            free_motions = zero
+                .iter()
+                .map(|i| self.layout.describe(self.net, &s.poses, *i))
+                .collect();
+        }
+        Err(Error::DatumDefect { free_motions })
     }
 }
 

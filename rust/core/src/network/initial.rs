@@ -235,12 +235,40 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         let new = place(s, pose, &mut points, &mut poses);
         count_new(&new, &mut placed_count);
     }
+    // Approximate coordinates are in the global frame, the chain in the
+    // first station's: carried across by a rigid fit over the points that
+    // have both, when three or more do (else taken as they are).
+    let both: Vec<usize> = (0..points.len())
+        .filter(|i| points[*i].is_some() && net.points[*i].approx.is_some())
+        .collect();
+    let to_chain = (both.len() >= 3)
+        .then(|| {
+            let global: Vec<_> = both
+                .iter()
+                .map(|i| net.points[*i].approx.unwrap())
+                .collect();
+            let chained: Vec<_> = both.iter().map(|i| points[*i].unwrap()).collect();
+            transform::fit(
+                &global,
+                &chained,
+                None,
+                None,
+                Model::Rigid,
+                Method::Ls,
+                &Options::default(),
+            )
+            .ok()
+        })
+        .flatten();
     let mut out = Vec::with_capacity(points.len());
     let mut missing = Vec::new();
     for (i, p) in points.iter().enumerate() {
         match (p, net.points[i].approx) {
             (Some(x), _) => out.push(*x),
-            (None, Some(a)) => out.push(a),
+            (None, Some(a)) => out.push(match &to_chain {
+                Some(f) => f.transform.matrix() * a + f.transform.translation(),
+                None => a,
+            }),
             (None, None) => {
                 missing.push(net.point_names[i].clone());
                 out.push(Vector3::zeros());

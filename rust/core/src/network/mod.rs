@@ -2,6 +2,7 @@
 //! ([LiQuLi2020]), rigorous and sparse. Conventions: [`crate::conventions`].
 
 mod adjust;
+mod defect;
 mod initial;
 pub mod model;
 mod selinv;

@@ -75,6 +75,15 @@ impl SparseSpd {
         }
     }
 
+    pub fn size(&self) -> usize {
+        self.n
+    }
+
+    /// The upper triangle's pattern: column pointers and row indices.
+    pub fn pattern(&self) -> (&[usize], &[usize]) {
+        (&self.col_ptr, &self.row_idx)
+    }
+
     pub fn nnz(&self) -> usize {
         self.row_idx.len()
     }

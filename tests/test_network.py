@@ -325,3 +325,47 @@ def test_datum_defects_are_named_as_motions(tmp_path, capsys):
     sight = at["T001"] - at[station]
     assert abs(abs(np.dot(np.array([float(v) for v in found.groups()]), sight / np.linalg.norm(sight))) - 1) < 1e-3
     assert not (tmp_path / "o.json").exists()
+
+
+def test_pre_analysis_of_a_planned_layout(tmp_path, capsys):
+    # The simulated survey as a plan: its readings taken away, the points'
+    # true coordinates and the stations' set-ups (position, heading from the
+    # adjusted rotation) given. The planned standard deviations are those
+    # the adjustment of the simulated readings states a priori (sd / sigma0);
+    # rows with only hz_deg plan only hz.
+    doc = simulate_rocket_sled(markers=120, seed=12)
+    res = metronet.load_network(write(tmp_path, doc, "sim.json")).adjust().to_dict()
+    truth = {t["id"]: t for t in doc["truth"]}
+    plan = copy.deepcopy(doc)
+    del plan["truth"]
+    for p in plan["points"]:
+        p.update({k: truth[p["id"]][k] for k in ("x_mm", "y_mm", "z_mm")})
+    for s, r in zip(plan["stations"], res["stations"]):
+        rot = np.reshape(r["rotation"], (3, 3))
+        s.update(x_mm=r["x_mm"], y_mm=r["y_mm"], z_mm=r["z_mm"], heading_deg=math.degrees(math.atan2(rot[1, 0],
+                                                                                                     rot[0, 0])))
+    for o in plan["observations"]:
+        for k in ("hz_deg", "v_deg", "sd_mm", "s_hz_arcsec", "s_v_arcsec", "s_sd_mm"):
+            o.pop(k, None)
+    assert run("plan", write(tmp_path, plan, "plan.json"), "-o", tmp_path / "plan-results.json") == 0
+    out = capsys.readouterr().out
+    assert "pre-analysis:" in out and "expected point sd" in out
+    got = json.loads((tmp_path / "plan-results.json").read_text())
+    assert got["summary"]["pre_analysis"] and "sigma0" not in got["summary"]
+    s0 = res["summary"]["sigma0"]
+    ratios = [p[k] / (a[k] / s0) for p, a in zip(got["points"], res["points"]) for k in ("sx_mm", "sy_mm", "sz_mm")
+              if a[k] > 0]
+    assert abs(np.mean(ratios) - 1) < 1e-3 and max(abs(r - 1) for r in ratios) < 1e-2
+    for a, b in zip(res["observations"], got["observations"]):
+        assert all(abs(a[k] - b[k]) < 0.01 for k in a if k.startswith("r_"))
+    plan["observations"][0]["hz_deg"] = 0.0
+    assert run("plan", write(tmp_path, plan, "plan2.json"), "-o", tmp_path / "plan2-results.json") == 0
+    got = json.loads((tmp_path / "plan2-results.json").read_text())
+    assert [k for k in got["observations"][0] if k.startswith("r_")] == ["r_hz"]
+    # A plan without a station's position or a point's coordinates: located, nothing written.
+    del plan["stations"][1]["y_mm"]
+    del plan["points"][3]["z_mm"]
+    assert run("plan", write(tmp_path, plan, "bad.json"), "-o", tmp_path / "bad-results.json") == 2
+    err = capsys.readouterr().err
+    assert "table 'stations'" in err and "column 'y_mm'" in err and "table 'points'" in err
+    assert not (tmp_path / "bad-results.json").exists()

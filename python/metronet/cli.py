@@ -148,6 +148,30 @@ def _adjust(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plan(args: argparse.Namespace) -> int:
+    from . import network
+
+    path, out, step = _paths(args)
+    net = network.load_network(path, planned=True)
+    result = net.plan(datum=args.datum, earth_model=args.earth_model)
+    res = result.to_dict()
+    _save(args, path, out, step, res, network.sheets, network.charts)
+    s = res["summary"]
+    free = [(p, max(p["sx_mm"], p["sy_mm"], p["sz_mm"])) for p in res["points"]]
+    worst = max(free, key=lambda x: x[1])
+    rms = (sum(p["sx_mm"] ** 2 + p["sy_mm"] ** 2 + p["sz_mm"] ** 2 for p, _ in free) / (3 * len(free))) ** 0.5
+    print(f"pre-analysis: {len(net.station_ids)} stations, {len(net.point_ids)} points, {s['observations']} planned "
+          f"observation components, {s['unknowns']} unknowns, dof {s['dof']}")
+    print(f"  datum {s['datum']}, earth {s['earth_model']}; standard deviations a priori (the instruments' "
+          "specifications taken as right)")
+    print(f"  expected point sd: RMS {rms:.4f} mm, largest {worst[1]:.4f} mm at {worst[0]['id']}")
+    if res["unchecked"]:
+        print(f"  {len(res['unchecked'])} planned observation components nothing would check, e.g. "
+              f"{res['unchecked'][0]}")
+    print(f"  results: {out}")
+    return 0
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from . import documents, network, pose_doc
 
@@ -311,6 +335,12 @@ def parser() -> argparse.ArgumentParser:
                    help="reject blunders one at a time by Baarda's w-test (settings: significance, max_rejections)")
     a.add_argument("--robust", choices=["none", "huber", "danish"],
                    help="robust estimation by reweighting (settings: robust_k)")
+
+    pl = _document_command(sub, "plan", "pre-analysis: the expected precision of a planned network from its layout",
+                           _plan)
+    pl.add_argument("--datum", choices=["track", "control", "free"], help="override the settings table")
+    pl.add_argument("--earth-model", choices=["sphere", "flat"])
+    _cad_arguments(pl)
 
     s = sub.add_parser("simulate", help="simulate a survey with known truth")
     s.add_argument("case", choices=["rocket-sled", "laser-target"])

@@ -35,8 +35,13 @@ def _num(v: Optional[float]) -> float:
 class Network:
     """A validated network document with its ids resolved."""
 
-    def __init__(self, doc: Document):
+    def __init__(self, doc: Document, planned: bool = False):
+        """`planned`: a network not yet measured (`plan`): an observation
+        row without readings plans every component its instrument reads
+        (hz, v, sd; x, y, z for a generic instrument), one with some plans
+        those (their values are ignored)."""
         self.doc = doc
+        self.planned = planned
         self._problems: List[Problem] = []
         self.payload = self._payload()
         if self._problems:
@@ -99,6 +104,11 @@ class Network:
                 cartesian[i] = 1
                 values[i] = [_num(x) for x in car]
                 sdev[i] = [_num(v.get(c)) for c in ("s_x_mm", "s_y_mm", "s_z_mm")]
+            elif all(x is None for x in sph) and self.planned:
+                # Placeholders: the plan computes the readings from the layout.
+                if kinds[station_instrument[obs_station[i]]] == "generic":
+                    cartesian[i] = 1
+                values[i] = [0.0, 0.0, 0.0]
             elif all(x is None for x in sph):
                 self._problem("observations", rec, None, "no reading: give hz_deg, v_deg, sd_mm (any of them) or "
                               "x_mm, y_mm, z_mm")
@@ -159,7 +169,7 @@ class Network:
             "snooping": bool(s["snooping"]), "significance": float(s["significance"]),
             "max_rejections": int(s["max_rejections"]),
             "monte_carlo_samples": int(s["monte_carlo_samples"]), "monte_carlo_seed": int(s["monte_carlo_seed"]),
-            "robust": s["robust"],
+            "robust": s["robust"], "a_priori": s["covariance"] == "a_priori",
             "robust_k": float(s["robust_k"] if s.get("robust_k") is not None else ROBUST_K.get(s["robust"], 0.0)),
         }
 
@@ -178,6 +188,37 @@ class Network:
             raise self._locate(e) from None
         return NetworkResult(self, core, options)
 
+    def plan(self, *, datum: Optional[str] = None, earth_model: Optional[str] = None,
+             **settings: Any) -> NetworkResult:
+        """Pre-analysis: the expected precision of the planned network from
+        its layout (the points' coordinates, the stations' planned x_mm,
+        y_mm, z_mm and heading_deg) before anything is measured; covariances
+        a priori (sigma0 = 1)."""
+        if not self.planned:
+            raise ValueError("plan() needs a network loaded with planned=True (load_network(path, planned=True))")
+        problems = []
+        for rec in self.doc.tables["points"]:
+            missing = [c for c in ("x_mm", "y_mm", "z_mm") if rec.values.get(c) is None]
+            if missing:
+                problems.append(self.doc.problem("points", rec, missing[0], "a planned point needs its coordinates"))
+        setups = []
+        for rec in self.doc.tables["stations"]:
+            missing = [c for c in ("x_mm", "y_mm", "z_mm") if rec.values.get(c) is None]
+            if missing:
+                problems.append(self.doc.problem("stations", rec, missing[0],
+                                                 "a planned station needs its position (x_mm, y_mm, z_mm)"))
+            setups.append([_num(rec.values.get(c)) for c in ("x_mm", "y_mm", "z_mm")]
+                          + [(rec.values.get("heading_deg") or 0.0) * DEG])
+        if problems:
+            raise InputError(f"{self.doc.file}: {len(problems)} problem(s) in the planned network", problems)
+        options = self._options({"datum": datum, "earth_model": earth_model, **settings})
+        options.update(snooping=False, robust="none", monte_carlo_samples=0, a_priori=True)
+        try:
+            core = _core.plan_network(self.payload, options, np.array(setups, float).reshape(-1, 4))
+        except InputError as e:
+            raise self._locate(e) from None
+        return NetworkResult(self, core, options)
+
     def _locate(self, e: InputError) -> InputError:
         """Core problems name observation indices; give them file rows."""
         if not e.problems:
@@ -192,11 +233,12 @@ class Network:
         return InputError(f"{self.doc.file}: {len(problems)} problem(s) in the network document", problems)
 
 
-def load_network(path) -> Network:
-    """Read and validate a network document (.json or .xlsx)."""
+def load_network(path, planned: bool = False) -> Network:
+    """Read and validate a network document (.json or .xlsx); `planned`: a
+    network to pre-analyse (`Network.plan`)."""
     from .documents import load
 
-    return Network(load(Path(path), "network"))
+    return Network(load(Path(path), "network"), planned=planned)
 
 
 #: The robust estimators' default k (on the normalised residual): Huber's 2.0
@@ -274,6 +316,22 @@ class NetworkResult:
                 row["w"] = w
         return [rows[i] for i in sorted(rows)]
 
+    def _plan_dict(self) -> Dict[str, Any]:
+        """A pre-analysis: the precision and reliability the layout gives;
+        nothing measured, so no sigma0, global test or residuals."""
+        skip = ("sigma0", "chi2", "chi2_lower", "chi2_upper", "global_test_passed", "cost_history", "converged",
+                "iterations", "termination")
+        summary = {k: v for k, v in self.summary.items() if k not in skip}
+        summary.update(pre_analysis=True, covariance="a_priori")
+        observations = [{k: v for k, v in r.items() if not k.startswith(("res_", "w"))}
+                        for r in self.observations_table()]
+        unchecked = [f"{r['station']} -> {r['point']} {k[4:].split('_')[0]}" for r in observations
+                     for k, v in r.items() if k.startswith("mdb_") and v is None]
+        summary["unchecked_observations"] = len(unchecked)
+        bars = [{k: v for k, v in b.items() if k not in ("adjusted_mm", "error_mm")} for b in self.scale_bars_table()]
+        return {"summary": summary, "points": self.points_table(), "stations": self.stations_table(),
+                "observations": observations, "scale_bars": bars, "unchecked": unchecked}
+
     def scale_bars_table(self) -> List[Dict[str, Any]]:
         bars = self.network.doc.tables["scale_bars"]
         values = self._core.bars
@@ -301,6 +359,8 @@ class NetworkResult:
         return out
 
     def to_dict(self) -> Dict[str, Any]:
+        if self.network.planned:
+            return self._plan_dict()
         summary = {k: v for k, v in self.summary.items() if k != "cost_history"}
         out = {"summary": summary, "points": self.points_table(), "stations": self.stations_table(),
                "observations": self.observations_table(), "scale_bars": self.scale_bars_table(),

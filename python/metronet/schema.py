@@ -124,6 +124,11 @@ NETWORK = DocumentSchema(
             Column("instrument", "text", True, "an instruments id"),
             Column("levelled", "bool", False, "true: z axis is the local vertical (4 unknowns); default false"),
             Column("free_scale", "bool", False, "true: one more unknown, the station's scale; default false"),
+            _number("x_mm", "planned position x, mm (metronet plan only)"),
+            _number("y_mm", "planned position y, mm (metronet plan only)"),
+            _number("z_mm", "planned position z, mm (metronet plan only)"),
+            _number("heading_deg", "planned azimuth of the instrument's x axis about the vertical, degrees "
+                    "(metronet plan only; default 0)"),
         ), "instrument set-ups"),
         Table("points", (
             Column("id", "text", True, "point name"),
@@ -181,6 +186,8 @@ NETWORK = DocumentSchema(
         Setting("robust", "choice", "none", "robust estimation: none, huber or danish (reweighting; not with "
                 "snooping)", ("none", "huber", "danish")),
         Setting("robust_k", "number", None, "robust threshold on the normalised residual (huber 2.0, danish 2.5)"),
+        Setting("covariance", "choice", "a_posteriori", "a_posteriori (sigma0^2 Q) or a_priori (Q: the stated "
+                "uncertainties taken as right)", ("a_posteriori", "a_priori")),
     ),
     note=(
         "Units: millimetres; angles in degrees (_deg) or arc seconds (_arcsec). Frames right-handed, global +Z up. "

@@ -448,3 +448,59 @@ fn external_reliability_is_the_shift_a_bias_of_mdb_size_causes() {
     }
     assert_eq!(tried, 2);
 }
+
+#[test]
+fn pre_analysis_matches_the_adjustment_of_simulated_data() {
+    // Plan the simulated survey from its true layout (the trackers taken as
+    // set up level; the simulation tilts them by up to 3 mrad) and compare
+    // the planned standard deviations with the a-priori ones of the
+    // adjustment of the simulated readings.
+    use metronet_core::network::model::vertical;
+    use metronet_core::network::plan::{pre_analysis, SetUp};
+    let sim = short_track(1.0, 21).simulate();
+    let s = settings(&sim, sphere(), Weighting::Instrument);
+    let adj = adjust(&sim.network, &s).unwrap();
+    let mut planned = sim.network.clone();
+    for (p, x) in planned.points.iter_mut().zip(&sim.truth_points) {
+        p.approx = Some(*x);
+    }
+    let setups: Vec<SetUp> = sim
+        .truth_stations
+        .iter()
+        .map(|st| {
+            let local = vertical(&st.t, &sphere()).0.transpose() * st.rotation;
+            SetUp {
+                position_mm: st.t,
+                heading_rad: local[(1, 0)].atan2(local[(0, 0)]),
+            }
+        })
+        .collect();
+    let plan = pre_analysis(&planned, &s, &setups).unwrap();
+    let variance = adj.sigma0 * adj.sigma0;
+    let mut worst: f64 = 0.0;
+    let mut sum = 0.0;
+    let mut count = 0;
+    for (a, p) in adj.point_covariance.iter().zip(&plan.point_covariance) {
+        for k in 0..3 {
+            if a[(k, k)] > 0.0 {
+                let ratio = (p[(k, k)] / (a[(k, k)] / variance)).sqrt();
+                worst = worst.max((ratio - 1.0).abs());
+                sum += ratio;
+                count += 1;
+            }
+        }
+    }
+    let mean = sum / count as f64;
+    assert!(
+        (mean - 1.0).abs() < 1e-3,
+        "mean planned / adjusted sd {mean}"
+    );
+    assert!(worst < 5e-3, "largest difference {worst}");
+    // The same redundancy numbers, observation by observation.
+    let mut r_worst: f64 = 0.0;
+    for (a, p) in adj.rows.iter().zip(&plan.rows) {
+        assert_eq!(a.kind, p.kind);
+        r_worst = r_worst.max((a.redundancy - p.redundancy).abs());
+    }
+    assert!(r_worst < 0.02, "redundancy {r_worst}");
+}

@@ -483,6 +483,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(error_kinds, m)?)?;
     m.add_class::<network::PyNetworkAdjustment>()?;
     m.add_function(wrap_pyfunction!(network::adjust_network, m)?)?;
+    m.add_function(wrap_pyfunction!(network::plan_network, m)?)?;
     m.add_function(wrap_pyfunction!(network::simulate_rocket_sled, m)?)?;
     target::register(m)?;
     m.add("DEGENERACY_RATIO", transform::DEGENERACY_RATIO)?;

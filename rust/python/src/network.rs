@@ -189,6 +189,7 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
     let mc_seed: u64 = item(d, "monte_carlo_seed")?;
     let robust: String = item(d, "robust")?;
     let robust_k: f64 = item(d, "robust_k")?;
+    let a_priori: bool = item(d, "a_priori")?;
     Ok((|| {
         Ok(Settings {
             datum: match datum.as_str() {
@@ -243,6 +244,7 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
                 }),
                 other => return Err(unknown("robust", other, "none, huber, danish")),
             },
+            a_priori,
         })
     })())
 }
@@ -400,6 +402,37 @@ pub fn adjust_network(
     let net = network(payload)?.map_err(|e| core_error(py, e))?;
     let settings = settings(options)?.map_err(|e| core_error(py, e))?;
     let adj = run(py, || adjust(&net, &settings))?;
+    Ok(PyNetworkAdjustment { adj })
+}
+
+/// The pre-analysis of a planned network: `setups` (S, 4) are the stations'
+/// planned positions (mm) and headings (rad); the observations say which
+/// components each station reads.
+#[pyfunction]
+pub fn plan_network(
+    py: Python<'_>,
+    payload: &Bound<'_, PyDict>,
+    options: &Bound<'_, PyDict>,
+    setups: PyReadonlyArray2<'_, f64>,
+) -> PyResult<PyNetworkAdjustment> {
+    use metronet_core::network::plan::{pre_analysis, SetUp};
+    let net = network(payload)?.map_err(|e| core_error(py, e))?;
+    let settings = settings(options)?.map_err(|e| core_error(py, e))?;
+    let a = setups.as_array();
+    if a.ncols() != 4 {
+        return Err(PyValueError::new_err(
+            "set-ups are (S, 4): x, y, z, heading",
+        ));
+    }
+    let setups: Vec<SetUp> = a
+        .rows()
+        .into_iter()
+        .map(|r| SetUp {
+            position_mm: Vector3::new(r[0], r[1], r[2]),
+            heading_rad: r[3],
+        })
+        .collect();
+    let adj = run(py, || pre_analysis(&net, &settings, &setups))?;
     Ok(PyNetworkAdjustment { adj })
 }
 

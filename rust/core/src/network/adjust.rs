@@ -1126,7 +1126,11 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
     let z = SelectedInverse::new(&solver.normal.factor());
     let dof = nrows - n;
     let sigma0 = (cost / dof as f64).sqrt();
-    let variance = sigma0 * sigma0;
+    let variance = if settings.a_priori {
+        1.0
+    } else {
+        sigma0 * sigma0
+    };
     let cofactor = |a: usize, b: usize| -> f64 {
         if a == NONE || b == NONE {
             0.0

@@ -5,6 +5,7 @@ mod adjust;
 mod defect;
 mod initial;
 pub mod model;
+pub mod plan;
 mod selinv;
 pub mod simulate;
 mod sparse;

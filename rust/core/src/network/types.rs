@@ -156,6 +156,9 @@ pub struct Settings {
     pub monte_carlo: Option<MonteCarlo>,
     /// Robust estimation instead of plain least squares, if any.
     pub robust: Option<Robust>,
+    /// Covariances a priori (sigma0 = 1: the stated uncertainties taken as
+    /// right) instead of a posteriori (sigma0^2 Q).
+    pub a_priori: bool,
 }
 
 /// The weight functions of robust estimation.
@@ -246,6 +249,7 @@ impl Default for Settings {
             power: 0.80,
             monte_carlo: None,
             robust: None,
+            a_priori: false,
         }
     }
 }

@@ -229,6 +229,7 @@ def test_transform_snooping_removes_the_point_that_does_not_fit(tmp_path, capsys
     assert run("transform", path, "-o", tmp_path / "out.json", "--snooping") == 0
     res = json.loads((tmp_path / "out.json").read_text())
     assert [r["id"] for r in res["rejected"]] == [rows[4]["id"]] and res["test"] == "chi2(3)"
+    assert res["rejected"][0]["reason"].startswith("chi2(3) statistic ")
     assert all(p["statistic"] is None or p["statistic"] <= res["critical"] for p in res["points"])
     assert "rejected (1): point " + rows[4]["id"] in capsys.readouterr().out
     assert run("transform", path, "-o", tmp_path / "out.xlsx", "--snooping") == 0

@@ -99,7 +99,9 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
             m = t_all[r["index"]] - (fit.matrix @ s_all[r["index"]] + fit.translation)
             out["rejected"].append({"id": src[r["index"]].values["id"], "round": r["round"],
                                     "statistic": r["statistic"], "critical": r["critical"],
-                                    "misclosure_mm": m.tolist(), "misclosure_norm_mm": float(np.linalg.norm(m))})
+                                    "misclosure_mm": m.tolist(), "misclosure_norm_mm": float(np.linalg.norm(m)),
+                                    "reason": f"{out['test']} statistic {r['statistic']:.2f} > {r['critical']:.2f} "
+                                              f"(significance {doc.settings['significance']})"})
     return out
 
 
@@ -167,9 +169,10 @@ def sheets(res: Dict[str, Any]) -> list:
                     "redundancy"], points),
     ]
     if res.get("rejected"):
-        out.append(("Rejected", ["id", "round", "statistic", "critical", "m_x_mm", "m_y_mm", "m_z_mm", "m_norm_mm"],
-                    [[r["id"], r["round"], r["statistic"], r["critical"], *r["misclosure_mm"], r["misclosure_norm_mm"]]
-                     for r in res["rejected"]]))
+        out.append(("Rejected", ["id", "round", "statistic", "critical", "m_x_mm", "m_y_mm", "m_z_mm", "m_norm_mm",
+                                 "reason"],
+                    [[r["id"], r["round"], r["statistic"], r["critical"], *r["misclosure_mm"], r["misclosure_norm_mm"],
+                      r["reason"]] for r in res["rejected"]]))
     if res["applied"]:
         cols = ["id", "x_mm", "y_mm", "z_mm", "sx_mm", "sy_mm", "sz_mm"]
         out.append(("Applied", cols, [[a[c] for c in cols] for a in res["applied"]]))

@@ -173,7 +173,9 @@ fn convention(py: Python<'_>, s: &str) -> PyResult<HelmertConvention> {
 #[pyclass(frozen, name = "TransformFit", module = "metronet._core")]
 struct PyTransformFit {
     fit: transform::Fit,
-    snooped: Option<transform::Snooped>,
+    snooped: transform::Snooped,
+    /// Whether data snooping was asked for.
+    snooping: bool,
 }
 
 #[pymethods]
@@ -181,32 +183,26 @@ impl PyTransformFit {
     /// Indices of the points the fit uses (all without snooping).
     #[getter]
     fn kept(&self) -> Vec<usize> {
-        match &self.snooped {
-            Some(s) => s.kept.clone(),
-            None => (0..self.fit.residual_target.len()).collect(),
-        }
+        self.snooped.kept.clone()
     }
     /// Points removed by data snooping: (index, statistic, critical, round).
     #[getter]
     fn rejected(&self) -> Vec<(usize, f64, f64, usize)> {
-        self.snooped.as_ref().map_or(Vec::new(), |s| {
-            s.rejected
-                .iter()
-                .map(|r| (r.index, r.statistic, r.critical, r.round))
-                .collect()
-        })
+        self.snooped
+            .rejected
+            .iter()
+            .map(|r| (r.index, r.statistic, r.critical, r.round))
+            .collect()
     }
     /// Per kept point, the snooping statistic (chi-square or F; without
     /// snooping the chi-square form) and the critical value.
     #[getter]
     fn point_statistic(&self) -> Vec<Option<f64>> {
-        self.snooped
-            .as_ref()
-            .map_or_else(|| self.fit.point_test.clone(), |s| s.statistic.clone())
+        self.snooped.statistic.clone()
     }
     #[getter]
     fn critical(&self) -> Option<f64> {
-        self.snooped.as_ref().and_then(|s| s.critical)
+        self.snooped.critical.filter(|_| self.snooping)
     }
     #[getter]
     fn point_redundancy(&self) -> Vec<f64> {
@@ -306,21 +302,9 @@ fn fit_transform<'py>(
         max_iterations,
         tolerance,
     };
-    let Some((significance, max_rejections, a_priori)) = snooping else {
-        let fit = run(py, || {
-            transform::fit(
-                &src,
-                &tgt,
-                cs.as_deref(),
-                ct.as_deref(),
-                model,
-                method,
-                &options,
-            )
-        })?;
-        return Ok(PyTransformFit { fit, snooped: None });
-    };
-    let snooping = transform::PointSnooping {
+    // Without snooping: one fit (no rejections), its points' chi-square statistics.
+    let (significance, max_rejections, a_priori) = snooping.unwrap_or((0.001, 0, true));
+    let rules = transform::PointSnooping {
         significance,
         max_rejections,
         a_priori,
@@ -334,12 +318,13 @@ fn fit_transform<'py>(
             model,
             method,
             &options,
-            &snooping,
+            &rules,
         )
     })?;
     Ok(PyTransformFit {
         fit: snooped.fit.clone(),
-        snooped: Some(snooped),
+        snooped,
+        snooping: snooping.is_some(),
     })
 }
 

@@ -239,17 +239,21 @@ impl Problem<'_> {
         let mut redundancy = Vec::with_capacity(e.weight.len());
         for i in 0..e.weight.len() {
             let g = m.jacobian(&e.true_source[i]);
-            let sigma = e.weight[i].try_inverse().expect("SPD weight");
+            let mut sigma = self.target_cov[i];
+            if let Some(cs) = self.source_cov {
+                sigma += s * cs[i] * s.transpose();
+            }
             let q = sigma - g * cofactor * g.transpose();
             let r = s * self.source[i] + t - self.target[i];
             redundancy.push((q * e.weight[i]).trace());
-            // Below about 1e-6 of the point's own variance the fit leaves it nothing to check.
-            let checked = q.symmetric_eigenvalues().min() > 1e-6 * sigma.trace();
-            tests.push(if checked {
-                q.cholesky().map(|c| r.dot(&c.solve(&r)))
-            } else {
-                None
-            });
+            // A Cholesky pivot below about 1e-6 of the point's own variance:
+            // the fit leaves it (nearly) nothing to check.
+            let floor = 1e-6 * sigma.trace();
+            tests.push(
+                q.cholesky()
+                    .filter(|c| c.l_dirty().diagonal().iter().all(|d| d * d > floor))
+                    .map(|c| r.dot(&c.solve(&r))),
+            );
         }
         Ok((tests, redundancy))
     }

@@ -30,7 +30,7 @@ from scipy.sparse.linalg import splu
 from scipy.spatial.transform import Rotation
 
 import metronet
-from metronet.network import Network, simulate_rocket_sled
+from metronet.network import Network, core_options, simulate_rocket_sled
 from metronet.tables import validate
 
 HERE = Path(__file__).parent
@@ -197,9 +197,7 @@ def scaling_child(markers: int) -> None:
         "point_names": d["point_names"],
     }
     markers_idx = [i for i, r in enumerate(d["point_role"]) if r == "marker"]
-    options = {"datum": "track", "first": markers_idx[0], "last": markers_idx[-1], "weighting": "instrument",
-               "earth_model": "sphere", "earth_radius_mm": 6.371e9, "refraction_k": 0.13, "max_iterations": 50,
-               "tolerance": 1e-10, "confidence": 0.95}
+    options = core_options({"datum": "track"}, markers_idx[0], markers_idx[-1])
     t0 = time.perf_counter()
     core = metronet._core.adjust_network(payload, options)
     took = time.perf_counter() - t0

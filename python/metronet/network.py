@@ -161,17 +161,7 @@ class Network:
                 raise InputError(f"{self.doc.file}: the track datum is not defined", problems)
             first = index[s["first_point"]] if s.get("first_point") else markers[0]
             last = index[s["last_point"]] if s.get("last_point") else markers[-1]
-        return {
-            "datum": s["datum"], "first": first, "last": last, "weighting": s["weighting"],
-            "earth_model": s["earth_model"], "earth_radius_mm": float(s["earth_radius_m"]) * 1000.0,
-            "refraction_k": float(s["refraction_k"]), "max_iterations": int(s["max_iterations"]),
-            "tolerance": float(s["tolerance"]), "confidence": float(s["confidence"]),
-            "snooping": bool(s["snooping"]), "significance": float(s["significance"]),
-            "max_rejections": int(s["max_rejections"]),
-            "monte_carlo_samples": int(s["monte_carlo_samples"]), "monte_carlo_seed": int(s["monte_carlo_seed"]),
-            "robust": s["robust"], "a_priori": s["covariance"] == "a_priori",
-            "robust_k": float(s["robust_k"] if s.get("robust_k") is not None else ROBUST_K.get(s["robust"], 0.0)),
-        }
+        return core_options(s, first, last)
 
     def adjust(self, *, datum: Optional[str] = None, weighting: Optional[str] = None,
                earth_model: Optional[str] = None, snooping: Optional[bool] = None, robust: Optional[str] = None,
@@ -245,6 +235,25 @@ def load_network(path, planned: bool = False) -> Network:
 #: leaves good observations nearly alone (4.6 % of them beyond it, slightly
 #: down-weighted); the Danish method's 2.5 removes blunders beyond about 4.
 ROBUST_K = {"huber": 2.0, "danish": 2.5}
+
+def core_options(settings: Dict[str, Any], first: int = 0, last: int = 0) -> Dict[str, Any]:
+    """The core's options from a network document's settings (any left out
+    take the schema's defaults); `first`, `last`: the track datum's points."""
+    from .schema import NETWORK
+
+    s = {**{x.key: x.default for x in NETWORK.settings}, **settings}
+    return {
+        "datum": s["datum"], "first": first, "last": last, "weighting": s["weighting"],
+        "earth_model": s["earth_model"], "earth_radius_mm": float(s["earth_radius_m"]) * 1000.0,
+        "refraction_k": float(s["refraction_k"]), "max_iterations": int(s["max_iterations"]),
+        "tolerance": float(s["tolerance"]), "confidence": float(s["confidence"]),
+        "snooping": bool(s["snooping"]), "significance": float(s["significance"]),
+        "max_rejections": int(s["max_rejections"]),
+        "monte_carlo_samples": int(s["monte_carlo_samples"]), "monte_carlo_seed": int(s["monte_carlo_seed"]),
+        "robust": s["robust"], "a_priori": s["covariance"] == "a_priori",
+        "robust_k": float(s["robust_k"] if s.get("robust_k") is not None else ROBUST_K.get(s["robust"], 0.0)),
+    }
+
 
 COMPONENT_UNITS = {"hz": ("arcsec", 1 / ARCSEC), "v": ("arcsec", 1 / ARCSEC), "sd": ("mm", 1.0),
                    "x": ("mm", 1.0), "y": ("mm", 1.0), "z": ("mm", 1.0)}

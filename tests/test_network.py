@@ -278,12 +278,8 @@ def test_observations_nothing_checks_are_listed(tmp_path):
     assert row["mdb_sd_mm"] is None
     other = next(r for r in res["observations"] if r["point"] == "M0050")
     assert other["mdb_sd_mm"] > 0
-    # External reliability: none where nothing checks; elsewhere Baarda's BNR, delta0 sqrt((1 - r) / r).
-    assert row["ext_sd_mm"] is None and row["bnr_sd"] is None
-    for c in ("hz", "v", "sd"):
-        r = other[f"r_{c}"]
-        assert other[f"bnr_{c}"] == pytest.approx(4.1321 * math.sqrt((1 - r) / r), rel=1e-4)
-        assert other[f"ext_{c}_mm"] > 0
+    # External reliability: none where nothing checks.
+    assert row["ext_mm"] is None and other["ext_mm"] > 0
 
 
 def test_datum_defects_are_named_as_motions(tmp_path, capsys):

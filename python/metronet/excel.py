@@ -130,7 +130,10 @@ def write(path: Path, sheets: Sequence[Sheet], charts: Optional[Sequence[Dict[st
         ws.freeze_panes(1, 0)
         n = 0
         for n, row in enumerate(rows, start=1):
-            ws.write_row(n, 0, [v if not isinstance(v, (list, dict)) else str(v) for v in row])
+            try:
+                ws.write_row(n, 0, row)
+            except TypeError:  # a list or dict in a cell: written as its text
+                ws.write_row(n, 0, [v if not isinstance(v, (list, dict)) else str(v) for v in row])
         for j, h in enumerate(header):
             fmt = _format_for(str(h))
             if fmt and fmt not in formats:

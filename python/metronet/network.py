@@ -303,22 +303,24 @@ class NetworkResult:
         payload = self.network.payload
         rows: Dict[int, Dict[str, Any]] = {}
         robust = self.options["robust"] != "none"
-        for (kind, index, component), (res, _sigma, red, w, mdb, effect, bnr, weight) in zip(self._core.row_keys,
-                                                                                          self._core.row_values):
+        for (kind, index, component), (res, _sigma, red, w, mdb, effect, _bnr, weight) in zip(self._core.row_keys,
+                                                                                           self._core.row_values):
             if kind != "reading":
                 continue
             row = rows.setdefault(index, {
                 "station": self.network.station_ids[payload["obs_station"][index]],
-                "point": self.network.point_ids[payload["obs_point"][index]], "w": None})
+                "point": self.network.point_ids[payload["obs_point"][index]], "w": None, "ext_mm": None})
             unit, factor = COMPONENT_UNITS[component]
             row[f"res_{component}_{unit}"] = res * factor
             row[f"w_{component}"] = None if math.isnan(w) else w
             row[f"r_{component}"] = red
             # Minimal detectable bias, in the component's unit; None: nothing checks it.
             row[f"mdb_{component}_{unit}"] = None if math.isnan(mdb) else mdb * factor
-            # External reliability: the observed point's shift by an undetected bias of MDB size, and the BNR.
-            row[f"ext_{component}_mm"] = None if math.isnan(effect) else effect
-            row[f"bnr_{component}"] = None if math.isnan(bnr) else bnr
+            # External reliability: the largest shift of the observed point that an undetected bias of MDB size
+            # in any component of the reading causes. (Baarda's bias-to-noise ratio is delta0 sqrt((1 - r) / r),
+            # a function of r_: not written.)
+            if not math.isnan(effect) and (row.get("ext_mm") is None or effect > row["ext_mm"]):
+                row["ext_mm"] = effect
             if robust:
                 row[f"f_{component}"] = weight
             if not math.isnan(w) and (row["w"] is None or abs(w) > abs(row["w"])):
@@ -403,11 +405,14 @@ def sheets(res: Dict[str, Any]) -> list:
         return (name, header + extra, [[r.get(k) for k in header] + [x for k in flatten for x in r.get(k, [])]
                                        for r in rows])
     summary = [(k, v) for k, v in res["summary"].items()]
-    keys = ["station", "point"] + sorted({k for r in res["observations"] for k in r} - {"station", "point"})
+    # The ellipsoids' axes stay in the JSON results: nine more cells a point would cost the workbook a second
+    # at 100 000 observations (bench/excel_bench.py), and Excel users read the semi-axes.
+    points = [{k: v for k, v in p.items() if k != "ellipsoid_axes"} for p in res["points"]]
+    keys = ["station", "point"] + sorted(set().union(*map(dict.keys, res["observations"])) - {"station", "point"})
     obs = [[r.get(k) for k in keys] for r in res["observations"]]
     return [
         ("Summary", ["key", "value"], summary),
-        table("Points", res["points"], ("ellipsoid_mm", "ellipsoid_axes")),
+        table("Points", points, ("ellipsoid_mm",)),
         table("Stations", res["stations"], ("rotation",)),
         ("Observations", keys, obs),
         table("ScaleBars", res["scale_bars"]),
@@ -419,7 +424,8 @@ def sheets(res: Dict[str, Any]) -> list:
 def _histogram(res: Dict[str, Any]) -> list:
     """Counts of the normalised residuals in bins of 0.25, and the counts
     N(0, 1) would give."""
-    w = np.array([r[k] for r in res["observations"] for k in r if k.startswith("w_") and r[k] is not None])
+    keys = [k for k in set().union(*map(dict.keys, res["observations"])) if k.startswith("w_")]
+    w = np.array([v for r in res["observations"] for k in keys if (v := r.get(k)) is not None], float)
     edges = np.arange(-5.0, 5.01, 0.25)
     counts, _ = np.histogram(np.clip(w, -4.999, 4.999), edges)
     centres = (edges[:-1] + edges[1:]) / 2

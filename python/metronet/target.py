@@ -28,6 +28,15 @@ def _cols(*arrays) -> Tuple[np.ndarray, ...]:
     return tuple(np.ascontiguousarray(x).ravel() for x in b) + (b[0].shape,)
 
 
+def _columns(*arrays) -> Tuple[np.ndarray, ...]:
+    """Like `_cols`, but a single value stays a one-element column (the core
+    broadcasts it) instead of being copied to the full length."""
+    arrays = [np.asarray(a, dtype=float) for a in arrays]
+    shape = np.broadcast_shapes(*[a.shape for a in arrays])
+    out = [a.ravel() if a.size == 1 else np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in arrays]
+    return tuple(out) + (shape,)
+
+
 def theta_from_hz(hz):
     """Eq. (4)'s theta from the instrument's horizontal angle to the target
     (counter-clockwise from its +x axis, as the data model has it)."""
@@ -73,7 +82,7 @@ def poses(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.
     one pass, for arrays of readings (broadcast): keys yaw, pitch, roll,
     s_yaw, s_pitch, s_roll. Raises InputError listing readings outside the
     inclinometer's range or that no attitude can give."""
-    *cols, shape = _cols(theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu, s_nu, s_delta_alpha, s_theta)
+    *cols, shape = _columns(theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu, s_nu, s_delta_alpha, s_theta)
     out = _core.target_poses(list(cols), float(range_rad))
     return {k: out[:, i].reshape(shape) for i, k in enumerate(("yaw", "pitch", "roll", "s_yaw", "s_pitch", "s_roll"))}
 

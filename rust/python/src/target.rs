@@ -148,8 +148,9 @@ pub fn target_poses<'py>(
                 .map_err(|_| PyValueError::new_err("poses: columns must be contiguous"))
         })
         .collect::<PyResult<_>>()?;
-    let n = cols[0].len();
-    if cols.iter().any(|c| c.len() != n) {
+    // A column of one value stands for all (a scalar, broadcast here rather than copied N times).
+    let n = cols.iter().map(|c| c.len()).max().unwrap_or(0);
+    if cols.iter().any(|c| c.len() != n && c.len() != 1) {
         return Err(PyValueError::new_err("poses: columns of different lengths"));
     }
     let mut out = vec![0.0; 6 * n];
@@ -168,7 +169,7 @@ pub fn target_poses<'py>(
                         let mut bad = Vec::new();
                         for (j, row) in block.chunks_mut(6).enumerate() {
                             let i = k * chunk + j;
-                            let c = |m: usize| cols[m][i];
+                            let c = |m: usize| cols[m][if cols[m].len() == 1 { 0 } else { i }];
                             let sigmas = pose::PoseSigmas {
                                 incl: c(6),
                                 mu: c(7),
@@ -195,7 +196,8 @@ pub fn target_poses<'py>(
         })
     });
     if !bad.is_empty() {
-        let readings: Vec<(f64, f64)> = bad.iter().map(|i| (cols[3][*i], cols[4][*i])).collect();
+        let at = |m: usize, i: usize| cols[m][if cols[m].len() == 1 { 0 } else { i }];
+        let readings: Vec<(f64, f64)> = bad.iter().map(|i| (at(3, *i), at(4, *i))).collect();
         let err = pose::check_inclinometer(&readings, range_rad)
             .err()
             .map(|e| match e {

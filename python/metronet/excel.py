@@ -118,7 +118,8 @@ def write(path: Path, sheets: Sequence[Sheet], charts: Optional[Sequence[Dict[st
     "y_title"} scatter or column charts placed on a sheet "Charts"."""
     import xlsxwriter
 
-    wb = xlsxwriter.Workbook(str(path), {"constant_memory": True, "nan_inf_to_errors": True})
+    # Ids are not links: without the URL check on every text cell.
+    wb = xlsxwriter.Workbook(str(path), {"constant_memory": True, "nan_inf_to_errors": True, "strings_to_urls": False})
     bold = wb.add_format({"bold": True})
     flagged = wb.add_format({"bg_color": "#FFC7CE", "font_color": "#9C0006"})
     formats: Dict[str, Any] = {}

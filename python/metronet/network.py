@@ -273,17 +273,20 @@ class NetworkResult:
         self.point_covariance = core.point_covariance
 
     def points_table(self) -> List[Dict[str, Any]]:
+        # Python floats throughout (not numpy's): the workbook writer and JSON take them faster.
         cov = self.point_covariance
-        sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
-        ell, axes = self._core.point_ellipsoids, self._core.point_ellipsoid_axes
-        h = self._core.heights
+        sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0)).tolist()
+        ell = self._core.point_ellipsoids.tolist()
+        axes = self._core.point_ellipsoid_axes.reshape(-1, 9).tolist()
+        h = None if self._core.heights is None else self._core.heights.tolist()
         mc = self._core.monte_carlo_covariance
+        xyz = self.points.tolist()
         out = []
         for i, pid in enumerate(self.network.point_ids):
             row = {"id": pid, "role": self.network.payload["point_role"][i],
-                   "x_mm": self.points[i, 0], "y_mm": self.points[i, 1], "z_mm": self.points[i, 2],
-                   "sx_mm": sd[i, 0], "sy_mm": sd[i, 1], "sz_mm": sd[i, 2], "ellipsoid_mm": ell[i].tolist(),
-                   "ellipsoid_axes": axes[i].ravel().tolist()}
+                   "x_mm": xyz[i][0], "y_mm": xyz[i][1], "z_mm": xyz[i][2],
+                   "sx_mm": sd[i][0], "sy_mm": sd[i][1], "sz_mm": sd[i][2], "ellipsoid_mm": ell[i],
+                   "ellipsoid_axes": axes[i]}
             if h is not None:
                 row["h_mm"] = h[i]
             if mc is not None:
@@ -293,9 +296,10 @@ class NetworkResult:
         return out
 
     def stations_table(self) -> List[Dict[str, Any]]:
-        t, r, s = self._core.station_positions, self._core.station_rotations, self._core.station_scales
-        return [{"id": sid, "x_mm": t[i, 0], "y_mm": t[i, 1], "z_mm": t[i, 2], "rotation": r[i].ravel().tolist(),
-                 "scale": s[i]} for i, sid in enumerate(self.network.station_ids)]
+        t, r = self._core.station_positions.tolist(), self._core.station_rotations.reshape(-1, 9).tolist()
+        s = np.asarray(self._core.station_scales).tolist()
+        return [{"id": sid, "x_mm": t[i][0], "y_mm": t[i][1], "z_mm": t[i][2], "rotation": r[i], "scale": s[i]}
+                for i, sid in enumerate(self.network.station_ids)]
 
     def observations_table(self) -> List[Dict[str, Any]]:
         """One row per observation: residual (measured minus adjusted), w and
@@ -303,8 +307,8 @@ class NetworkResult:
         payload = self.network.payload
         rows: Dict[int, Dict[str, Any]] = {}
         robust = self.options["robust"] != "none"
-        for (kind, index, component), (res, _sigma, red, w, mdb, effect, _bnr, weight) in zip(self._core.row_keys,
-                                                                                           self._core.row_values):
+        for (kind, index, component), (res, _sigma, red, w, mdb, effect, _bnr, weight) in zip(
+                self._core.row_keys, self._core.row_values.tolist()):
             if kind != "reading":
                 continue
             row = rows.setdefault(index, {
@@ -345,10 +349,10 @@ class NetworkResult:
 
     def scale_bars_table(self) -> List[Dict[str, Any]]:
         bars = self.network.doc.tables["scale_bars"]
-        values = self._core.bars
+        values = self._core.bars.tolist()
         return [{"id": r.values["id"], "point_a": r.values["point_a"], "point_b": r.values["point_b"],
                  "use": r.values.get("use") or "check", "length_mm": r.values["length_mm"],
-                 "adjusted_mm": values[i, 0], "error_mm": values[i, 1], "sigma_mm": values[i, 2]}
+                 "adjusted_mm": values[i][0], "error_mm": values[i][1], "sigma_mm": values[i][2]}
                 for i, r in enumerate(bars)]
 
     def rejected_table(self) -> List[Dict[str, Any]]:

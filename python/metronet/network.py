@@ -236,6 +236,12 @@ def load_network(path, planned: bool = False) -> Network:
 #: down-weighted); the Danish method's 2.5 removes blunders beyond about 4.
 ROBUST_K = {"huber": 2.0, "danish": 2.5}
 
+def _unchecked(observations: List[Dict[str, Any]]) -> List[str]:
+    """The observation components nothing checks (no MDB): "station -> point component"."""
+    return [f"{r['station']} -> {r['point']} {k[4:].split('_')[0]}" for r in observations
+            for k, v in r.items() if k.startswith("mdb_") and v is None]
+
+
 def core_options(settings: Dict[str, Any], first: int = 0, last: int = 0) -> Dict[str, Any]:
     """The core's options from a network document's settings (any left out
     take the schema's defaults); `first`, `last`: the track datum's points."""
@@ -340,8 +346,7 @@ class NetworkResult:
         summary.update(pre_analysis=True, covariance="a_priori")
         observations = [{k: v for k, v in r.items() if not k.startswith(("res_", "w"))}
                         for r in self.observations_table()]
-        unchecked = [f"{r['station']} -> {r['point']} {k[4:].split('_')[0]}" for r in observations
-                     for k, v in r.items() if k.startswith("mdb_") and v is None]
+        unchecked = _unchecked(observations)
         summary["unchecked_observations"] = len(unchecked)
         bars = [{k: v for k, v in b.items() if k not in ("adjusted_mm", "error_mm")} for b in self.scale_bars_table()]
         return {"summary": summary, "points": self.points_table(), "stations": self.stations_table(),
@@ -389,8 +394,7 @@ class NetworkResult:
                 {"station": r["station"], "point": r["point"], "component": k[2:], "factor": v,
                  "w": r[f"w_{k[2:]}"]}
                 for r in out["observations"] for k, v in r.items() if k.startswith("f_") and v < 0.5]
-        unchecked = [f"{r['station']} -> {r['point']} {k[4:].split('_')[0]}" for r in out["observations"]
-                     for k, v in r.items() if k.startswith("mdb_") and v is None]
+        unchecked = _unchecked(out["observations"])
         summary["unchecked_observations"] = len(unchecked)
         out["unchecked"] = unchecked
         return out
@@ -398,10 +402,10 @@ class NetworkResult:
 
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets (issue 5 adds charts and formats)."""
-    def table(name, rows, flatten=()):
+    def table(name, rows, flatten=(), leave_out=()):
         if not rows:
             return (name, ["id"], [])
-        header = [k for k in rows[0] if k not in flatten]
+        header = [k for k in rows[0] if k not in flatten and k not in leave_out]
         extra = []
         for k in flatten:
             if k in rows[0]:
@@ -409,14 +413,13 @@ def sheets(res: Dict[str, Any]) -> list:
         return (name, header + extra, [[r.get(k) for k in header] + [x for k in flatten for x in r.get(k, [])]
                                        for r in rows])
     summary = [(k, v) for k, v in res["summary"].items()]
-    # The ellipsoids' axes stay in the JSON results: nine more cells a point would cost the workbook a second
-    # at 100 000 observations (bench/excel_bench.py), and Excel users read the semi-axes.
-    points = [{k: v for k, v in p.items() if k != "ellipsoid_axes"} for p in res["points"]]
     keys = ["station", "point"] + sorted(set().union(*map(dict.keys, res["observations"])) - {"station", "point"})
     obs = [[r.get(k) for k in keys] for r in res["observations"]]
     return [
         ("Summary", ["key", "value"], summary),
-        table("Points", points, ("ellipsoid_mm",)),
+        # The ellipsoids' axes stay in the JSON results: nine more cells a point would cost the workbook a
+        # second at 100 000 observations (bench/excel_bench.py), and Excel users read the semi-axes.
+        table("Points", res["points"], ("ellipsoid_mm",), leave_out=("ellipsoid_axes",)),
         table("Stations", res["stations"], ("rotation",)),
         ("Observations", keys, obs),
         table("ScaleBars", res["scale_bars"]),

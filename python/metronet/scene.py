@@ -203,49 +203,40 @@ def read(path: Path) -> Dict[str, Any]:
 
 
 def _read_workbook(path: Path) -> Dict[str, Any]:
-    from python_calamine import CalamineWorkbook
+    from .excel import read as read_workbook
 
-    try:
-        wb = CalamineWorkbook.from_path(str(path))
-    except Exception as e:  # calamine's own error types for every kind of unreadable file
-        raise InputError(f"{path}: not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
-    names = set(wb.sheet_names)
-    kind = "network" if "Stations" in names else "transform" if "Matrix" in names else (
-        "pose" if "Poses" in names else None)
+    tables = read_workbook(path).tables
+    kind = "network" if "Stations" in tables else "transform" if "Matrix" in tables else (
+        "pose" if "Poses" in tables else None)
     if kind is None:
         raise InputError(f"{path}: not a metronet results workbook (no sheet Stations, Matrix or Poses)")
-    out: Dict[str, Any] = {}
-    for sheet, key in _SHEETS[kind].items():
-        out[key] = _records(wb, sheet) if sheet in names else []
-    if "Summary" in names:
-        out["summary"] = {str(r[0]): r[1] for r in wb.get_sheet_by_name("Summary").to_python()[1:] if r and r[0]}
+    out: Dict[str, Any] = {key: _records(tables[sheet]) if sheet in tables else []
+                           for sheet, key in _SHEETS[kind].items()}
+    if "Summary" in tables:
+        out["summary"] = {str(r["key"]): r.get("value") for _, r in tables["Summary"].rows if r.get("key")}
     if kind == "transform":
-        rows = wb.get_sheet_by_name("Matrix").to_python()[1:4]
+        rows = [r for _, r in tables["Matrix"].rows][:3]
         try:
-            out["matrix"] = [float(v) for r in rows for v in r[1:4]]
-            out["translation"] = [float(r[4]) for r in rows]
-        except (IndexError, TypeError, ValueError):
+            out["matrix"] = [float(r[f"S_{j}"]) for r in rows for j in (1, 2, 3)]
+            out["translation"] = [float(r["T_mm"]) for r in rows]
+        except (KeyError, TypeError, ValueError):
             raise InputError(f"{path}: sheet 'Matrix': rows 2-4 must hold S_1, S_2, S_3 and T_mm") from None
     return out
 
 
-def _records(wb, sheet: str) -> List[Dict[str, Any]]:
+def _records(table) -> List[Dict[str, Any]]:
     """A sheet's rows as objects, the numbered columns of a list field
-    (rotation_1 .. rotation_9) gathered into its list, empty cells None."""
-    rows = wb.get_sheet_by_name(sheet).to_python()
-    if not rows:
-        return []
-    header = [str(h) for h in rows[0]]
-    numbered = {}
-    for j, h in enumerate(header):
+    (rotation_1 .. rotation_9) gathered into its list."""
+    numbered: Dict[str, List[tuple]] = {}
+    for h in table.header:
         m = re.fullmatch(r"(.+)_(\d+)", h)
         if m and m.group(1) in _LISTS:
-            numbered.setdefault(m.group(1), []).append((int(m.group(2)), j))
+            numbered.setdefault(m.group(1), []).append((int(m.group(2)), h))
     out = []
-    for values in rows[1:]:
-        rec = {h: (None if v == "" else v) for h, v in zip(header, values)}
+    for _, rec in table.rows:
+        rec = dict(rec)
         for base, cols in numbered.items():
-            rec[base] = [rec.pop(header[j]) for _, j in sorted(cols)]
+            rec[base] = [rec.pop(h, None) for _, h in sorted(cols)]
         out.append(rec)
     return out
 

@@ -172,7 +172,6 @@ fn convention(py: Python<'_>, s: &str) -> PyResult<HelmertConvention> {
 /// caller pays only for what it uses.
 #[pyclass(frozen, name = "TransformFit", module = "metronet._core")]
 struct PyTransformFit {
-    fit: transform::Fit,
     snooped: transform::Snooped,
     /// Whether data snooping was asked for.
     snooping: bool,
@@ -206,74 +205,80 @@ impl PyTransformFit {
     }
     #[getter]
     fn point_redundancy(&self) -> Vec<f64> {
-        self.fit.point_redundancy.clone()
+        self.snooped.fit.point_redundancy.clone()
     }
     #[getter]
     fn model(&self) -> &'static str {
-        self.fit.transform.model().as_str()
+        self.snooped.fit.transform.model().as_str()
     }
     #[getter]
     fn method(&self) -> &'static str {
-        self.fit.method.as_str()
+        self.snooped.fit.method.as_str()
     }
     #[getter]
     fn matrix<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
-        to_array(&self.fit.transform.matrix()).into_pyarray(py)
+        to_array(&self.snooped.fit.transform.matrix()).into_pyarray(py)
     }
     #[getter]
     fn translation<'py>(&self, py: Python<'py>) -> Vec3Py<'py> {
-        Array1::from_iter(self.fit.transform.translation().iter().copied()).into_pyarray(py)
+        Array1::from_iter(self.snooped.fit.transform.translation().iter().copied()).into_pyarray(py)
     }
     #[getter]
     fn scale(&self) -> f64 {
-        self.fit.transform.scale()
+        self.snooped.fit.transform.scale()
     }
     #[getter]
     fn rotation<'py>(&self, py: Python<'py>) -> Option<RowsPy<'py>> {
-        self.fit
+        self.snooped
+            .fit
             .transform
             .rotation()
             .map(|r| to_array(&r).into_pyarray(py))
     }
     #[getter]
     fn covariance<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
-        to_square(&self.fit.transform.covariance).into_pyarray(py)
+        to_square(&self.snooped.fit.transform.covariance).into_pyarray(py)
     }
     #[getter]
     fn parameter_names(&self) -> Vec<&'static str> {
-        self.fit.transform.model().parameter_names().to_vec()
+        self.snooped
+            .fit
+            .transform
+            .model()
+            .parameter_names()
+            .to_vec()
     }
     #[getter]
     fn sigma0(&self) -> Option<f64> {
-        self.fit.sigma0
+        self.snooped.fit.sigma0
     }
     #[getter]
     fn dof(&self) -> usize {
-        self.fit.dof
+        self.snooped.fit.dof
     }
     #[getter]
     fn cost(&self) -> f64 {
-        self.fit.cost
+        self.snooped.fit.cost
     }
     #[getter]
     fn residual_source<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
-        to_rows(&self.fit.residual_source).into_pyarray(py)
+        to_rows(&self.snooped.fit.residual_source).into_pyarray(py)
     }
     #[getter]
     fn residual_target<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
-        to_rows(&self.fit.residual_target).into_pyarray(py)
+        to_rows(&self.snooped.fit.residual_target).into_pyarray(py)
     }
     #[getter]
     fn iterations(&self) -> usize {
-        self.fit.iterations
+        self.snooped.fit.iterations
     }
     #[getter]
     fn termination(&self) -> &'static str {
-        self.fit.termination.as_str()
+        self.snooped.fit.termination.as_str()
     }
     #[getter]
     fn converged(&self) -> bool {
-        self.fit.termination.is_usable()
+        self.snooped.fit.termination.is_usable()
     }
 }
 
@@ -322,7 +327,6 @@ fn fit_transform<'py>(
         )
     })?;
     Ok(PyTransformFit {
-        fit: snooped.fit.clone(),
         snooped,
         snooping: snooping.is_some(),
     })

@@ -951,12 +951,16 @@ fn robust_adjust(
 }
 
 /// The points a row measures.
-fn observed_points(net: &Network, kind: RowKind) -> Vec<usize> {
-    match kind {
-        RowKind::Reading { obs, .. } => vec![net.observations[obs].point],
-        RowKind::Bar { bar } => vec![net.scale_bars[bar].point_a, net.scale_bars[bar].point_b],
-        RowKind::Control { point, .. } => vec![point],
-    }
+fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Item = usize> {
+    let (a, b) = match kind {
+        RowKind::Reading { obs, .. } => (net.observations[obs].point, None),
+        RowKind::Bar { bar } => (
+            net.scale_bars[bar].point_a,
+            Some(net.scale_bars[bar].point_b),
+        ),
+        RowKind::Control { point, .. } => (point, None),
+    };
+    std::iter::once(a).chain(b)
 }
 
 /// An observation rejected by data snooping.
@@ -1154,6 +1158,7 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
 
     // Redundancy numbers and normalised residuals from the same blocks.
     let mut results = Vec::with_capacity(nrows);
+    let delta0 = settings.reliability_delta0();
     for b in &solver.blocks {
         for r in b.rows.clone() {
             let j = &lin.jacobian[r];
@@ -1166,14 +1171,12 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
             let sigma = solver.rows[r].sigma;
             let redundancy = 1.0 - q / (sigma * sigma);
             let residual = lin.residual[r];
-            let delta0 = settings.reliability_delta0();
             let mdb = (redundancy > 1e-3).then(|| delta0 * sigma / redundancy.sqrt());
             // The bias moves the unknowns by Q j^T mdb / sigma^2; its points' rows of Q are in the block.
             let mdb_effect_mm = mdb.map(|m| {
                 observed_points(net, solver.rows[r].kind)
-                    .iter()
                     .map(|p| {
-                        let idx = solver.layout.point[*p];
+                        let idx = solver.layout.point[p];
                         let shift = Vector3::from_fn(|axis, _| {
                             (0..b.k)
                                 .map(|a| cofactor(idx[axis], b.idx[a]) * j[a])

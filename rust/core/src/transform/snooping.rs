@@ -74,8 +74,8 @@ fn statistics(f: &Fit, s: &PointSnooping) -> (Vec<Option<f64>>, Option<f64>) {
     )
 }
 
-fn pick<T: Copy>(values: Option<&[T]>, keep: &[usize]) -> Option<Vec<T>> {
-    values.map(|v| keep.iter().map(|&i| v[i]).collect())
+fn pick<T: Copy>(values: &[T], keep: &[usize]) -> Vec<T> {
+    keep.iter().map(|&i| values[i]).collect()
 }
 
 /// [`fit`] with data snooping of the common points.
@@ -93,12 +93,19 @@ pub fn fit_with_snooping(
     let mut kept: Vec<usize> = (0..source.len()).collect();
     let mut rejected = Vec::new();
     loop {
-        let (s, t) = (
-            pick(Some(source), &kept).unwrap(),
-            pick(Some(target), &kept).unwrap(),
-        );
-        let (cs, ct) = (pick(source_cov, &kept), pick(target_cov, &kept));
-        let f = fit(&s, &t, cs.as_deref(), ct.as_deref(), model, method, options)?;
+        // The first fit (and the only one without rejections) on the inputs as they are.
+        let f = if rejected.is_empty() {
+            fit(
+                source, target, source_cov, target_cov, model, method, options,
+            )?
+        } else {
+            let (cs, ct) = (
+                source_cov.map(|c| pick(c, &kept)),
+                target_cov.map(|c| pick(c, &kept)),
+            );
+            let (s, t) = (pick(source, &kept), pick(target, &kept));
+            fit(&s, &t, cs.as_deref(), ct.as_deref(), model, method, options)?
+        };
         let (statistic, critical) = statistics(&f, snooping);
         let worst = statistic
             .iter()

@@ -25,6 +25,13 @@ class Options:
     axis_mm: float = 100.0
 
 
+def expect(out: Path, kind: str, what: str) -> None:
+    """Refuse `out` unless its suffix asks for `kind` (`what` says who asks)."""
+    if SUFFIXES.get(Path(out).suffix.lower()) != kind:
+        wanted = ", ".join(k for k, v in SUFFIXES.items() if v == kind)
+        raise InputError(f"{out}: {what} writes {wanted}")
+
+
 def kind_of(out: Path) -> str:
     """The export a file name asks for; its extra checked before any work."""
     kind = SUFFIXES.get(Path(out).suffix.lower())

@@ -24,8 +24,7 @@ def _paths(args: argparse.Namespace):
     check_target(out, [path], args.force)
     step = Path(args.step) if getattr(args, "step", None) else None
     if step:
-        if cad.SUFFIXES.get(step.suffix.lower()) != "STEP":
-            raise InputError(f"{step}: --step writes a .step (or .stp) file")
+        cad.expect(step, "STEP", "--step")
         if step.resolve() == out.resolve():
             raise InputError(f"{step}: the STEP file and the results file must differ")
         check_target(step, [path], args.force)
@@ -74,9 +73,7 @@ def _export(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else path.with_suffix({"step": ".step", "dxf": ".dxf",
                                                                    "points": ".csv"}[args.kind])
     expected = {"step": "STEP", "dxf": "DXF", "points": "point list"}[args.kind]
-    if cad.SUFFIXES.get(out.suffix.lower()) != expected:
-        wanted = ", ".join(k for k, v in cad.SUFFIXES.items() if v == expected)
-        raise InputError(f"{out}: export {args.kind} writes {wanted}")
+    cad.expect(out, expected, f"export {args.kind}")
     check_target(out, [path], args.force)
     cad.kind_of(out)
     write_atomic(out, cad.writer(out, scene.read(path), path.stem, _cad_options(args), str(path)))

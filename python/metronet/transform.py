@@ -195,6 +195,11 @@ class TransformFit:
         return self._core.point_statistic
 
     @property
+    def test(self) -> Optional[str]:
+        """The snooping test used: "chi2(3)" or "F(3, dof-3)" (None without snooping)."""
+        return self._core.test
+
+    @property
     def critical(self) -> Optional[float]:
         """The critical value of the snooping test (None without snooping)."""
         return self._core.critical

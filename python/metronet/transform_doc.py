@@ -13,7 +13,7 @@ from .errors import InputError, Problem
 from .helmert import CONVENTIONS, Helmert
 from .schema import TRANSFORM
 from .tables import Document, Record
-from .transform import TransformFit, a_priori_test, fit_transform
+from .transform import TransformFit, fit_transform
 
 ARCSEC_PER_RAD = 180.0 * 3600.0 / math.pi
 SIGMA_COLUMNS = ("s_x_mm", "s_y_mm", "s_z_mm")
@@ -91,7 +91,7 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
     out = results(fit, [r.values["id"] for r in src], applied)
     if snooping:
         s_all, t_all = _xyz(src), _xyz(tgt)
-        out["test"] = "chi2(3)" if a_priori_test(method, s_src is not None, s_tgt is not None) else "F(3, dof-3)"
+        out["test"] = fit.test
         out["critical"] = fit.critical
         out["rejected"] = []
         for r in fit.rejected:

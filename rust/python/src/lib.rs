@@ -173,8 +173,9 @@ fn convention(py: Python<'_>, s: &str) -> PyResult<HelmertConvention> {
 #[pyclass(frozen, name = "TransformFit", module = "metronet._core")]
 struct PyTransformFit {
     snooped: transform::Snooped,
-    /// Whether data snooping was asked for.
+    /// Whether data snooping was asked for, and with the a-priori (chi-square) test.
     snooping: bool,
+    a_priori: bool,
 }
 
 #[pymethods]
@@ -198,6 +199,15 @@ impl PyTransformFit {
     #[getter]
     fn point_statistic(&self) -> Vec<Option<f64>> {
         self.snooped.statistic.clone()
+    }
+    /// The snooping test: "chi2(3)" (stated sigmas) or "F(3, dof-3)"; None without snooping.
+    #[getter]
+    fn test(&self) -> Option<&'static str> {
+        self.snooping.then_some(if self.a_priori {
+            "chi2(3)"
+        } else {
+            "F(3, dof-3)"
+        })
     }
     #[getter]
     fn critical(&self) -> Option<f64> {
@@ -329,6 +339,7 @@ fn fit_transform<'py>(
     Ok(PyTransformFit {
         snooped,
         snooping: snooping.is_some(),
+        a_priori,
     })
 }
 

@@ -8,6 +8,15 @@ use nalgebra::{Matrix3, Vector3};
 use serde_json::Value;
 use std::path::PathBuf;
 
+/// The settings of these cases: a datum on the flat earth model, the rest default.
+fn flat(datum: Datum) -> Settings {
+    Settings {
+        datum,
+        earth: EarthModel::Flat,
+        ..Default::default()
+    }
+}
+
 fn cases() -> Value {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../tests/reference/network/synthetic_network_cases.json");
@@ -127,11 +136,7 @@ fn noise_free_tracker_network_recovers_the_truth() {
     // The case: any minimal datum, then a 6-parameter fit to the truth, must
     // reproduce it to < 1e-9 m; SSR ~ 0.
     let (net, truth) = tracker_network();
-    let settings = Settings {
-        datum: Datum::Free,
-        earth: EarthModel::Flat,
-        ..Default::default()
-    };
+    let settings = flat(Datum::Free);
     let adj = adjust(&net, &settings).unwrap();
     assert_eq!(adj.termination, Termination::Converged);
     let worst = deviation_from_truth(&adj, &truth);
@@ -158,30 +163,14 @@ fn every_datum_gives_the_same_distances_and_sigma0() {
             *sd_mm = sd_mm.map(|v| (v * 1e4).round() / 1e4);
         }
     }
-    let free = adjust(
-        &net,
-        &Settings {
-            datum: Datum::Free,
-            earth: EarthModel::Flat,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let free = adjust(&net, &flat(Datum::Free)).unwrap();
     // A control datum from three of the free solution's own points.
     let mut controlled = net.clone();
     for p in [0, 2, 4] {
         controlled.points[p].approx = Some(free.points[p] + Vector3::new(1000.0, -500.0, 20.0));
         controlled.points[p].control_sigma_mm = Some(0.0);
     }
-    let control = adjust(
-        &controlled,
-        &Settings {
-            datum: Datum::Control,
-            earth: EarthModel::Flat,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let control = adjust(&controlled, &flat(Datum::Control)).unwrap();
     assert!(free.sigma0 > 0.0);
     // Fixing three points adds 3 x 3 - 6 = 3 constraints: the control datum
     // is not minimal, so its dof is larger by 3; compare sigma0 only when the
@@ -210,29 +199,13 @@ fn free_datum_covariance_has_minimum_trace() {
             *sd_mm = sd_mm.map(|v| v + 0.001 * ((v * 7.0).sin()));
         }
     }
-    let free = adjust(
-        &net,
-        &Settings {
-            datum: Datum::Free,
-            earth: EarthModel::Flat,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let free = adjust(&net, &flat(Datum::Free)).unwrap();
     let mut controlled = net.clone();
     for p in [0, 2, 4] {
         controlled.points[p].approx = Some(free.points[p]);
         controlled.points[p].control_sigma_mm = Some(0.0);
     }
-    let control = adjust(
-        &controlled,
-        &Settings {
-            datum: Datum::Control,
-            earth: EarthModel::Flat,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let control = adjust(&controlled, &flat(Datum::Control)).unwrap();
     let trace = |a: &Adjustment| a.point_covariance.iter().map(|c| c.trace()).sum::<f64>();
     assert!(trace(&free) < trace(&control));
     let total: Matrix3<f64> = free.point_covariance.iter().sum();
@@ -316,11 +289,7 @@ fn resection(rounded: bool) -> (Network, Value) {
 
 fn check_resection(rounded: bool, tol_mm: f64, tol_gon: f64) {
     let (net, c) = resection(rounded);
-    let settings = Settings {
-        datum: Datum::Control,
-        earth: EarthModel::Flat,
-        ..Default::default()
-    };
+    let settings = flat(Datum::Control);
     let adj = adjust(&net, &settings).unwrap();
     let sol = &c[if rounded {
         "solution_rounded_obs"
@@ -407,15 +376,7 @@ fn to_cartesian(net: &mut Network) {
 fn cartesian_readings_recover_the_truth() {
     let (mut net, truth) = tracker_network();
     to_cartesian(&mut net);
-    let adj = adjust(
-        &net,
-        &Settings {
-            datum: Datum::Free,
-            earth: EarthModel::Flat,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let adj = adjust(&net, &flat(Datum::Free)).unwrap();
     let worst = deviation_from_truth(&adj, &truth);
     assert!(worst < 1e-6, "{worst} mm");
 }
@@ -437,15 +398,7 @@ fn a_free_scale_station_finds_its_scale() {
             }
         }
     }
-    let adj = adjust(
-        &net,
-        &Settings {
-            datum: Datum::Free,
-            earth: EarthModel::Flat,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let adj = adjust(&net, &flat(Datum::Free)).unwrap();
     assert!(
         (adj.stations[t2].scale - 1.0 / (1.0 - 50e-6)).abs() < 1e-12,
         "{}",
@@ -471,15 +424,7 @@ fn weighted_control_and_constraint_bars_join_the_adjustment() {
         sigma_mm: 0.001,
         use_: BarUse::Constraint,
     });
-    let adj = adjust(
-        &net,
-        &Settings {
-            datum: Datum::Control,
-            earth: EarthModel::Flat,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let adj = adjust(&net, &flat(Datum::Control)).unwrap();
     let worst = adj
         .points
         .iter()
@@ -510,10 +455,8 @@ fn lagrange_weights_follow_the_type_a_uncertainties() {
     let adj = adjust(
         &net,
         &Settings {
-            datum: Datum::Free,
-            earth: EarthModel::Flat,
             weighting: Weighting::Lagrange,
-            ..Default::default()
+            ..flat(Datum::Free)
         },
     )
     .unwrap();

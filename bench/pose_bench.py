@@ -45,8 +45,10 @@ def metronet_poses(theta, mu, nu, incl_x, incl_y, da, s_incl, s_mu, s_nu):
     return p["yaw"], p["pitch"], p["roll"], p["s_yaw"], p["s_roll"]
 
 
-def timed(fn, *args, repeats=5):
-    times, out = [], None
+def timed(fn, *args, repeats=11):
+    """The median time of `repeats` calls, after one untimed call (which
+    loads the kernels and touches the memory)."""
+    times, out = [], fn(*args)
     for _ in range(repeats):
         t0 = time.perf_counter()
         out = fn(*args)
@@ -62,7 +64,7 @@ def main():
     t_m, out_m = timed(metronet_poses, *args)
     t_n, out_n = timed(numpy_poses, *args)
     worst = max(float(np.abs(a - b).max()) for a, b in zip(out_m, out_n))
-    print(f"{N:,} poses with uncertainties (eqs. 1, 8, 9, 10)")
+    print(f"{N:,} poses with uncertainties (eqs. 1, 8, 9, 10); metronet's trigonometry: {target.trig_kernels()}")
     print(f"  metronet {t_m * 1e3:8.1f} ms   numpy {t_n * 1e3:8.1f} ms   speed-up {t_n / t_m:5.1f}x   "
           f"largest difference {worst:.1e} rad")
     t0 = time.perf_counter()
@@ -73,7 +75,8 @@ def main():
     out = Path(__file__).parent / "out"
     out.mkdir(exist_ok=True)
     (out / "pose.json").write_text(json.dumps({"metronet_s": t_m, "numpy_s": t_n, "speedup": t_n / t_m,
-                                               "max_difference_rad": worst, "monte_carlo_s": t_mc}, indent=1))
+                                               "max_difference_rad": worst, "monte_carlo_s": t_mc,
+                                               "kernels": target.trig_kernels()}, indent=1))
 
 
 if __name__ == "__main__":

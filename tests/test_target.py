@@ -37,6 +37,30 @@ def test_vectorised_api_matches_the_scalar_formulas():
     assert target.yaw(0.2, 5 * D, 5 * D, pitch[0], roll[0], 0.1 * D) == pytest.approx(y[0], abs=1e-15)
 
 
+def test_bulk_poses_equal_the_separate_formulas():
+    # 2003 readings (more than one block of eight, with a tail), on the
+    # fastest kernels this machine has (named by trig_kernels), against the
+    # scalar functions pitch_roll, yaw, roll_std and yaw_std.
+    rng = np.random.default_rng(3)
+    n = 2003
+    theta, mu, nu = rng.uniform(-3, 3, n), rng.uniform(-8, 8, n) * D, rng.uniform(-8, 8, n) * D
+    incl_x, incl_y = rng.uniform(-12, 12, n) * D, rng.uniform(-12, 12, n) * D
+    s = dict(s_incl=0.005 * D, s_mu=0.01 * D, s_nu=0.02 * D)
+    p = target.poses(theta, mu, nu, incl_x, incl_y, delta_alpha=0.3 * D, **s)
+    assert target.trig_kernels() in ("libmvec AVX-512", "libmvec AVX2", "std (scalar)")
+    pitch, roll = target.pitch_roll(incl_x, incl_y)
+    np.testing.assert_allclose(p["yaw"], target.yaw(theta, mu, nu, pitch, roll, 0.3 * D), rtol=0, atol=4e-15)
+    np.testing.assert_allclose(p["roll"], roll, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(p["s_roll"], target.roll_std(incl_x, incl_y, s["s_incl"]), rtol=4e-15)
+    s_yaw = target.yaw_std(mu, nu, pitch, roll, s_mu=s["s_mu"], s_nu=s["s_nu"], s_pitch=s["s_incl"],
+                           s_roll=p["s_roll"], delta_alpha=0.3 * D)
+    np.testing.assert_allclose(p["s_yaw"], s_yaw, rtol=4e-15)
+    # eq. (1): the pitch is the y reading, its sigma the inclinometer's; views, not copies.
+    assert np.shares_memory(p["pitch"], incl_y) and not p["pitch"].flags.writeable
+    np.testing.assert_array_equal(p["s_pitch"], np.full(n, s["s_incl"]))
+    assert all(p[k].flags.c_contiguous for k in ("yaw", "roll", "s_yaw", "s_roll"))
+
+
 @pytest.mark.parametrize("pitch_deg,roll_deg,mu_deg,nu_deg", [(10, 10, 5, 5), (-8, 4, -3, 6), (12, -11, 8, -2)])
 def test_first_order_propagation_matches_monte_carlo(pitch_deg, roll_deg, mu_deg, nu_deg):
     # [Yang2015] combined case and two others: inclinometer 0.005 deg, mapping 0.01 deg.

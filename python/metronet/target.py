@@ -80,11 +80,21 @@ def poses(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.
           delta_alpha=0.0, range_rad: float = INCLINOMETER_RANGE) -> Dict[str, np.ndarray]:
     """Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) in
     one pass, for arrays of readings (broadcast): keys yaw, pitch, roll,
-    s_yaw, s_pitch, s_roll. Raises InputError listing readings outside the
-    inclinometer's range or that no attitude can give."""
+    s_yaw, s_pitch, s_roll. By eq. (1) the pitch is the inclinometer's y
+    reading and s_pitch its sigma: those two are read-only views of incl_y
+    and s_incl. Raises InputError listing readings outside the inclinometer's
+    range or that no attitude can give."""
     *cols, shape = _columns(theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu, s_nu, s_delta_alpha, s_theta)
-    out = _core.target_poses(list(cols), float(range_rad))
-    return {k: out[:, i].reshape(shape) for i, k in enumerate(("yaw", "pitch", "roll", "s_yaw", "s_pitch", "s_roll"))}
+    yaw, roll, s_yaw, s_roll = (c.reshape(shape) for c in _core.target_poses(list(cols), float(range_rad)))
+    pitch, s_pitch = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (incl_y, s_incl))
+    return {"yaw": yaw, "pitch": pitch, "roll": roll, "s_yaw": s_yaw, "s_pitch": s_pitch, "s_roll": s_roll}
+
+
+def trig_kernels() -> str:
+    """The trigonometric kernels `poses` runs on this machine: glibc's vector
+    math library (AVX-512 or AVX2) where the CPU and glibc have it, else
+    std's scalar functions."""
+    return _core.target_trig()
 
 
 def monte_carlo(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.0, s_theta=0.0,

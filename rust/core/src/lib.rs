@@ -10,5 +10,6 @@ pub mod helmert;
 pub mod network;
 pub mod target;
 pub mod transform;
+pub mod trig;
 
 pub use error::{Error, InputProblem, Result};

@@ -6,10 +6,11 @@ use metronet_core::target::calibration::CalibrationMap;
 use metronet_core::target::offset::{self, PrismPose};
 use metronet_core::target::pose;
 use metronet_core::target::spot::{self, SpotSettings};
+use metronet_core::trig::Trig;
 use metronet_core::{Error, InputProblem};
 use nalgebra::Vector3;
 use numpy::ndarray::Array1;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -126,21 +127,17 @@ pub fn target_yaw_std<'py>(
     Ok(Array1::from(out).into_pyarray(py))
 }
 
-/// Yaw, pitch, roll and their standard deviations of N readings in one pass
-/// over the arrays (borrowed, not copied), split across the cores; `values`
-/// are the columns theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu,
-/// s_nu, s_delta_alpha, s_theta, each contiguous and of length N. Returns
-/// (N, 6): yaw, pitch, roll, s_yaw, s_pitch, s_roll; readings no attitude can
-/// give are raised, listed.
+/// Yaw, pitch, roll and their standard deviations of N readings (core
+/// `pose::poses`) from the arrays, borrowed, not copied: `values` are the
+/// columns of `pose::POSE_INPUTS`, each contiguous, of length N or 1.
+/// Returns the four columns of `pose::POSE_OUTPUTS`; readings no attitude
+/// can give are raised, listed.
 #[pyfunction]
 pub fn target_poses<'py>(
     py: Python<'py>,
     values: Vec<PyReadonlyArray1<'py, f64>>,
     range_rad: f64,
-) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    if values.len() != 11 {
-        return Err(PyValueError::new_err("poses: expected 11 columns"));
-    }
+) -> PyResult<Vec<Col<'py>>> {
     let cols: Vec<&[f64]> = values
         .iter()
         .map(|c| {
@@ -148,75 +145,27 @@ pub fn target_poses<'py>(
                 .map_err(|_| PyValueError::new_err("poses: columns must be contiguous"))
         })
         .collect::<PyResult<_>>()?;
-    // A column of one value stands for all (a scalar, broadcast here rather than copied N times).
+    let cols: &[&[f64]; 11] = cols
+        .as_slice()
+        .try_into()
+        .map_err(|_| PyValueError::new_err("poses: expected 11 columns"))?;
     let n = cols.iter().map(|c| c.len()).max().unwrap_or(0);
-    if cols.iter().any(|c| c.len() != n && c.len() != 1) {
-        return Err(PyValueError::new_err("poses: columns of different lengths"));
-    }
-    let mut out = vec![0.0; 6 * n];
-    let bad = py.detach(|| {
-        let threads = std::thread::available_parallelism()
-            .map_or(1, |t| t.get())
-            .min(8);
-        let chunk = n.div_ceil(threads).max(1);
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = out
-                .chunks_mut(6 * chunk)
-                .enumerate()
-                .map(|(k, block)| {
-                    let cols = &cols;
-                    scope.spawn(move || {
-                        let mut bad = Vec::new();
-                        for (j, row) in block.chunks_mut(6).enumerate() {
-                            let i = k * chunk + j;
-                            let c = |m: usize| cols[m][if cols[m].len() == 1 { 0 } else { i }];
-                            let sigmas = pose::PoseSigmas {
-                                incl: c(6),
-                                mu: c(7),
-                                nu: c(8),
-                                delta_alpha: c(9),
-                                theta: c(10),
-                            };
-                            let (x, y) = (c(3), c(4));
-                            match pose::pose_with_sigmas(c(0), c(1), c(2), x, y, c(5), &sigmas) {
-                                Some(v) if x.abs() <= range_rad && y.abs() <= range_rad => {
-                                    row.copy_from_slice(&v)
-                                }
-                                _ => bad.push(i),
-                            }
-                        }
-                        bad
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().expect("pose thread"))
-                .collect::<Vec<usize>>()
-        })
-    });
-    if !bad.is_empty() {
-        let at = |m: usize, i: usize| cols[m][if cols[m].len() == 1 { 0 } else { i }];
-        let readings: Vec<(f64, f64)> = bad.iter().map(|i| (at(3, *i), at(4, *i))).collect();
-        let err = pose::check_inclinometer(&readings, range_rad)
-            .err()
-            .map(|e| match e {
-                Error::InvalidInput { problems } => Error::InvalidInput {
-                    problems: problems
-                        .into_iter()
-                        .map(|p| InputProblem {
-                            index: bad[p.index],
-                            ..p
-                        })
-                        .collect(),
-                },
-                other => other,
-            });
-        return Err(core_error(py, err.expect("a refused reading")));
-    }
-    Ok(numpy::ndarray::Array2::from_shape_vec((n, 6), out)
-        .expect("n x 6")
-        .into_pyarray(py))
+    // numpy's own arrays (it asks the kernel for huge pages), written in place.
+    let out: Vec<Col<'py>> = (0..4).map(|_| PyArray1::zeros(py, n, false)).collect();
+    let mut views: Vec<_> = out.iter().map(|c| c.readwrite()).collect();
+    let [a, b, c, d] = &mut views[..] else {
+        unreachable!("four columns")
+    };
+    let slices = [a, b, c, d].map(|v| v.as_slice_mut().expect("a new array is contiguous"));
+    run(py, || pose::poses(cols, slices, range_rad, Trig::fastest()))?;
+    drop(views);
+    Ok(out)
+}
+
+/// Which trigonometric kernels the poses are computed with (e.g. "libmvec AVX-512").
+#[pyfunction]
+pub fn target_trig() -> &'static str {
+    Trig::fastest().name()
 }
 
 /// The attitude matrix R = Rz(yaw) Rx(pitch) Ry(roll) (conventions.rs).
@@ -426,6 +375,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     for f in [
         wrap_pyfunction!(target_pitch_roll, m)?,
         wrap_pyfunction!(target_poses, m)?,
+        wrap_pyfunction!(target_trig, m)?,
         wrap_pyfunction!(target_attitude, m)?,
         wrap_pyfunction!(target_yaw, m)?,
         wrap_pyfunction!(target_roll_std, m)?,

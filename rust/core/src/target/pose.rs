@@ -3,6 +3,7 @@
 //! the partial derivatives of first-order propagation (eqs. 9, 10).
 //! Conventions: [`crate::conventions`] (attitude `R = Rz Rx Ry`).
 
+use crate::trig::{Lanes, Trig, LANES};
 use crate::{Error, InputProblem, Result};
 
 /// Pitch and roll from the inclinometer's readings, eq. (1):
@@ -58,16 +59,6 @@ pub fn yaw_partials(mu: f64, nu: f64, pitch: f64, roll: f64, delta_alpha: f64) -
     ]
 }
 
-/// Standard deviations of a pose by eqs. (9) and (10).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct PoseSigmas {
-    pub incl: f64,
-    pub mu: f64,
-    pub nu: f64,
-    pub delta_alpha: f64,
-    pub theta: f64,
-}
-
 /// Roll standard deviation, eq. (9), from the inclinometer's sigma on both
 /// axes: `sqrt((dg/dg' s)^2 + (dg/db s)^2)`.
 pub fn roll_std(incl_x: f64, incl_y: f64, s_incl: f64) -> Option<f64> {
@@ -102,25 +93,32 @@ pub fn yaw_std(
         .sqrt()
 }
 
-/// The error for inclinometer readings that no attitude can give.
-pub fn check_inclinometer(readings: &[(f64, f64)], range_rad: f64) -> Result<()> {
+/// Why an inclinometer reading is refused, if it is: outside the range, or
+/// no attitude gives it.
+fn inclinometer_refusal(incl_x: f64, incl_y: f64, range_rad: f64) -> Option<String> {
+    if !(incl_x.abs() <= range_rad && incl_y.abs() <= range_rad) {
+        Some(format!(
+            "inclinometer reading outside its range of +-{:.4} deg",
+            range_rad.to_degrees()
+        ))
+    } else if pitch_roll(incl_x, incl_y).is_none() {
+        Some("|sin(incl_x)| >= cos(incl_y): no attitude gives this reading".to_string())
+    } else {
+        None
+    }
+}
+
+/// The error listing inclinometer readings `(index, incl_x, incl_y)` that
+/// are refused, or Ok if none is.
+fn refuse_inclinometer(
+    readings: impl Iterator<Item = (usize, f64, f64)>,
+    range_rad: f64,
+) -> Result<()> {
     let problems: Vec<InputProblem> = readings
-        .iter()
-        .enumerate()
-        .filter_map(|(i, (x, y))| {
-            let reason = if x.abs() > range_rad || y.abs() > range_rad {
-                format!(
-                    "inclinometer reading outside its range of +-{:.4} deg",
-                    range_rad.to_degrees()
-                )
-            } else if pitch_roll(*x, *y).is_none() {
-                "|sin(incl_x)| >= cos(incl_y): no attitude gives this reading".to_string()
-            } else {
-                return None;
-            };
-            Some(InputProblem {
+        .filter_map(|(index, x, y)| {
+            inclinometer_refusal(x, y, range_rad).map(|reason| InputProblem {
                 field: "readings".into(),
-                index: i,
+                index,
                 reason,
             })
         })
@@ -132,61 +130,232 @@ pub fn check_inclinometer(readings: &[(f64, f64)], range_rad: f64) -> Result<()>
     }
 }
 
-/// Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) of one
-/// reading, every trigonometric term computed once (the same formulas as
-/// `pitch_roll`, `yaw`, `roll_partials`, `yaw_partials`; a test holds them
-/// equal). `None` where no attitude gives the inclinometer readings;
-/// `s_pitch = s_incl` (eq. 1: beta = beta').
-#[allow(clippy::too_many_arguments)]
-pub fn pose_with_sigmas(
-    theta: f64,
-    mu: f64,
-    nu: f64,
-    incl_x: f64,
-    incl_y: f64,
-    delta_alpha: f64,
-    sigmas: &PoseSigmas,
-) -> Option<[f64; 6]> {
-    let (sb, cb) = incl_y.sin_cos();
-    let (sx, cx) = incl_x.sin_cos();
-    let sg = sx / cb;
-    if sg.abs() >= 1.0 || cb <= 0.0 {
-        return None;
+/// The error for inclinometer readings that no attitude can give.
+pub fn check_inclinometer(readings: &[(f64, f64)], range_rad: f64) -> Result<()> {
+    refuse_inclinometer(
+        readings.iter().enumerate().map(|(i, (x, y))| (i, *x, *y)),
+        range_rad,
+    )
+}
+
+/// The input columns of [`poses`], in order. Each holds a value per pose,
+/// or one value that stands for all.
+pub const POSE_INPUTS: [&str; 11] = [
+    "theta",
+    "mu",
+    "nu",
+    "incl_x",
+    "incl_y",
+    "delta_alpha",
+    "s_incl",
+    "s_mu",
+    "s_nu",
+    "s_delta_alpha",
+    "s_theta",
+];
+
+/// The columns [`poses`] writes, in order. The pitch and its standard
+/// deviation are not among them: by eq. (1) they are the inclinometer's y
+/// reading and its sigma (beta = beta').
+pub const POSE_OUTPUTS: [&str; 4] = ["yaw", "roll", "s_yaw", "s_roll"];
+
+/// Poses at or below this many are computed on the calling thread.
+const ONE_THREAD_POSES: usize = 16_384;
+
+/// Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) of
+/// every reading, the columns named by [`POSE_INPUTS`], into the columns
+/// of [`POSE_OUTPUTS`] (each as long as there are readings); on the machine's cores, eight readings at a time
+/// through `trig`. The formulas are those of `pitch_roll`, `yaw`,
+/// `roll_partials` and `yaw_partials`, every trigonometric term computed
+/// once (a test holds them equal). Readings outside `range_rad` or that no
+/// attitude can give are refused, all of them listed.
+pub fn poses(
+    columns: &[&[f64]; 11],
+    mut out: [&mut [f64]; 4],
+    range_rad: f64,
+    trig: &Trig,
+) -> Result<()> {
+    let n = out[0].len();
+    let lengths = columns
+        .iter()
+        .zip(POSE_INPUTS)
+        .filter(|(c, _)| c.len() != n && c.len() != 1);
+    let outputs = out.iter().zip(POSE_OUTPUTS).filter(|(c, _)| c.len() != n);
+    let problems: Vec<InputProblem> = lengths
+        .map(|(c, name)| (name, c.len()))
+        .chain(outputs.map(|(c, name)| (name, c.len())))
+        .map(|(name, len)| InputProblem {
+            field: name.into(),
+            index: len,
+            reason: format!("{len} values for {n} poses"),
+        })
+        .collect();
+    if !problems.is_empty() {
+        return Err(Error::InvalidInput { problems });
     }
-    let cg = (1.0 - sg * sg).sqrt();
-    // tan from sin_cos (one call each), and sqrt for hypot: the values are
-    // far from overflow, and libm's hypot pays for guarding against it.
-    let (sa, ca) = (mu + delta_alpha).sin_cos();
-    let (sn, cn) = nu.sin_cos();
-    let (a, b) = (sa / ca, sn / cn);
-    let (sec2a, sec2b) = (1.0 + a * a, 1.0 + b * b);
-    let x0 = cg * a + sg * b;
-    let w = sg * a - cg * b;
-    let y0 = cb + sb * w;
-    let r2 = x0 * x0 + y0 * y0;
-    let d = |dx: f64, dy: f64| (y0 * dx - x0 * dy) / r2;
-    let (dg, db) = (d(-sg * a + cg * b, sb * x0), d(0.0, -sb + cb * w));
-    let (dm, dn) = (
-        d(cg * sec2a, sb * sg * sec2a),
-        d(sg * sec2b, -sb * cg * sec2b),
-    );
-    let (rx, rb) = (cx / (cb * cg), (sb / cb) * (sg / cg));
-    let s_roll = sigmas.incl * (rx * rx + rb * rb).sqrt();
-    let s_yaw = ((dg * s_roll).powi(2)
-        + (db * sigmas.incl).powi(2)
-        + (dm * sigmas.mu).powi(2)
-        + (dn * sigmas.nu).powi(2)
-        + (dm * sigmas.delta_alpha).powi(2)
-        + sigmas.theta * sigmas.theta)
-        .sqrt();
-    Some([
-        theta + x0.atan2(y0),
-        incl_y,
-        sg.asin(),
-        s_yaw,
-        sigmas.incl,
-        s_roll,
-    ])
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |t| t.get())
+        .min(n.div_ceil(ONE_THREAD_POSES))
+        .max(1);
+    let chunk = n.div_ceil(threads).next_multiple_of(LANES).max(LANES);
+    let mut parts = out.each_mut().map(|c| c.chunks_mut(chunk));
+    let mut work = Vec::new();
+    while let [Some(a), Some(b), Some(c), Some(d)] = parts.each_mut().map(|p| p.next()) {
+        work.push([a, b, c, d]);
+    }
+    let refused: Vec<usize> = if threads == 1 {
+        work.into_iter()
+            .flat_map(|part| {
+                trig.widened(
+                    #[inline(always)]
+                    || pose_rows(columns, 0, part, range_rad, trig),
+                )
+            })
+            .collect()
+    } else {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = work
+                .into_iter()
+                .enumerate()
+                .map(|(t, part)| {
+                    scope.spawn(move || {
+                        trig.widened(
+                            #[inline(always)]
+                            || pose_rows(columns, t * chunk, part, range_rad, trig),
+                        )
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                .collect()
+        })
+    };
+    // A reading at the edge of the attitudes (|sin gamma'| = cos beta to the
+    // last bit) may fall either side in the vector kernels: std decides.
+    let mut still = Vec::new();
+    for i in refused {
+        let (values, ok) = pose_lanes(&lanes_from(columns, i), range_rad, Trig::std());
+        if ok[0] {
+            for (c, v) in out.iter_mut().zip(values) {
+                c[i] = v[0];
+            }
+        } else {
+            still.push(i);
+        }
+    }
+    let at = |m: usize, i: usize| columns[m][if columns[m].len() == 1 { 0 } else { i }];
+    refuse_inclinometer(still.iter().map(|&i| (i, at(3, i), at(4, i))), range_rad)
+}
+
+/// The inputs of readings `first..first + 8` (a single value repeated; past
+/// the last reading, zeros: a level target looking straight ahead).
+#[inline(always)]
+fn lanes_from(columns: &[&[f64]; 11], first: usize) -> [Lanes; 11] {
+    let mut lanes = [[0.0; LANES]; 11];
+    for (l, c) in lanes.iter_mut().zip(columns) {
+        match c {
+            [one] => *l = [*one; LANES],
+            c if first + LANES <= c.len() => {
+                // A copy of a length known here (copy_from_slice calls memmove).
+                *l = *<&Lanes>::try_from(&c[first..first + LANES]).expect("eight")
+            }
+            c => {
+                let rest = c.get(first..).unwrap_or_default();
+                l[..rest.len()].copy_from_slice(rest);
+            }
+        }
+    }
+    lanes
+}
+
+/// Writes the poses of readings `first..` into `out` (its columns, all of
+/// one length; refused readings as NaN); returns the readings refused.
+/// Inlined into [`Trig::widened`], as are the two below.
+#[inline(always)]
+fn pose_rows(
+    columns: &[&[f64]; 11],
+    first: usize,
+    mut out: [&mut [f64]; 4],
+    range_rad: f64,
+    trig: &Trig,
+) -> Vec<usize> {
+    let mut refused = Vec::new();
+    let len = out[0].len();
+    for at in (0..len).step_by(LANES) {
+        let (values, ok) = pose_lanes(&lanes_from(columns, first + at), range_rad, trig);
+        let m = LANES.min(len - at);
+        for (column, v) in out.iter_mut().zip(&values) {
+            if m == LANES && ok == [true; LANES] {
+                column[at..at + LANES].copy_from_slice(v);
+                continue;
+            }
+            for (k, slot) in column[at..at + m].iter_mut().enumerate() {
+                *slot = if ok[k] { v[k] } else { f64::NAN };
+            }
+        }
+        refused.extend((0..m).filter(|k| !ok[*k]).map(|k| first + at + k));
+    }
+    refused
+}
+
+/// Eight poses: their [`POSE_OUTPUTS`], and which readings an attitude gives
+/// within the range (the others are computed as level, and not to be used).
+#[inline(always)]
+fn pose_lanes(c: &[Lanes; 11], range_rad: f64, trig: &Trig) -> ([Lanes; 4], [bool; LANES]) {
+    let [theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu, s_nu, s_da, s_theta] = c;
+    let (sx, cx) = (trig.sin(incl_x), trig.cos(incl_x));
+    let (sb, cb) = (trig.sin(incl_y), trig.cos(incl_y));
+    // (Loops over the lanes rather than array::from_fn, which is not
+    // inlined into `Trig::widened`.)
+    let (mut ok, mut sg, mut m) = ([false; LANES], [0.0; LANES], [0.0; LANES]);
+    for k in 0..LANES {
+        // eq. (1): sin gamma = sin gamma' / cos beta.
+        let s = sx[k] / cb[k];
+        let in_range = incl_x[k].abs() <= range_rad && incl_y[k].abs() <= range_rad;
+        ok[k] = in_range && s.abs() < 1.0 && cb[k] > 0.0;
+        sg[k] = if ok[k] { s } else { 0.0 };
+        m[k] = mu[k] + delta_alpha[k];
+    }
+    let (a, b) = (trig.tan(&m), trig.tan(nu));
+    let (mut x0, mut y0, mut s_yaw, mut s_roll) =
+        ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    for k in 0..LANES {
+        let (sb, cb, sg, a, b) = (sb[k], cb[k], sg[k], a[k], b[k]);
+        let cg = (1.0 - sg * sg).sqrt();
+        let (sec2a, sec2b) = (1.0 + a * a, 1.0 + b * b);
+        // eq. (3), as in `x0_y0`.
+        let x = cg * a + sg * b;
+        let w = sg * a - cg * b;
+        let y = cb + sb * w;
+        // eq. (10)'s partials, as in `yaw_partials`; eq. (9)'s, as in `roll_partials`.
+        let r2 = x * x + y * y;
+        let d = |dx: f64, dy: f64| (y * dx - x * dy) / r2;
+        let (dg, db) = (d(-sg * a + cg * b, sb * x), d(0.0, -sb + cb * w));
+        let (dm, dn) = (
+            d(cg * sec2a, sb * sg * sec2a),
+            d(sg * sec2b, -sb * cg * sec2b),
+        );
+        let (rx, rb) = (cx[k] / (cb * cg), (sb / cb) * (sg / cg));
+        // sqrt for hypot: the values are far from overflow, and libm's hypot
+        // pays for guarding against it.
+        s_roll[k] = s_incl[k] * (rx * rx + rb * rb).sqrt();
+        s_yaw[k] = ((dg * s_roll[k]).powi(2)
+            + (db * s_incl[k]).powi(2)
+            + (dm * s_mu[k]).powi(2)
+            + (dn * s_nu[k]).powi(2)
+            + (dm * s_da[k]).powi(2)
+            + s_theta[k] * s_theta[k])
+            .sqrt();
+        (x0[k], y0[k]) = (x, y);
+    }
+    // eqs. (4), (8) and (1).
+    let mut yaw = trig.atan2(&x0, &y0);
+    for k in 0..LANES {
+        yaw[k] += theta[k];
+    }
+    ([yaw, trig.asin(&sg), s_yaw, s_roll], ok)
 }
 
 #[cfg(test)]
@@ -254,51 +423,121 @@ mod tests {
         assert!((dgb - (roll(gx, gy + h) - roll(gx, gy - h)) / (2.0 * h)).abs() < 1e-8);
     }
 
+    /// Readings spread over the inclinometer's and camera's ranges (`f` in [0, 1)).
+    fn spread(n: usize) -> Vec<Vec<f64>> {
+        let f = |i: usize, k: f64| ((i as f64 + 0.5) * k).fract();
+        vec![
+            (0..n).map(|i| 6.0 * f(i, 0.618) - 3.0).collect(),
+            (0..n).map(|i| 0.3 * f(i, 0.414) - 0.15).collect(),
+            (0..n).map(|i| 0.3 * f(i, 0.732) - 0.15).collect(),
+            (0..n).map(|i| 0.4 * f(i, 0.236) - 0.2).collect(),
+            (0..n).map(|i| 0.4 * f(i, 0.302) - 0.2).collect(),
+            (0..n).map(|i| 0.02 * f(i, 0.577) - 0.01).collect(),
+        ]
+    }
+
+    fn slices(out: &mut [Vec<f64>]) -> [&mut [f64]; 4] {
+        let [a, b, c, d] = out else {
+            panic!("four columns")
+        };
+        [a, b, c, d]
+    }
+
     #[test]
     fn the_one_pass_form_equals_the_separate_formulas() {
-        let sigmas = PoseSigmas {
-            incl: 1e-4,
-            mu: 2e-4,
-            nu: 3e-4,
-            delta_alpha: 5e-5,
-            theta: 5e-6,
-        };
-        for (t, m, n, x, y, da) in [
-            (0.3, 0.08, 0.05, 0.17, 0.15, 0.005),
-            (-2.0, -0.1, 0.12, -0.2, 0.1, -0.01),
-        ] {
-            let v = pose_with_sigmas(t, m, n, x, y, da, &sigmas).unwrap();
-            let (b, g) = pitch_roll(x, y).unwrap();
-            let s_roll = roll_std(x, y, sigmas.incl).unwrap();
-            let want = [
-                yaw(t, m, n, b, g, da),
-                b,
-                g,
-                yaw_std(
-                    m,
-                    n,
-                    b,
+        // 1003 readings: blocks of eight and a tail; the sigmas one value
+        // for all but s_mu, one per reading.
+        let n = 1003;
+        let r = spread(n);
+        let s_mu: Vec<f64> = (0..n).map(|i| 1e-4 * (1.0 + (i % 7) as f64)).collect();
+        let (s_incl, s_nu, s_da, s_theta) = ([1e-4], [3e-4], [5e-5], [5e-6]);
+        let columns: [&[f64]; 11] = [
+            &r[0], &r[1], &r[2], &r[3], &r[4], &r[5], &s_incl, &s_mu, &s_nu, &s_da, &s_theta,
+        ];
+        let std = Trig::std();
+        for trig in [std, Trig::fastest()] {
+            let mut out = vec![vec![0.0; n]; 4];
+            poses(&columns, slices(&mut out), 0.3, trig).unwrap();
+            for i in 0..n {
+                let v: [f64; 4] = std::array::from_fn(|k| out[k][i]);
+                let (t, m, nu, x, y, da) = (r[0][i], r[1][i], r[2][i], r[3][i], r[4][i], r[5][i]);
+                let (b, g) = pitch_roll(x, y).unwrap();
+                let s_roll = roll_std(x, y, s_incl[0]).unwrap();
+                let want = [
+                    yaw(t, m, nu, b, g, da),
                     g,
-                    da,
-                    sigmas.incl,
+                    yaw_std(
+                        m, nu, b, g, da, s_incl[0], s_roll, s_mu[i], s_nu[0], s_da[0], s_theta[0],
+                    ),
                     s_roll,
-                    sigmas.mu,
-                    sigmas.nu,
-                    sigmas.delta_alpha,
-                    sigmas.theta,
-                ),
-                sigmas.incl,
-                s_roll,
-            ];
-            for k in 0..6 {
-                assert!(
-                    (v[k] - want[k]).abs() < 1e-15 * want[k].abs().max(1e-3),
-                    "{k}: {} vs {}",
-                    v[k],
-                    want[k]
-                );
+                ];
+                // std: the same operations up to tan = sin / cos; the vector
+                // kernels within 4 ulp of each function. Angles to so many
+                // ulp of 1 rad, their sigmas relative.
+                let tol = if std::ptr::eq(trig, std) { 4.0 } else { 16.0 } * f64::EPSILON;
+                for k in 0..4 {
+                    let scale = if k < 2 { 1.0 } else { want[k].abs() };
+                    assert!(
+                        (v[k] - want[k]).abs() <= tol * scale,
+                        "{} reading {i}, {}: {} vs {}",
+                        trig.name(),
+                        POSE_OUTPUTS[k],
+                        v[k],
+                        want[k]
+                    );
+                }
             }
         }
+    }
+
+    #[test]
+    fn every_refused_reading_is_listed_and_columns_must_agree() {
+        let n = 40_000; // on more than one thread
+        let mut r = spread(n);
+        let mut out = vec![vec![0.0; n]; 4];
+        // Two readings outside a 15 deg range, one within it.
+        for (i, x, y) in [(5, 16.0, 0.0), (17_001, 14.9, 14.9), (39_999, 0.0, -15.5)] {
+            (r[3][i], r[4][i]) = (x * D, y * D);
+        }
+        let one = [1e-4];
+        let columns: [&[f64]; 11] = [
+            &r[0], &r[1], &r[2], &r[3], &r[4], &r[5], &one, &one, &one, &one, &one,
+        ];
+        let Err(Error::InvalidInput { problems }) =
+            poses(&columns, slices(&mut out), 15.0 * D, Trig::fastest())
+        else {
+            panic!("accepted")
+        };
+        let at: Vec<usize> = problems.iter().map(|p| p.index).collect();
+        assert_eq!(at, [5, 39_999]);
+        assert!(
+            problems[0].reason.contains("range"),
+            "{}",
+            problems[0].reason
+        );
+        // One that no attitude gives: sin 14 deg > cos 76.5 deg.
+        (r[3][17_001], r[4][17_001]) = (14.0 * D, 76.5 * D);
+        let columns: [&[f64]; 11] = [
+            &r[0], &r[1], &r[2], &r[3], &r[4], &r[5], &one, &one, &one, &one, &one,
+        ];
+        let Err(Error::InvalidInput { problems }) =
+            poses(&columns, slices(&mut out), 80.0 * D, Trig::fastest())
+        else {
+            panic!("accepted")
+        };
+        assert_eq!(problems.len(), 1, "{problems:?}");
+        assert_eq!(problems[0].index, 17_001);
+        assert!(problems[0].reason.contains("no attitude"));
+        let short = [0.0; 3];
+        let columns: [&[f64]; 11] = [
+            &r[0], &r[1], &short, &r[3], &r[4], &r[5], &one, &one, &one, &one, &one,
+        ];
+        let Err(Error::InvalidInput { problems }) =
+            poses(&columns, slices(&mut out), 15.0 * D, Trig::std())
+        else {
+            panic!("accepted")
+        };
+        assert_eq!(problems[0].field, "nu");
     }
 
     #[test]

@@ -1,7 +1,9 @@
 """Benchmark: a network workbook with about 100 000 observation rows (a
 simulated rocket sled of 33 500 markers): writing the survey workbook,
 reading it (calamine, as metronet does, against openpyxl's read-only mode in
-the same run), and writing the results workbook. Targets: read within 5 s,
+the same run), and writing the results workbook (rust_xlsxwriter, as
+metronet does, against XlsxWriter in constant-memory mode writing the same
+cells with the same formats in the same run). Targets: read within 5 s,
 write within 10 s.
 
     make bench   (or: python bench/excel_bench.py)
@@ -28,6 +30,28 @@ def timed(fn):
     return time.perf_counter() - t0, out
 
 
+def xlsxwriter_write(path: Path, sheets) -> None:
+    """The baseline: the same sheets, cells, column formats and frozen
+    header by XlsxWriter (constant memory, no URL check on text)."""
+    import xlsxwriter
+
+    wb = xlsxwriter.Workbook(str(path), {"constant_memory": True, "nan_inf_to_errors": True,
+                                         "strings_to_urls": False})
+    bold, formats = wb.add_format({"bold": True}), {}
+    for name, header, rows in sheets:
+        ws = wb.add_worksheet(name)
+        for j, h in enumerate(header):
+            fmt = excel._format_for(h)
+            if fmt and fmt not in formats:
+                formats[fmt] = wb.add_format({"num_format": fmt})
+            ws.set_column(j, j, max(12, len(h) + 2), formats.get(fmt))
+        ws.write_row(0, 0, header, bold)
+        ws.freeze_panes(1, 0)
+        for n, row in enumerate(rows, start=1):
+            ws.write_row(n, 0, row)
+    wb.close()
+
+
 def main() -> None:
     OUT.mkdir(exist_ok=True)
     doc = network.simulate_rocket_sled(markers=33_500, seed=1)
@@ -50,19 +74,22 @@ def main() -> None:
     out = OUT / "big-results.xlsx"
     t_results, _ = timed(lambda: documents.save(out, res, network.sheets, [survey], force=True,
                                                 charts=network.charts))
+    baseline = OUT / "big-results-xlsxwriter.xlsx"
+    t_xlsxwriter, _ = timed(lambda: xlsxwriter_write(baseline, network.sheets(res)))
     print(f"network workbook with {rows:,} observation rows ({len(doc['points']):,} points)")
     print(f"  write the survey workbook   {t_write:6.2f} s   (target 10 s)")
     print(f"  read it with calamine       {t_read:6.2f} s   (target 5 s); openpyxl read-only {t_openpyxl:.2f} s: "
           f"calamine {t_openpyxl / t_read:.1f}x faster")
     print(f"  validate the tables         {t_validate:6.2f} s")
     print(f"  adjust                      {t_adjust:6.2f} s")
-    print(f"  write the results workbook  {t_results:6.2f} s   (target 10 s)")
+    print(f"  write the results workbook  {t_results:6.2f} s   (target 10 s); XlsxWriter, the same cells "
+          f"{t_xlsxwriter:.2f} s: {t_xlsxwriter / t_results:.1f}x faster")
     (OUT / "excel.json").write_text(json.dumps({
         "observation_rows": rows, "write_survey_s": t_write, "read_calamine_s": t_read,
         "read_openpyxl_s": t_openpyxl, "validate_s": t_validate, "adjust_s": t_adjust,
-        "write_results_s": t_results}, indent=1))
-    survey.unlink()
-    out.unlink()
+        "write_results_s": t_results, "write_results_xlsxwriter_s": t_xlsxwriter}, indent=1))
+    for f in (survey, out, baseline):
+        f.unlink()
 
 
 if __name__ == "__main__":

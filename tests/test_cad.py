@@ -109,10 +109,11 @@ def test_export_from_the_results_workbook(sled, tmp_path):
         m = parts[("sled-results", "stations", s["id"])].placement
         assert _close(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9)
         assert _close(m[:3, :3], np.reshape(s["rotation"], (3, 3)), 1e-14)
-    # The workbook holds what the JSON holds (XlsxWriter writes 16 digits, so within a part in 1e16).
+    # The workbook holds exactly what the JSON holds (both write the shortest
+    # decimal that reads back as the same double).
     js = json.loads((d / "sled-results.json").read_text())
     assert _close([[p["x_mm"], p["y_mm"], p["z_mm"]] for p in res["points"]],
-                  [[p["x_mm"], p["y_mm"], p["z_mm"]] for p in js["points"]], 1e-9)
+                  [[p["x_mm"], p["y_mm"], p["z_mm"]] for p in js["points"]], 0.0)
 
 
 def test_dxf_and_point_list_round_trip(sled, tmp_path):

@@ -42,6 +42,31 @@ def sheet_values(path):
     return {ws.title: [list(r) for r in ws.iter_rows(values_only=True)] for ws in wb.worksheets}
 
 
+def test_results_workbook_layout(tmp_path):
+    # excel.write's layout, read back by openpyxl: bold frozen header, number
+    # formats by unit on every cell of the column, w columns flagged beyond
+    # +-3, NaN as Excel's #NUM! error, lists as their text, a Charts sheet.
+    from metronet import excel
+
+    rows = [["P1", 1.25, 0.5, 3.5, float("nan"), [1, 2]], ["P2", -2.0, 0.25, -0.5, True, None]]
+    charts = [{"title": "t", "x": ("Points", "x_mm"), "y": [("Points", "sx_mm", "sx")]}]
+    excel.write(tmp_path / "r.xlsx", [("Points", ["id", "x_mm", "sx_mm", "w", "extra", "list"], rows)], charts)
+    wb = openpyxl.load_workbook(tmp_path / "r.xlsx")
+    ws = wb["Points"]
+    assert [c.value for c in ws[1]] == ["id", "x_mm", "sx_mm", "w", "extra", "list"]
+    assert all(c.font.bold for c in ws[1]) and ws.freeze_panes == "A2"
+    assert [ws.cell(r, 2).number_format for r in (2, 3)] == ["0.0000", "0.0000"]
+    assert ws.cell(2, 4).number_format == "0.00" and ws.cell(2, 1).number_format == "General"
+    assert [ws.cell(2, j).value for j in (1, 2, 5, 6)] == ["P1", 1.25, "=#NUM!", "[1, 2]"]
+    assert openpyxl.load_workbook(tmp_path / "r.xlsx", data_only=True)["Points"].cell(2, 5).value == "#NUM!"
+    assert ws.cell(3, 5).value is True and ws.cell(3, 6).value is None
+    (rule,) = [r for rng in ws.conditional_formatting for r in rng.rules]
+    assert rule.operator == "notBetween" and rule.formula == ["-3", "3"]
+    assert str(next(iter(ws.conditional_formatting)).sqref) == "D2:D3"
+    assert wb.sheetnames == ["Points", "Charts"] and len(wb["Charts"]._charts) == 1
+    assert excel.read(tmp_path / "r.xlsx").tables["Points"].rows[0][1]["x_mm"] == 1.25
+
+
 @pytest.mark.parametrize("kind", ["transform", "network", "pose"])
 def test_committed_template_is_what_the_generator_writes(tmp_path, kind):
     run("template", kind, tmp_path / "t.xlsx")

@@ -3,10 +3,12 @@ per row below; the `settings` sheet has columns `key`, `value`. Rows are
 numbered as the spreadsheet numbers them.
 
 Reading uses calamine (python-calamine; about 9x faster than openpyxl's
-read-only mode on a 100 000-row sheet, bench/excel_bench.py); writing results
-uses XlsxWriter in constant-memory mode (about 2x faster than openpyxl's
-write-only mode). Templates, which need data validation and comments, are
-written with openpyxl (templates.py)."""
+read-only mode on a 100 000-row sheet, bench/excel_bench.py); writing
+results uses rust_xlsxwriter in constant-memory mode, through the binding
+(`_core.write_workbook`; about 4x faster than XlsxWriter, which is by the
+same author, on the same workbook); this module decides the layout.
+Templates, which need data validation and comments, are written with openpyxl
+(templates.py)."""
 
 from __future__ import annotations
 
@@ -115,50 +117,25 @@ def write(path: Path, sheets: Sequence[Sheet], charts: Optional[Sequence[Dict[st
     """Write sheets with a bold, frozen header row, number formats by unit, and
     cells of normalised residuals beyond `flag` highlighted. `charts`: a list
     of {"sheet", "title", "x": (sheet, column), "y": [(sheet, column, name)], "type", "x_title",
-    "y_title"} scatter or column charts placed on a sheet "Charts"."""
-    import xlsxwriter
+    "y_title"} scatter or column charts placed on a sheet "Charts". Cells:
+    None empty, numbers, text, NaN as #NUM!; a list or dict as its text."""
+    from . import _core
 
-    # Ids are not links: without the URL check on every text cell.
-    wb = xlsxwriter.Workbook(str(path), {"constant_memory": True, "nan_inf_to_errors": True, "strings_to_urls": False})
-    bold = wb.add_format({"bold": True})
-    flagged = wb.add_format({"bg_color": "#FFC7CE", "font_color": "#9C0006"})
-    formats: Dict[str, Any] = {}
-    sizes: Dict[str, Tuple[List[str], int]] = {}
+    specs, sizes = [], {}
     for name, header, rows in sheets:
-        ws = wb.add_worksheet(name)
-        header = list(header)
-        ws.write_row(0, 0, header, bold)
-        ws.freeze_panes(1, 0)
-        n = 0
-        for n, row in enumerate(rows, start=1):
-            try:
-                ws.write_row(n, 0, row)
-            except TypeError:  # a list or dict in a cell: written as its text
-                ws.write_row(n, 0, [v if not isinstance(v, (list, dict)) else str(v) for v in row])
-        for j, h in enumerate(header):
-            fmt = _format_for(str(h))
-            if fmt and fmt not in formats:
-                formats[fmt] = wb.add_format({"num_format": fmt})
-            ws.set_column(j, j, max(12, len(str(h)) + 2), formats.get(fmt) if fmt else None)
-            if str(h) == "w" or str(h).startswith("w_"):
-                ws.conditional_format(1, j, max(n, 1), j, {"type": "cell", "criteria": "not between",
-                                                             "minimum": -flag, "maximum": flag, "format": flagged})
-        sizes[name] = (header, n)
-    if charts:
-        ws = wb.add_worksheet("Charts")
-        for k, spec in enumerate(charts):
-            chart = wb.add_chart({"type": spec.get("type", "scatter")})
-            xs, xc = spec["x"]
-            x_header, x_rows = sizes[xs]
-            for ys, yc, label in spec["y"]:
-                y_header, y_rows = sizes[ys]
-                chart.add_series({"name": label, "categories": [xs, 1, x_header.index(xc), x_rows, x_header.index(xc)],
-                                  "values": [ys, 1, y_header.index(yc), y_rows, y_header.index(yc)],
-                                  "marker": {"type": "none"} if spec.get("type", "scatter") == "scatter" else {},
-                                  "line": {"width": 1.0}})
-            chart.set_title({"name": spec["title"]})
-            chart.set_x_axis({"name": spec.get("x_title", xc)})
-            chart.set_y_axis({"name": spec.get("y_title", "")})
-            chart.set_size({"width": 900, "height": 380})
-            ws.insert_chart(k * 20, 0, chart)
-    wb.close()
+        header = [str(h) for h in header]
+        rows = rows if isinstance(rows, list) else list(rows)
+        flagged = [j for j, h in enumerate(header) if h == "w" or h.startswith("w_")]
+        specs.append((name, header, rows, [_format_for(h) for h in header],
+                      [float(max(12, len(h) + 2)) for h in header], flagged))
+        sizes[name] = (header, len(rows))
+
+    def column(sheet: str, col: str) -> Tuple[str, int, int, int]:
+        header, n = sizes[sheet]
+        return (sheet, 1, header.index(col), max(n, 1))
+
+    chart_specs = [(spec.get("type", "scatter"), spec["title"], spec.get("x_title", spec["x"][1]),
+                    spec.get("y_title", ""),
+                    [(label, column(*spec["x"]), column(ys, yc)) for ys, yc, label in spec["y"]])
+                   for spec in charts or []]
+    _core.write_workbook(str(path), specs, chart_specs, float(flag))

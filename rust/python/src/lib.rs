@@ -1,5 +1,7 @@
 // metronet._core: conversion between numpy and the core, error mapping and
-// releasing the GIL. No mathematics here; may not be imported by the core.
+// releasing the GIL; and the Excel adapter's writer (workbook.rs: tables to
+// rust_xlsxwriter, the layout decided in Python). No mathematics here; may
+// not be imported by the core.
 
 use metronet_core::conventions::HelmertConvention;
 use metronet_core::helmert::{Helmert, Similarity};
@@ -15,6 +17,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 mod network;
 mod target;
+mod workbook;
 
 pub(crate) type Vec3Py<'py> = Bound<'py, numpy::PyArray1<f64>>;
 pub(crate) type RowsPy<'py> = Bound<'py, numpy::PyArray2<f64>>;
@@ -486,6 +489,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(network::plan_network, m)?)?;
     m.add_function(wrap_pyfunction!(network::simulate_rocket_sled, m)?)?;
     target::register(m)?;
+    m.add_function(wrap_pyfunction!(workbook::write_workbook, m)?)?;
     m.add("DEGENERACY_RATIO", transform::DEGENERACY_RATIO)?;
     Ok(())
 }

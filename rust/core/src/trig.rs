@@ -21,19 +21,13 @@ pub type Lanes = [f64; LANES];
 type Unary = Box<dyn Fn(&Lanes) -> Lanes + Send + Sync>;
 type Binary = Box<dyn Fn(&Lanes, &Lanes) -> Lanes + Send + Sync>;
 
-/// The instructions a set of kernels needs beyond x86-64's baseline.
+/// The instructions a set of kernels needs beyond the baseline (AVX2 and
+/// AVX-512 kernels exist only where libmvec does).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[allow(dead_code)]
 enum Isa {
     Baseline,
-    #[cfg_attr(
-        not(all(target_arch = "x86_64", target_os = "linux", target_env = "gnu")),
-        allow(dead_code)
-    )]
     Avx2,
-    #[cfg_attr(
-        not(all(target_arch = "x86_64", target_os = "linux", target_env = "gnu")),
-        allow(dead_code)
-    )]
     Avx512,
 }
 

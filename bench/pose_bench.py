@@ -45,15 +45,21 @@ def metronet_poses(theta, mu, nu, incl_x, incl_y, da, s_incl, s_mu, s_nu):
     return p["yaw"], p["pitch"], p["roll"], p["s_yaw"], p["s_roll"]
 
 
-def timed(fn, *args, repeats=11):
-    """The median time of `repeats` calls, after one untimed call (which
-    loads the kernels and touches the memory)."""
-    times, out = [], fn(*args)
+def paired(fast, baseline, *args, repeats=15):
+    """Both functions called in turn, `repeats` times, after one untimed call
+    each (which loads the kernels and touches the memory): the median time
+    of each, the median of the pairs' ratios (robust to the machine's load
+    changing during the run), the ratios' spread, and the outputs."""
+    out_f, out_b = fast(*args), baseline(*args)
+    t_f, t_b = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn(*args)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), out
+        for fn, times in ((fast, t_f), (baseline, t_b)):
+            t0 = time.perf_counter()
+            fn(*args)
+            times.append(time.perf_counter() - t0)
+    ratios = np.array(t_b) / np.array(t_f)
+    return (float(np.median(t_f)), float(np.median(t_b)), float(np.median(ratios)),
+            (float(ratios.min()), float(ratios.max())), out_f, out_b)
 
 
 def main():
@@ -61,12 +67,11 @@ def main():
     args = (rng.uniform(-3, 3, N), rng.uniform(-8, 8, N) * D, rng.uniform(-8, 8, N) * D,
             rng.uniform(-12, 12, N) * D, rng.uniform(-12, 12, N) * D, np.full(N, 0.3 * D),
             np.full(N, 0.005 * D), np.full(N, 0.01 * D), np.full(N, 0.01 * D))
-    t_m, out_m = timed(metronet_poses, *args)
-    t_n, out_n = timed(numpy_poses, *args)
+    t_m, t_n, speedup, (low, high), out_m, out_n = paired(metronet_poses, numpy_poses, *args)
     worst = max(float(np.abs(a - b).max()) for a, b in zip(out_m, out_n))
     print(f"{N:,} poses with uncertainties (eqs. 1, 8, 9, 10); metronet's trigonometry: {target.trig_kernels()}")
-    print(f"  metronet {t_m * 1e3:8.1f} ms   numpy {t_n * 1e3:8.1f} ms   speed-up {t_n / t_m:5.1f}x   "
-          f"largest difference {worst:.1e} rad")
+    print(f"  metronet {t_m * 1e3:8.1f} ms   numpy {t_n * 1e3:8.1f} ms   speed-up {speedup:5.1f}x "
+          f"(median of 15 pairs; {low:.1f}-{high:.1f}x)   largest difference {worst:.1e} rad")
     t0 = time.perf_counter()
     mc = target.monte_carlo(0.0, 5 * D, 5 * D, math.asin(math.cos(10 * D) * math.sin(10 * D)), 10 * D,
                             s_incl=0.005 * D, s_mu=0.01 * D, s_nu=0.01 * D, samples=N, seed=1)
@@ -74,7 +79,8 @@ def main():
     print(f"  Monte Carlo of one pose, {N:,} samples: {t_mc * 1e3:.1f} ms (yaw sd {mc['yaw'] / D:.6f} deg)")
     out = Path(__file__).parent / "out"
     out.mkdir(exist_ok=True)
-    (out / "pose.json").write_text(json.dumps({"metronet_s": t_m, "numpy_s": t_n, "speedup": t_n / t_m,
+    (out / "pose.json").write_text(json.dumps({"metronet_s": t_m, "numpy_s": t_n, "speedup": speedup,
+                                               "speedup_range": [low, high],
                                                "max_difference_rad": worst, "monte_carlo_s": t_mc,
                                                "kernels": target.trig_kernels()}, indent=1))
 

@@ -97,7 +97,8 @@ def test_export_from_the_results_workbook(sled, tmp_path):
     """`export step` from the .xlsx gives what the workbook holds."""
     d = sled[0]
     out = tmp_path / "from-xlsx.step"
-    assert cli.main(["export", "step", str(d / "sled-results.xlsx"), "-o", str(out), "--schema", "AP214"]) == 0
+    assert cli.main(["export", "step", str(d / "sled-results.xlsx"), "-o", str(out), "--schema", "AP214",
+                     "--ellipsoids", "100"]) == 0
     assert "AUTOMOTIVE_DESIGN" in out.read_text()[:2000]
     assert "AP242_MANAGED_MODEL_BASED_3D_ENGINEERING" in (d / "sled.step").read_text()[:2000]
     res = scene.read(d / "sled-results.xlsx")
@@ -109,6 +110,13 @@ def test_export_from_the_results_workbook(sled, tmp_path):
         m = parts[("sled-results", "stations", s["id"])].placement
         assert _close(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9)
         assert _close(m[:3, :3], np.reshape(s["rotation"], (3, 3)), 1e-14)
+    # The ellipsoids, from the workbook's ellipsoid_axes_1 .. _9, placed as from the JSON.
+    with_ellipsoid = [p for p in res["points"] if max(p["ellipsoid_mm"]) > 0]
+    assert len(with_ellipsoid) == len(res["points"]) - 1  # all but the track datum's origin
+    for p in with_ellipsoid[::50]:
+        m = parts[("sled-results", "ellipsoids", p["id"])].placement
+        assert _close(m[:3, 3], [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
+        assert _close(m[:3, :3], np.reshape(p["ellipsoid_axes"], (3, 3)).T, 1e-12)
     # The workbook holds exactly what the JSON holds (both write the shortest
     # decimal that reads back as the same double).
     js = json.loads((d / "sled-results.json").read_text())

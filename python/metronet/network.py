@@ -417,9 +417,7 @@ def sheets(res: Dict[str, Any]) -> list:
     obs = [[r.get(k) for k in keys] for r in res["observations"]]
     return [
         ("Summary", ["key", "value"], summary),
-        # The ellipsoids' axes stay in the JSON results: nine more cells a point would cost the workbook a
-        # second at 100 000 observations (bench/excel_bench.py), and Excel users read the semi-axes.
-        table("Points", res["points"], ("ellipsoid_mm",), leave_out=("ellipsoid_axes",)),
+        table("Points", res["points"], ("ellipsoid_mm", "ellipsoid_axes")),
         table("Stations", res["stations"], ("rotation",)),
         ("Observations", keys, obs),
         table("ScaleBars", res["scale_bars"]),

@@ -67,6 +67,20 @@ def test_results_workbook_layout(tmp_path):
     assert excel.read(tmp_path / "r.xlsx").tables["Points"].rows[0][1]["x_mm"] == 1.25
 
 
+def test_a_failed_write_is_reported_and_leaves_nothing(tmp_path, capsys, monkeypatch):
+    from metronet import _core
+
+    def full_disk(path, *args):
+        open(path, "wb").write(b"PK")  # a partial file, to be removed
+        raise OSError(28, "No space left on device", path)
+
+    assert run("template", "transform", tmp_path / "t.xlsx") == 0
+    monkeypatch.setattr(_core, "write_workbook", full_disk)
+    assert run("transform", tmp_path / "t.xlsx", "-o", tmp_path / "r.xlsx") == 1
+    assert "No space left on device" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.xlsx"]
+
+
 @pytest.mark.parametrize("kind", ["transform", "network", "pose"])
 def test_committed_template_is_what_the_generator_writes(tmp_path, kind):
     run("template", kind, tmp_path / "t.xlsx")

@@ -392,6 +392,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         # Output piped into a program that stopped reading (head, less).
         sys.stderr.close()
         return 0
+    except OSError as e:  # the machine's, not the data's: a full disk, a file over Excel's limits
+        print(f"metronet: error: {e}", file=sys.stderr)
+        return 1
     except Exception:
         traceback.print_exc()
         print("metronet: internal error; please report it with the traceback above", file=sys.stderr)

@@ -29,15 +29,20 @@ type Range = (String, u32, u16, u32);
 /// titles, and its series (name, categories, values).
 type ChartSpec = (String, String, String, String, Vec<(String, Range, Range)>);
 
-fn os_error(path: &str, e: XlsxError) -> PyErr {
+fn os_error(path: &str, e: impl std::fmt::Display) -> PyErr {
     PyOSError::new_err(format!("{path}: {e}"))
 }
 
 /// One cell: None stays empty, bool, text, numbers (NaN and infinities as
 /// Excel's errors #NUM! and #DIV/0!), anything else as its str().
-fn write_cell(ws: &mut Worksheet, row: u32, col: u16, v: &Bound<'_, PyAny>) -> PyResult<()> {
+fn write_cell(
+    ws: &mut Worksheet,
+    row: u32,
+    col: u16,
+    v: &Bound<'_, PyAny>,
+) -> PyResult<Result<(), XlsxError>> {
     let done = if v.is_none() {
-        return Ok(());
+        return Ok(Ok(()));
     } else if let Ok(b) = v.cast::<PyBool>() {
         ws.write_boolean(row, col, b.is_true())
     } else if let Ok(s) = v.cast::<PyString>() {
@@ -52,7 +57,7 @@ fn write_cell(ws: &mut Worksheet, row: u32, col: u16, v: &Bound<'_, PyAny>) -> P
     } else {
         ws.write_string(row, col, v.str()?.to_cow()?.as_ref())
     };
-    done.map(|_| ()).map_err(|e| os_error("workbook", e))
+    Ok(done.map(|_| ()))
 }
 
 /// Writes the workbook `path`: each sheet with a bold, frozen header row, and
@@ -92,7 +97,10 @@ pub fn write_workbook(
         for row in rows.try_iter()? {
             n += 1;
             for (j, v) in row?.try_iter()?.enumerate() {
-                write_cell(ws, n, j as u16, &v?)?;
+                write_cell(ws, n, j as u16, &v?)?.map_err(|e| {
+                    let at = format!("sheet {name}, row {}, column {}: {e}", n + 1, j + 1);
+                    os_error(&path, at)
+                })?;
             }
         }
         let rule = ConditionalFormatCell::new()

@@ -446,7 +446,8 @@ mod tests {
     #[test]
     fn the_one_pass_form_equals_the_separate_formulas() {
         // 1003 readings: blocks of eight and a tail; the sigmas one value
-        // for all but s_mu, one per reading.
+        // for all but s_mu, one per reading; on every set of kernels this
+        // machine has (here AVX-512, AVX2 and std's).
         let n = 1003;
         let r = spread(n);
         let s_mu: Vec<f64> = (0..n).map(|i| 1e-4 * (1.0 + (i % 7) as f64)).collect();
@@ -455,7 +456,7 @@ mod tests {
             &r[0], &r[1], &r[2], &r[3], &r[4], &r[5], &s_incl, &s_mu, &s_nu, &s_da, &s_theta,
         ];
         let std = Trig::std();
-        for trig in [std, Trig::fastest()] {
+        for trig in Trig::all() {
             let mut out = vec![vec![0.0; n]; 4];
             poses(&columns, slices(&mut out), 0.3, trig).unwrap();
             for i in 0..n {

@@ -164,8 +164,8 @@ const ONE_THREAD_POSES: usize = 16_384;
 
 /// Yaw, pitch, roll and their standard deviations (eqs. 1, 8, 9, 10) of
 /// every reading, the columns named by [`POSE_INPUTS`], into the columns
-/// of [`POSE_OUTPUTS`] (each as long as there are readings); on the machine's cores, eight readings at a time
-/// through `trig`. The formulas are those of `pitch_roll`, `yaw`,
+/// of [`POSE_OUTPUTS`] (each as long as there are readings); on the
+/// machine's cores, eight readings at a time through `trig`. The formulas are those of `pitch_roll`, `yaw`,
 /// `roll_partials` and `yaw_partials`, every trigonometric term computed
 /// once (a test holds them equal). Readings outside `range_rad` or that no
 /// attitude can give are refused, all of them listed.
@@ -203,28 +203,22 @@ pub fn poses(
     while let [Some(a), Some(b), Some(c), Some(d)] = parts.each_mut().map(|p| p.next()) {
         work.push([a, b, c, d]);
     }
+    // Each part's readings start at t * chunk.
+    let run = |t: usize, part| {
+        trig.widened(
+            #[inline(always)]
+            || pose_rows(columns, t * chunk, part, range_rad, trig),
+        )
+    };
     let refused: Vec<usize> = if threads == 1 {
         work.into_iter()
-            .flat_map(|part| {
-                trig.widened(
-                    #[inline(always)]
-                    || pose_rows(columns, 0, part, range_rad, trig),
-                )
-            })
+            .enumerate()
+            .flat_map(|(t, part)| run(t, part))
             .collect()
     } else {
         std::thread::scope(|scope| {
-            let handles: Vec<_> = work
-                .into_iter()
-                .enumerate()
-                .map(|(t, part)| {
-                    scope.spawn(move || {
-                        trig.widened(
-                            #[inline(always)]
-                            || pose_rows(columns, t * chunk, part, range_rad, trig),
-                        )
-                    })
-                })
+            let handles: Vec<_> = (work.into_iter().enumerate())
+                .map(|(t, part)| scope.spawn(move || run(t, part)))
                 .collect();
             handles
                 .into_iter()

@@ -42,11 +42,11 @@ fn noise_free_rocket_sled_on_the_sphere_is_recovered() {
     // XZ plane, +Z the vertical at the origin. Exact readings must give it
     // back (the case's 1e-9 m).
     let sim = short_track(0.0, 1).simulate();
-    let sphere = EarthModel::Sphere {
-        radius_mm: 6.371e9,
-        refraction_k: 0.13,
-    };
-    let adj = adjust(&sim.network, &settings(&sim, sphere, Weighting::Instrument)).unwrap();
+    let adj = adjust(
+        &sim.network,
+        &settings(&sim, sphere(), Weighting::Instrument),
+    )
+    .unwrap();
     let worst = adj
         .points
         .iter()
@@ -71,10 +71,6 @@ fn stated_covariance_matches_the_spread_over_many_surveys() {
     // the truth, against the mean stated variance. Sampling error of a
     // variance from 60 samples: about 18 %; the test takes the mean ratio over
     // all points and axes, and bounds each coordinate loosely.
-    let sphere = EarthModel::Sphere {
-        radius_mm: 6.371e9,
-        refraction_k: 0.13,
-    };
     let mut sum_sq = vec![[0.0; 3]; 0];
     let mut stated = vec![[0.0; 3]; 0];
     let runs = 60;
@@ -85,7 +81,11 @@ fn stated_covariance_matches_the_spread_over_many_surveys() {
             ..Default::default()
         }
         .simulate();
-        let adj = adjust(&sim.network, &settings(&sim, sphere, Weighting::Instrument)).unwrap();
+        let adj = adjust(
+            &sim.network,
+            &settings(&sim, sphere(), Weighting::Instrument),
+        )
+        .unwrap();
         if sum_sq.is_empty() {
             sum_sq = vec![[0.0; 3]; adj.points.len()];
             stated = vec![[0.0; 3]; adj.points.len()];
@@ -301,10 +301,6 @@ fn data_snooping_false_rejections_follow_the_significance() {
     // Clean surveys: the rate of rejections per tested observation is about
     // alpha (each of n tests rejects with probability alpha when it is the
     // largest; iterating changes little at these rates).
-    let sphere = EarthModel::Sphere {
-        radius_mm: 6.371e9,
-        refraction_k: 0.13,
-    };
     let (mut rejected, mut tested) = (0usize, 0usize);
     for seed in 0..12 {
         let sim = RocketSled {
@@ -313,7 +309,7 @@ fn data_snooping_false_rejections_follow_the_significance() {
             ..Default::default()
         }
         .simulate();
-        let mut s = settings(&sim, sphere, Weighting::Instrument);
+        let mut s = settings(&sim, sphere(), Weighting::Instrument);
         s.snooping = snooping(0.01);
         let adj = adjust(&sim.network, &s).unwrap();
         rejected += adj.rejected.len();
@@ -332,11 +328,7 @@ fn minimal_detectable_bias_is_baardas() {
     // Baarda (1968): delta0 = 4.13 for alpha 0.001 and power 0.80; the MDB of
     // an observation is delta0 sigma / sqrt(r).
     let sim = short_track(1.0, 3).simulate();
-    let sphere = EarthModel::Sphere {
-        radius_mm: 6.371e9,
-        refraction_k: 0.13,
-    };
-    let s = settings(&sim, sphere, Weighting::Instrument);
+    let s = settings(&sim, sphere(), Weighting::Instrument);
     // z(0.9995) + z(0.80) = 3.2905 + 0.8416.
     assert!(
         (s.reliability_delta0() - 4.1321).abs() < 1e-4,
@@ -407,11 +399,7 @@ fn external_reliability_is_the_shift_a_bias_of_mdb_size_causes() {
     // `mdb_effect_mm` says (first order: the bias is small), and the
     // bias-to-noise ratio is delta0 sqrt((1 - r) / r).
     let sim = short_track(0.0, 4).simulate();
-    let sphere = EarthModel::Sphere {
-        radius_mm: 6.371e9,
-        refraction_k: 0.13,
-    };
-    let s = settings(&sim, sphere, Weighting::Instrument);
+    let s = settings(&sim, sphere(), Weighting::Instrument);
     let clean = adjust(&sim.network, &s).unwrap();
     let mut tried = 0;
     for want in [Component::Sd, Component::Hz] {

@@ -877,9 +877,14 @@ fn robust_adjust(
     // check a downweighted one lose redundancy, their normalised residuals
     // grow, and the downweighting cascades.
     let mut redundancy: HashMap<RowKind, f64> = HashMap::new();
+    // An observation little else checks keeps its weight: taking it away
+    // lets its point drift, its residual grow, and its weight fall further.
+    let factor_of = |phase: &Robust, w: Option<f64>, red: f64| match w {
+        Some(u) if red > ROBUST_MIN_REDUNDANCY => phase.factor(u).max(1e-12),
+        _ => 1.0,
+    };
     // A redescending function (Danish) needs a good start: Huber's with the
     // same k until it nearly settles (or for 10 adjustments), then its own.
-
     let mut phase = Robust {
         kind: RobustKind::Huber,
         ..robust
@@ -902,13 +907,7 @@ fn robust_adjust(
             r.w = (red > 1e-9).then(|| r.residual / (sigma * red.sqrt()));
             r.weight_factor = factor[&r.kind];
             r.sigma = sigma;
-            // An observation little else checks keeps its weight: taking it
-            // away lets its point drift, its residual grow, and its weight
-            // fall further.
-            let f = match r.w {
-                Some(u) if red > ROBUST_MIN_REDUNDANCY => phase.factor(u).max(1e-12),
-                _ => 1.0,
-            };
+            let f = factor_of(&phase, r.w, red);
             change = change.max((f - r.weight_factor).abs());
             next.insert(r.kind, f);
         }
@@ -927,17 +926,15 @@ fn robust_adjust(
         });
         previous = Some(adj.points.clone());
         // The weights of large blunders settle slowly (Huber's k / |u| by
-        // little each round) after the points have: settled is either.
+        // little each round) after the points have: settled is either. For
+        // the start of a redescending function, nearly settled is enough.
         let settled = change < 1e-3 || moved < ROBUST_SETTLED_SD;
-        // Huber's weights settle slowly under large blunders; a good enough start is enough.
         if phase.kind != robust.kind && (change < 1e-2 || moved < ROBUST_SETTLED_SD || round >= 10)
         {
             phase = robust;
             change = 1.0;
             for r in &adj.rows {
-                if let (Some(u), true) = (r.w, redundancy[&r.kind] > ROBUST_MIN_REDUNDANCY) {
-                    next.insert(r.kind, phase.factor(u).max(1e-12));
-                }
+                next.insert(r.kind, factor_of(&phase, r.w, redundancy[&r.kind]));
             }
         }
         if (settled && phase.kind == robust.kind && change < 1.0) || round == robust.max_rounds {
@@ -1329,10 +1326,9 @@ fn adjust_rows(net: &Network, settings: &Settings, rows: Vec<Row>) -> Result<Adj
 /// observations with noise from their standard deviations and iterates from
 /// the solution; the covariance is taken about the solution (the expectation
 /// of the perturbed estimates to first order). Each thread keeps one solver
-/// (pattern and symbolic analysis reused) for its samples.
-/// Monte Carlo point covariances: every sample's solution compared with the
-/// base solution, both in the free datum's frame when there is one (the
-/// S-transformation applied to each sample).
+/// (pattern and symbolic analysis reused) for its samples. With a free
+/// datum, every sample and the solution are compared in its frame (the
+/// S-transformation's motion applied to each).
 #[allow(clippy::too_many_arguments)]
 fn monte_carlo(
     net: &Network,
@@ -1455,30 +1451,29 @@ fn move_to_control(
     Ok(())
 }
 
-/// From the minimal datum to the inner constraints over the datum points
-/// (minimum trace): the motion of the datum's symmetry group that brings the
-/// datum points closest to their approximate coordinates is applied to the
-/// network, and every covariance block goes through
-/// `S = I - G (G^T W G)^-1 G^T W`, G the null-space motions, W the selection
-/// of the datum points' coordinates.
-#[allow(clippy::too_many_arguments)]
-/// The free datum's motions at a point: translations, rotations (about z
-/// only when levelled) and scale, about `centre`; one column each.
-fn motion_columns(centre: &Vector3<f64>, x: &Vector3<f64>, free: &FreeDatum) -> DMatrix<f64> {
-    let d = x - centre;
+/// The displacements of the motions of a whole network at a point `d`
+/// from their centre: translations, rotations (about z only when
+/// `levelled`) and, with `scale`, a change of scale; one vector each.
+pub(super) fn motion_basis(d: &Vector3<f64>, levelled: bool, scale: bool) -> Vec<Vector3<f64>> {
     let mut cols: Vec<Vector3<f64>> = vec![Vector3::x(), Vector3::y(), Vector3::z()];
-    if free.levelled {
-        cols.push(Vector3::z().cross(&d));
+    if levelled {
+        cols.push(Vector3::z().cross(d));
     } else {
         cols.extend([
-            Vector3::x().cross(&d),
-            Vector3::y().cross(&d),
-            Vector3::z().cross(&d),
+            Vector3::x().cross(d),
+            Vector3::y().cross(d),
+            Vector3::z().cross(d),
         ]);
     }
-    if free.scale_free {
-        cols.push(d);
+    if scale {
+        cols.push(*d);
     }
+    cols
+}
+
+/// The free datum's motions at a point, about `centre`; one column each.
+fn motion_columns(centre: &Vector3<f64>, x: &Vector3<f64>, free: &FreeDatum) -> DMatrix<f64> {
+    let cols = motion_basis(&(x - centre), free.levelled, free.scale_free);
     DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
 }
 
@@ -1546,6 +1541,12 @@ impl Motion {
     }
 }
 
+/// From the minimal datum to the inner constraints over the datum points
+/// (minimum trace): the motion of the datum's symmetry group that brings the
+/// datum points closest to their approximate coordinates is applied to the
+/// network, and every covariance block goes through
+/// `S = I - G (G^T W G)^-1 G^T W`, G the null-space motions, W the selection
+/// of the datum points' coordinates.
 fn s_transform(
     solver: &mut Solver<'_>,
     net: &Network,

@@ -7,7 +7,7 @@
 //! rigid or similarity motion it is (translation, rotation about an axis,
 //! scale), fitted to the points' displacements; else as a deformation.
 
-use super::adjust::Layout;
+use super::adjust::{motion_basis, Layout};
 use super::sparse::SparseSpd;
 use super::types::Network;
 use crate::conventions::skew;
@@ -26,17 +26,15 @@ pub(super) fn null_vectors(
     zero: &[usize],
 ) -> Vec<Vec<f64>> {
     let n = normal.size();
-    let in_zero = {
-        let mut z = vec![false; n];
-        for &i in zero {
-            z[i] = true;
-        }
-        z
-    };
+    // Where each unknown is in `zero`, if it is.
+    let mut slot: Vec<Option<usize>> = vec![None; n];
+    for (k, &i) in zero.iter().enumerate() {
+        slot[i] = Some(k);
+    }
+    let in_zero = |i: usize| slot[i].is_some();
     let (col_ptr, row_idx) = normal.pattern();
     let mut decoupled = values.to_vec();
     let mut columns: Vec<Vec<f64>> = vec![vec![0.0; n]; zero.len()];
-    let slot: Vec<Option<usize>> = (0..n).map(|i| zero.iter().position(|z| *z == i)).collect();
     for c in 0..n {
         for e in col_ptr[c]..col_ptr[c + 1] {
             let r = row_idx[e];
@@ -47,7 +45,7 @@ pub(super) fn null_vectors(
             if let Some(k) = slot[r] {
                 columns[k][c] = values[e];
             }
-            if in_zero[r] || in_zero[c] {
+            if in_zero(r) || in_zero(c) {
                 decoupled[e] = if r == c { 1.0 } else { 0.0 };
             }
         }
@@ -59,7 +57,7 @@ pub(super) fn null_vectors(
             let mut b: Vec<f64> = col
                 .iter()
                 .enumerate()
-                .map(|(i, v)| if in_zero[i] { 0.0 } else { -v })
+                .map(|(i, v)| if in_zero(i) { 0.0 } else { -v })
                 .collect();
             normal.solve(&mut b);
             b[z] = 1.0;
@@ -75,19 +73,21 @@ pub(super) fn describe(
     points: &[Vector3<f64>],
     null: &[Vec<f64>],
 ) -> Vec<String> {
-    let size = spread(points);
+    // The network's size (at least 1 mm), to weigh rotations against translations.
+    let size = centroid_spread(points.iter()).1.max(1.0);
     null.iter()
         .map(|v| describe_one(net, layout, points, size, v))
         .collect()
 }
 
-/// RMS distance of the points from their centroid (mm), to weigh rotations
-/// against translations.
-fn spread(points: &[Vector3<f64>]) -> f64 {
-    let c = points.iter().sum::<Vector3<f64>>() / points.len().max(1) as f64;
-    (points.iter().map(|p| (p - c).norm_squared()).sum::<f64>() / points.len().max(1) as f64)
-        .sqrt()
-        .max(1.0)
+/// The centroid of the points and their RMS distance from it (mm).
+fn centroid_spread<'a>(
+    points: impl Iterator<Item = &'a Vector3<f64>> + Clone,
+) -> (Vector3<f64>, f64) {
+    let count = points.clone().count().max(1) as f64;
+    let c = points.clone().sum::<Vector3<f64>>() / count;
+    let rms = (points.map(|p| (p - c).norm_squared()).sum::<f64>() / count).sqrt();
+    (c, rms)
 }
 
 fn displacement(layout: &Layout, v: &[f64], p: usize) -> Vector3<f64> {
@@ -176,29 +176,14 @@ fn describe_one(
 /// their centroid c and a scale s (d = t + w x (x - c) + s (x - c)), in
 /// words, or None when they are no such motion.
 fn fit_motion(points: &[Vector3<f64>], moved: &[usize], shift: &[Vector3<f64>]) -> Option<String> {
-    let c = moved.iter().map(|p| points[*p]).sum::<Vector3<f64>>() / moved.len() as f64;
-    let size = (moved
-        .iter()
-        .map(|p| (points[*p] - c).norm_squared())
-        .sum::<f64>()
-        / moved.len() as f64)
-        .sqrt()
-        .max(1e-9);
+    let (c, size) = centroid_spread(moved.iter().map(|p| &points[*p]));
+    let size = size.max(1e-9);
     let mut a = DMatrix::<f64>::zeros(3 * moved.len(), 7);
     let mut b = DVector::<f64>::zeros(3 * moved.len());
     for (k, p) in moved.iter().enumerate() {
         // Rotation and scale columns in units of the spread, so that all seven are alike.
         let d = (points[*p] - c) / size;
-        let cols = [
-            Vector3::x(),
-            Vector3::y(),
-            Vector3::z(),
-            Vector3::x().cross(&d),
-            Vector3::y().cross(&d),
-            Vector3::z().cross(&d),
-            d,
-        ];
-        for (j, col) in cols.iter().enumerate() {
+        for (j, col) in motion_basis(&d, false, true).iter().enumerate() {
             for axis in 0..3 {
                 a[(3 * k + axis, j)] = col[axis];
             }

@@ -187,18 +187,14 @@ class Network:
         if not self.planned:
             raise ValueError("plan() needs a network loaded with planned=True (load_network(path, planned=True))")
         problems = []
-        for rec in self.doc.tables["points"]:
-            missing = [c for c in ("x_mm", "y_mm", "z_mm") if rec.values.get(c) is None]
-            if missing:
-                problems.append(self.doc.problem("points", rec, missing[0], "a planned point needs its coordinates"))
-        setups = []
-        for rec in self.doc.tables["stations"]:
-            missing = [c for c in ("x_mm", "y_mm", "z_mm") if rec.values.get(c) is None]
-            if missing:
-                problems.append(self.doc.problem("stations", rec, missing[0],
-                                                 "a planned station needs its position (x_mm, y_mm, z_mm)"))
-            setups.append([_num(rec.values.get(c)) for c in ("x_mm", "y_mm", "z_mm")]
-                          + [(rec.values.get("heading_deg") or 0.0) * DEG])
+        for table, message in (("points", "a planned point needs its coordinates"),
+                               ("stations", "a planned station needs its position (x_mm, y_mm, z_mm)")):
+            for rec in self.doc.tables[table]:
+                missing = [c for c in ("x_mm", "y_mm", "z_mm") if rec.values.get(c) is None]
+                if missing:
+                    problems.append(self.doc.problem(table, rec, missing[0], message))
+        setups = [[_num(rec.values.get(c)) for c in ("x_mm", "y_mm", "z_mm")]
+                  + [(rec.values.get("heading_deg") or 0.0) * DEG] for rec in self.doc.tables["stations"]]
         if problems:
             raise InputError(f"{self.doc.file}: {len(problems)} problem(s) in the planned network", problems)
         options = self._options({"datum": datum, "earth_model": earth_model, **settings})
@@ -235,6 +231,7 @@ def load_network(path, planned: bool = False) -> Network:
 #: leaves good observations nearly alone (4.6 % of them beyond it, slightly
 #: down-weighted); the Danish method's 2.5 removes blunders beyond about 4.
 ROBUST_K = {"huber": 2.0, "danish": 2.5}
+
 
 def _unchecked(observations: List[Dict[str, Any]]) -> List[str]:
     """The observation components nothing checks (no MDB): "station -> point component"."""
@@ -313,7 +310,7 @@ class NetworkResult:
         payload = self.network.payload
         rows: Dict[int, Dict[str, Any]] = {}
         robust = self.options["robust"] != "none"
-        for (kind, index, component), (res, _sigma, red, w, mdb, effect, _bnr, weight) in zip(
+        for (kind, index, component), (res, _sigma, red, w, mdb, effect, weight) in zip(
                 self._core.row_keys, self._core.row_values.tolist()):
             if kind != "reading":
                 continue
@@ -327,7 +324,7 @@ class NetworkResult:
             # Minimal detectable bias, in the component's unit; None: nothing checks it.
             row[f"mdb_{component}_{unit}"] = None if math.isnan(mdb) else mdb * factor
             # External reliability: the largest shift of the observed point that an undetected bias of MDB size
-            # in any component of the reading causes. (Baarda's bias-to-noise ratio is delta0 sqrt((1 - r) / r),
+            # in any component of the reading causes. (Baarda's bias-to-noise ratio, delta0 sqrt((1 - r) / r), is
             # a function of r_: not written.)
             if not math.isnan(effect) and (row.get("ext_mm") is None or effect > row["ext_mm"]):
                 row["ext_mm"] = effect
@@ -402,10 +399,10 @@ class NetworkResult:
 
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets (issue 5 adds charts and formats)."""
-    def table(name, rows, flatten=(), leave_out=()):
+    def table(name, rows, flatten=()):
         if not rows:
             return (name, ["id"], [])
-        header = [k for k in rows[0] if k not in flatten and k not in leave_out]
+        header = [k for k in rows[0] if k not in flatten]
         extra = []
         for k in flatten:
             if k in rows[0]:

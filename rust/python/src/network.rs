@@ -233,17 +233,15 @@ fn settings(d: &Bound<'_, PyDict>) -> PyResult<Result<Settings, Error>> {
             }),
             robust: match robust.as_str() {
                 "none" => None,
-                "huber" | "danish" => Some(Robust {
-                    kind: if robust == "huber" {
-                        RobustKind::Huber
-                    } else {
-                        RobustKind::Danish
-                    },
-                    k: robust_k,
-                    max_rounds: 100,
-                }),
+                "huber" => Some(RobustKind::Huber),
+                "danish" => Some(RobustKind::Danish),
                 other => return Err(unknown("robust", other, "none, huber, danish")),
-            },
+            }
+            .map(|kind| Robust {
+                kind,
+                k: robust_k,
+                max_rounds: 100,
+            }),
             a_priori,
         })
     })())
@@ -317,19 +315,18 @@ impl PyNetworkAdjustment {
         self.adj.rows.iter().map(|r| key(r.kind)).collect()
     }
     /// Per row: residual, sigma, redundancy, w, minimal detectable bias, its
-    /// effect on the observed point (mm), the bias-to-noise ratio (NaN
-    /// where undefined) and the robust weight factor.
+    /// effect on the observed point (mm; NaN where undefined) and the robust
+    /// weight factor.
     #[getter]
     fn row_values<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
         let r = &self.adj.rows;
-        Array2::from_shape_fn((r.len(), 8), |(i, j)| match j {
+        Array2::from_shape_fn((r.len(), 7), |(i, j)| match j {
             0 => r[i].residual,
             1 => r[i].sigma,
             2 => r[i].redundancy,
             3 => r[i].w.unwrap_or(f64::NAN),
             4 => r[i].mdb.unwrap_or(f64::NAN),
             5 => r[i].mdb_effect_mm.unwrap_or(f64::NAN),
-            6 => r[i].bnr.unwrap_or(f64::NAN),
             _ => r[i].weight_factor,
         })
         .into_pyarray(py)

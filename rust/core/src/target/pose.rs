@@ -230,17 +230,17 @@ pub fn poses(
     // last bit) may fall either side in the vector kernels: std decides.
     let mut still = Vec::new();
     for i in refused {
-        let (values, ok) = pose_lanes(&lanes_from(columns, i), range_rad, Trig::std());
+        let lanes = lanes_from(columns, i);
+        let (values, ok) = pose_lanes(&lanes, range_rad, Trig::std());
         if ok[0] {
             for (c, v) in out.iter_mut().zip(values) {
                 c[i] = v[0];
             }
         } else {
-            still.push(i);
+            still.push((i, lanes[3][0], lanes[4][0]));
         }
     }
-    let at = |m: usize, i: usize| columns[m][if columns[m].len() == 1 { 0 } else { i }];
-    refuse_inclinometer(still.iter().map(|&i| (i, at(3, i), at(4, i))), range_rad)
+    refuse_inclinometer(still.into_iter(), range_rad)
 }
 
 /// The inputs of readings `first..first + 8` (a single value repeated; past
@@ -485,6 +485,14 @@ mod tests {
         }
     }
 
+    /// The columns of `spread` readings with `nu` in place of the third, and
+    /// one value for every sigma.
+    fn readings<'a>(r: &'a [Vec<f64>], nu: &'a [f64], one: &'a [f64]) -> [&'a [f64]; 11] {
+        [
+            &r[0], &r[1], nu, &r[3], &r[4], &r[5], one, one, one, one, one,
+        ]
+    }
+
     #[test]
     fn every_refused_reading_is_listed_and_columns_must_agree() {
         let n = 40_000; // on more than one thread
@@ -495,12 +503,12 @@ mod tests {
             (r[3][i], r[4][i]) = (x * D, y * D);
         }
         let one = [1e-4];
-        let columns: [&[f64]; 11] = [
-            &r[0], &r[1], &r[2], &r[3], &r[4], &r[5], &one, &one, &one, &one, &one,
-        ];
-        let Err(Error::InvalidInput { problems }) =
-            poses(&columns, slices(&mut out), 15.0 * D, Trig::fastest())
-        else {
+        let Err(Error::InvalidInput { problems }) = poses(
+            &readings(&r, &r[2], &one),
+            slices(&mut out),
+            15.0 * D,
+            Trig::fastest(),
+        ) else {
             panic!("accepted")
         };
         let at: Vec<usize> = problems.iter().map(|p| p.index).collect();
@@ -512,24 +520,24 @@ mod tests {
         );
         // One that no attitude gives: sin 14 deg > cos 76.5 deg.
         (r[3][17_001], r[4][17_001]) = (14.0 * D, 76.5 * D);
-        let columns: [&[f64]; 11] = [
-            &r[0], &r[1], &r[2], &r[3], &r[4], &r[5], &one, &one, &one, &one, &one,
-        ];
-        let Err(Error::InvalidInput { problems }) =
-            poses(&columns, slices(&mut out), 80.0 * D, Trig::fastest())
-        else {
+        let Err(Error::InvalidInput { problems }) = poses(
+            &readings(&r, &r[2], &one),
+            slices(&mut out),
+            80.0 * D,
+            Trig::fastest(),
+        ) else {
             panic!("accepted")
         };
         assert_eq!(problems.len(), 1, "{problems:?}");
         assert_eq!(problems[0].index, 17_001);
         assert!(problems[0].reason.contains("no attitude"));
         let short = [0.0; 3];
-        let columns: [&[f64]; 11] = [
-            &r[0], &r[1], &short, &r[3], &r[4], &r[5], &one, &one, &one, &one, &one,
-        ];
-        let Err(Error::InvalidInput { problems }) =
-            poses(&columns, slices(&mut out), 15.0 * D, Trig::std())
-        else {
+        let Err(Error::InvalidInput { problems }) = poses(
+            &readings(&r, &short, &one),
+            slices(&mut out),
+            15.0 * D,
+            Trig::std(),
+        ) else {
             panic!("accepted")
         };
         assert_eq!(problems[0].field, "nu");

@@ -15,7 +15,7 @@ from .errors import ConvergenceError, InputError, MetronetError
 def _paths(args: argparse.Namespace):
     """The input, the output (default IN-results with the input's kind) and
     the STEP file if asked for, each refused before any work if unusable."""
-    from . import cad, documents
+    from . import documents
     from .output import check_target, default_output
 
     path = Path(args.input)
@@ -24,12 +24,20 @@ def _paths(args: argparse.Namespace):
     check_target(out, [path], args.force)
     step = Path(args.step) if getattr(args, "step", None) else None
     if step:
-        cad.expect(step, "STEP", "--step")
-        if step.resolve() == out.resolve():
-            raise InputError(f"{step}: the STEP file and the results file must differ")
-        check_target(step, [path], args.force)
-        cad.kind_of(step)
+        # Its suffix (.step, .stp) cannot be the results file's (.json, .xlsx).
+        _check_export(step, "STEP", "--step", path, args.force)
     return path, out, step
+
+
+def _check_export(out: Path, kind: str, what: str, source: Path, force: bool) -> None:
+    """Refuse a CAD output before any work: a suffix not of `kind`, a file in
+    the way, a missing extra."""
+    from . import cad
+    from .output import check_target
+
+    cad.expect(out, kind, what)
+    check_target(out, [source], force)
+    cad.kind_of(out)
 
 
 def _save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], res: dict, sheets,
@@ -67,15 +75,13 @@ def _cad_arguments(c: argparse.ArgumentParser, step: bool = True) -> None:
 
 def _export(args: argparse.Namespace) -> int:
     from . import cad, scene
-    from .output import check_target, write_atomic
+    from .output import write_atomic
 
     path = Path(args.results)
     out = Path(args.output) if args.output else path.with_suffix({"step": ".step", "dxf": ".dxf",
                                                                    "points": ".csv"}[args.kind])
     expected = {"step": "STEP", "dxf": "DXF", "points": "point list"}[args.kind]
-    cad.expect(out, expected, f"export {args.kind}")
-    check_target(out, [path], args.force)
-    cad.kind_of(out)
+    _check_export(out, expected, f"export {args.kind}", path, args.force)
     write_atomic(out, cad.writer(out, scene.read(path), path.stem, _cad_options(args), str(path)))
     print(f"{expected} of {path} -> {out}")
     return 0

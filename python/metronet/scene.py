@@ -97,6 +97,14 @@ def _frame(name: str, group: str, origin, rotation) -> Frame:
     return Frame(name, group, np.asarray(origin, float), np.asarray(rotation, float).reshape(3, 3))
 
 
+def _placed(row: Dict[str, Any], group: str, where: str, problems: List[Problem]) -> Optional[Frame]:
+    """The frame of a row placed by its x_mm, y_mm, z_mm and rotation, or
+    None (its problems noted)."""
+    t = _vector(row, ("x_mm", "y_mm", "z_mm"), where, problems)
+    r = _vector(row, "rotation", where, problems, 9)
+    return None if t is None or r is None else _frame(str(row["id"]), group, t, r)
+
+
 def _check(problems: List[Problem], source: str) -> None:
     if problems:
         raise InputError(f"{source}: {len(problems)} problem(s) in the results", problems)
@@ -120,11 +128,9 @@ def _network(res: Dict[str, Any], name: str, source: str) -> Scene:
         coords[str(p["id"])] = xyz
         scene.points.append(Point(str(p["id"]), GROUPS.get(p.get("role"), "points"), xyz, semi, axes))
     for i, s in enumerate(res["stations"], start=1):
-        where = f"stations record {i} ({s.get('id')})"
-        t = _vector(s, ("x_mm", "y_mm", "z_mm"), where, problems)
-        r = _vector(s, "rotation", where, problems, 9)
-        if t is not None and r is not None:
-            scene.frames.append(_frame(str(s["id"]), "stations", t, r))
+        frame = _placed(s, "stations", f"stations record {i} ({s.get('id')})", problems)
+        if frame is not None:
+            scene.frames.append(frame)
     for i, b in enumerate(res.get("scale_bars") or [], start=1):
         ends = [coords.get(str(b.get(k))) for k in ("point_a", "point_b")]
         if any(e is None for e in ends):
@@ -162,11 +168,9 @@ def _pose(res: Dict[str, Any], name: str, source: str) -> Scene:
     for i, r in enumerate(res["readings"], start=1):
         if any(r.get(f"{a}_mm") is None for a in "xyz"):
             continue
-        where = f"readings record {i} ({r.get('id')})"
-        t = _vector(r, ("x_mm", "y_mm", "z_mm"), where, problems)
-        rot = _vector(r, "rotation", where, problems, 9)
-        if t is not None and rot is not None:
-            scene.frames.append(_frame(str(r["id"]), "poses", t, rot))
+        frame = _placed(r, "poses", f"readings record {i} ({r.get('id')})", problems)
+        if frame is not None:
+            scene.frames.append(frame)
     _check(problems, source)
     if len(scene.frames) == 1:
         raise InputError(f"{source}: no reading gives the target's position (target_x_mm, target_y_mm, "

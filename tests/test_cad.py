@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from metronet import cli, network, pose_doc, scene, templates
-from metronet.documents import save_document
+from metronet import cli, simulate
+from metronet.cad import scene
+from metronet.io import templates
+from metronet.io.files import save_document
 
 # Under CI (CI=true) the extra is installed and its absence fails instead of skipping.
 if not os.environ.get("CI"):
@@ -31,7 +33,7 @@ def sled(tmp_path_factory):
     as JSON and workbook, and the STEP written by `adjust --step` with
     spheres and ellipsoids, read back."""
     d = tmp_path_factory.mktemp("sled")
-    save_document(d / "sled.json", network.simulate_rocket_sled(markers=1000, seed=3))
+    save_document(d / "sled.json", simulate.rocket_sled_tables(markers=1000, seed=3))
     assert cli.main([
         "adjust", str(d / "sled.json"), "-o", str(d / "sled-results.json"), "--step", str(d / "sled.step"),
         "--sphere", "38.1", "--ellipsoids", "100"]) == 0
@@ -167,7 +169,7 @@ def test_transformation_and_pose_frames(tmp_path):
     for a in fit["applied"]:
         assert _close(parts[("t", "applied", a["id"])].vertices[0], [a["x_mm"], a["y_mm"], a["z_mm"]], 1e-9)
 
-    save_document(tmp_path / "p.json", pose_doc.simulate(poses=6, seed=2))
+    save_document(tmp_path / "p.json", simulate.laser_target(poses=6, seed=2))
     assert cli.main(["pose", str(tmp_path / "p.json"), "-o", str(tmp_path / "p-res.json"),
                      "--step", str(tmp_path / "p.step")]) == 0
     poses = json.loads((tmp_path / "p-res.json").read_text())
@@ -202,7 +204,7 @@ def test_bad_export_input(tmp_path, capsys):
 def test_without_the_extra_a_clear_message_and_nothing_written(tmp_path):
     """cadquery hidden from the import system: exit 4 before any work, the
     message names the extra, no results file either."""
-    save_document(tmp_path / "s.json", network.simulate_rocket_sled(markers=20, seed=1))
+    save_document(tmp_path / "s.json", simulate.rocket_sled_tables(markers=20, seed=1))
     code = ("import sys; sys.modules['cadquery'] = None; from metronet import cli; "
             f"sys.exit(cli.main(['adjust', {str(tmp_path / 's.json')!r}, '--step', {str(tmp_path / 's.step')!r}]))")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

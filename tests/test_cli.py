@@ -11,9 +11,9 @@ import numpy as np
 import openpyxl
 import pytest
 
-from conftest import REPO
-from metronet import cli, templates
-from metronet.schema import TRANSFORM
+from metronet import cli
+from metronet.io import templates
+from metronet.io.schema import TRANSFORM
 
 
 def run(*argv):
@@ -45,21 +45,25 @@ def sheet_values(path):
 def test_results_workbook_layout(tmp_path):
     # excel.write's layout, read back by openpyxl: bold frozen header, number
     # formats by unit on every cell of the column, w columns flagged beyond
-    # +-3, NaN as Excel's #NUM! error, lists as their text, a Charts sheet.
-    from metronet import excel
+    # +-3, an empty number (NaN) as an empty cell and an infinite one as
+    # Excel's #DIV/0!, a column of k numbers a row as k columns, a Charts sheet.
+    from metronet import _core
+    from metronet.io import excel
 
-    rows = [["P1", 1.25, 0.5, 3.5, float("nan"), [1, 2]], ["P2", -2.0, 0.25, -0.5, True, None]]
+    table = _core.Table("points", {"id": ["P1", "P2"], "x_mm": [1.25, -2.0], "sx_mm": [0.5, 0.25], "w": [3.5, -0.5],
+                                   "extra": [float("nan"), float("inf")], "flag": [True, None],
+                                   "axes": np.array([[1.0, 2.0], [3.0, 4.0]])}, {"x_mm": "mm", "sx_mm": "mm"})
     charts = [{"title": "t", "x": ("Points", "x_mm"), "y": [("Points", "sx_mm", "sx")]}]
-    excel.write(tmp_path / "r.xlsx", [("Points", ["id", "x_mm", "sx_mm", "w", "extra", "list"], rows)], charts)
+    excel.write(tmp_path / "r.xlsx", [("Points", table)], charts)
     wb = openpyxl.load_workbook(tmp_path / "r.xlsx")
     ws = wb["Points"]
-    assert [c.value for c in ws[1]] == ["id", "x_mm", "sx_mm", "w", "extra", "list"]
+    assert [c.value for c in ws[1]] == ["id", "x_mm", "sx_mm", "w", "extra", "flag", "axes_1", "axes_2"]
     assert all(c.font.bold for c in ws[1]) and ws.freeze_panes == "A2"
     assert [ws.cell(r, 2).number_format for r in (2, 3)] == ["0.0000", "0.0000"]
     assert ws.cell(2, 4).number_format == "0.00" and ws.cell(2, 1).number_format == "General"
-    assert [ws.cell(2, j).value for j in (1, 2, 5, 6)] == ["P1", 1.25, "=#NUM!", "[1, 2]"]
-    assert openpyxl.load_workbook(tmp_path / "r.xlsx", data_only=True)["Points"].cell(2, 5).value == "#NUM!"
-    assert ws.cell(3, 5).value is True and ws.cell(3, 6).value is None
+    assert [ws.cell(2, j).value for j in (1, 2, 5, 6, 7, 8)] == ["P1", 1.25, None, True, 1.0, 2.0]
+    assert ws.cell(3, 5).value == "=#DIV/0!" and ws.cell(3, 6).value is None
+    assert openpyxl.load_workbook(tmp_path / "r.xlsx", data_only=True)["Points"].cell(3, 5).value == "#DIV/0!"
     (rule,) = [r for rng in ws.conditional_formatting for r in rng.rules]
     assert rule.operator == "notBetween" and rule.formula == ["-3", "3"]
     assert str(next(iter(ws.conditional_formatting)).sqref) == "D2:D3"
@@ -82,9 +86,13 @@ def test_a_failed_write_is_reported_and_leaves_nothing(tmp_path, capsys, monkeyp
 
 
 @pytest.mark.parametrize("kind", ["transform", "network", "pose"])
-def test_committed_template_is_what_the_generator_writes(tmp_path, kind):
-    run("template", kind, tmp_path / "t.xlsx")
-    assert sheet_values(tmp_path / "t.xlsx") == sheet_values(REPO / "templates" / f"{kind}.xlsx")
+def test_shipped_template_is_what_the_generator_writes(tmp_path, kind):
+    # `metronet template` copies the package's file; tools/make_templates.py
+    # writes it from the schema.
+    templates.write(kind, tmp_path / "built.xlsx")
+    assert run("template", kind, tmp_path / "t.xlsx") == 0
+    assert sheet_values(tmp_path / "t.xlsx") == sheet_values(tmp_path / "built.xlsx")
+    assert sheet_values(tmp_path / "t.xlsx") == sheet_values(templates.PACKAGED / f"{kind}.xlsx")
 
 
 @pytest.mark.parametrize("kind,command", [("network", "adjust"), ("pose", "pose")])

@@ -14,7 +14,7 @@ import pytest
 import metronet
 from conftest import REFERENCE
 from metronet import cli
-from metronet.network import simulate_rocket_sled
+from metronet.simulate import rocket_sled as simulate_rocket_sled
 
 ARCSEC = math.pi / (180 * 3600)
 
@@ -204,7 +204,8 @@ def test_unknown_track_points_are_located(tmp_path, capsys):
     doc = simulate_rocket_sled(markers=60, seed=1)
     doc["settings"]["first_point"] = "NOPE"
     assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "o.json") == 2
-    assert "table 'settings', column 'first_point'" in capsys.readouterr().err
+    assert "table 'settings', key first_point, column 'value': setting 'first_point': 'NOPE' is not an id of " \
+        "table 'points'" in capsys.readouterr().err
 
 
 def test_type_a_weighting_needs_the_repeats(tmp_path, capsys):
@@ -357,7 +358,8 @@ def test_pre_analysis_of_a_planned_layout(tmp_path, capsys):
     plan["observations"][0]["hz_deg"] = 0.0
     assert run("plan", write(tmp_path, plan, "plan2.json"), "-o", tmp_path / "plan2-results.json") == 0
     got = json.loads((tmp_path / "plan2-results.json").read_text())
-    assert [k for k in got["observations"][0] if k.startswith("r_")] == ["r_hz"]
+    first = got["observations"][0]
+    assert [k for k in first if k.startswith("r_") and first[k] is not None] == ["r_hz"]
     # A plan without a station's position or a point's coordinates: located, nothing written.
     del plan["stations"][1]["y_mm"]
     del plan["points"][3]["z_mm"]

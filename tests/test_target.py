@@ -11,7 +11,7 @@ import pytest
 
 import metronet
 from metronet import cli, target
-from metronet.pose_doc import simulate
+from metronet.simulate import laser_target as simulate
 
 D = math.pi / 180
 

@@ -98,7 +98,7 @@ def test_bad_values_are_located_and_never_panic():
         metronet.fit_transform(src, tgt, target_cov=cov)
     where = [(p.table, p.index) for p in e.value.problems]
     assert where == [("target covariance", 2), ("target covariance", 4)]
-    with pytest.raises(metronet.InputError, match="unknown model"):
+    with pytest.raises(metronet.InputError, match="setting 'model': expected one of rigid, similarity, affine"):
         metronet.fit_transform(src, tgt, model="projective")
 
 

@@ -1,12 +1,32 @@
 """metronet: large-scale dimensional metrology.
 
 Public API: `fit_transform` and `Transformation` (station transformations),
-`Helmert`, and the `MetronetError` hierarchy. Units: millimetres and radians;
-conventions in rust/core/src/conventions.rs.
-"""
-# Layer rule: this package may import metronet._core; _core imports nothing from here but errors.
+`load_network`, `Network` and `NetworkResult` (network adjustment),
+`target` (laser-target poses), `Helmert`, and the `MetronetError`
+hierarchy. Units: millimetres and radians; conventions in
+rust/core/src/conventions.rs.
 
-from .errors import ConvergenceError, InputError, InternalError, MetronetError, Problem, UndeterminedError
+Layers (docs/architecture.md): this package's top-level modules are the API;
+`io` (files), `documents` (the three documents), `cad` (STEP, DXF, point
+lists) and `simulate` are adapters; `cli` is the command line.
+"""
+# Layer rule: the API may import metronet._core and metronet.io; _core
+# imports nothing from here but errors.
+
+from .errors import (
+    ConflictingOptionsError,
+    ConvergenceError,
+    DatumDefectError,
+    InputError,
+    InternalError,
+    MetronetError,
+    Problem,
+    RankDeficiencyError,
+    ShapeError,
+    TooFewPointsError,
+    UndeterminedError,
+    UnknownOptionError,
+)
 from .helmert import Helmert
 from .network import Network, NetworkResult, load_network
 from .transform import Transformation, TransformFit, fit_affine_indirect, fit_transform
@@ -14,7 +34,9 @@ from .transform import Transformation, TransformFit, fit_affine_indirect, fit_tr
 __version__ = "0.1.0"
 
 __all__ = [
+    "ConflictingOptionsError",
     "ConvergenceError",
+    "DatumDefectError",
     "Helmert",
     "InputError",
     "InternalError",
@@ -22,9 +44,13 @@ __all__ = [
     "Network",
     "NetworkResult",
     "Problem",
+    "RankDeficiencyError",
+    "ShapeError",
+    "TooFewPointsError",
     "TransformFit",
     "Transformation",
     "UndeterminedError",
+    "UnknownOptionError",
     "fit_affine_indirect",
     "fit_transform",
     "load_network",

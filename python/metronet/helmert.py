@@ -15,7 +15,8 @@ import numpy as np
 from . import _core
 from .transform import Transformation
 
-CONVENTIONS = ("position_vector", "coordinate_frame")
+#: The two conventions, as the core names them.
+CONVENTIONS = tuple(name for name, _ in _core.helmert_conventions())
 
 
 @dataclass(frozen=True)

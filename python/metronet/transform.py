@@ -17,9 +17,12 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from . import _core
+from .errors import InputError, Problem
+from .io.schema import TRANSFORM
 
-MODELS = ("rigid", "similarity", "affine")
-METHODS = ("ls", "wls", "wtls")
+#: The models and methods, as the core names them.
+MODELS = TRANSFORM.setting("model").choices
+METHODS = TRANSFORM.setting("method").choices
 
 
 def _points(a, name: str) -> np.ndarray:
@@ -72,7 +75,7 @@ class Transformation:
         pts = _points(points, "points")
         pc = _covariance(cov, None, len(pts), "points")
         base = self.matrix if self.rotation is None else self.rotation
-        p = {"rigid": 6, "similarity": 7, "affine": 12}[self.model]
+        p = len(self.parameter_names) or {"rigid": 6, "similarity": 7, "affine": 12}[self.model]
         covariance = self.covariance if self.covariance.size else np.zeros((p, p))
         return _core.apply_transform(
             self.model, np.ascontiguousarray(base, dtype=float),
@@ -158,19 +161,25 @@ class TransformFit:
         return self._get("residual_target")
 
     @property
+    def report(self) -> Dict[str, Any]:
+        """The solver's report: termination, iterations, usable, message,
+        brief, cost_history."""
+        return self._get("report")
+
+    @property
     def iterations(self) -> int:
         """Gauss-Newton iterations."""
-        return self._core.iterations
+        return self.report["iterations"]
 
     @property
     def termination(self) -> str:
         """"converged", "no_further_decrease", "line_search_failed" or "max_iterations"."""
-        return self._core.termination
+        return self.report["termination"]
 
     @property
     def converged(self) -> bool:
         """True for a usable termination."""
-        return self._core.converged
+        return self.report["usable"]
 
     @property
     def parameter_names(self) -> Tuple[str, ...]:
@@ -226,49 +235,59 @@ class TransformFit:
                 f"dof={self.dof}, iterations={self.iterations}, termination={self.termination!r})")
 
 
+def _settings(given: Dict[str, Any]):
+    """Keyword arguments (None: not given) as the core's settings pairs."""
+    return [(k, v) for k, v in given.items() if v is not None]
+
+
+def _arguments(e: InputError, pairs) -> InputError:
+    """A core settings problem placed at its keyword argument."""
+    return e.relocated(lambda p: Problem(p.message, table="arguments", column=pairs[p.index][0])
+                       if p.table == "settings" and p.index is not None else p, "invalid arguments")
+
+
 def fit_transform(
     source,
     target,
     *,
-    model: str = "similarity",
-    method: str = "wtls",
+    model: Optional[str] = None,
+    method: Optional[str] = None,
     source_cov=None,
     target_cov=None,
     source_sigma=None,
     target_sigma=None,
-    max_iterations: int = 100,
-    tolerance: float = 1e-12,
-    snooping: bool = False,
-    significance: float = 0.001,
-    max_rejections: int = 3,
+    max_iterations: Optional[int] = None,
+    tolerance: Optional[float] = None,
+    snooping: Optional[bool] = None,
+    significance: Optional[float] = None,
+    max_rejections: Optional[int] = None,
 ) -> TransformFit:
     """Fit `target = S @ source + T` to matched (N, 3) point arrays.
 
     Uncertainties per point, on either side, as (N, 3, 3) covariances or
     (N, 3) standard deviations; a side without them gets unit weights
     (sigma = 1 mm). ``ls`` ignores them, ``wls`` uses the target's only.
-    With `snooping`, the common point that fits worst is removed while its
-    test fails at `significance` (Baarda's test of the point's misclosure:
-    chi-square(3) when every side the method weights has stated
-    uncertainties, else F(3, dof - 3) with the variance factor of the other
-    points), at most `max_rejections`; see `kept` and `rejected`.
+    Settings left None take the core's defaults (`TRANSFORM.settings`:
+    similarity by wtls). With `snooping`, the common point that fits worst
+    is removed while its test fails at `significance` (Baarda's test of the
+    point's misclosure: chi-square(3) when every side the method weights has
+    stated uncertainties, else F(3, dof - 3) with the variance factor of the
+    other points), at most `max_rejections`; see `kept` and `rejected`.
     Raises `UndeterminedError` when the points cannot fix the model (too few,
     collinear, coplanar for affine) and `InputError` for unusable values.
     """
     src, tgt = _points(source, "source"), _points(target, "target")
     cs = _covariance(source_cov, source_sigma, len(src), "source")
     ct = _covariance(target_cov, target_sigma, len(src), "target")
-    test = None
-    if snooping:
-        test = (float(significance), int(max_rejections), a_priori_test(method, cs is not None, ct is not None))
-    return TransformFit(_core.fit_transform(src, tgt, cs, ct, model, method, int(max_iterations), float(tolerance),
-                                            test))
-
-
-def a_priori_test(method: str, source_weighted: bool, target_weighted: bool) -> bool:
-    """Whether snooping may trust the stated uncertainties (chi-square test):
-    every side that `method` weights has them."""
-    return {"ls": False, "wls": target_weighted, "wtls": source_weighted and target_weighted}[method]
+    pairs = _settings({"model": model, "method": method, "max_iterations": max_iterations,
+                       "tolerance": tolerance, "snooping": snooping, "significance": significance,
+                       "max_rejections": max_rejections})
+    try:
+        return TransformFit(_core.fit_transform(src, tgt, cs, ct, pairs))
+    except InputError as e:
+        if any(p.table == "settings" for p in e.problems):
+            raise _arguments(e, pairs) from None
+        raise
 
 
 @dataclass(frozen=True)
@@ -296,4 +315,5 @@ def fit_affine_indirect(
     cs = _covariance(source_cov, None, len(src), "source")
     ct = _covariance(target_cov, None, len(src), "target")
     d = _core.fit_affine_indirect(src, tgt, cs, ct, int(max_iterations), float(tolerance))
-    return IndirectFit(**d)
+    report = d.pop("report")
+    return IndirectFit(**d, iterations=report["iterations"], converged=report["usable"])

@@ -39,7 +39,7 @@ fn main() {
             &Options::default(),
         )
         .unwrap();
-        iterations = f.iterations;
+        iterations = f.report.iterations;
     }
     let per = start.elapsed().as_secs_f64() / n as f64;
     println!(

@@ -16,8 +16,8 @@ fn main() {
     .simulate();
     let settings = Settings {
         datum: Datum::Track {
-            first: 0,
-            last: markers - 1,
+            first: Some(0),
+            last: Some(markers - 1),
         },
         weighting: Weighting::TypeA,
         ..Default::default()
@@ -49,13 +49,16 @@ fn main() {
         adj.normal_nonzeros
     );
     println!(
-        "  {took:.3} s, {} iterations ({:?}), sigma0 {:.3}, dof {}, global test {}",
-        adj.iterations, adj.termination, adj.sigma0, adj.dof, adj.global_test_passed
+        "  {took:.3} s, {}, sigma0 {:.3}, dof {}, global test {}",
+        adj.report.brief(),
+        adj.sigma0,
+        adj.dof,
+        adj.global_test.passed
     );
     println!(
         "  largest error against the truth {worst:.3} mm; mean squared normalised error {z2:.3}"
     );
     if std::env::var("HISTORY").is_ok() {
-        println!("  cost history {:?}", adj.cost_history);
+        println!("  cost history {:?}", adj.report.cost_history);
     }
 }

@@ -66,6 +66,11 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+/// One degree in radians: the unit of angles in files (`_deg`).
+pub const DEG: f64 = std::f64::consts::PI / 180.0;
+/// One arc second in radians (`_arcsec`).
+pub const ARCSEC: f64 = DEG / 3600.0;
+
 /// Active rotation by `a` radians about +x: `[[1,0,0],[0,c,-s],[0,s,c]]`.
 pub fn rot_x(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
@@ -103,13 +108,35 @@ pub fn orthonormalize(r: &Matrix3<f64>) -> Matrix3<f64> {
     u * d * v_t
 }
 
-/// The sign convention of 7-parameter Helmert rotations (see the module doc).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum HelmertConvention {
-    /// EPSG 9606: `R = Rx(rx) Ry(ry) Rz(rz)`.
-    PositionVector,
-    /// EPSG 9607: the transpose, every rotation sign reversed.
-    CoordinateFrame,
+crate::choice! {
+    /// The sign convention of 7-parameter Helmert rotations (see the module doc).
+    pub enum HelmertConvention: "convention" {
+        /// EPSG 9606: `R = Rx(rx) Ry(ry) Rz(rz)`.
+        PositionVector = "position_vector",
+        /// EPSG 9607: the transpose, every rotation sign reversed.
+        CoordinateFrame = "coordinate_frame",
+    }
+}
+
+impl HelmertConvention {
+    /// The exact rotation matrix of the angles, as results state it: position
+    /// vector `Rx(rx) Ry(ry) Rz(rz)`; coordinate frame its transpose,
+    /// `(Rx(rx) Ry(ry) Rz(rz))^T = Rz(-rz) Ry(-ry) Rx(-rx)`.
+    pub fn rotation_order(&self) -> &'static str {
+        match self {
+            HelmertConvention::PositionVector => "R = Rx(rx) Ry(ry) Rz(rz)",
+            HelmertConvention::CoordinateFrame => "R = Rz(-rz) Ry(-ry) Rx(-rx)",
+        }
+    }
+
+    /// The exact rotation matrix of the angles (radians) in this convention.
+    pub fn rotation(&self, r: &Vector3<f64>) -> Matrix3<f64> {
+        let m = rot_x(r.x) * rot_y(r.y) * rot_z(r.z);
+        match self {
+            HelmertConvention::PositionVector => m,
+            HelmertConvention::CoordinateFrame => m.transpose(),
+        }
+    }
 }
 
 /// [Yang2015] eq. (7): `R = Rz(yaw) Rx(pitch) Ry(roll)`, target to reference.
@@ -187,6 +214,25 @@ mod tests {
         );
         assert!((fixed.determinant() - 1.0).abs() < 1e-15);
         assert!((fixed - r).abs().max() < 1e-9);
+    }
+
+    #[test]
+    fn the_stated_rotation_order_is_the_matrix() {
+        // Each convention's text, read as a product of elementary rotations,
+        // equals the matrix the convention computes.
+        let r = Vector3::new(0.3, -0.2, 0.7);
+        let pv = rot_x(r.x) * rot_y(r.y) * rot_z(r.z);
+        let cf = rot_z(-r.z) * rot_y(-r.y) * rot_x(-r.x);
+        assert_eq!(
+            HelmertConvention::PositionVector.rotation_order(),
+            "R = Rx(rx) Ry(ry) Rz(rz)"
+        );
+        assert_eq!(
+            HelmertConvention::CoordinateFrame.rotation_order(),
+            "R = Rz(-rz) Ry(-ry) Rx(-rx)"
+        );
+        assert!(close(&HelmertConvention::PositionVector.rotation(&r), &pv));
+        assert!(close(&HelmertConvention::CoordinateFrame.rotation(&r), &cf));
     }
 
     #[test]

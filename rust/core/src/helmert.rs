@@ -6,7 +6,7 @@
 //! `[[1,-rz,ry],[rz,1,-rx],[-ry,rx,1]]`; coordinate frame (EPSG 9607) the
 //! transpose of the same matrix. Scale `s = 1 + ds_ppm 1e-6`.
 
-use crate::conventions::{rot_x, rot_y, rot_z, HelmertConvention};
+use crate::conventions::HelmertConvention;
 use nalgebra::{Matrix3, Vector3};
 
 /// Seven Helmert parameters, in the given sign convention.
@@ -46,11 +46,10 @@ impl Helmert {
     /// first order, so the exact forms differ at second order.
     fn rotation_matrix(&self) -> Matrix3<f64> {
         let r = self.rotation_rad;
-        let m = if self.exact {
-            rot_x(r.x) * rot_y(r.y) * rot_z(r.z)
-        } else {
-            Matrix3::new(1.0, -r.z, r.y, r.z, 1.0, -r.x, -r.y, r.x, 1.0)
-        };
+        if self.exact {
+            return self.convention.rotation(&r);
+        }
+        let m = Matrix3::new(1.0, -r.z, r.y, r.z, 1.0, -r.x, -r.y, r.x, 1.0);
         match self.convention {
             HelmertConvention::PositionVector => m,
             HelmertConvention::CoordinateFrame => m.transpose(),

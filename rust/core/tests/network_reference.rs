@@ -3,6 +3,7 @@
 //! resection with a reference solution computed by scipy LM; see the file).
 
 use metronet_core::network::*;
+use metronet_core::solve::Termination;
 use metronet_core::transform::{fit, Method, Model, Options};
 use nalgebra::{Matrix3, Vector3};
 use serde_json::Value;
@@ -127,6 +128,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
         scale_bars: vec![],
         station_names: stations,
         point_names: names,
+        ..Default::default()
     };
     (net, truth)
 }
@@ -138,10 +140,14 @@ fn noise_free_tracker_network_recovers_the_truth() {
     let (net, truth) = tracker_network();
     let settings = flat(Datum::Free);
     let adj = adjust(&net, &settings).unwrap();
-    assert_eq!(adj.termination, Termination::Converged);
+    assert_eq!(adj.report.termination, Termination::Converged);
     let worst = deviation_from_truth(&adj, &truth);
     assert!(worst < 1e-6, "largest deviation from the truth {worst} mm");
-    assert!(adj.cost < 1e-12, "cost {}", adj.cost);
+    assert!(
+        adj.global_test.chi2 < 1e-12,
+        "cost {}",
+        adj.global_test.chi2
+    );
     // dof: 36 readings x 3 - (12 points x 3 + 3 stations x 6 - 6 datum) = 60.
     assert_eq!(adj.dof, 60);
 }
@@ -176,11 +182,15 @@ fn every_datum_gives_the_same_distances_and_sigma0() {
     // is not minimal, so its dof is larger by 3; compare sigma0 only when the
     // control fit is exact (it is: the points come from the free solution).
     assert_eq!(control.dof, free.dof + 3);
+    // 108 residuals of 3e-3 sigma, each known to about 1e-10 of itself in
+    // doubles (coordinates of 1e4 mm to 1e-12 mm): the chi-square of
+    // 2.4e-4 is resolved to about 1e-11.
     assert!(
-        (control.cost - free.cost).abs() < 1e-9 * free.cost.max(1e-12) + 1e-12,
+        (control.global_test.chi2 - free.global_test.chi2).abs()
+            < 1e-9 * free.global_test.chi2.max(1e-12) + 1e-11,
         "{} vs {}",
-        control.cost,
-        free.cost
+        control.global_test.chi2,
+        free.global_test.chi2
     );
     for (a, b) in [(0, 7), (3, 11), (1, 9)] {
         let d_free = (free.points[a] - free.points[b]).norm();
@@ -283,6 +293,7 @@ fn resection(rounded: bool) -> (Network, Value) {
         scale_bars: vec![],
         station_names: vec!["S".into()],
         point_names: names,
+        ..Default::default()
     };
     (net, c)
 }
@@ -318,9 +329,9 @@ fn check_resection(rounded: bool, tol_mm: f64, tol_gon: f64) {
     assert_eq!(adj.dof, sol["dof"].as_u64().unwrap() as usize);
     let omega = sol["Omega"].as_f64().unwrap();
     assert!(
-        (adj.cost - omega).abs() <= 1e-6 * omega.max(1e-300) + 1e-18,
+        (adj.global_test.chi2 - omega).abs() <= 1e-6 * omega.max(1e-300) + 1e-18,
         "Omega {} vs {omega}",
-        adj.cost
+        adj.global_test.chi2
     );
     // A-priori standard deviations of the station (the case lists them, in
     // its x = north, y = east order): the cofactor matrix without sigma0^2.
@@ -339,7 +350,7 @@ fn check_resection(rounded: bool, tol_mm: f64, tol_gon: f64) {
     }
     eprintln!(
         "resection rounded={rounded}: station {t:?}, orientation {orientation} gon, Omega {}",
-        adj.cost
+        adj.global_test.chi2
     );
 }
 
@@ -404,7 +415,7 @@ fn a_free_scale_station_finds_its_scale() {
         "{}",
         adj.stations[t2].scale
     );
-    assert!(adj.cost < 1e-12);
+    assert!(adj.global_test.chi2 < 1e-12);
     assert!(deviation_from_truth(&adj, &truth) < 1e-6);
 }
 

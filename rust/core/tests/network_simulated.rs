@@ -4,6 +4,8 @@
 use metronet_core::network::model::Component;
 use metronet_core::network::simulate::{RocketSled, Simulation};
 use metronet_core::network::*;
+use metronet_core::snooping::Snooping;
+use metronet_core::solve::Termination;
 
 fn short_track(noise: f64, seed: u64) -> RocketSled {
     RocketSled {
@@ -27,8 +29,8 @@ fn settings(
         .count();
     Settings {
         datum: Datum::Track {
-            first: 0,
-            last: n - 1,
+            first: Some(0),
+            last: Some(n - 1),
         },
         earth,
         weighting,
@@ -55,10 +57,10 @@ fn noise_free_rocket_sled_on_the_sphere_is_recovered() {
         .fold(0.0, f64::max);
     assert!(
         worst < 1e-6,
-        "largest error {worst} mm after {} iterations",
-        adj.iterations
+        "largest error {worst} mm: {}",
+        adj.report.brief()
     );
-    assert_eq!(adj.termination, Termination::Converged);
+    assert_eq!(adj.report.termination, Termination::Converged);
     for (s, t) in adj.stations.iter().zip(&sim.truth_stations) {
         assert!((s.t - t.t).norm() < 1e-6);
         assert!((s.rotation - t.rotation).abs().max() < 1e-12);
@@ -203,7 +205,7 @@ fn data_snooping_finds_injected_blunders() {
     let found: Vec<(usize, Component)> = adj
         .rejected
         .iter()
-        .filter_map(|r| match r.kind {
+        .filter_map(|r| match r.subject.kind {
             RowKind::Reading { obs, component } => Some((obs, component)),
             _ => None,
         })
@@ -396,8 +398,7 @@ fn monte_carlo_agrees_with_the_linear_covariance() {
 fn external_reliability_is_the_shift_a_bias_of_mdb_size_causes() {
     // Noise-free survey: bias one slope distance and one horizontal angle by
     // their MDBs, adjust again; the observed point moves by what
-    // `mdb_effect_mm` says (first order: the bias is small), and the
-    // bias-to-noise ratio is delta0 sqrt((1 - r) / r).
+    // `mdb_effect_mm` says (first order: the bias is small).
     let sim = short_track(0.0, 4).simulate();
     let s = settings(&sim, sphere(), Weighting::Instrument);
     let clean = adjust(&sim.network, &s).unwrap();
@@ -416,8 +417,6 @@ fn external_reliability_is_the_shift_a_bias_of_mdb_size_causes() {
             unreachable!()
         };
         let (mdb, effect) = (row.mdb.unwrap(), row.mdb_effect_mm.unwrap());
-        let bnr = s.reliability_delta0() * ((1.0 - row.redundancy) / row.redundancy).sqrt();
-        assert!((row.bnr.unwrap() - bnr).abs() < 1e-12);
         let mut net = sim.network.clone();
         if let Reading::Spherical { hz_rad, sd_mm, .. } = &mut net.observations[obs].reading {
             match want {
@@ -444,7 +443,7 @@ fn pre_analysis_matches_the_adjustment_of_simulated_data() {
     // the planned standard deviations with the a-priori ones of the
     // adjustment of the simulated readings.
     use metronet_core::network::model::vertical;
-    use metronet_core::network::plan::{pre_analysis, SetUp};
+    use metronet_core::network::plan::pre_analysis;
     let sim = short_track(1.0, 21).simulate();
     let s = settings(&sim, sphere(), Weighting::Instrument);
     let adj = adjust(&sim.network, &s).unwrap();
@@ -463,7 +462,8 @@ fn pre_analysis_matches_the_adjustment_of_simulated_data() {
             }
         })
         .collect();
-    let plan = pre_analysis(&planned, &s, &setups).unwrap();
+    planned.setups = Some(setups);
+    let plan = pre_analysis(&planned, &s).unwrap();
     let variance = adj.sigma0 * adj.sigma0;
     let mut worst: f64 = 0.0;
     let mut sum = 0.0;

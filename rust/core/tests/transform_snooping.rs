@@ -2,8 +2,9 @@
 //! against an independent computation, its distribution under good data,
 //! and blunders found.
 
+use metronet_core::snooping::Snooping;
 use metronet_core::transform::{
-    fit, fit_with_snooping, Method, Model, Options, PointSnooping, Transform,
+    fit, fit_with_snooping, Method, Model, Options, PointTest, Transform,
 };
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::{rngs::StdRng, Rng, SeedableRng};
@@ -117,11 +118,13 @@ fn a_blunder_is_found_and_removed() {
     let (s, mut t, c) = survey(10, 0.05, 3);
     t[6] += Vector3::new(0.6, -0.5, 0.6);
     let opts = Options::default();
-    for (a_priori, method, cov) in [(true, Method::Wls, Some(&c[..])), (false, Method::Ls, None)] {
-        let snooping = PointSnooping {
+    for (test, method, cov) in [
+        (PointTest::ChiSquare, Method::Wls, Some(&c[..])),
+        (PointTest::F, Method::Ls, None),
+    ] {
+        let snooping = Snooping {
             significance: 0.001,
             max_rejections: 3,
-            a_priori,
         };
         let out = fit_with_snooping(
             &s,
@@ -131,11 +134,12 @@ fn a_blunder_is_found_and_removed() {
             Model::Similarity,
             method,
             &opts,
-            &snooping,
+            Some(snooping),
         )
         .unwrap();
-        assert_eq!(out.rejected.len(), 1, "a_priori {a_priori}");
-        assert_eq!(out.rejected[0].index, 6);
+        assert_eq!(out.test, Some(test));
+        assert_eq!(out.rejected.len(), 1, "{test:?}");
+        assert_eq!(out.rejected[0].subject, 6);
         assert!(out.rejected[0].statistic > out.rejected[0].critical);
         assert_eq!(out.kept, vec![0, 1, 2, 3, 4, 5, 7, 8, 9]);
         let keep = |v: &[Vector3<f64>]| out.kept.iter().map(|&k| v[k]).collect::<Vec<_>>();

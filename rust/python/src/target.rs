@@ -7,7 +7,6 @@ use metronet_core::target::offset::{self, PrismPose};
 use metronet_core::target::pose;
 use metronet_core::target::spot::{self, SpotSettings};
 use metronet_core::trig::Trig;
-use metronet_core::{Error, InputProblem};
 use nalgebra::Vector3;
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
@@ -229,15 +228,7 @@ pub fn target_spot_centre(
         saturation,
         min_pixels,
     };
-    run(py, || {
-        spot::centroid(&data, width, &settings).map_err(|r| Error::InvalidInput {
-            problems: vec![InputProblem {
-                field: "camera frame".into(),
-                index: 0,
-                reason: r.to_string(),
-            }],
-        })
-    })
+    run(py, || spot::centre(&data, width, &settings))
 }
 
 /// A calibration map built from a table (N, 4): x_px, y_px, mu, nu (rad).
@@ -277,29 +268,8 @@ impl PyCalibrationMap {
         y: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<(Col<'py>, Col<'py>)> {
         let (x, y) = (col(&x), col(&y));
-        let n = same_len(&[&x, &y])?;
-        let (mu, nu) = run(py, || {
-            let mut problems = Vec::new();
-            let mut out = (Vec::with_capacity(n), Vec::with_capacity(n));
-            for i in 0..n {
-                match self.map.map(x[i], y[i]) {
-                    Some((m, v)) => {
-                        out.0.push(m);
-                        out.1.push(v);
-                    }
-                    None => problems.push(InputProblem {
-                        field: "spot".into(),
-                        index: i,
-                        reason: format!("({}, {}) px is outside the calibrated area; metronet does not extrapolate", x[i], y[i]),
-                    }),
-                }
-            }
-            if problems.is_empty() {
-                Ok(out)
-            } else {
-                Err(Error::InvalidInput { problems })
-            }
-        })?;
+        same_len(&[&x, &y])?;
+        let (mu, nu) = run(py, || self.map.map_all(&x, &y))?;
         Ok((
             Array1::from(mu).into_pyarray(py),
             Array1::from(nu).into_pyarray(py),

@@ -7,7 +7,8 @@
 //! rigid or similarity motion it is (translation, rotation about an axis,
 //! scale), fitted to the points' displacements; else as a deformation.
 
-use super::adjust::{motion_basis, Layout};
+use super::datum::motion_basis;
+use super::solver::Layout;
 use super::sparse::SparseSpd;
 use super::types::Network;
 use crate::conventions::skew;
@@ -50,7 +51,9 @@ pub(super) fn null_vectors(
             }
         }
     }
-    normal.factorize(&decoupled);
+    if normal.factorize(&decoupled).is_err() {
+        return Vec::new();
+    }
     zero.iter()
         .zip(columns)
         .map(|(&z, col)| {

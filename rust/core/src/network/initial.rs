@@ -54,22 +54,33 @@ fn well_spread(points: &[Vector3<f64>], levelled: bool) -> bool {
     if points.len() < if levelled { 2 } else { 3 } {
         return false;
     }
-    let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
-    let scatter: Matrix3<f64> = points
-        .iter()
-        .map(|p| (p - mean) * (p - mean).transpose())
-        .sum();
-    let mut ev: Vec<f64> = scatter
-        .symmetric_eigenvalues()
-        .iter()
-        .map(|v| v.max(0.0).sqrt())
-        .collect();
-    ev.sort_by(|a, b| b.total_cmp(a));
+    let ev = crate::transform::geometry::extents(points);
     if levelled {
         ev[0] > 1.0
     } else {
         ev[1] > 1e-3 * ev[0]
     }
+}
+
+/// The rotation and translation of `X = R x + t` from matched points, by
+/// least squares.
+pub(crate) fn rigid_fit(
+    local: &[Vector3<f64>],
+    global: &[Vector3<f64>],
+) -> Result<(Matrix3<f64>, Vector3<f64>)> {
+    let f = transform::fit(
+        local,
+        global,
+        None,
+        None,
+        Model::Rigid,
+        Method::Ls,
+        &Options::default(),
+    )?;
+    Ok((
+        f.transform.rotation().expect("rigid"),
+        f.transform.translation(),
+    ))
 }
 
 pub(crate) struct Initial {
@@ -90,7 +101,11 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     let mut poses: Vec<Option<Pose>> = vec![None; ns];
     let reference = (0..ns)
         .filter(|s| !readings[*s].is_empty())
-        .max_by_key(|s| (net.stations[*s].levelled, readings[*s].len()))
+        .max_by_key(|s| {
+            // Ties go to the first station by id, whatever the table order.
+            let name = std::cmp::Reverse(&net.station_names[*s]);
+            (net.stations[*s].levelled, readings[*s].len(), name)
+        })
         .ok_or_else(|| Error::DatumDefect {
             free_motions: vec![
                 "everything: no station has a reading with hz, v and sd (or x, y, z)".into(),
@@ -150,7 +165,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         if order.is_empty() {
             break;
         }
-        order.sort_by_key(|s| std::cmp::Reverse(placed_count[*s]));
+        order.sort_by_key(|s| (std::cmp::Reverse(placed_count[*s]), &net.station_names[*s]));
         let chosen = order
             .iter()
             .copied()

@@ -144,6 +144,25 @@ pub enum Component {
 }
 
 impl Component {
+    /// Every component, in the order results list them.
+    pub const ALL: [Component; 6] = [
+        Component::Hz,
+        Component::V,
+        Component::Sd,
+        Component::X,
+        Component::Y,
+        Component::Z,
+    ];
+
+    /// The unit results state the component in, and the factor from the
+    /// core's (radians, mm): angles in arc seconds, lengths in mm.
+    pub fn unit(&self) -> (&'static str, f64) {
+        match self {
+            Component::Hz | Component::V => ("arcsec", 1.0 / crate::conventions::ARCSEC),
+            _ => ("mm", 1.0),
+        }
+    }
+
     pub fn as_str(&self) -> &'static str {
         match self {
             Component::Hz => "hz",

@@ -6,50 +6,44 @@
 //! Redundancy numbers and minimal detectable biases are design quantities
 //! too, and come out as in any adjustment.
 
-use super::adjust::{adjust, Adjustment};
+use super::adjust::adjust;
 use super::model::{vertical, Pose};
-use super::types::{EarthModel, Network, Reading, Settings};
+use super::result::Adjustment;
+use super::settings::Settings;
+use super::types::{EarthModel, Network, Reading, SetUp};
 use crate::conventions::rot_z;
 use crate::{Error, InputProblem, Result};
-use nalgebra::Vector3;
-
-/// A planned set-up: where the instrument stands and which way its x axis
-/// points (the azimuth about the local vertical); set up level.
-#[derive(Clone, Copy, Debug)]
-pub struct SetUp {
-    pub position_mm: Vector3<f64>,
-    pub heading_rad: f64,
-}
 
 /// The planned readings of `net` (whose observations say which components
 /// each station will read; their values are ignored) from the points'
-/// approximate coordinates and the set-ups.
-pub fn planned_readings(net: &Network, earth: &EarthModel, setups: &[SetUp]) -> Result<Network> {
-    let mut problems = Vec::new();
-    for (i, p) in net.points.iter().enumerate() {
-        if p.approx.is_none() {
-            problems.push(InputProblem {
-                field: "points".into(),
-                index: i,
-                reason: "a planned point needs its coordinates (x_mm, y_mm, z_mm)".into(),
-            });
-        }
-    }
-    if setups.len() != net.stations.len() {
-        return Err(Error::ShapeMismatch {
-            what: "planned set-ups".into(),
-            expected: net.stations.len(),
-            got: setups.len(),
+/// approximate coordinates and the stations' set-ups.
+pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
+    let Some(setups) = net.setups.as_deref() else {
+        return Err(Error::InvalidInput {
+            problems: vec![InputProblem::of(
+                "stations",
+                None,
+                "a pre-analysis needs every station's planned position (x_mm, y_mm, z_mm)",
+            )],
         });
-    }
-    if !problems.is_empty() {
-        return Err(Error::InvalidInput { problems });
-    }
+    };
+    let problems: Vec<InputProblem> = (net.points.iter().enumerate())
+        .filter(|(_, p)| p.approx.is_none())
+        .map(|(i, _)| {
+            InputProblem::at(
+                "points",
+                i,
+                Some("x_mm"),
+                "a planned point needs its coordinates",
+            )
+        })
+        .collect();
+    Error::check(problems)?;
     let poses: Vec<Pose> = net
         .stations
         .iter()
         .zip(setups)
-        .map(|(st, s)| Pose {
+        .map(|(st, s): (_, &SetUp)| Pose {
             t: s.position_mm,
             r: vertical(&s.position_mm, earth).0 * rot_z(s.heading_rad),
             kappa: s.heading_rad,
@@ -72,16 +66,9 @@ pub fn planned_readings(net: &Network, earth: &EarthModel, setups: &[SetUp]) -> 
                 let sd = x.norm();
                 let mut v = (x.z / sd).acos();
                 // The adjustment corrects a levelled station's zenith angles for
-                // refraction (v + k d / 2R); the reading is before it.
-                if let (
-                    EarthModel::Sphere {
-                        radius_mm,
-                        refraction_k,
-                    },
-                    true,
-                ) = (earth, net.stations[o.station].levelled)
-                {
-                    v -= refraction_k * sd * v.sin() / (2.0 * radius_mm);
+                // refraction; the reading is before it.
+                if net.stations[o.station].levelled {
+                    v -= earth.refraction_rad(sd, v);
                 }
                 Reading::Spherical {
                     hz_rad: hz_rad.map(|_| x.y.atan2(x.x)),
@@ -102,9 +89,10 @@ pub fn planned_readings(net: &Network, earth: &EarthModel, setups: &[SetUp]) -> 
 }
 
 /// The pre-analysis of a planned network: the adjustment of its planned
-/// readings with a-priori covariances.
-pub fn pre_analysis(net: &Network, settings: &Settings, setups: &[SetUp]) -> Result<Adjustment> {
-    let planned = planned_readings(net, &settings.earth, setups)?;
+/// readings with a-priori covariances, without data snooping, robust
+/// estimation or Monte Carlo.
+pub fn pre_analysis(net: &Network, settings: &Settings) -> Result<Adjustment> {
+    let planned = planned_readings(net, &settings.earth)?;
     let settings = Settings {
         a_priori: true,
         snooping: None,
@@ -112,5 +100,7 @@ pub fn pre_analysis(net: &Network, settings: &Settings, setups: &[SetUp]) -> Res
         monte_carlo: None,
         ..settings.clone()
     };
-    adjust(&planned, &settings)
+    let mut adj = adjust(&planned, &settings)?;
+    adj.pre_analysis = true;
+    Ok(adj)
 }

@@ -105,7 +105,7 @@ mod tests {
                 }
             }
         }
-        spd.factorize(&values);
+        spd.factorize(&values).unwrap();
         let inv = dense.clone().try_inverse().unwrap();
         let z = SelectedInverse::new(&spd.factor());
         let mut checked = 0;

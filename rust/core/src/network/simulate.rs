@@ -15,8 +15,8 @@
 //! instrument reports it, the mean ([LiQuLi2020]'s U of a point measured ten
 //! times), so each repeat scatters sqrt(repeats) times more.
 
-use super::adjust::StationResult;
 use super::model::{vertical, Pose};
+use super::result::StationResult;
 use super::types::*;
 use crate::conventions::{rot_x, rot_y, rot_z};
 use nalgebra::{Matrix3, Vector3};
@@ -81,8 +81,6 @@ pub struct Simulation {
     pub network: Network,
     pub truth_points: Vec<Vector3<f64>>,
     pub truth_stations: Vec<StationResult>,
-    /// Instrument specifications as expanded uncertainties (k = 2), for files.
-    pub instrument_u: Vec<Instrument>,
 }
 
 /// Leica TM50: angle 0.5" and distance 0.6 mm + 1 ppm (one sigma, ISO 17123),
@@ -113,18 +111,53 @@ pub fn laser_tracker() -> Instrument {
     }
 }
 
-fn doubled(i: &Instrument) -> Instrument {
-    Instrument {
-        distance_a_mm: 2.0 * i.distance_a_mm,
-        distance_b_ppm: 2.0 * i.distance_b_ppm,
-        angle_rad: 2.0 * i.angle_rad,
-        point_a_mm: 2.0 * i.point_a_mm,
-        point_b_ppm: 2.0 * i.point_b_ppm,
-        ..i.clone()
-    }
-}
-
 impl RocketSled {
+    /// The layout, if every figure of it can make a survey; else every one
+    /// that cannot, named (table `simulation`, column the figure).
+    pub fn check(&self) -> crate::Result<RocketSled> {
+        let mut problems = Vec::new();
+        let mut refuse = |name: &str, why: String| {
+            problems.push(crate::InputProblem::of("simulation", Some(name), why))
+        };
+        if !(2..=2_000_000).contains(&self.markers) {
+            refuse(
+                "markers",
+                format!("{} markers; 2 to 2000000 make a track", self.markers),
+            );
+        }
+        for (name, v, low, high) in [
+            ("spacing_m", self.spacing_m, 0.01, 1000.0),
+            ("temporary_offset_m", self.temporary_offset_m, 0.0, 1000.0),
+            (
+                "total_station_range_m",
+                self.total_station_range_m,
+                1.0,
+                10_000.0,
+            ),
+            ("tracker_range_m", self.tracker_range_m, 1.0, 1000.0),
+            ("noise", self.noise, 0.0, 1000.0),
+        ] {
+            if !(low..=high).contains(&v) {
+                refuse(name, format!("{v}: must be between {low} and {high}"));
+            }
+        }
+        if !(1..=1000).contains(&self.repeats) {
+            refuse(
+                "repeats",
+                format!("{}: must be between 1 and 1000", self.repeats),
+            );
+        }
+        let length_km = (self.markers.max(1) - 1) as f64 * self.spacing_m / 1000.0;
+        if length_km > 20_000.0 {
+            refuse(
+                "spacing_m",
+                format!("a track of {length_km:.0} km; at most 20000 km"),
+            );
+        }
+        crate::Error::check(problems)?;
+        Ok(self.clone())
+    }
+
     /// A point at arc length `s_m` along the track, `y_m` across it and
     /// `h_m` above the level surface.
     fn on_track(&self, s_m: f64, y_m: f64, h_m: f64) -> Vector3<f64> {
@@ -138,6 +171,7 @@ impl RocketSled {
         let mut rng = StdRng::seed_from_u64(self.seed);
         let mut net = Network {
             instruments: vec![total_station(), laser_tracker()],
+            instrument_names: vec!["TM50".into(), "AT402".into()],
             ..Default::default()
         };
         let mut truth = Vec::new();
@@ -212,6 +246,7 @@ impl RocketSled {
                 Role::ScaleBar,
                 end,
             );
+            net.bar_names.push(format!("SB{bars:02}"));
             net.scale_bars.push(ScaleBar {
                 point_a: a,
                 point_b: b,
@@ -288,8 +323,7 @@ impl RocketSled {
                 let hz = local.y.atan2(local.x);
                 let mut v = local.xy().norm().atan2(local.z);
                 if pose.levelled {
-                    // DATAMODEL: observed = geometric - k d / (2R), d horizontal.
-                    v -= self.refraction_k * d * v.sin() / (2.0 * self.earth_radius_m * 1000.0);
+                    v -= earth.refraction_rad(d, v);
                 }
                 let sd = local.norm();
                 let sigma = [
@@ -337,7 +371,6 @@ impl RocketSled {
                 });
             }
         }
-        let instrument_u = net.instruments.iter().map(doubled).collect();
         let truth_stations = poses
             .iter()
             .map(|p| StationResult {
@@ -350,7 +383,6 @@ impl RocketSled {
             network: net,
             truth_points: truth,
             truth_stations,
-            instrument_u,
         }
     }
 }

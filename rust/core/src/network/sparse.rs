@@ -13,6 +13,10 @@ use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
+/// A factorisation stopped by a pivot that is exactly zero.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct ZeroPivot;
+
 pub(crate) struct SparseSpd {
     n: usize,
     col_ptr: Vec<usize>,
@@ -95,8 +99,10 @@ impl SparseSpd {
         self.col_ptr[c] + rows.binary_search(&r).expect("entry in the pattern")
     }
 
-    /// Factorise the matrix with these values (in pattern order).
-    pub fn factorize(&mut self, values: &[f64]) {
+    /// Factorise the matrix with these values (in pattern order). A pivot
+    /// that is exactly zero stops it (Err), the factor then unusable; any
+    /// other singular or indefinite matrix shows in the pivots.
+    pub fn factorize(&mut self, values: &[f64]) -> Result<(), ZeroPivot> {
         let a = SparseColMatRef::new(
             SymbolicSparseColMatRef::new_checked(
                 self.n,
@@ -114,19 +120,18 @@ impl SparseSpd {
             dynamic_regularization_epsilon: 0.0,
         };
         // Without regularization LDL^T does not fail on an indefinite or
-        // singular matrix: the pivots tell (see `pivots`).
-        self.symbolic
-            .factorize_numeric_ldlt(
-                &mut self.l_values,
-                a,
-                Side::Upper,
-                regularization,
-                Par::Seq,
-                stack,
-                Default::default(),
-            )
-            .expect("LDL^T without regularization");
-        self.factored = true;
+        // nearly singular matrix: the pivots tell (see `pivots`).
+        let done = self.symbolic.factorize_numeric_ldlt(
+            &mut self.l_values,
+            a,
+            Side::Upper,
+            regularization,
+            Par::Seq,
+            stack,
+            Default::default(),
+        );
+        self.factored = done.is_ok();
+        done.map(|_| ()).map_err(|_| ZeroPivot)
     }
 
     /// Solve `A x = b` in place.

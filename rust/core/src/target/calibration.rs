@@ -30,11 +30,7 @@ pub enum CalibrationMap {
 }
 
 fn problem(index: usize, reason: String) -> InputProblem {
-    InputProblem {
-        field: "calibration".into(),
-        index,
-        reason,
-    }
+    InputProblem::at("calibration", index, None, reason)
 }
 
 fn keys(t: f64) -> [f64; 4] {
@@ -239,6 +235,29 @@ impl CalibrationMap {
             mu,
             nu,
         })
+    }
+
+    /// (mu, nu) at every spot centre, or every centre outside the calibrated
+    /// area (the table `spot`, by index): the map is never extrapolated.
+    pub fn map_all(&self, x: &[f64], y: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let mut out = (Vec::with_capacity(x.len()), Vec::with_capacity(x.len()));
+        let mut problems = Vec::new();
+        for (i, (x, y)) in x.iter().zip(y).enumerate() {
+            match self.map(*x, *y) {
+                Some((m, v)) => {
+                    out.0.push(m);
+                    out.1.push(v);
+                }
+                None => problems.push(InputProblem::at(
+                    "spot",
+                    i,
+                    None,
+                    format!("({x}, {y}) px is outside the calibrated area; metronet does not extrapolate"),
+                )),
+            }
+        }
+        crate::Error::check(problems)?;
+        Ok(out)
     }
 
     /// (mu, nu) at the spot centre (x, y), or None outside the calibrated area.

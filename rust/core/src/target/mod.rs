@@ -4,6 +4,7 @@
 pub mod calibration;
 pub mod offset;
 pub mod pose;
+pub mod settings;
 pub mod spot;
 
 use rand::{rngs::StdRng, Rng, SeedableRng};

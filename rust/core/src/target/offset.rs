@@ -9,7 +9,7 @@
 //!   a known p, and their mean.
 
 use super::pose::{yaw, yaw_partials};
-use crate::conventions::{rot_x, rot_y, rot_z, skew};
+use crate::conventions::{skew, target_attitude};
 use crate::{Error, Result};
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
@@ -37,7 +37,7 @@ impl PrismPose {
             self.roll,
             delta_alpha,
         );
-        rot_z(alpha) * rot_x(self.pitch) * rot_y(self.roll)
+        target_attitude(alpha, self.pitch, self.roll)
     }
 }
 
@@ -133,7 +133,7 @@ pub fn per_pose(poses: &[PrismPose], prism_offset_mm: &Vector3<f64>) -> Vec<f64>
         .iter()
         .map(|q| {
             let d = q.prism_mm - q.target_mm;
-            let v = rot_x(q.pitch) * rot_y(q.roll) * prism_offset_mm;
+            let v = target_attitude(0.0, q.pitch, q.roll) * prism_offset_mm;
             let alpha = d.y.atan2(d.x) - v.y.atan2(v.x);
             let mut da = 0.0;
             for _ in 0..20 {
@@ -181,7 +181,7 @@ mod tests {
                 );
                 let target = Vector3::new(10_000.0 + 100.0 * i as f64, 5_000.0, 300.0);
                 let alpha = yaw(theta, mu, nu, pitch, roll, delta_alpha);
-                let r = rot_z(alpha) * rot_x(pitch) * rot_y(roll);
+                let r = target_attitude(alpha, pitch, roll);
                 let mut noise =
                     || Vector3::from_fn(|_, _| sigma * rng.sample::<f64, _>(StandardNormal));
                 PrismPose {

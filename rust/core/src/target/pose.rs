@@ -116,18 +116,11 @@ fn refuse_inclinometer(
 ) -> Result<()> {
     let problems: Vec<InputProblem> = readings
         .filter_map(|(index, x, y)| {
-            inclinometer_refusal(x, y, range_rad).map(|reason| InputProblem {
-                field: "readings".into(),
-                index,
-                reason,
-            })
+            inclinometer_refusal(x, y, range_rad)
+                .map(|reason| InputProblem::at("readings", index, None, reason))
         })
         .collect();
-    if problems.is_empty() {
-        Ok(())
-    } else {
-        Err(Error::InvalidInput { problems })
-    }
+    Error::check(problems)
 }
 
 /// The error for inclinometer readings that no attitude can give.
@@ -184,11 +177,7 @@ pub fn poses(
     let problems: Vec<InputProblem> = lengths
         .map(|(c, name)| (name, c.len()))
         .chain(outputs.map(|(c, name)| (name, c.len())))
-        .map(|(name, len)| InputProblem {
-            field: name.into(),
-            index: len,
-            reason: format!("{len} values for {n} poses"),
-        })
+        .map(|(name, len)| InputProblem::of(name, None, format!("{len} values for {n} poses")))
         .collect();
     if !problems.is_empty() {
         return Err(Error::InvalidInput { problems });
@@ -511,7 +500,7 @@ mod tests {
         ) else {
             panic!("accepted")
         };
-        let at: Vec<usize> = problems.iter().map(|p| p.index).collect();
+        let at: Vec<usize> = problems.iter().map(|p| p.row.unwrap()).collect();
         assert_eq!(at, [5, 39_999]);
         assert!(
             problems[0].reason.contains("range"),
@@ -529,7 +518,7 @@ mod tests {
             panic!("accepted")
         };
         assert_eq!(problems.len(), 1, "{problems:?}");
-        assert_eq!(problems[0].index, 17_001);
+        assert_eq!(problems[0].row, Some(17_001));
         assert!(problems[0].reason.contains("no attitude"));
         let short = [0.0; 3];
         let Err(Error::InvalidInput { problems }) = poses(
@@ -540,7 +529,7 @@ mod tests {
         ) else {
             panic!("accepted")
         };
-        assert_eq!(problems[0].field, "nu");
+        assert_eq!(problems[0].table, "nu");
     }
 
     #[test]
@@ -552,6 +541,6 @@ mod tests {
             panic!()
         };
         assert_eq!(problems.len(), 1);
-        assert_eq!(problems[0].index, 1);
+        assert_eq!(problems[0].row, Some(1));
     }
 }

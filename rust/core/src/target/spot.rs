@@ -6,15 +6,23 @@
 /// Why a frame gave no usable spot.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SpotRefusal {
+    /// The frame has no pixels.
+    Empty,
     NoSpot,
-    TooSmall { pixels: usize, needed: usize },
-    Saturated { pixels: usize },
+    TooSmall {
+        pixels: usize,
+        needed: usize,
+    },
+    Saturated {
+        pixels: usize,
+    },
     Clipped,
 }
 
 impl std::fmt::Display for SpotRefusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            SpotRefusal::Empty => write!(f, "the frame has no pixels"),
             SpotRefusal::NoSpot => write!(f, "no spot above the background"),
             SpotRefusal::TooSmall { pixels, needed } => {
                 write!(
@@ -49,6 +57,13 @@ impl Default for SpotSettings {
     }
 }
 
+/// [`centroid`], a refusal as the error of the input `camera frame`.
+pub fn centre(frame: &[f64], width: usize, settings: &SpotSettings) -> crate::Result<(f64, f64)> {
+    centroid(frame, width, settings).map_err(|r| crate::Error::InvalidInput {
+        problems: vec![crate::InputProblem::of("camera frame", None, r.to_string())],
+    })
+}
+
 /// The spot's centre (x, y) in pixels (x along a row, pixel centres at
 /// integers) of a row-major frame `width` pixels wide.
 pub fn centroid(
@@ -56,7 +71,10 @@ pub fn centroid(
     width: usize,
     settings: &SpotSettings,
 ) -> Result<(f64, f64), SpotRefusal> {
-    let height = frame.len() / width.max(1);
+    if frame.is_empty() || width == 0 {
+        return Err(SpotRefusal::Empty);
+    }
+    let height = frame.len() / width;
     // Background and noise from the median and the median absolute deviation,
     // robust to the spot itself.
     let mut sorted = frame.to_vec();

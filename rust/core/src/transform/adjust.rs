@@ -32,6 +32,7 @@
 //! same minimum by another route (`indirect.rs`).
 
 use super::params::Parametrisation;
+use crate::solve::{SolveReport, Termination};
 use crate::{Error, Result};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -45,36 +46,6 @@ pub(crate) struct Problem<'a> {
     /// RMS distance of the source points from their centroid, for
     /// dimensionless step sizes.
     pub spread: f64,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Termination {
-    /// The last step was below the tolerance.
-    Converged,
-    /// The cost could not be reduced along a step that was already below the
-    /// square root of the tolerance: the solution is at the limit of
-    /// floating-point resolution.
-    NoFurtherDecrease,
-    /// The cost could not be reduced along a large step.
-    LineSearchFailed,
-    MaxIterations,
-}
-
-impl Termination {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Termination::Converged => "converged",
-            Termination::NoFurtherDecrease => "no_further_decrease",
-            Termination::LineSearchFailed => "line_search_failed",
-            Termination::MaxIterations => "max_iterations",
-        }
-    }
-    pub fn is_usable(&self) -> bool {
-        matches!(
-            self,
-            Termination::Converged | Termination::NoFurtherDecrease
-        )
-    }
 }
 
 pub(crate) struct Solution<const P: usize, M> {
@@ -93,8 +64,7 @@ pub(crate) struct Solution<const P: usize, M> {
     pub point_test: Vec<Option<f64>>,
     /// Per point: its share of the degrees of freedom, `trace(Q_r M)`.
     pub point_redundancy: Vec<f64>,
-    pub iterations: usize,
-    pub termination: Termination,
+    pub report: SolveReport,
 }
 
 /// Everything that depends only on the parameters.
@@ -166,6 +136,7 @@ impl Problem<'_> {
         let mut e = self.evaluate(&m);
         let mut termination = Termination::MaxIterations;
         let mut iterations = 0;
+        let mut history = vec![e.cost];
         while iterations < max_iterations {
             iterations += 1;
             let (n, b) = self.normal_equations(&m, &e);
@@ -186,7 +157,10 @@ impl Problem<'_> {
             };
             let size = m.step_size(&step, self.spread);
             match accepted {
-                Some((trial, trial_e)) => (m, e) = (trial, trial_e),
+                Some((trial, trial_e)) => {
+                    (m, e) = (trial, trial_e);
+                    history.push(e.cost);
+                }
                 None => {
                     termination = if size < tolerance {
                         Termination::Converged
@@ -217,8 +191,11 @@ impl Problem<'_> {
             normal,
             point_test,
             point_redundancy,
-            iterations,
-            termination,
+            report: SolveReport {
+                termination,
+                iterations,
+                cost_history: history,
+            },
         })
     }
 }
@@ -262,8 +239,13 @@ impl Problem<'_> {
 /// The error for a normal matrix that Cholesky cannot factorise, with its
 /// numerical rank.
 pub(crate) fn singular<const P: usize>(n: &SMatrix<f64, P, P>) -> Error {
-    let sv = nalgebra::DMatrix::from_column_slice(P, P, n.as_slice()).singular_values();
-    let largest = sv.max();
-    let rank = sv.iter().filter(|v| **v > largest * 1e-12).count();
+    let rank = rank(&nalgebra::DMatrix::from_column_slice(P, P, n.as_slice()));
     Error::SingularNormalMatrix { rank, n: P }
+}
+
+/// The numerical rank of a matrix: its singular values above 1e-12 of the largest.
+pub(crate) fn rank(m: &nalgebra::DMatrix<f64>) -> usize {
+    let sv = m.singular_values();
+    let largest = sv.max();
+    sv.iter().filter(|v| **v > largest * 1e-12).count()
 }

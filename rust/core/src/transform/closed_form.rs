@@ -69,8 +69,17 @@ pub(crate) fn affine(
     source: &[Vector3<f64>],
     target: &[Vector3<f64>],
     weights: &[f64],
-) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+) -> crate::Result<(Matrix3<f64>, Vector3<f64>)> {
     let m = moments(source, target, weights);
-    let matrix = m.cross * m.source.try_inverse()?;
-    Some((matrix, m.mean_target - matrix * m.mean_source))
+    // Each row of S with its translation has the 4x4 normal matrix of
+    // [x 1]: rank (rank of the source moments + 1), three rows alike.
+    let inverse = m.source.try_inverse().ok_or_else(|| {
+        let moments = nalgebra::DMatrix::from_column_slice(3, 3, m.source.as_slice());
+        crate::Error::SingularNormalMatrix {
+            rank: 3 * (super::adjust::rank(&moments) + 1),
+            n: 12,
+        }
+    })?;
+    let matrix = m.cross * inverse;
+    Ok((matrix, m.mean_target - matrix * m.mean_source))
 }

@@ -26,6 +26,19 @@ fn fmt_axis(v: &Vector3<f64>) -> String {
     format!("[{:.4}, {:.4}, {:.4}]", r.x, r.y, r.z)
 }
 
+/// The extents of points about their centroid along their principal axes,
+/// largest first: the square roots of the scatter matrix's eigenvalues.
+pub(crate) fn extents(points: &[Vector3<f64>]) -> [f64; 3] {
+    let mean = points.iter().sum::<Vector3<f64>>() / points.len().max(1) as f64;
+    let scatter: Matrix3<f64> = points
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum();
+    let mut ev = scatter.symmetric_eigenvalues().map(|v| v.max(0.0).sqrt());
+    ev.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
+    [ev[0], ev[1], ev[2]]
+}
+
 /// Check the point count and the spread of centred source points for `model`.
 pub(crate) fn check(model: Model, centred: &[Vector3<f64>]) -> Result<()> {
     let needed = model.min_points();
@@ -36,20 +49,15 @@ pub(crate) fn check(model: Model, centred: &[Vector3<f64>]) -> Result<()> {
             given: centred.len(),
         });
     }
-    let scatter: Matrix3<f64> = centred.iter().map(|x| x * x.transpose()).sum();
     // Eigenvalues alone on the common path; the axes only to name a defect.
-    let mut values: Vec<f64> = scatter
-        .symmetric_eigenvalues()
-        .iter()
-        .map(|v| v.max(0.0).sqrt())
-        .collect();
-    values.sort_by(|a, b| b.total_cmp(a));
+    let values = extents(centred);
     let coincident = values[0] <= f64::EPSILON * 1e3;
     let collinear = values[1] < DEGENERACY_RATIO * values[0];
     let coplanar = model == Model::Affine && values[2] < DEGENERACY_RATIO * values[0];
     if !(coincident || collinear || coplanar) {
         return Ok(());
     }
+    let scatter: Matrix3<f64> = centred.iter().map(|x| x * x.transpose()).sum();
     let eig = scatter.symmetric_eigen();
     let mut order = [0usize, 1, 2];
     order.sort_by(|a, b| eig.eigenvalues[*b].total_cmp(&eig.eigenvalues[*a]));

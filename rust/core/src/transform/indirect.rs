@@ -16,6 +16,7 @@
 //! linear in N. Coordinates are centred first, as everywhere in metronet.
 
 use super::{closed_form, geometry, mean, Model};
+use crate::solve::{SolveReport, Termination};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
@@ -31,8 +32,7 @@ pub struct IndirectFit {
     /// Measured minus adjusted.
     pub residual_source: Vec<Vector3<f64>>,
     pub residual_target: Vec<Vector3<f64>>,
-    pub iterations: usize,
-    pub converged: bool,
+    pub report: SolveReport,
 }
 
 /// Affine fit by [LiZhaoLin2015] eqs. (5)-(8) with full 3x3 weights per point
@@ -53,8 +53,7 @@ pub fn fit_affine_indirect(
     let l: Vec<_> = target.iter().map(|p| p - c_t).collect();
     geometry::check(Model::Affine, &x)?;
 
-    let (s0, t0) = closed_form::affine(&x, &l, &vec![1.0; n])
-        .ok_or(Error::SingularNormalMatrix { rank: 9, n: 12 })?;
+    let (s0, t0) = closed_form::affine(&x, &l, &vec![1.0; n])?;
     let mut xi =
         DVector::from_iterator(12, s0.transpose().iter().copied().chain(t0.iter().copied()));
     let mut e_x = DVector::<f64>::zeros(3 * n);
@@ -83,9 +82,17 @@ pub fn fit_affine_indirect(
         a
     };
     let lvec = DVector::from_iterator(3 * n, l.iter().flat_map(|v| v.iter().copied()));
+    // The weighted sum of squares, e_L^T P_L e_L + e_x^T P_x e_x.
+    let cost_of = |xi: &DVector<f64>, e_x: &DVector<f64>| {
+        let mut e = DVector::<f64>::zeros(6 * n);
+        e.rows_mut(0, 3 * n).copy_from(&(&design(e_x) * xi - &lvec));
+        e.rows_mut(3 * n, 3 * n).copy_from(e_x);
+        e.dot(&(&p * &e))
+    };
 
     let mut iterations = 0;
     let mut converged = false;
+    let mut history = Vec::new();
     while iterations < max_iterations {
         iterations += 1;
         let a = design(&e_x);
@@ -100,12 +107,19 @@ pub fn fit_affine_indirect(
         l_tilde.rows_mut(0, 3 * n).copy_from(&(&lvec - &a * &xi));
         l_tilde.rows_mut(3 * n, 3 * n).copy_from(&-&e_x);
         let btp = b.transpose() * &p;
-        let zeta = (&btp * &b)
-            .cholesky()
-            .ok_or(Error::SingularNormalMatrix { rank: 0, n: m })?
-            .solve(&(&btp * l_tilde));
+        let normal = &btp * &b;
+        let zeta = match normal.clone().cholesky() {
+            Some(c) => c.solve(&(&btp * l_tilde)),
+            None => {
+                return Err(Error::SingularNormalMatrix {
+                    rank: super::adjust::rank(&normal),
+                    n: m,
+                })
+            }
+        };
         xi += zeta.rows(0, 12);
         e_x += zeta.rows(12, 3 * n);
+        history.push(cost_of(&xi, &e_x));
         // The paper stops on the change of the parameters alone; from a
         // least-squares start the first step moves mostly e_x, and the
         // parameters follow only in the next, so the whole step is tested.
@@ -118,10 +132,7 @@ pub fn fit_affine_indirect(
     let s = s_of(&xi);
     let t_centred = Vector3::new(xi[9], xi[10], xi[11]);
     let e_l = &design(&e_x) * &xi - &lvec;
-    let mut e = DVector::<f64>::zeros(6 * n);
-    e.rows_mut(0, 3 * n).copy_from(&e_l);
-    e.rows_mut(3 * n, 3 * n).copy_from(&e_x);
-    let cost = e.dot(&(&p * &e));
+    let cost = cost_of(&xi, &e_x);
     let dof = 3 * n - 12;
     Ok(IndirectFit {
         matrix: s,
@@ -134,7 +145,14 @@ pub fn fit_affine_indirect(
         residual_target: (0..n)
             .map(|i| -Vector3::from(e_l.fixed_rows::<3>(3 * i)))
             .collect(),
-        iterations,
-        converged,
+        report: SolveReport {
+            termination: if converged {
+                Termination::Converged
+            } else {
+                Termination::MaxIterations
+            },
+            iterations,
+            cost_history: history,
+        },
     })
 }

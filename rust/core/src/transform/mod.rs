@@ -13,42 +13,36 @@
 
 mod adjust;
 mod closed_form;
-mod geometry;
+pub(crate) mod geometry;
 mod indirect;
 mod params;
+mod settings;
 mod snooping;
 
-pub use adjust::Termination;
+pub use crate::solve::{SolveReport, Termination};
 pub use geometry::DEGENERACY_RATIO;
 pub use indirect::{fit_affine_indirect, IndirectFit};
-pub use snooping::{fit_with_snooping, PointRejection, PointSnooping, Snooped};
+pub use settings::{specs, TransformSettings};
+pub use snooping::{fit_with_snooping, PointTest, Snooped};
 
 use crate::{Error, InputProblem, Result};
 use adjust::{Problem, Solution};
 use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3};
 use params::{Affine, Parametrisation, Rigid, Similarity};
-use std::str::FromStr;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Model {
-    /// Rotation and translation, 6 parameters.
-    Rigid,
-    /// Rotation, translation and one scale, 7 parameters.
-    Similarity,
-    /// A general 3x3 matrix and translation, 12 parameters.
-    Affine,
+crate::choice! {
+    /// The transformation model.
+    pub enum Model: "model" {
+        /// Rotation and translation, 6 parameters.
+        Rigid = "rigid",
+        /// Rotation, translation and one scale, 7 parameters.
+        Similarity = "similarity",
+        /// A general 3x3 matrix and translation, 12 parameters.
+        Affine = "affine",
+    }
 }
 
 impl Model {
-    pub const ALL: [Model; 3] = [Model::Rigid, Model::Similarity, Model::Affine];
-
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Model::Rigid => "rigid",
-            Model::Similarity => "similarity",
-            Model::Affine => "affine",
-        }
-    }
     pub fn parameter_count(&self) -> usize {
         self.parameter_names().len()
     }
@@ -72,59 +66,15 @@ impl Model {
     }
 }
 
-/// The member of `all` whose `name` is `value`, or the error that lists them.
-fn parse_option<T: Copy>(
-    all: &[T],
-    name: fn(&T) -> &'static str,
-    option: &'static str,
-    expected: &'static str,
-    value: &str,
-) -> Result<T> {
-    all.iter()
-        .copied()
-        .find(|m| name(m) == value)
-        .ok_or_else(|| Error::UnknownOption {
-            option,
-            value: value.to_string(),
-            expected,
-        })
-}
-
-impl FromStr for Model {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        parse_option(
-            &Model::ALL,
-            Model::as_str,
-            "model",
-            "rigid, similarity, affine",
-            s,
-        )
-    }
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
-    Ls,
-    Wls,
-    Wtls,
-}
-
-impl Method {
-    pub const ALL: [Method; 3] = [Method::Ls, Method::Wls, Method::Wtls];
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Method::Ls => "ls",
-            Method::Wls => "wls",
-            Method::Wtls => "wtls",
-        }
-    }
-}
-
-impl FromStr for Method {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        parse_option(&Method::ALL, Method::as_str, "method", "ls, wls, wtls", s)
+crate::choice! {
+    /// How the errors are modelled.
+    pub enum Method: "method" {
+        /// Errors in the target only, unit weights.
+        Ls = "ls",
+        /// Errors in the target only, weighted by the target covariances.
+        Wls = "wls",
+        /// Errors in both frames (errors-in-variables).
+        Wtls = "wtls",
     }
 }
 
@@ -306,8 +256,7 @@ pub struct Fit {
     pub point_test: Vec<Option<f64>>,
     /// Per point, its redundancy (they sum to dof).
     pub point_redundancy: Vec<f64>,
-    pub iterations: usize,
-    pub termination: Termination,
+    pub report: SolveReport,
 }
 
 fn check_len(what: &str, expected: usize, got: usize) -> Result<()> {
@@ -333,11 +282,7 @@ fn validate(
     check_len("target points", source.len(), target.len())?;
     let mut problems = Vec::new();
     let mut problem = |field: &str, index: usize, reason: String| {
-        problems.push(InputProblem {
-            field: field.to_string(),
-            index,
-            reason,
-        })
+        problems.push(InputProblem::at(field, index, None, reason))
     };
     for (field, pts) in [("source", source), ("target", target)] {
         for (i, p) in pts.iter().enumerate() {
@@ -452,8 +397,7 @@ pub fn fit(
             centring.finish(sol, Params::Similarity)
         }
         Model::Affine => {
-            let (matrix, translation) = closed_form::affine(&src, &tgt, &scalar)
-                .ok_or(Error::SingularNormalMatrix { rank: 9, n: 12 })?;
+            let (matrix, translation) = closed_form::affine(&src, &tgt, &scalar)?;
             let sol = problem.solve(
                 Affine {
                     matrix,
@@ -522,8 +466,7 @@ impl Centring<'_> {
             residual_target,
             point_test: sol.point_test,
             point_redundancy: sol.point_redundancy,
-            iterations: sol.iterations,
-            termination: sol.termination,
+            report: sol.report,
         })
     }
 }

@@ -12,30 +12,42 @@
 //! at a time, while enough points remain to check the rest.
 
 use super::{fit, Fit, Method, Model, Options};
+use crate::snooping::{Rejection, Snooping};
 use crate::Result;
 use nalgebra::{Matrix3, Vector3};
 use statrs::distribution::{ChiSquared, ContinuousCDF, FisherSnedecor};
 
-#[derive(Clone, Copy, Debug)]
-pub struct PointSnooping {
-    /// Significance of each test (0.001: about 1 false rejection in 1000
-    /// good points).
-    pub significance: f64,
-    pub max_rejections: usize,
-    /// The stated standard deviations are trusted (the chi-square test);
-    /// otherwise the F test with the variance factor of the other points.
-    pub a_priori: bool,
+/// The test of a point's misclosure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PointTest {
+    /// chi-square(3): the stated standard deviations are trusted.
+    ChiSquare,
+    /// F(3, dof - 3) with the variance factor of the other points.
+    F,
 }
 
-/// A common point removed by data snooping.
-#[derive(Clone, Debug)]
-pub struct PointRejection {
-    /// Its index in the input.
-    pub index: usize,
-    /// Its test statistic (chi-square or F) and the critical value it exceeded.
-    pub statistic: f64,
-    pub critical: f64,
-    pub round: usize,
+impl PointTest {
+    /// The chi-square test when every side `method` weights has stated
+    /// covariances, else F.
+    pub fn for_method(method: Method, source_stated: bool, target_stated: bool) -> PointTest {
+        let stated = match method {
+            Method::Ls => false,
+            Method::Wls => target_stated,
+            Method::Wtls => source_stated && target_stated,
+        };
+        if stated {
+            PointTest::ChiSquare
+        } else {
+            PointTest::F
+        }
+    }
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PointTest::ChiSquare => "chi2(3)",
+            PointTest::F => "F(3, dof-3)",
+        }
+    }
 }
 
 /// The fit on the points kept, with what was rejected.
@@ -44,20 +56,23 @@ pub struct Snooped {
     pub fit: Fit,
     /// Indices (into the input) of the points the fit uses, in input order.
     pub kept: Vec<usize>,
-    pub rejected: Vec<PointRejection>,
+    /// The points rejected (subject: the index in the input), in order.
+    pub rejected: Vec<Rejection<usize>>,
     /// Per kept point: its statistic in the final fit (chi-square or F) and
     /// the critical value; `None` where the point is unchecked.
     pub statistic: Vec<Option<f64>>,
+    /// The critical value and the test, with snooping.
     pub critical: Option<f64>,
+    pub test: Option<PointTest>,
 }
 
 /// The statistic and critical value of every point of a fit, or `None`
 /// where the test cannot be made (too few degrees of freedom).
-fn statistics(f: &Fit, s: &PointSnooping) -> (Vec<Option<f64>>, Option<f64>) {
-    if s.a_priori {
+fn statistics(f: &Fit, significance: f64, test: PointTest) -> (Vec<Option<f64>>, Option<f64>) {
+    if test == PointTest::ChiSquare {
         let critical = ChiSquared::new(3.0)
             .expect("3 dof")
-            .inverse_cdf(1.0 - s.significance);
+            .inverse_cdf(1.0 - significance);
         return (f.point_test.clone(), Some(critical));
     }
     if f.dof <= 3 {
@@ -66,7 +81,7 @@ fn statistics(f: &Fit, s: &PointSnooping) -> (Vec<Option<f64>>, Option<f64>) {
     let rest = (f.dof - 3) as f64;
     let critical = FisherSnedecor::new(3.0, rest)
         .expect("positive dof")
-        .inverse_cdf(1.0 - s.significance);
+        .inverse_cdf(1.0 - significance);
     let f_value = |t: f64| (t / 3.0) / ((f.cost - t).max(f64::MIN_POSITIVE) / rest);
     (
         f.point_test.iter().map(|t| t.map(f_value)).collect(),
@@ -78,7 +93,8 @@ fn pick<T: Copy>(values: &[T], keep: &[usize]) -> Vec<T> {
     keep.iter().map(|&i| values[i]).collect()
 }
 
-/// [`fit`] with data snooping of the common points.
+/// [`fit`] with data snooping of the common points (`snooping`; without
+/// it, one fit with every point's statistic in the chi-square form).
 #[allow(clippy::too_many_arguments)]
 pub fn fit_with_snooping(
     source: &[Vector3<f64>],
@@ -88,8 +104,19 @@ pub fn fit_with_snooping(
     model: Model,
     method: Method,
     options: &Options,
-    snooping: &PointSnooping,
+    snooping: Option<Snooping>,
 ) -> Result<Snooped> {
+    let test = match snooping {
+        Some(_) => PointTest::for_method(method, source_cov.is_some(), target_cov.is_some()),
+        None => PointTest::ChiSquare,
+    };
+    let Snooping {
+        significance,
+        max_rejections,
+    } = snooping.unwrap_or(Snooping {
+        significance: 0.001,
+        max_rejections: 0,
+    });
     let mut kept: Vec<usize> = (0..source.len()).collect();
     let mut rejected = Vec::new();
     loop {
@@ -106,18 +133,18 @@ pub fn fit_with_snooping(
             let (s, t) = (pick(source, &kept), pick(target, &kept));
             fit(&s, &t, cs.as_deref(), ct.as_deref(), model, method, options)?
         };
-        let (statistic, critical) = statistics(&f, snooping);
+        let (statistic, critical) = statistics(&f, significance, test);
         let worst = statistic
             .iter()
             .enumerate()
             .filter_map(|(k, v)| v.map(|v| (k, v)))
             .max_by(|a, b| a.1.total_cmp(&b.1));
         // Removing a point must leave the model determined with some redundancy.
-        let room = kept.len() > model.min_points() + 1 && rejected.len() < snooping.max_rejections;
+        let room = kept.len() > model.min_points() + 1 && rejected.len() < max_rejections;
         match (worst, critical) {
             (Some((k, value)), Some(c)) if value > c && room => {
-                rejected.push(PointRejection {
-                    index: kept[k],
+                rejected.push(Rejection {
+                    subject: kept[k],
                     statistic: value,
                     critical: c,
                     round: rejected.len() + 1,
@@ -130,7 +157,8 @@ pub fn fit_with_snooping(
                     kept,
                     rejected,
                     statistic,
-                    critical,
+                    critical: critical.filter(|_| snooping.is_some()),
+                    test: snooping.map(|_| test),
                 })
             }
         }

@@ -60,8 +60,8 @@ fn exact_fit(model: Model, method: Method, seed: u64) -> (Transform, Fit) {
 
 #[test]
 fn noise_free_data_recovered_for_all_nine_pairs() {
-    for model in Model::ALL {
-        for method in Method::ALL {
+    for &model in Model::ALL {
+        for &method in Method::ALL {
             let (truth, fit) = exact_fit(model, method, 11);
             let t = &fit.transform;
             let err_s = (t.matrix() - truth.matrix()).abs().max();
@@ -71,7 +71,7 @@ fn noise_free_data_recovered_for_all_nine_pairs() {
                 err_t < 1e-8,
                 "{model:?} {method:?}: translation error {err_t} mm"
             );
-            assert!(fit.termination.is_usable(), "{:?}", fit.termination);
+            assert!(fit.report.is_usable(), "{:?}", fit.report);
             assert!(fit.cost < 1e-16, "cost {}", fit.cost);
         }
     }
@@ -115,7 +115,7 @@ fn noisy_case(seed: u64, n: usize) -> NoisyCase {
 #[test]
 fn fit_is_invariant_under_relabelling_and_translation() {
     let (src, tgt, cs, ct) = noisy_case(3, 9);
-    for model in Model::ALL {
+    for &model in Model::ALL {
         let base = fit(
             &src,
             &tgt,
@@ -201,7 +201,7 @@ fn wtls_cost_equals_the_eliminated_form() {
     // Ghilani JSON note: Omega = sum r^T (S_X + S S_x S^T)^-1 r, r = X - S x - T,
     // exact for a model linear in the source points.
     let (src, tgt, cs, ct) = noisy_case(8, 10);
-    for model in Model::ALL {
+    for &model in Model::ALL {
         let f = fit(
             &src,
             &tgt,
@@ -243,7 +243,7 @@ fn paper_indirect_iteration_agrees_with_rigorous_wtls() {
     )
     .unwrap();
     let paper = fit_affine_indirect(&src, &tgt, &cs, &ct, 100, 1e-10).unwrap();
-    assert!(paper.converged);
+    assert!(paper.report.is_usable());
     assert!((paper.matrix - rigorous.transform.matrix()).abs().max() < 1e-10);
     assert!(
         (paper.translation - rigorous.transform.translation())
@@ -262,7 +262,7 @@ fn paper_indirect_iteration_agrees_with_rigorous_wtls() {
 fn ls_is_wls_with_unit_covariances() {
     let (src, tgt, _, _) = noisy_case(10, 6);
     let unit = vec![Matrix3::identity(); 6];
-    for model in Model::ALL {
+    for &model in Model::ALL {
         let a = fit(
             &src,
             &tgt,
@@ -486,7 +486,7 @@ fn bad_covariances_are_all_located() {
     };
     let located: Vec<_> = problems
         .iter()
-        .map(|p| (p.field.as_str(), p.index))
+        .map(|p| (p.table.as_str(), p.row.unwrap()))
         .collect();
     assert_eq!(
         located,
@@ -532,7 +532,7 @@ proptest! {
         let truth = Transform::similarity(scale, r, Vector3::new(1e4, -2e3, 50.0));
         let src = points(seed, 5, 20000.0);
         let tgt = truth.apply(&src, None).unwrap().0;
-        for method in Method::ALL {
+        for &method in Method::ALL {
             let f = fit(&src, &tgt, None, None, Model::Similarity, method, &Options::default()).unwrap();
             prop_assert!((f.transform.matrix() - truth.matrix()).abs().max() < 1e-12);
             prop_assert!((f.transform.translation() - truth.translation()).abs().max() < 1e-7);

@@ -1,0 +1,68 @@
+"""Exports for CAD, chosen by the output's suffix: STEP (`.step`, `.stp`),
+DXF (`.dxf`), or a plain point list (`.csv`, `.txt`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Dict, Optional
+
+from ..errors import InputError, require_extra
+from ..io.tables import plain
+from .points import write_point_list
+from .scene import Scene, from_results
+
+SUFFIXES = {".step": "STEP", ".stp": "STEP", ".dxf": "DXF", ".csv": "point list", ".txt": "point list"}
+#: the module each kind needs, from the `cad` extra
+NEEDS = {"STEP": "cadquery", "DXF": "ezdxf"}
+
+
+@dataclass
+class Options:
+    schema: str = "AP242"
+    #: diameter of a sphere at every point (STEP), mm; None: none
+    sphere_mm: Optional[float] = None
+    #: confidence ellipsoids (STEP), their semi-axes multiplied by this; None: none
+    ellipsoid_scale: Optional[float] = None
+    axis_mm: float = 100.0
+
+
+def expect(out: Path, kind: str, what: str) -> None:
+    """Refuse `out` unless its suffix asks for `kind` (`what` says who asks)."""
+    if SUFFIXES.get(Path(out).suffix.lower()) != kind:
+        wanted = ", ".join(k for k, v in SUFFIXES.items() if v == kind)
+        raise InputError(f"{out}: {what} writes {wanted}")
+
+
+def kind_of(out: Path) -> str:
+    """The export a file name asks for; its extra checked before any work."""
+    kind = SUFFIXES.get(Path(out).suffix.lower())
+    if kind is None:
+        raise InputError(f"{out}: unknown export kind '{Path(out).suffix}'; expected "
+                         f"{', '.join(sorted(SUFFIXES))}")
+    if kind in NEEDS:
+        require_extra(NEEDS[kind], f"{kind} export")
+    return kind
+
+
+def writer(out: Path, results: Dict[str, Any], name: str, options: Optional[Options] = None,
+           source: str = "results") -> Callable[[Path], None]:
+    """What writes `results` (any results object) to `out`'s kind of file."""
+    kind = kind_of(out)
+    scene = from_results(plain(results), name, source)
+    return lambda tmp: write(kind, scene, tmp, options or Options())
+
+
+def write(kind: str, scene: Scene, path: Path, options: Options) -> None:
+    if kind == "STEP":
+        from .step import write_step
+
+        write_step(scene, path, schema=options.schema, sphere_mm=options.sphere_mm,
+                   ellipsoids=options.ellipsoid_scale is not None, ellipsoid_scale=options.ellipsoid_scale or 1.0,
+                   axis_mm=options.axis_mm)
+    elif kind == "DXF":
+        from .dxf import write_dxf
+
+        write_dxf(scene, path, axis_mm=options.axis_mm)
+    else:
+        write_point_list(scene, path)

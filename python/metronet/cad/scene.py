@@ -1,0 +1,244 @@
+"""What goes to CAD: the named points, frames and scale bars of any results
+object (network, transformation or laser-target pose), read from a results
+file (.json or .xlsx) or taken from a run, and the plain point list.
+
+Frames: `rotation` has the frame's axes as its columns, in the scene's
+global frame, and `origin` is the frame's origin there (X = R x + origin).
+The global frame of a network is its datum frame; of a transformation the
+target frame (the source frame is placed by the fit's rotation and
+translation; for an affine fit the rotation is the polar factor of S); of a
+laser-target document the instrument frame."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from .. import _core
+from ..errors import InputError, Problem
+
+#: Point roles of a network and the assembly groups they go to.
+GROUPS = {"marker": "markers", "temporary": "temporary", "scalebar": "scale_bars", "control": "control"}
+
+
+@dataclass
+class Point:
+    id: str
+    group: str
+    xyz: np.ndarray
+    #: semi-axes of the confidence ellipsoid, mm, and their directions (rows)
+    semi_axes: Optional[np.ndarray] = None
+    axes: Optional[np.ndarray] = None
+
+
+@dataclass
+class Frame:
+    name: str
+    group: str
+    origin: np.ndarray
+    rotation: np.ndarray
+
+
+@dataclass
+class Bar:
+    id: str
+    a: np.ndarray
+    b: np.ndarray
+
+
+@dataclass
+class Scene:
+    name: str
+    kind: str
+    points: List[Point] = field(default_factory=list)
+    frames: List[Frame] = field(default_factory=list)
+    bars: List[Bar] = field(default_factory=list)
+    #: the confidence level of the ellipsoids
+    confidence: Optional[float] = None
+
+
+def kind_of(results: Dict[str, Any]) -> Optional[str]:
+    if "stations" in results and "points" in results:
+        return "network"
+    if "matrix" in results:
+        return "transform"
+    if "readings" in results:
+        return "pose"
+    return None
+
+
+def from_results(results: Dict[str, Any], name: str, source: str = "results") -> Scene:
+    """The scene of a results object; `source` names it in messages."""
+    kind = kind_of(results)
+    if kind is None:
+        raise InputError(f"{source}: not a metronet results file (no stations and points, matrix, or readings)")
+    return {"network": _network, "transform": _transform, "pose": _pose}[kind](results, name, source)
+
+
+def _vector(row: Dict[str, Any], keys, where: str, problems: List[Problem], n: Optional[int] = None):
+    """Finite numbers from `row` (a list under one key, or several keys)."""
+    values = row.get(keys) if isinstance(keys, str) else [row.get(k) for k in keys]
+    ok = isinstance(values, (list, tuple)) and (n is None or len(values) == n) and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values)
+    if not ok:
+        names = keys if isinstance(keys, str) else ", ".join(keys)
+        problems.append(Problem(f"{where}: {names}: expected {n or len(keys)} finite numbers, got {values!r}"))
+        return None
+    return np.array(values, dtype=float)
+
+
+def _frame(name: str, group: str, origin, rotation) -> Frame:
+    return Frame(name, group, np.asarray(origin, float), np.asarray(rotation, float).reshape(3, 3))
+
+
+def _placed(row: Dict[str, Any], group: str, where: str, problems: List[Problem]) -> Optional[Frame]:
+    """The frame of a row placed by its x_mm, y_mm, z_mm and rotation, or
+    None (its problems noted)."""
+    t = _vector(row, ("x_mm", "y_mm", "z_mm"), where, problems)
+    r = _vector(row, "rotation", where, problems, 9)
+    return None if t is None or r is None else _frame(str(row["id"]), group, t, r)
+
+
+def _check(problems: List[Problem], source: str) -> None:
+    if problems:
+        raise InputError(f"{source}: {len(problems)} problem(s) in the results", problems)
+
+
+def _network(res: Dict[str, Any], name: str, source: str) -> Scene:
+    problems: List[Problem] = []
+    scene = Scene(name, "network", confidence=(res.get("summary") or {}).get("confidence"))
+    scene.frames.append(_frame("global", "frames", np.zeros(3), np.eye(3)))
+    coords: Dict[str, np.ndarray] = {}
+    for i, p in enumerate(res["points"], start=1):
+        where = f"points record {i} ({p.get('id')})"
+        xyz = _vector(p, ("x_mm", "y_mm", "z_mm"), where, problems)
+        if xyz is None:
+            continue
+        semi = axes = None
+        if p.get("ellipsoid_mm") is not None and p.get("ellipsoid_axes") is not None:
+            semi = _vector(p, "ellipsoid_mm", where, problems, 3)
+            axes = _vector(p, "ellipsoid_axes", where, problems, 9)
+            axes = None if axes is None else axes.reshape(3, 3)
+        coords[str(p["id"])] = xyz
+        scene.points.append(Point(str(p["id"]), GROUPS.get(p.get("role"), "points"), xyz, semi, axes))
+    for i, s in enumerate(res["stations"], start=1):
+        frame = _placed(s, "stations", f"stations record {i} ({s.get('id')})", problems)
+        if frame is not None:
+            scene.frames.append(frame)
+    for i, b in enumerate(res.get("scale_bars") or [], start=1):
+        ends = [coords.get(str(b.get(k))) for k in ("point_a", "point_b")]
+        if any(e is None for e in ends):
+            problems.append(Problem(f"scale_bars record {i} ({b.get('id')}): point_a, point_b: "
+                                    f"{b.get('point_a')!r}, {b.get('point_b')!r} are not both points of the results"))
+            continue
+        scene.bars.append(Bar(str(b["id"]), *ends))
+    _check(problems, source)
+    return scene
+
+
+def _transform(res: Dict[str, Any], name: str, source: str) -> Scene:
+    problems: List[Problem] = []
+    s = _vector(res, "matrix", "matrix", problems, 9)
+    t = _vector(res, "translation", "translation", problems, 3)
+    _check(problems, source)
+    rotation = _core.nearest_rotation(s.reshape(3, 3))
+    scene = Scene(name, "transform")
+    scene.frames += [_frame("target", "frames", np.zeros(3), np.eye(3)), _frame("source", "frames", t, rotation)]
+    for i, a in enumerate(res.get("applied") or [], start=1):
+        xyz = _vector(a, ("x_mm", "y_mm", "z_mm"), f"applied record {i} ({a.get('id')})", problems)
+        if xyz is not None:
+            scene.points.append(Point(str(a["id"]), "applied", xyz))
+    _check(problems, source)
+    return scene
+
+
+def _pose(res: Dict[str, Any], name: str, source: str) -> Scene:
+    """The poses that carry the target's position, as frames; a pose
+    without a position cannot be placed and is left out."""
+    problems: List[Problem] = []
+    scene = Scene(name, "pose")
+    scene.frames.append(_frame("instrument", "frames", np.zeros(3), np.eye(3)))
+    for i, r in enumerate(res["readings"], start=1):
+        if any(r.get(f"{a}_mm") is None for a in "xyz"):
+            continue
+        frame = _placed(r, "poses", f"readings record {i} ({r.get('id')})", problems)
+        if frame is not None:
+            scene.frames.append(frame)
+    _check(problems, source)
+    if len(scene.frames) == 1:
+        raise InputError(f"{source}: no reading gives the target's position (target_x_mm, target_y_mm, "
+                         "target_z_mm); a pose cannot be placed in CAD without it")
+    return scene
+
+
+# Reading results files -------------------------------------------------------
+
+#: Results sheets whose rows become the results object's lists, by kind.
+_SHEETS = {"network": {"Points": "points", "Stations": "stations", "ScaleBars": "scale_bars"},
+           "transform": {"Applied": "applied"},
+           "pose": {"Poses": "readings"}}
+_LISTS = ("rotation", "ellipsoid_mm", "ellipsoid_axes")
+
+
+def read(path: Path) -> Dict[str, Any]:
+    """The results object of a results file: JSON as written, or the parts
+    of a results workbook that CAD needs."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    if path.suffix.lower() == ".json":
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise InputError(f"{path}: not a JSON results file ({e})") from None
+        if not isinstance(data, dict):
+            raise InputError(f"{path}: expected a JSON object")
+        return data
+    if path.suffix.lower() == ".xlsx":
+        return _read_workbook(path)
+    raise InputError(f"{path}: unknown file kind '{path.suffix}'; expected a results .json or .xlsx")
+
+
+def _read_workbook(path: Path) -> Dict[str, Any]:
+    from ..io.excel import read as read_workbook
+
+    tables = read_workbook(path).tables
+    kind = "network" if "Stations" in tables else "transform" if "Matrix" in tables else (
+        "pose" if "Poses" in tables else None)
+    if kind is None:
+        raise InputError(f"{path}: not a metronet results workbook (no sheet Stations, Matrix or Poses)")
+    out: Dict[str, Any] = {key: _records(tables[sheet]) if sheet in tables else []
+                           for sheet, key in _SHEETS[kind].items()}
+    if "Summary" in tables:
+        out["summary"] = {str(r["key"]): r.get("value") for _, r in tables["Summary"].rows if r.get("key")}
+    if kind == "transform":
+        rows = [r for _, r in tables["Matrix"].rows][:3]
+        try:
+            out["matrix"] = [float(r[f"S_{j}"]) for r in rows for j in (1, 2, 3)]
+            out["translation"] = [float(r["T_mm"]) for r in rows]
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"{path}: sheet 'Matrix': rows 2-4 must hold S_1, S_2, S_3 and T_mm") from None
+    return out
+
+
+def _records(table) -> List[Dict[str, Any]]:
+    """A sheet's rows as objects, the numbered columns of a list field
+    (rotation_1 .. rotation_9) gathered into its list."""
+    numbered: Dict[str, List[tuple]] = {}
+    for h in table.header:
+        m = re.fullmatch(r"(.+)_(\d+)", h)
+        if m and m.group(1) in _LISTS:
+            numbered.setdefault(m.group(1), []).append((int(m.group(2)), h))
+    out = []
+    for _, rec in table.rows:
+        rec = dict(rec)
+        for base, cols in numbered.items():
+            rec[base] = [rec.pop(h, None) for _, h in sorted(cols)]
+        out.append(rec)
+    return out

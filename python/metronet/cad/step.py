@@ -1,0 +1,166 @@
+"""STEP (AP242 or AP214) of a scene through cadquery and its OCP binding of
+Open CASCADE; millimetres. Needs the extra: `pip install metronet[cad]`.
+
+The file is one assembly, the scene's name at its root, with a child
+assembly per group (markers, temporary, scale_bars, control, applied,
+stations, poses, and if asked spheres and ellipsoids). Every point is a
+part of its own, named by its id, holding a vertex at its coordinates; the
+vertex's CARTESIAN_POINT carries the name as well. Spheres (an SMR's
+diameter, say; one sphere instanced at every point) and confidence
+ellipsoids are parts named by the point's id in their own groups. Every
+frame is a part instance named by the frame, placed by the frame's origin
+and axes (its AXIS2_PLACEMENT_3D), holding a triad of three edges along its
+x, y and z axes. Scale bars are edges between their ends.
+
+Open CASCADE writes reals with 13 significant digits by default, 1e-6 mm
+at a kilometre; metronet writes the file with 17 (the STEP writer's float
+format), so coordinates come back to the last bit of the double."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..errors import MetronetError, require_extra
+from .scene import Scene
+
+SCHEMAS = {"AP242": "AP242DIS", "AP214": "AP214IS"}
+COLOURS = {"markers": (0.1, 0.3, 0.9), "temporary": (0.95, 0.55, 0.1), "scale_bars": (0.1, 0.7, 0.2),
+           "control": (0.85, 0.1, 0.1), "applied": (0.1, 0.3, 0.9), "stations": (0.3, 0.3, 0.3),
+           "poses": (0.5, 0.1, 0.6), "frames": (0.0, 0.0, 0.0), "ellipsoids": (0.9, 0.8, 0.1),
+           "spheres": (0.75, 0.75, 0.8)}
+
+
+def _location(cq, origin, rotation):
+    from OCP.gp import gp_Trsf
+
+    r, t = rotation, origin
+    trsf = gp_Trsf()
+    trsf.SetValues(*r[0], t[0], *r[1], t[1], *r[2], t[2])
+    return cq.Location(trsf)
+
+
+def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Optional[float] = None,
+               ellipsoids: bool = False, ellipsoid_scale: float = 1.0, axis_mm: float = 100.0) -> None:
+    """Write `scene` as a STEP file. `sphere_mm`: diameter of a sphere at
+    every point (an SMR: 38.1); `ellipsoids`: every point's confidence
+    ellipsoid, its semi-axes multiplied by `ellipsoid_scale`; `axis_mm`: the
+    length of the frames' axes."""
+    cq = require_extra("cadquery", "STEP export")
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform
+    from OCP.gp import gp_GTrsf, gp_Mat, gp_XYZ
+
+    if schema not in SCHEMAS:
+        raise ValueError(f"schema must be one of {', '.join(SCHEMAS)}")
+    root = cq.Assembly(name=scene.name)
+    groups = {}
+
+    def group(name: str):
+        if name not in groups:
+            groups[name] = cq.Assembly(name=name)
+        return groups[name]
+
+    for f in scene.frames:
+        # A triad of its own for every frame: a shared shape would be one product, named after the first frame.
+        triad = cq.Compound.makeCompound([cq.Edge.makeLine(cq.Vector(0, 0, 0), cq.Vector(*e) * axis_mm)
+                                          for e in ((1, 0, 0), (0, 1, 0), (0, 0, 1))])
+        parent = root if f.group == "frames" else group(f.group)
+        parent.add(triad, name=f.name, loc=_location(cq, f.origin, f.rotation), color=cq.Color(*COLOURS[f.group]))
+    for p in scene.points:
+        group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]), name=p.id,
+                           color=cq.Color(*COLOURS.get(p.group, (0.2, 0.2, 0.2))))
+    if sphere_mm:
+        # One sphere, instanced at every point (apart from the vertex: Open CASCADE drops a free vertex written
+        # beside a solid).
+        sphere = cq.Solid.makeSphere(sphere_mm / 2, angleDegrees1=-90)
+        for p in scene.points:
+            group("spheres").add(sphere, name=p.id, loc=_location(cq, p.xyz, np.eye(3)),
+                                 color=cq.Color(*COLOURS["spheres"]))
+    if scene.bars:
+        bars = cq.Assembly(name="bars")
+        for b in scene.bars:
+            bars.add(cq.Edge.makeLine(cq.Vector(*b.a), cq.Vector(*b.b)), name=b.id,
+                     color=cq.Color(*COLOURS["scale_bars"]))
+        group("scale_bars").add(bars)
+    if ellipsoids:
+        unit = cq.Solid.makeSphere(1.0, angleDegrees1=-90).wrapped
+        for p in scene.points:
+            if p.semi_axes is None or not p.semi_axes.any():
+                continue  # held by the datum: no ellipsoid
+            g = gp_GTrsf()
+            a, b, c = (max(s * ellipsoid_scale, 1e-9) for s in p.semi_axes)
+            g.SetVectorialPart(gp_Mat(a, 0, 0, 0, b, 0, 0, 0, c))
+            g.SetTranslationPart(gp_XYZ(0, 0, 0))
+            shape = cq.Shape.cast(BRepBuilderAPI_GTransform(unit, g, True).Shape())
+            group("ellipsoids").add(shape, name=p.id, loc=_location(cq, p.xyz, p.axes.T),
+                                    color=cq.Color(*COLOURS["ellipsoids"]))
+    for g in groups.values():
+        root.add(g)
+    Path(path).write_bytes(_step_bytes(root, {p.id for p in scene.points}, SCHEMAS[schema]))
+
+
+def _step_bytes(assembly, names, schema: str) -> bytes:
+    """The STEP text of an assembly: Open CASCADE's XCAF writer with names,
+    colours and layers, the points' names on their CARTESIAN_POINTs, and
+    reals written with 17 significant digits."""
+    from cadquery.occ_impl.assembly import toCAF
+    from OCP.Interface import Interface_Static
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_Controller, STEPControl_StepModelType
+    from OCP.StepData import StepData_StepWriter
+    from OCP.XSControl import XSControl_WorkSession
+
+    _, doc = toCAF(assembly, True)
+    STEPControl_Controller.Init_s()
+    session = XSControl_WorkSession()
+    writer = STEPCAFControl_Writer(session, False)
+    writer.SetColorMode(True)
+    writer.SetLayerMode(True)
+    writer.SetNameMode(True)
+    Interface_Static.SetCVal_s("write.step.schema", schema)
+    Interface_Static.SetCVal_s("xstep.cascade.unit", "MM")
+    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
+    if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
+        raise MetronetError("Open CASCADE could not translate the assembly to STEP")
+    _name_instances(writer.Writer().Model(), names)
+    step = StepData_StepWriter(writer.Writer().Model())
+    step.FloatWriter().SetFormat("%.16E")
+    step.SendModel(session.Protocol())
+    out = io.BytesIO()
+    step.Print(out)
+    return out.getvalue()
+
+
+def _name_instances(model, points) -> None:
+    """Name what Open CASCADE leaves unnamed: the instances of the groups
+    (after their products), and every point's CARTESIAN_POINT (after its
+    part, so that the name survives a CAD system that flattens the
+    assembly)."""
+    from OCP.StepRepr import StepRepr_NextAssemblyUsageOccurrence
+    from OCP.StepShape import StepShape_GeometricCurveSet, StepShape_ShapeDefinitionRepresentation
+    from OCP.TCollection import TCollection_HAsciiString
+
+    for i in range(1, model.NbEntities() + 1):
+        entity = model.Value(i)
+        if isinstance(entity, StepRepr_NextAssemblyUsageOccurrence):
+            if not entity.Name().ToCString():
+                entity.SetName(entity.RelatedProductDefinition().Formation().OfProduct().Name())
+            continue
+        if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
+            continue
+        product = entity.Definition().PropertyDefinition().Definition().ProductDefinition().Formation().OfProduct()
+        name = product.Name().ToCString()
+        if name not in points:
+            continue
+        rep = entity.UsedRepresentation()
+        for k in range(1, rep.NbItems() + 1):
+            item = rep.ItemsValue(k)
+            if isinstance(item, StepShape_GeometricCurveSet):
+                for j in range(1, item.NbElements() + 1):
+                    element = item.ElementsValue(j)
+                    if element.CaseNumber() == 1:
+                        element.Point().SetName(TCollection_HAsciiString(name))

@@ -1,0 +1,58 @@
+"""`metronet adjust`: a network document adjusted, results and STEP written."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import ConvergenceError
+from .common import cad_arguments, choices, document_command, paths, save, warn
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import network
+    from ..documents import network as document
+
+    path, out, step = paths(args)
+    net = network.load_network(path)
+    warn(net.warnings)
+    result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model,
+                        snooping=args.snooping, robust=args.robust)
+    r = result.report
+    if not r["usable"]:
+        raise ConvergenceError(f"{path}: the adjustment did not converge: {r['brief']}", r)
+    res = result.results()
+    save(args, path, out, step, res, document.sheets, document.charts)
+    s = result.summary
+    test = "passed" if s["global_test_passed"] else "FAILED"
+    print(f"network: {len(net.station_ids)} stations, {len(net.point_ids)} points, {s['observations']} observations, "
+          f"{s['unknowns']} unknowns")
+    print(f"  datum {s['datum']}, weighting {s['weighting']}, earth {s['earth_model']}: {r['brief']}")
+    print(f"  sigma0 {s['sigma0']:.4f}, dof {s['dof']}, chi2 {s['chi2']:.1f} in [{s['chi2_lower']:.1f}, "
+          f"{s['chi2_upper']:.1f}]: global test {test}")
+    for row in result.rejected_table():
+        where = (row.get("station") or "") + " -> " + (row.get("point") or row.get("scale_bar") or "")
+        print(f"  rejected ({row['round']}): {where} {row['component']}: {row['reason']}")
+    if "downweighted" in result.tables:
+        settled = "" if s["robust_converged"] else " (the weights had not settled: read with care)"
+        down = result.tables["downweighted"].rows()
+        print(f"  robust ({s['robust']}, k {s['robust_k']}): {s['robust_rounds']} adjustments{settled}, "
+              f"{len(down)} observation components below half weight")
+        for row in sorted(down, key=lambda row: row["factor"])[:10]:
+            print(f"    {row['station']} -> {row['point']} {row['component']}: weight x {row['factor']:.3g} "
+                  f"(w {row['w']:.1f})")
+    for bar in result.scale_bars_table():
+        print(f"  scale bar {bar['id']}: error {bar['error_mm']:+.4f} mm (sigma {bar['sigma_mm']:.4f})")
+    print(f"  results: {out}")
+    return 0
+
+
+def register(sub) -> None:
+    a = document_command(sub, "adjust", "adjust a network of laser trackers and total stations", run)
+    a.add_argument("--datum", choices=choices("network", "datum"), help="override the settings table")
+    a.add_argument("--weighting", choices=choices("network", "weighting"))
+    a.add_argument("--earth-model", choices=choices("network", "earth_model"))
+    a.add_argument("--snooping", action="store_true", default=None,
+                   help="reject blunders one at a time by Baarda's w-test (settings: significance, max_rejections)")
+    a.add_argument("--robust", choices=choices("network", "robust"),
+                   help="robust estimation by reweighting (settings: robust_k)")
+    cad_arguments(a)

@@ -1,0 +1,72 @@
+"""Reading documents and writing results, whatever the file kind: `.json`
+or `.xlsx`, chosen by the file's suffix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Dict, Optional, Sequence
+
+from . import excel, jsonfile
+from ..errors import InputError
+from .output import check_target, write_atomic
+from .schema import DOCUMENTS
+from .. import _core
+from .tables import Document, record, table_from_rows, validate
+
+SUFFIXES = (".json", ".xlsx")
+
+
+def check_suffix(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise InputError(f"{path}: unknown file kind '{path.suffix}'; expected .json or .xlsx")
+    return suffix
+
+
+def load(path: Path, kind: str) -> Document:
+    """Read and validate a document of `kind` ("transform", ...)."""
+    path = Path(path)
+    suffix = check_suffix(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    raw = jsonfile.read(path) if suffix == ".json" else excel.read(path)
+    return validate(raw, DOCUMENTS[kind])
+
+
+def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], Sequence],
+         inputs: Sequence[Path], force: bool = False,
+         charts: Optional[Callable[[Dict[str, Any]], Sequence]] = None) -> None:
+    """Write results as JSON or as a workbook (with `charts(results)` if given),
+    atomically, never over an input."""
+    out = Path(out)
+    check_target(out, [Path(p) for p in inputs], force)
+    write_atomic(out, results_writer(out, results, sheets, charts))
+
+
+def results_writer(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], Sequence],
+                   charts: Optional[Callable[[Dict[str, Any]], Sequence]] = None) -> Callable[[Path], None]:
+    """What writes the results to a file of `out`'s kind (JSON or workbook)."""
+    if check_suffix(Path(out)) == ".json":
+        text = jsonfile.dumps(results)
+        return lambda tmp: tmp.write_text(text, encoding="utf-8")
+    return lambda tmp: excel.write(tmp, sheets(results), charts(results) if charts else None)
+
+
+def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:
+    """Write an input document (its tables, as core tables or lists of row
+    objects, and `settings`) as JSON or as a workbook with one sheet per
+    table."""
+    out = Path(out)
+    suffix = check_suffix(out)
+    check_target(out, [], force)
+    if suffix == ".json":
+        text = jsonfile.dumps(doc)
+        write_atomic(out, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+        return
+    sheets = []
+    for name, rows in doc.items():
+        if name == "settings":
+            sheets.append(("settings", record("settings", rows)))
+        else:
+            sheets.append((name, rows if isinstance(rows, _core.Table) else table_from_rows(name, rows)))
+    write_atomic(out, lambda tmp: excel.write(tmp, sheets))

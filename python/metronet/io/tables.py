@@ -1,0 +1,340 @@
+"""Validation of documents read from any file kind against their schema.
+
+A reader (`jsonfile`, `excel`) yields `RawTable`s: for each table, the
+header and the rows as cell values with the row number a user sees (the
+spreadsheet row, or the record number in a JSON list). `validate` converts
+every cell to its column's kind and range, reports every problem with file,
+table, row and column in one pass, and raises `InputError` if there is any.
+What a document means beyond its cells (references, defaults and ranges of
+settings) is the core's to check; `Document.locate` gives the core's
+problems (table, row index) their place in the file."""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .. import _core
+from ..errors import InputError, Problem
+from .schema import Column, DocumentSchema, Range, Setting, Table, unit_of
+
+
+@dataclass
+class RawTable:
+    name: str
+    header: List[str]
+    #: (row number as the user sees it, {column: raw value})
+    rows: List[tuple]
+    #: how rows are counted in messages: "row" (spreadsheet) or "record" (JSON)
+    row_label: str = "row"
+
+
+@dataclass
+class RawDocument:
+    file: str
+    tables: Dict[str, RawTable]
+    #: key -> (row number, raw value)
+    settings: Dict[str, tuple] = field(default_factory=dict)
+    #: how the settings' rows are counted in messages
+    settings_row_label: str = "row"
+    #: how the tables' rows are counted in messages ("row" or "record")
+    row_label: str = "row"
+
+
+@dataclass
+class Record:
+    row: int
+    values: Dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Given:
+    """A setting as the document gives it: key, value (of its kind), row."""
+
+    key: str
+    value: Any
+    row: Optional[int]
+
+
+#: The table name problems of keyword arguments carry.
+ARGUMENTS = "arguments"
+
+
+@dataclass
+class Document:
+    file: str
+    tables: Dict[str, List[Record]]
+    #: the settings the document gives, in order (their defaults are the core's)
+    given: List[Given]
+    #: columns present in each table
+    columns: Dict[str, List[str]]
+    #: how rows are counted in messages ("row" in a spreadsheet, "record" in JSON)
+    row_label: str = "row"
+    settings_row_label: str = "row"
+    schema: Optional[DocumentSchema] = None
+
+    def problem(self, table: str, record: Optional[Record], column: Optional[str], message: str) -> Problem:
+        """A problem located in this document's file, table, row and column."""
+        return Problem(message, file=self.file, table=table, row=record.row if record else None, column=column,
+                       row_label=self.row_label)
+
+    def settings(self, overrides: Optional[Dict[str, Any]] = None) -> List[Tuple[str, Any]]:
+        """The (key, value) pairs for the core: the document's settings, then
+        the `overrides` (keyword arguments; None: not given)."""
+        pairs = [(g.key, g.value) for g in self.given]
+        return pairs + [(k, v) for k, v in (overrides or {}).items() if v is not None]
+
+    def locate(self, p: Problem, overrides: Optional[Dict[str, Any]] = None) -> Problem:
+        """A core problem (table, row index) placed in the file: the table's
+        row as the file numbers it, the setting's row, or the argument."""
+        if p.table == "settings" and p.index is not None:
+            if p.index < len(self.given):
+                g = self.given[p.index]
+                return Problem(p.message, file=self.file, table="settings", row=g.row, column=p.column,
+                               row_label=self.settings_row_label)
+            keys = [k for k, v in (overrides or {}).items() if v is not None]
+            key = keys[p.index - len(self.given)] if p.index - len(self.given) < len(keys) else None
+            return Problem(p.message, table=ARGUMENTS, column=key)
+        if p.table == "settings":
+            return Problem(p.message, file=self.file, table="settings", column=p.column)
+        records = self.tables.get(p.table)
+        if records is not None and p.index is not None and p.index < len(records):
+            return self.problem(p.table, records[p.index], p.column, p.message)
+        return Problem(p.message, file=self.file, table=p.table, column=p.column)
+
+    def relocate(self, e: InputError, what: str, overrides: Optional[Dict[str, Any]] = None) -> InputError:
+        """`e`, raised by the core, with its problems placed in the file."""
+        if not e.problems:
+            # Its fields as they are, the file named.
+            named = copy.copy(e)
+            named.args = (f"{self.file}: {e}",)
+            return named
+        return e.relocated(lambda p: self.locate(p, overrides),
+                           f"{self.file}: {len(e.problems)} problem(s) in the {what}")
+
+    def resolved(self, kind: str, overrides: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+        """Every setting of a `kind` document, checked by the core, with its
+        defaults: the document's settings, then `overrides`."""
+        try:
+            return _core.check_settings(kind, self.settings(overrides))
+        except InputError as e:
+            raise self.relocate(e, f"{kind} document's settings", overrides) from None
+
+    def table(self, name: str):
+        """A table as the core takes it (`_core.Table`): the columns the
+        document has, numbers as float arrays (NaN: empty), text and flags
+        as lists (None: empty)."""
+        records = self.tables[name]
+        spec = self.schema.table(name)
+        cols: Dict[str, Any] = {}
+        for c in self.columns[name]:
+            values = [r.values.get(c) for r in records]
+            if spec.column(c).kind in ("number", "int"):
+                cols[c] = np.array([math.nan if v is None else v for v in values], dtype=float)
+            else:
+                cols[c] = values
+        return _core.Table(name, cols, {c: unit_of(c) for c in cols})
+
+
+_NUMBER = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$")
+
+
+def parse_number(value: Any) -> Optional[float]:
+    """A number from a cell: numbers as they are; text as a user types it,
+    with a decimal comma and spaces or apostrophes as thousands separators.
+    Returns None for an empty cell; raises ValueError otherwise."""
+    if value is None:
+        return None
+    if isinstance(value, bool):
+        raise ValueError("a boolean")
+    if isinstance(value, (int, float)):
+        v = float(value)
+    else:
+        text = str(value).strip().replace("\u00a0", "").replace(" ", "").replace("'", "")
+        if text == "":
+            return None
+        if text.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+            raise ValueError(f"'{value}' (not finite)")
+        if not _NUMBER.match(text):
+            raise ValueError(f"'{value}'")
+        v = float(text.replace(",", "."))
+    if not math.isfinite(v):
+        raise ValueError(f"'{value}' (not finite)")
+    return v
+
+
+def _parse_bool(value: Any) -> Optional[bool]:
+    if value is None or (isinstance(value, str) and value.strip() == ""):
+        return None
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text in ("true", "yes", "1", "y"):
+        return True
+    if text in ("false", "no", "0", "n"):
+        return False
+    raise ValueError(f"'{value}'")
+
+
+def convert(value: Any, kind: str, choices: Sequence[str] = (), range: Optional[Range] = None) -> Any:
+    """Convert one raw cell; raises ValueError with what was wrong."""
+    if kind == "text":
+        if value is None:
+            return None
+        # A spreadsheet stores the id 7 as the number 7.0.
+        text = str(int(value)) if isinstance(value, float) and value.is_integer() else str(value).strip()
+        return text or None
+    if kind == "bool":
+        return _parse_bool(value)
+    if kind == "choice":
+        if value is None or str(value).strip() == "":
+            return None
+        text = str(value).strip().lower()
+        if text not in choices:
+            raise ValueError(f"'{value}' is not one of {', '.join(choices)}")
+        return text
+    v = parse_number(value)
+    if v is None:
+        return None
+    if kind == "int":
+        if not float(v).is_integer():
+            raise ValueError(f"'{value}' is not a whole number")
+        v = int(v)
+    why = range.refuses(v) if range is not None else None
+    if why:
+        raise ValueError(f"{value} {why}")
+    return v
+
+
+def _expectation(col: Column) -> str:
+    words = col.range.words()
+    return {
+        "number": "a number",
+        "int": "a whole number",
+        "bool": "true or false",
+        "choice": "one of " + ", ".join(col.choices),
+        "text": "text",
+    }[col.kind] + (f" {words}" if words and col.kind in ("number", "int") else "")
+
+
+def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> tuple:
+    raw = doc.tables[table.name]
+    label = raw.row_label
+
+    def problem(message: str, row: Optional[int] = None, column: Optional[str] = None) -> None:
+        problems.append(Problem(message, file=doc.file, table=table.name, row=row, column=column,
+                                row_label=label))
+
+    if not raw.rows:
+        if table.required:
+            problem("the table has no rows")
+        return [], []
+    missing = [c.name for c in table.columns if c.required and c.name not in raw.header]
+    for name in missing:
+        problem(f"missing required column '{name}'")
+    known = {c.name: c for c in table.columns}
+    records = []
+    seen: Dict[str, int] = {}
+    for row, values in raw.rows:
+        out = {}
+        for name, col in known.items():
+            if name not in raw.header:
+                continue
+            try:
+                v = convert(values.get(name), col.kind, col.choices, col.range)
+            except ValueError as e:
+                problem(f"expected {_expectation(col)}, got {e}", row, name)
+                continue
+            if v is None and col.required:
+                problem(f"empty; expected {_expectation(col)}", row, name)
+            out[name] = v
+        if table.key and out.get(table.key) is not None:
+            key = out[table.key]
+            if key in seen:
+                problem(f"duplicate {table.key} '{key}' (first at {label} {seen[key]})", row, table.key)
+            else:
+                seen[key] = row
+        records.append(Record(row, out))
+    return records, [c for c in raw.header if c in known]
+
+
+def _validate_settings(doc: RawDocument, settings: Sequence[Setting], problems: List[Problem]) -> List[Given]:
+    """Each setting's cell converted to its kind (a key the schema does not
+    know is passed on as it is: the core names it and its nearest key)."""
+    known = {s.key: s for s in settings}
+    out: List[Given] = []
+    seen: Dict[str, Optional[int]] = {}
+    for key, (row, value) in doc.settings.items():
+        where = dict(file=doc.file, table="settings", row=row, row_label=doc.settings_row_label)
+        folded = key.strip().lower()
+        if folded in seen:
+            problems.append(Problem(f"setting '{key}' is given twice", column="key", **where))
+            continue
+        seen[folded] = row
+        s = known.get(folded)
+        if s is None:
+            out.append(Given(key, value, row))
+            continue
+        try:
+            v = convert(value, s.kind, s.choices)
+        except ValueError as e:
+            expected = _expectation(Column(key, s.kind, choices=s.choices))
+            problems.append(Problem(f"setting '{key}': expected {expected}, got {e}", column="value", **where))
+            continue
+        if v is not None:
+            out.append(Given(s.key, v, row))
+    return out
+
+
+def validate(doc: RawDocument, schema: DocumentSchema) -> Document:
+    """Convert and check every table of `doc`; raise InputError listing
+    every problem, or return the typed document."""
+    problems: List[Problem] = []
+    tables, columns = {}, {}
+    for table in schema.tables:
+        if table.name not in doc.tables:
+            if table.required:
+                problems.append(Problem(f"missing table '{table.name}'", file=doc.file))
+            tables[table.name], columns[table.name] = [], []
+            continue
+        tables[table.name], columns[table.name] = _validate_table(doc, table, problems)
+    given = _validate_settings(doc, schema.settings, problems)
+    if problems:
+        raise InputError(f"{doc.file}: {len(problems)} problem(s) in the {schema.kind} document", problems)
+    return Document(doc.file, tables, given, columns, doc.row_label, doc.settings_row_label, schema)
+
+
+def table_from_rows(name: str, rows: Sequence[Dict[str, Any]], header: Optional[Sequence[str]] = None,
+                    shape: str = "rows"):
+    """A core table (`_core.Table`) of row dicts: the columns `header` (by
+    default every key, in the order first seen), each column's unit from its
+    name."""
+    if header is None:
+        seen: Dict[str, None] = {}
+        for r in rows:
+            seen.update(dict.fromkeys(r))
+        header = list(seen)
+    cols = {h: [r.get(h) for r in rows] for h in header}
+    return _core.Table(name, cols, {h: unit_of(h) for h in header}, shape)
+
+
+def record(name: str, fields: Dict[str, Any]):
+    """A core table of one row, written to JSON as an object (a summary)."""
+    return table_from_rows(name, [fields], list(fields), shape="record")
+
+
+def plain(obj: Any) -> Any:
+    """Results with the core's tables as plain Python objects: a table of
+    rows as a list of dicts, a record as a dict, a list as a list."""
+    if isinstance(obj, _core.Table):
+        return {"rows": obj.rows, "record": obj.record, "list": obj.values}[obj.shape]()
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    return obj

@@ -1,0 +1,402 @@
+//! The datum: which coordinates the adjustment holds (track, control,
+//! or a minimal set for the free datum), how the initial chain is carried
+//! into the datum's frame, and the free datum's S-transformation from the
+//! minimal datum to the inner constraints over the markers.
+
+use super::initial;
+use super::settings::Datum;
+use super::solver::{Solver, State, NONE};
+use super::types::*;
+use crate::conventions::rot_z;
+use crate::{Error, Result};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+/// `X' = Rz(angle) (X - origin)`: points and station poses alike.
+fn rotate_network(state: &mut State, origin: &Vector3<f64>, angle: f64, earth: &EarthModel) {
+    let r = rot_z(angle);
+    for p in &mut state.points {
+        *p = r * (*p - origin);
+    }
+    for pose in &mut state.poses {
+        let rot = pose.rotation(earth);
+        pose.t = r * (pose.t - origin);
+        if pose.levelled {
+            pose.kappa += angle;
+        } else {
+            pose.r = r * rot;
+        }
+    }
+}
+
+/// The track frame: origin at `first`, +X towards `last` in plan.
+fn to_track_frame(state: &mut State, first: usize, last: usize, earth: &EarthModel) {
+    let origin = state.points[first];
+    let d = state.points[last] - origin;
+    rotate_network(state, &origin, -d.y.atan2(d.x), earth);
+}
+
+/// What the datum holds, with the state carried into its frame; the free
+/// datum's S-transformation needs `free`.
+pub(super) struct Held {
+    pub fixed: Vec<[bool; 3]>,
+    pub free: Option<FreeDatum>,
+}
+
+/// Carry the initial `state` into the datum's frame and choose the
+/// coordinates it holds.
+pub(super) fn hold(
+    net: &Network,
+    datum: &Datum,
+    earth: &EarthModel,
+    state: &mut State,
+) -> Result<Held> {
+    let any_levelled = net.stations.iter().any(|s| s.levelled);
+    let scale_free = net.stations.iter().all(|s| s.free_scale)
+        && !net.scale_bars.iter().any(|b| b.use_ == BarUse::Constraint);
+    let mut fixed = vec![[false; 3]; net.points.len()];
+    match datum {
+        Datum::Track { first, last } => {
+            if !any_levelled {
+                return Err(Error::DatumDefect {
+                    free_motions: vec![
+                        "the rotations about x and y: the track datum needs at least one levelled \
+                         station to say which way is up"
+                            .into(),
+                    ],
+                });
+            }
+            let markers = net.datum_points();
+            let first = first.unwrap_or(markers[0]);
+            let last = last.unwrap_or(markers[markers.len() - 1]);
+            to_track_frame(state, first, last, earth);
+            state.points[first] = Vector3::zeros();
+            state.points[last].y = 0.0;
+            fixed[first] = [true; 3];
+            fixed[last][1] = true;
+            Ok(Held { fixed, free: None })
+        }
+        Datum::Control => {
+            let control: Vec<usize> = (0..net.points.len())
+                .filter(|p| {
+                    net.points[*p].control_sigma_mm.is_some() && net.points[*p].approx.is_some()
+                })
+                .collect();
+            let needed = if any_levelled { 2 } else { 3 };
+            if control.len() < needed {
+                return Err(Error::DatumDefect {
+                    free_motions: vec![format!(
+                        "the position and orientation of the network: the control datum needs at least {needed} \
+                         control points with coordinates, {} given",
+                        control.len()
+                    )],
+                });
+            }
+            move_to_control(state, net, &control, any_levelled, earth)?;
+            for p in control {
+                if net.points[p].control_sigma_mm == Some(0.0) {
+                    fixed[p] = [true; 3];
+                    state.points[p] = net.points[p].approx.expect("control with coordinates");
+                }
+            }
+            Ok(Held { fixed, free: None })
+        }
+        Datum::Free => {
+            let datum = net.datum_points();
+            if any_levelled {
+                // The sphere's centre is tied to the frame's origin, so the
+                // free datum starts from the track frame (origin at the first
+                // datum point, +X towards the last) and the inner constraints
+                // then move it by no more than the adjustment's corrections.
+                to_track_frame(state, datum[0], datum[datum.len() - 1], earth);
+            }
+            let fixed = minimal_fixing(&datum, &state.points, any_levelled, scale_free);
+            Ok(Held {
+                fixed,
+                free: Some(FreeDatum {
+                    datum,
+                    approx: state.points.clone(),
+                    levelled: any_levelled,
+                    scale_free,
+                }),
+            })
+        }
+    }
+}
+
+/// A minimal set of coordinates to hold for the free datum: the first datum
+/// point (3), then components of the farthest one (2, or 1 when the stations
+/// are levelled), then one of a third point off their line (not levelled).
+fn minimal_fixing(
+    candidates: &[usize],
+    points: &[Vector3<f64>],
+    levelled: bool,
+    scale_free: bool,
+) -> Vec<[bool; 3]> {
+    let mut fixed = vec![[false; 3]; points.len()];
+    let a = candidates[0];
+    fixed[a] = [true; 3];
+    let distance = |i: &usize| (points[*i] - points[a]).norm();
+    let far = *candidates
+        .iter()
+        .max_by(|i, j| distance(i).total_cmp(&distance(j)))
+        .expect("datum points");
+    let u = (points[far] - points[a]).normalize();
+    if levelled {
+        // Rotation about the vertical: the horizontal component across the line.
+        fixed[far][if u.x.abs() > u.y.abs() { 1 } else { 0 }] = true;
+    } else {
+        let dominant = u.iamax();
+        for (axis, f) in fixed[far].iter_mut().enumerate() {
+            *f = axis != dominant;
+        }
+        // Rotation about the line a-far: the point that it moves most, along
+        // the axis it moves it most.
+        let (c, d) = candidates
+            .iter()
+            .map(|c| (*c, u.cross(&(points[*c] - points[a]))))
+            .max_by(|x, y| x.1.norm().total_cmp(&y.1.norm()))
+            .expect("datum points");
+        fixed[c][d.iamax()] = true;
+    }
+    if scale_free {
+        fixed[far] = [true; 3];
+    }
+    fixed
+}
+
+/// Carry the initial chain into the frame of the control points: a
+/// rotation about the vertical and a translation with levelled stations
+/// (closed form), a rigid fit otherwise.
+fn move_to_control(
+    state: &mut State,
+    net: &Network,
+    control: &[usize],
+    levelled: bool,
+    earth: &EarthModel,
+) -> Result<()> {
+    let local: Vec<_> = control.iter().map(|p| state.points[*p]).collect();
+    let known: Vec<_> = control
+        .iter()
+        .map(|p| net.points[*p].approx.expect("control with coordinates"))
+        .collect();
+    let (r, t) = if levelled {
+        let (angle, t) = initial::levelled_fit(&local, &known);
+        (rot_z(angle), t)
+    } else {
+        initial::rigid_fit(&local, &known)?
+    };
+    for p in &mut state.points {
+        *p = r * *p + t;
+    }
+    for pose in &mut state.poses {
+        let rot = pose.rotation(earth);
+        pose.t = r * pose.t + t;
+        if pose.levelled {
+            pose.kappa += r[(1, 0)].atan2(r[(0, 0)]);
+        } else {
+            pose.r = r * rot;
+        }
+    }
+    Ok(())
+}
+
+/// The displacements of the motions of a whole network at a point `d`
+/// from their centre: translations, rotations (about z only when
+/// `levelled`) and, with `scale`, a change of scale; one vector each.
+pub(super) fn motion_basis(d: &Vector3<f64>, levelled: bool, scale: bool) -> Vec<Vector3<f64>> {
+    let mut cols: Vec<Vector3<f64>> = vec![Vector3::x(), Vector3::y(), Vector3::z()];
+    if levelled {
+        cols.push(Vector3::z().cross(d));
+    } else {
+        cols.extend([
+            Vector3::x().cross(d),
+            Vector3::y().cross(d),
+            Vector3::z().cross(d),
+        ]);
+    }
+    if scale {
+        cols.push(*d);
+    }
+    cols
+}
+
+/// What the free datum's S-transformation needs: the datum points, their
+/// approximate coordinates, and which motions are free.
+#[derive(Clone)]
+pub(super) struct FreeDatum {
+    pub datum: Vec<usize>,
+    pub approx: Vec<Vector3<f64>>,
+    pub levelled: bool,
+    pub scale_free: bool,
+}
+
+/// The motion carrying a solution to the inner constraints: least squares
+/// of G xi = approx - x over the datum points, about their centroid.
+pub(super) struct Motion {
+    centre: Vector3<f64>,
+    t: Vector3<f64>,
+    w: Vector3<f64>,
+    r: Matrix3<f64>,
+    scale: f64,
+    /// (G^T G)^-1 over the datum points at the solution the motion starts from.
+    a: DMatrix<f64>,
+}
+
+impl FreeDatum {
+    /// The free motions at `x`, about `centre`; one column each.
+    fn columns(&self, centre: &Vector3<f64>, x: &Vector3<f64>) -> DMatrix<f64> {
+        let cols = motion_basis(&(x - centre), self.levelled, self.scale_free);
+        DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
+    }
+
+    pub fn motion(&self, points: &[Vector3<f64>]) -> Motion {
+        let centre =
+            self.datum.iter().map(|p| points[*p]).sum::<Vector3<f64>>() / self.datum.len() as f64;
+        let dims = self.columns(&centre, &centre).ncols();
+        let mut gtg = DMatrix::<f64>::zeros(dims, dims);
+        let mut gtr = DMatrix::<f64>::zeros(dims, 1);
+        for p in &self.datum {
+            let g = self.columns(&centre, &points[*p]);
+            gtg += g.transpose() * &g;
+            gtr += g.transpose()
+                * DMatrix::from_column_slice(3, 1, (self.approx[*p] - points[*p]).as_slice());
+        }
+        let a = gtg.try_inverse().expect("datum points span the motions");
+        let xi = &a * gtr;
+        let w = if self.levelled {
+            Vector3::new(0.0, 0.0, xi[3])
+        } else {
+            Vector3::new(xi[3], xi[4], xi[5])
+        };
+        Motion {
+            centre,
+            t: Vector3::new(xi[0], xi[1], xi[2]),
+            w,
+            r: crate::conventions::rotation_from_vector(&w),
+            scale: if self.scale_free {
+                1.0 + xi[dims - 1]
+            } else {
+                1.0
+            },
+            a,
+        }
+    }
+}
+
+impl Motion {
+    /// Applied exactly: translation, rotation (vector w), scale.
+    pub fn apply(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.centre + self.scale * self.r * (x - self.centre) + self.t
+    }
+
+    /// Move points and station poses.
+    pub fn move_state(&self, state: &mut State, earth: &EarthModel) {
+        for p in state.points.iter_mut() {
+            *p = self.apply(p);
+        }
+        for pose in state.poses.iter_mut() {
+            let rot = pose.rotation(earth);
+            pose.t = self.apply(&pose.t);
+            pose.s *= self.scale;
+            if pose.levelled {
+                pose.kappa += self.w.z;
+            } else {
+                pose.r = self.r * rot;
+            }
+        }
+    }
+
+    /// A 3x3 covariance block carried into the moved frame: `dx' = s R dx`.
+    pub fn carry(&self, q: &Matrix3<f64>) -> Matrix3<f64> {
+        let m = self.scale * self.r;
+        m * q * m.transpose()
+    }
+}
+
+/// Three coordinates of the solution: their unknowns (NONE where the
+/// minimal datum holds one) and where they are.
+pub(super) type Coordinates = ([usize; 3], Vector3<f64>);
+
+/// The S-transformation from the minimal datum to the inner constraints
+/// over the datum points (minimum trace), `S = I - G (G^T W G)^-1 G^T W`
+/// with G the null-space motions and W the selection of the datum points'
+/// coordinates, applied to 3x3 blocks of the minimal datum's cofactor:
+/// `S Q S^T = Q - G A Y^T - Y A^T G^T + G A (G^T W Y) A^T G^T` with
+/// `Y = Q W G`, `A = (G^T W G)^-1`. Everything is in the minimal datum's
+/// frame (G at the solution before the motion); [`Motion::carry`] then
+/// takes each block into the moved frame.
+pub(super) struct Projection<'a> {
+    free: &'a FreeDatum,
+    centre: Vector3<f64>,
+    a: &'a DMatrix<f64>,
+    /// Y = Q W G, one column (over the unknowns) per motion.
+    y: Vec<Vec<f64>>,
+    middle: DMatrix<f64>,
+}
+
+impl<'a> Projection<'a> {
+    /// `solver.normal` holds the undamped factor at `points`, the solution
+    /// in the minimal datum.
+    pub fn new(
+        solver: &mut Solver<'_>,
+        free: &'a FreeDatum,
+        motion: &'a Motion,
+        points: &[Vector3<f64>],
+    ) -> Projection<'a> {
+        let (a, dims) = (&motion.a, motion.a.nrows());
+        let n = solver.layout.n;
+        let mut wg = vec![vec![0.0; n]; dims];
+        for p in &free.datum {
+            let g = free.columns(&motion.centre, &points[*p]);
+            for (axis, &i) in solver.layout.point[*p].iter().enumerate() {
+                if i != NONE {
+                    for (m, col) in wg.iter_mut().enumerate() {
+                        col[i] = g[(axis, m)];
+                    }
+                }
+            }
+        }
+        let y: Vec<Vec<f64>> = wg
+            .iter()
+            .map(|col| {
+                let mut v = col.clone();
+                solver.normal.solve(&mut v);
+                v
+            })
+            .collect();
+        let gwy = DMatrix::from_fn(dims, dims, |m1, m2| {
+            wg[m1].iter().zip(&y[m2]).map(|(a, b)| a * b).sum()
+        });
+        let middle = a * gwy * a.transpose();
+        Projection {
+            free,
+            centre: motion.centre,
+            a,
+            y,
+            middle,
+        }
+    }
+
+    fn y_of(&self, idx: &[usize; 3]) -> DMatrix<f64> {
+        DMatrix::from_fn(3, self.y.len(), |axis, m| {
+            if idx[axis] == NONE {
+                0.0
+            } else {
+                self.y[m][idx[axis]]
+            }
+        })
+    }
+
+    /// The block `(S Q S^T)_ab` from `q = Q_ab` (minimal datum's frame).
+    pub fn block(&self, q: &Matrix3<f64>, a: &Coordinates, b: &Coordinates) -> Matrix3<f64> {
+        let (ga, gb) = (
+            self.free.columns(&self.centre, &a.1),
+            self.free.columns(&self.centre, &b.1),
+        );
+        let (ya, yb) = (self.y_of(&a.0), self.y_of(&b.0));
+        let q = DMatrix::from_column_slice(3, 3, q.as_slice());
+        let out = &q - &ga * self.a * yb.transpose() - &ya * self.a.transpose() * gb.transpose()
+            + &ga * &self.middle * gb.transpose();
+        Matrix3::from_column_slice(out.as_slice())
+    }
+}

@@ -1,0 +1,437 @@
+//! The network document as the core takes it (docs/datamodel.md): its
+//! tables (declared once in [`super::schema`]), read by column name in the document's
+//! units (mm, degrees, arc seconds, expanded uncertainties with their
+//! coverage factor) with ids referring between tables. [`NetworkInput::validate`]
+//! checks everything a document can get wrong beyond a cell's kind, every
+//! problem located by table, row (0-based, in the order given) and column,
+//! and converts once into the core's units and indices ([`Network`]).
+
+use super::schema::tables;
+use super::types::*;
+use crate::conventions::{ARCSEC, DEG};
+use crate::table::{Reader, Table};
+use crate::{Error, InputProblem, Result};
+use nalgebra::Vector3;
+use std::collections::HashMap;
+
+/// A network document's tables (any not given are empty) and whether its
+/// observations are planned (pre-analysis: an observation row without
+/// readings plans every component its instrument reads, one with some
+/// plans those, their values ignored).
+#[derive(Clone, Debug, Default)]
+pub struct NetworkInput {
+    pub tables: Vec<Table>,
+    pub planned: bool,
+}
+
+/// The ids of a table, with every duplicate reported.
+fn index(table: &str, ids: &[String], problems: &mut Vec<InputProblem>) -> HashMap<String, usize> {
+    let mut out = HashMap::with_capacity(ids.len());
+    for (row, id) in ids.iter().enumerate() {
+        if id.is_empty() {
+            continue;
+        }
+        if let Some(first) = out.insert(id.clone(), row) {
+            out.insert(id.clone(), first);
+            problems.push(InputProblem::at(
+                table,
+                row,
+                Some("id"),
+                format!("duplicate id '{id}' (first at row index {first})"),
+            ));
+        }
+    }
+    out
+}
+
+/// Resolves ids of one table from the columns of another.
+struct Refs<'a> {
+    index: &'a HashMap<String, usize>,
+    target: &'static str,
+}
+
+impl Refs<'_> {
+    fn get(
+        &self,
+        table: &str,
+        row: usize,
+        column: &str,
+        id: &str,
+        problems: &mut Vec<InputProblem>,
+    ) -> usize {
+        match self.index.get(id) {
+            Some(i) => *i,
+            None => {
+                if !id.is_empty() {
+                    problems.push(InputProblem::at(
+                        table,
+                        row,
+                        Some(column),
+                        format!("'{id}' is not an id of table '{}'", self.target),
+                    ));
+                }
+                usize::MAX
+            }
+        }
+    }
+}
+
+fn xyz(c: [&Option<f64>; 3]) -> Option<Vector3<f64>> {
+    Some(Vector3::new((*c[0])?, (*c[1])?, (*c[2])?))
+}
+
+impl NetworkInput {
+    fn table(&self, name: &str) -> Table {
+        self.tables
+            .iter()
+            .find(|t| t.name == name)
+            .cloned()
+            .unwrap_or_else(|| Table::new(name, crate::table::Shape::Rows))
+    }
+
+    /// The network, or every problem found.
+    pub fn validate(&self) -> Result<Network> {
+        let mut problems = Vec::new();
+        let mut warnings = Vec::new();
+        let known: Vec<&str> = tables().iter().map(|t| t.name).collect();
+        for t in &self.tables {
+            if !known.contains(&t.name.as_str()) {
+                problems.push(InputProblem::of(
+                    &t.name,
+                    None,
+                    format!("unknown table; a network document has {}", known.join(", ")),
+                ));
+            }
+        }
+
+        let t = self.table("instruments");
+        let mut r = Reader::new(&t);
+        let instrument_names = r.required_texts("id");
+        let kinds = r.required_choices::<InstrumentKind>("kind");
+        let figures = [
+            "distance_a_mm",
+            "distance_b_ppm",
+            "angle_arcsec",
+            "point_a_mm",
+            "point_b_ppm",
+        ]
+        .map(|c| r.numbers(c));
+        let coverage = r.numbers("coverage_k");
+        let hz_direction = r.choices::<HzDirection>("hz_direction");
+        problems.append(&mut r.problems);
+        let instruments: Vec<Instrument> = (0..t.rows())
+            .map(|i| {
+                let k = coverage[i].unwrap_or(2.0);
+                let u = |c: usize| figures[c][i].unwrap_or(0.0) / k;
+                Instrument {
+                    kind: kinds[i].unwrap_or(InstrumentKind::Generic),
+                    distance_a_mm: u(0),
+                    distance_b_ppm: u(1),
+                    angle_rad: u(2) * ARCSEC,
+                    point_a_mm: u(3),
+                    point_b_ppm: u(4),
+                }
+            })
+            .collect();
+        let clockwise: Vec<bool> = hz_direction
+            .iter()
+            .map(|d| *d == Some(HzDirection::Cw))
+            .collect();
+        let instrument_index = index("instruments", &instrument_names, &mut problems);
+
+        let t = self.table("stations");
+        let mut r = Reader::new(&t);
+        let station_names = r.required_texts("id");
+        let station_instruments = r.required_texts("instrument");
+        let levelled = r.bools("levelled");
+        let free_scale = r.bools("free_scale");
+        let position = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
+        let heading = r.numbers("heading_deg");
+        problems.append(&mut r.problems);
+        let refs = Refs {
+            index: &instrument_index,
+            target: "instruments",
+        };
+        let stations: Vec<Station> = (0..t.rows())
+            .map(|i| Station {
+                instrument: refs.get(
+                    "stations",
+                    i,
+                    "instrument",
+                    &station_instruments[i],
+                    &mut problems,
+                ),
+                levelled: levelled[i].unwrap_or(false),
+                free_scale: free_scale[i].unwrap_or(false),
+            })
+            .collect();
+        let station_index = index("stations", &station_names, &mut problems);
+
+        let t = self.table("points");
+        let mut r = Reader::new(&t);
+        let point_names = r.required_texts("id");
+        let roles = r.required_choices::<Role>("role");
+        let approx = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
+        let sigma = r.numbers("sigma_mm");
+        problems.append(&mut r.problems);
+        let points: Vec<Point> = (0..t.rows())
+            .map(|i| {
+                let role = roles[i].unwrap_or(Role::Marker);
+                if sigma[i].is_some() && role != Role::Control {
+                    warnings.push(InputProblem::at(
+                        "points",
+                        i,
+                        Some("sigma_mm"),
+                        format!(
+                            "ignored: sigma_mm applies to control points, this one is a {}",
+                            role.as_str()
+                        ),
+                    ));
+                }
+                Point {
+                    role,
+                    approx: xyz([&approx[0][i], &approx[1][i], &approx[2][i]]),
+                    control_sigma_mm: sigma[i].filter(|_| role == Role::Control),
+                }
+            })
+            .collect();
+        let point_index = index("points", &point_names, &mut problems);
+        let point_refs = Refs {
+            index: &point_index,
+            target: "points",
+        };
+
+        let t = self.table("observations");
+        let mut r = Reader::new(&t);
+        let obs_station = r.required_texts("station");
+        let obs_point = r.required_texts("point");
+        let spherical = ["hz_deg", "v_deg", "sd_mm"].map(|c| r.numbers(c));
+        let cartesian = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
+        let repeats = r.numbers("n");
+        let s_spherical = ["s_hz_arcsec", "s_v_arcsec", "s_sd_mm"].map(|c| r.numbers(c));
+        let s_cartesian = ["s_x_mm", "s_y_mm", "s_z_mm"].map(|c| r.numbers(c));
+        problems.append(&mut r.problems);
+        let station_refs = Refs {
+            index: &station_index,
+            target: "stations",
+        };
+        let mut observations = Vec::with_capacity(t.rows());
+        for i in 0..t.rows() {
+            let station =
+                station_refs.get("observations", i, "station", &obs_station[i], &mut problems);
+            let point = point_refs.get("observations", i, "point", &obs_point[i], &mut problems);
+            let sph = spherical.each_ref().map(|c| c[i]);
+            let car = cartesian.each_ref().map(|c| c[i]);
+            let has = |v: &[Option<f64>; 3]| v.iter().any(Option::is_some);
+            let kind = stations
+                .get(station)
+                .and_then(|s| instruments.get(s.instrument))
+                .map(|inst| inst.kind);
+            let reading = if has(&car) {
+                if has(&sph) {
+                    problems.push(InputProblem::at(
+                        "observations",
+                        i,
+                        None,
+                        "give a spherical reading (hz_deg, v_deg, sd_mm) or a Cartesian one \
+                         (x_mm, y_mm, z_mm), not both",
+                    ));
+                }
+                if let Some(k) = car.iter().position(Option::is_none) {
+                    problems.push(InputProblem::at(
+                        "observations",
+                        i,
+                        Some(["x_mm", "y_mm", "z_mm"][k]),
+                        "a Cartesian reading needs x_mm, y_mm and z_mm",
+                    ));
+                }
+                let s = s_cartesian.each_ref().map(|c| c[i]);
+                Reading::Cartesian {
+                    xyz_mm: Vector3::new(
+                        car[0].unwrap_or(0.0),
+                        car[1].unwrap_or(0.0),
+                        car[2].unwrap_or(0.0),
+                    ),
+                    s_xyz_mm: xyz([&s[0], &s[1], &s[2]]),
+                }
+            } else if !has(&sph) && self.planned {
+                // Placeholders: the plan computes every component from the layout.
+                if kind == Some(InstrumentKind::Generic) {
+                    Reading::Cartesian {
+                        xyz_mm: Vector3::zeros(),
+                        s_xyz_mm: None,
+                    }
+                } else {
+                    Reading::Spherical {
+                        hz_rad: Some(0.0),
+                        v_rad: Some(0.0),
+                        sd_mm: Some(0.0),
+                        s_hz_rad: None,
+                        s_v_rad: None,
+                        s_sd_mm: None,
+                    }
+                }
+            } else if !has(&sph) {
+                problems.push(InputProblem::at(
+                    "observations",
+                    i,
+                    None,
+                    "no reading: give hz_deg, v_deg, sd_mm (any of them) or x_mm, y_mm, z_mm",
+                ));
+                Reading::Cartesian {
+                    xyz_mm: Vector3::zeros(),
+                    s_xyz_mm: None,
+                }
+            } else {
+                let cw = stations
+                    .get(station)
+                    .is_some_and(|s| clockwise.get(s.instrument).copied().unwrap_or(false));
+                let s = s_spherical.each_ref().map(|c| c[i]);
+                Reading::Spherical {
+                    hz_rad: sph[0].map(|hz| if cw { -hz } else { hz } * DEG),
+                    v_rad: sph[1].map(|v| v * DEG),
+                    sd_mm: sph[2],
+                    s_hz_rad: s[0].map(|s| s * ARCSEC),
+                    s_v_rad: s[1].map(|s| s * ARCSEC),
+                    s_sd_mm: s[2],
+                }
+            };
+            observations.push(Observation {
+                station,
+                point,
+                reading,
+                n: repeats[i].map_or(1, |n| n as u32),
+            });
+        }
+
+        let t = self.table("scale_bars");
+        let mut r = Reader::new(&t);
+        let bar_names = r.required_texts("id");
+        let ends = ["point_a", "point_b"].map(|c| r.required_texts(c));
+        let length = r.required_numbers("length_mm");
+        let bar_sigma = r.required_numbers("sigma_mm");
+        let uses = r.choices::<BarUse>("use");
+        problems.append(&mut r.problems);
+        index("scale_bars", &bar_names, &mut problems);
+        let scale_bars: Vec<ScaleBar> = (0..t.rows())
+            .map(|i| {
+                let [a, b] = ["point_a", "point_b"].map(|c| {
+                    point_refs.get(
+                        "scale_bars",
+                        i,
+                        c,
+                        &ends[(c == "point_b") as usize][i],
+                        &mut problems,
+                    )
+                });
+                if a == b && a != usize::MAX {
+                    problems.push(InputProblem::at(
+                        "scale_bars",
+                        i,
+                        Some("point_b"),
+                        "a scale bar needs two different points",
+                    ));
+                }
+                ScaleBar {
+                    point_a: a,
+                    point_b: b,
+                    length_mm: length[i],
+                    sigma_mm: bar_sigma[i],
+                    use_: uses[i].unwrap_or(BarUse::Check),
+                }
+            })
+            .collect();
+
+        let mut setups = None;
+        if self.planned {
+            for (i, p) in points.iter().enumerate() {
+                if p.approx.is_none() {
+                    let k = (0..3).find(|k| approx[*k][i].is_none()).unwrap_or(0);
+                    problems.push(InputProblem::at(
+                        "points",
+                        i,
+                        Some(["x_mm", "y_mm", "z_mm"][k]),
+                        "a planned point needs its coordinates",
+                    ));
+                }
+            }
+            let mut planned = Vec::with_capacity(stations.len());
+            for i in 0..stations.len() {
+                match xyz([&position[0][i], &position[1][i], &position[2][i]]) {
+                    Some(t) => planned.push(SetUp {
+                        position_mm: t,
+                        heading_rad: heading[i].unwrap_or(0.0) * DEG,
+                    }),
+                    None => {
+                        let k = (0..3).find(|k| position[*k][i].is_none()).unwrap_or(0);
+                        problems.push(InputProblem::at(
+                            "stations",
+                            i,
+                            Some(["x_mm", "y_mm", "z_mm"][k]),
+                            "a planned station needs its position (x_mm, y_mm, z_mm)",
+                        ));
+                    }
+                }
+            }
+            setups = Some(planned);
+        }
+        Error::check(problems)?;
+        Ok(Network {
+            instruments,
+            stations,
+            points,
+            observations,
+            scale_bars,
+            instrument_names,
+            station_names,
+            point_names,
+            bar_names,
+            setups,
+            planned: self.planned,
+            warnings,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::schema::document;
+    use crate::network::simulate::RocketSled;
+
+    /// Every problem of a document is found in one pass, located.
+    #[test]
+    fn problems_are_located() {
+        let sim = RocketSled {
+            markers: 20,
+            ..Default::default()
+        }
+        .simulate();
+        let mut tables = document(&sim.network, 2.0);
+        // An observation of a point that does not exist, and a station of an unknown instrument.
+        if let crate::table::Values::Text(v) = &mut tables[3].columns[1].values {
+            v[4] = Some("NOPE".into());
+        }
+        if let crate::table::Values::Text(v) = &mut tables[1].columns[1].values {
+            v[0] = Some("XX".into());
+        }
+        let Err(Error::InvalidInput { problems }) = (NetworkInput {
+            tables,
+            planned: false,
+        })
+        .validate() else {
+            panic!("accepted");
+        };
+        let at: Vec<(&str, Option<usize>, Option<&str>)> = problems
+            .iter()
+            .map(|p| (p.table.as_str(), p.row, p.column.as_deref()))
+            .collect();
+        assert_eq!(
+            at,
+            vec![
+                ("stations", Some(0), Some("instrument")),
+                ("observations", Some(4), Some("point"))
+            ]
+        );
+    }
+}

@@ -1,0 +1,398 @@
+//! An adjustment's results as tables of named columns in the data model's
+//! units (docs/datamodel.md: mm, arc seconds, the ids of the document):
+//! `summary`, `points`, `stations`, `observations`, `scale_bars`, and as
+//! the run asks `rejected`, `downweighted`, `unchecked` and `solver`. The
+//! JSON and workbook writers take them as they are.
+
+use super::model::Component;
+use super::result::{Adjustment, RowKind};
+use super::settings::Settings;
+use super::types::*;
+use crate::table::{Record, Shape, Table};
+use nalgebra::Matrix3;
+
+/// The components a network's readings have, in the order results list them.
+fn components(adj: &Adjustment) -> Vec<Component> {
+    let mut seen = [false; 6];
+    for r in &adj.rows {
+        if let RowKind::Reading { component, .. } = r.kind {
+            seen[Component::ALL
+                .iter()
+                .position(|c| *c == component)
+                .expect("a component")] = true;
+        }
+    }
+    Component::ALL
+        .iter()
+        .zip(seen)
+        .filter_map(|(c, s)| s.then_some(*c))
+        .collect()
+}
+
+/// Every result table of `adj`, an adjustment of `net` with `settings`.
+pub fn tables(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<Table> {
+    let unchecked = unchecked(net, adj);
+    let mut out = vec![
+        summary(net, settings, adj, unchecked.rows()),
+        points(net, adj),
+        stations(net, adj),
+        observations(net, settings, adj),
+        scale_bars(net, adj),
+    ];
+    if settings.snooping.is_some() && !adj.pre_analysis {
+        out.push(rejected(net, adj));
+    }
+    if settings.robust.is_some() {
+        out.push(downweighted(net, adj));
+    }
+    out.push(unchecked);
+    if !adj.pre_analysis {
+        let mut solver = Record::new("solver");
+        solver
+            .list("cost_history", "", adj.report.cost_history.clone())
+            .text("report", &adj.report.brief());
+        out.push(solver.table());
+    }
+    out
+}
+
+fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usize) -> Table {
+    let mut s = Record::new("summary");
+    let t = &adj.global_test;
+    if !adj.pre_analysis {
+        s.number("sigma0", "", adj.sigma0);
+    }
+    s.integer("dof", adj.dof as i64);
+    if !adj.pre_analysis {
+        s.integer("iterations", adj.report.iterations as i64)
+            .bool("converged", adj.report.is_usable())
+            .text("termination", adj.report.termination.as_str())
+            .number("chi2", "", t.chi2)
+            .number("chi2_lower", "", t.lower)
+            .number("chi2_upper", "", t.upper)
+            .bool("global_test_passed", t.passed);
+    }
+    s.integer("unknowns", adj.unknowns as i64)
+        .integer("observations", adj.rows.len() as i64)
+        .integer("normal_nonzeros", adj.normal_nonzeros as i64)
+        .text("datum", settings.datum_kind().as_str())
+        .text("weighting", settings.weighting.as_str())
+        .text("earth_model", settings.earth_kind().as_str())
+        .number("confidence", "", settings.confidence);
+    if adj.pre_analysis {
+        s.bool("pre_analysis", true).text("covariance", "a_priori");
+    }
+    if let Some(c) = adj.critical_w {
+        s.number("critical_w", "", c);
+    }
+    if let Some(r) = settings.robust {
+        s.text("robust", r.kind.as_str())
+            .number("robust_k", "", r.k)
+            .integer("robust_rounds", adj.robust_rounds.unwrap_or(0) as i64)
+            .bool("robust_converged", adj.robust_converged);
+    }
+    s.integer("unchecked_observations", unchecked as i64)
+        .integer("warnings", net.warnings.len() as i64);
+    s.table()
+}
+
+fn sd(c: &Matrix3<f64>, k: usize) -> f64 {
+    c[(k, k)].max(0.0).sqrt()
+}
+
+fn points(net: &Network, adj: &Adjustment) -> Table {
+    let n = net.points.len();
+    let mut t = Table::new("points", Shape::Rows);
+    t.text("id", net.point_names.iter().cloned().map(Some).collect())
+        .text(
+            "role",
+            net.points
+                .iter()
+                .map(|p| Some(p.role.as_str().to_string()))
+                .collect(),
+        );
+    for (k, name) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
+        t.number(name, "mm", adj.points.iter().map(|p| p[k]).collect());
+    }
+    for (k, name) in ["sx_mm", "sy_mm", "sz_mm"].iter().enumerate() {
+        t.number(
+            name,
+            "mm",
+            adj.point_covariance.iter().map(|c| sd(c, k)).collect(),
+        );
+    }
+    let e = &adj.point_ellipsoids;
+    t.vectors(
+        "ellipsoid_mm",
+        "mm",
+        3,
+        e.iter().flat_map(|e| e.semi_axes_mm).collect(),
+    );
+    // Row k of the nine: the direction of semi-axis k (column k of `axes`).
+    t.vectors(
+        "ellipsoid_axes",
+        "",
+        9,
+        e.iter()
+            .flat_map(|e| (0..9).map(move |i| e.axes[(i % 3, i / 3)]))
+            .collect(),
+    );
+    if let Some(h) = &adj.heights {
+        t.number("h_mm", "mm", h.clone());
+    }
+    if let Some(mc) = &adj.monte_carlo_covariance {
+        // A priori: the noise is drawn from the weights.
+        for (k, name) in ["mc_sx_mm", "mc_sy_mm", "mc_sz_mm"].iter().enumerate() {
+            t.number(name, "mm", mc.iter().map(|c| sd(c, k)).collect());
+        }
+    }
+    debug_assert_eq!(t.rows(), n);
+    t
+}
+
+fn stations(net: &Network, adj: &Adjustment) -> Table {
+    let s = &adj.stations;
+    let mut t = Table::new("stations", Shape::Rows);
+    t.text("id", net.station_names.iter().cloned().map(Some).collect());
+    for (k, name) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
+        t.number(name, "mm", s.iter().map(|s| s.t[k]).collect());
+    }
+    t.vectors(
+        "rotation",
+        "",
+        9,
+        s.iter()
+            .flat_map(|s| (0..9).map(move |i| s.rotation[(i / 3, i % 3)]))
+            .collect(),
+    )
+    .number("scale", "", s.iter().map(|s| s.scale).collect());
+    t
+}
+
+/// One row per observation (input order): `w` the largest normalised
+/// residual in magnitude and `ext_mm` the largest external reliability of
+/// its components, then per component the residual, w, redundancy, MDB and
+/// (robust estimation) the weight factor. A pre-analysis has no residuals.
+fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
+    let m = net.observations.len();
+    let comps = components(adj);
+    let slot = |c: Component| comps.iter().position(|x| *x == c).expect("listed");
+    let nan = vec![f64::NAN; m * comps.len()];
+    let (mut res, mut w, mut r, mut mdb, mut f) =
+        (nan.clone(), nan.clone(), nan.clone(), nan.clone(), nan);
+    let mut w_max = vec![f64::NAN; m];
+    let mut ext = vec![f64::NAN; m];
+    for row in &adj.rows {
+        let RowKind::Reading { obs, component } = row.kind else {
+            continue;
+        };
+        let (_, factor) = component.unit();
+        let at = obs * comps.len() + slot(component);
+        res[at] = row.residual * factor;
+        r[at] = row.redundancy;
+        f[at] = row.weight_factor;
+        if let Some(v) = row.w {
+            w[at] = v;
+            if w_max[obs].is_nan() || v.abs() > w_max[obs].abs() {
+                w_max[obs] = v;
+            }
+        }
+        if let Some(b) = row.mdb {
+            mdb[at] = b * factor;
+        }
+        if let Some(e) = row.mdb_effect_mm {
+            if ext[obs].is_nan() || e > ext[obs] {
+                ext[obs] = e;
+            }
+        }
+    }
+    let (stations, points): (Vec<_>, Vec<_>) = (0..m)
+        .map(|i| {
+            let (s, p) = net.names_of(i);
+            (Some(s.to_string()), Some(p.to_string()))
+        })
+        .unzip();
+    let mut t = Table::new("observations", Shape::Rows);
+    t.text("station", stations).text("point", points);
+    let measured = !adj.pre_analysis;
+    if measured {
+        t.number("w", "", w_max);
+    }
+    t.number("ext_mm", "mm", ext);
+    let column = |v: &[f64], k: usize| (0..m).map(|i| v[i * comps.len() + k]).collect::<Vec<f64>>();
+    for (k, c) in comps.iter().enumerate() {
+        let (unit, _) = c.unit();
+        let name = c.as_str();
+        if measured {
+            t.number(&format!("res_{name}_{unit}"), unit, column(&res, k))
+                .number(&format!("w_{name}"), "", column(&w, k));
+        }
+        t.number(&format!("r_{name}"), "", column(&r, k)).number(
+            &format!("mdb_{name}_{unit}"),
+            unit,
+            column(&mdb, k),
+        );
+        if settings.robust.is_some() {
+            t.number(&format!("f_{name}"), "", column(&f, k));
+        }
+    }
+    t
+}
+
+fn scale_bars(net: &Network, adj: &Adjustment) -> Table {
+    let bars = &net.scale_bars;
+    let name = |p: usize| Some(net.point_names[p].clone());
+    let mut t = Table::new("scale_bars", Shape::Rows);
+    t.text("id", net.bar_names.iter().cloned().map(Some).collect())
+        .text("point_a", bars.iter().map(|b| name(b.point_a)).collect())
+        .text("point_b", bars.iter().map(|b| name(b.point_b)).collect())
+        .text(
+            "use",
+            bars.iter()
+                .map(|b| Some(b.use_.as_str().to_string()))
+                .collect(),
+        )
+        .number(
+            "length_mm",
+            "mm",
+            bars.iter().map(|b| b.length_mm).collect(),
+        );
+    if !adj.pre_analysis {
+        t.number(
+            "adjusted_mm",
+            "mm",
+            adj.bars.iter().map(|b| b.adjusted_mm).collect(),
+        )
+        .number(
+            "error_mm",
+            "mm",
+            adj.bars.iter().map(|b| b.error_mm).collect(),
+        );
+    }
+    t.number(
+        "sigma_mm",
+        "mm",
+        adj.bars.iter().map(|b| b.sigma_mm).collect(),
+    );
+    t
+}
+
+/// The observations data snooping rejected, in the order rejected.
+fn rejected(net: &Network, adj: &Adjustment) -> Table {
+    let n = adj.rejected.len();
+    let mut cols: [Vec<Option<String>>; 4] = std::array::from_fn(|_| Vec::with_capacity(n));
+    let (mut arcsec, mut mm) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+    for (i, r) in adj.rejected.iter().enumerate() {
+        let (component, station, point, bar, residual) = match r.subject.kind {
+            RowKind::Reading { obs, component } => {
+                let (s, p) = net.names_of(obs);
+                let (unit, factor) = component.unit();
+                let v = r.subject.residual * factor;
+                if unit == "arcsec" {
+                    arcsec[i] = v;
+                } else {
+                    mm[i] = v;
+                }
+                (
+                    component.as_str(),
+                    Some(s.to_string()),
+                    Some(p.to_string()),
+                    None,
+                    None,
+                )
+            }
+            RowKind::Bar { bar } => (
+                "length",
+                None,
+                None,
+                Some(net.bar_names[bar].clone()),
+                Some(r.subject.residual),
+            ),
+            RowKind::Control { point, axis } => (
+                ["x", "y", "z"][axis],
+                None,
+                Some(net.point_names[point].clone()),
+                None,
+                Some(r.subject.residual),
+            ),
+        };
+        if let Some(v) = residual {
+            mm[i] = v;
+        }
+        cols[0].push(Some(component.to_string()));
+        cols[1].push(station);
+        cols[2].push(point);
+        cols[3].push(bar);
+    }
+    let [component, station, point, bar] = cols;
+    let mut t = Table::new("rejected", Shape::Rows);
+    t.integer(
+        "round",
+        adj.rejected.iter().map(|r| r.round as i64).collect(),
+    )
+    .number("w", "", adj.rejected.iter().map(|r| r.statistic).collect())
+    .text("component", component)
+    .text("station", station)
+    .text("point", point)
+    .text("scale_bar", bar)
+    .number("residual_arcsec", "arcsec", arcsec)
+    .number("residual_mm", "mm", mm)
+    .text(
+        "reason",
+        adj.rejected
+            .iter()
+            .map(|r| {
+                Some(format!(
+                    "|w| = {:.2} > {:.2}",
+                    r.statistic.abs(),
+                    r.critical
+                ))
+            })
+            .collect(),
+    );
+    t
+}
+
+/// Robust estimation: the reading components whose weight it took below half.
+fn downweighted(net: &Network, adj: &Adjustment) -> Table {
+    let (mut station, mut point, mut component, mut factor, mut w) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for r in &adj.rows {
+        if let RowKind::Reading { obs, component: c } = r.kind {
+            if r.weight_factor < 0.5 {
+                let (s, p) = net.names_of(obs);
+                station.push(Some(s.to_string()));
+                point.push(Some(p.to_string()));
+                component.push(Some(c.as_str().to_string()));
+                factor.push(r.weight_factor);
+                w.push(r.w.unwrap_or(f64::NAN));
+            }
+        }
+    }
+    let mut t = Table::new("downweighted", Shape::Rows);
+    t.text("station", station)
+        .text("point", point)
+        .text("component", component)
+        .number("factor", "", factor)
+        .number("w", "", w);
+    t
+}
+
+/// The reading components nothing checks (no MDB): "station -> point component".
+fn unchecked(net: &Network, adj: &Adjustment) -> Table {
+    let list = adj
+        .rows
+        .iter()
+        .filter(|r| r.mdb.is_none())
+        .filter_map(|r| match r.kind {
+            RowKind::Reading { obs, component } => {
+                let (s, p) = net.names_of(obs);
+                Some(Some(format!("{s} -> {p} {}", component.as_str())))
+            }
+            _ => None,
+        })
+        .collect();
+    let mut t = Table::new("unchecked", Shape::List);
+    t.text("observation", list);
+    t
+}

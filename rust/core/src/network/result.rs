@@ -1,0 +1,144 @@
+//! What an adjustment gives: the adjusted points and stations with their
+//! covariances, one result per scalar observation row, the scale bars, the
+//! global test and the solver's report.
+
+use super::model::Component;
+use crate::snooping::Rejection;
+use crate::solve::SolveReport;
+use nalgebra::{Matrix3, Vector3};
+
+/// What a scalar observation row measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum RowKind {
+    /// A component of observation `obs`.
+    Reading { obs: usize, component: Component },
+    /// The length of scale bar `bar` (constraint bars only).
+    Bar { bar: usize },
+    /// Coordinate `axis` of weighted control point `point`.
+    Control { point: usize, axis: usize },
+}
+
+/// The result of one scalar observation.
+#[derive(Clone, Debug)]
+pub struct RowResult {
+    pub kind: RowKind,
+    /// The value measured (zenith angles corrected for refraction), radians
+    /// or mm; the adjusted value is `measured - residual`.
+    pub measured: f64,
+    /// Measured minus adjusted (radians for angles, mm for lengths).
+    pub residual: f64,
+    pub sigma: f64,
+    /// Redundancy number r = 1 - (J Q J^T)_ii / sigma_i^2.
+    pub redundancy: f64,
+    /// Normalised residual (Baarda's w), a priori: v / (sigma sqrt(r)).
+    pub w: Option<f64>,
+    /// Minimal detectable bias (internal reliability, Baarda 1968):
+    /// delta0 sigma / sqrt(r), the smallest error the w-test finds with the
+    /// chosen significance and power; `None` where nothing checks the
+    /// observation (r < 0.001).
+    pub mdb: Option<f64>,
+    /// External reliability: how far a bias of the size of the MDB, left
+    /// undetected, moves the point(s) the observation measures (mm, the
+    /// largest); `None` with the MDB.
+    pub mdb_effect_mm: Option<f64>,
+    /// Robust estimation: the factor the final adjustment multiplied the
+    /// row's weight by (1 without robust estimation); `w` is then the
+    /// normalised residual with the stated sigma, `sigma` the stated one.
+    pub weight_factor: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct StationResult {
+    pub t: Vector3<f64>,
+    pub rotation: Matrix3<f64>,
+    pub scale: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct BarResult {
+    pub adjusted_mm: f64,
+    /// Adjusted minus calibrated.
+    pub error_mm: f64,
+    /// Standard deviation of the adjusted length.
+    pub sigma_mm: f64,
+}
+
+/// A confidence ellipsoid: semi-axes (largest first), sqrt of the
+/// covariance's eigenvalues times sqrt(chi2_3(confidence)), and their
+/// directions, the columns of `axes` (a right-handed rotation).
+#[derive(Clone, Debug)]
+pub struct Ellipsoid {
+    pub semi_axes_mm: [f64; 3],
+    pub axes: Matrix3<f64>,
+}
+
+impl Ellipsoid {
+    pub fn of(covariance: &Matrix3<f64>, k: f64) -> Self {
+        let eig = covariance.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let semi = order.map(|j| k * eig.eigenvalues[j].max(0.0).sqrt());
+        let mut axes =
+            Matrix3::from_columns(&order.map(|j| eig.eigenvectors.column(j).into_owned()));
+        if axes.determinant() < 0.0 {
+            axes.set_column(2, &(-axes.column(2)));
+        }
+        Ellipsoid {
+            semi_axes_mm: semi,
+            axes,
+        }
+    }
+}
+
+/// What data snooping rejected of a network: a row, and its residual then.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RejectedRow {
+    pub kind: RowKind,
+    pub residual: f64,
+}
+
+/// The global test of the variance factor: the weighted sum of squares
+/// against the chi-square interval of `dof` at the confidence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GlobalTest {
+    pub chi2: f64,
+    pub lower: f64,
+    pub upper: f64,
+    pub passed: bool,
+}
+
+#[derive(Clone, Debug)]
+pub struct Adjustment {
+    pub points: Vec<Vector3<f64>>,
+    /// 3x3 covariance of every point (sigma0^2 Q, or Q a priori).
+    pub point_covariance: Vec<Matrix3<f64>>,
+    /// Every point's confidence ellipsoid at the confidence.
+    pub point_ellipsoids: Vec<Ellipsoid>,
+    /// Earth model `sphere`: every point's height above the sphere through
+    /// the origin, `|X - c| - R`.
+    pub heights: Option<Vec<f64>>,
+    /// 3x3 covariance of every station's position, in the datum's frame.
+    pub station_position_covariance: Vec<Matrix3<f64>>,
+    pub stations: Vec<StationResult>,
+    pub rows: Vec<RowResult>,
+    pub bars: Vec<BarResult>,
+    pub sigma0: f64,
+    pub dof: usize,
+    pub global_test: GlobalTest,
+    pub report: SolveReport,
+    /// Number of unknowns and of non-zeros in the normal matrix.
+    pub unknowns: usize,
+    pub normal_nonzeros: usize,
+    /// Observations rejected by data snooping, in order (statistic: w).
+    pub rejected: Vec<Rejection<RejectedRow>>,
+    pub critical_w: Option<f64>,
+    /// Robust estimation: the number of adjustments it took, and whether
+    /// the weights settled before the limit.
+    pub robust_rounds: Option<usize>,
+    pub robust_converged: bool,
+    /// Monte Carlo 3x3 covariance of every point (a priori: the noise is
+    /// drawn from the weights), when asked for.
+    pub monte_carlo_covariance: Option<Vec<Matrix3<f64>>>,
+    /// A pre-analysis: nothing measured, so no sigma0, test or residuals.
+    pub pre_analysis: bool,
+}

@@ -1,0 +1,205 @@
+//! The observations as scalar rows with their standard deviations: the
+//! readings' components weighted by the chosen rule ([LiQuLi2020] eqs.
+//! 7-12 for the Lagrange rule), zenith angles of levelled stations corrected
+//! for refraction, constraint scale bars and weighted control coordinates.
+
+use super::initial::local_point;
+use super::model::Component;
+use super::result::RowKind;
+use super::settings::{Datum, Settings, Weighting};
+use super::types::*;
+use crate::{Error, InputProblem, Result};
+
+/// One scalar observation: what it measures, its value and sigma.
+#[derive(Clone, Debug)]
+pub(super) struct Row {
+    pub kind: RowKind,
+    /// Measured value (zenith angles corrected for refraction).
+    pub value: f64,
+    pub sigma: f64,
+}
+
+/// Weight and correct the readings into scalar rows; every reading
+/// without a usable standard deviation is reported.
+pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
+    let mut out = Vec::new();
+    let mut problems = Vec::new();
+    let lagrange = (settings.weighting == Weighting::Lagrange).then(|| lagrange_weights(net));
+    for (i, o) in net.observations.iter().enumerate() {
+        let inst = &net.instruments[net.stations[o.station].instrument];
+        let n = f64::from(o.n.max(1)).sqrt();
+        let full = local_point(&o.reading);
+        let mut push = |component: Component,
+                        value: f64,
+                        instrument: f64,
+                        type_a: Option<f64>,
+                        unit: f64| {
+            let sigma = match settings.weighting {
+                Weighting::Instrument => Some(instrument),
+                Weighting::TypeA => type_a.map(|s| s / n),
+                Weighting::Combined => Some(type_a.map_or(instrument, |s| instrument.hypot(s / n))),
+                // [LiQuLi2020] eq. (12): the weight multiplies the residual, in mm.
+                Weighting::Lagrange => lagrange.as_ref().and_then(|w| w[i]).map(|w| unit / w),
+            };
+            match sigma {
+                Some(s) if s > 0.0 && s.is_finite() => out.push(Row {
+                    kind: RowKind::Reading { obs: i, component },
+                    value,
+                    sigma: s,
+                }),
+                _ => problems.push(InputProblem::at(
+                    "observations",
+                    i,
+                    None,
+                    format!(
+                        "no usable standard deviation for {} under {} weighting (the s_* column of the \
+                         repeats, or a positive instrument uncertainty)",
+                        component.as_str(),
+                        settings.weighting.as_str()
+                    ),
+                )),
+            }
+        };
+        match &o.reading {
+            Reading::Spherical {
+                hz_rad,
+                v_rad,
+                sd_mm,
+                s_hz_rad,
+                s_v_rad,
+                s_sd_mm,
+            } => {
+                let sd_for_units = sd_mm.or_else(|| full.map(|x| x.norm())).unwrap_or(1.0);
+                let sin_v = v_rad.map_or(1.0, |v| v.sin().abs().max(1e-3));
+                if let Some(hz) = hz_rad {
+                    push(
+                        Component::Hz,
+                        *hz,
+                        inst.angle_rad,
+                        *s_hz_rad,
+                        1.0 / (sd_for_units * sin_v),
+                    );
+                }
+                if let Some(v) = v_rad {
+                    let refraction = match (net.stations[o.station].levelled, sd_mm) {
+                        (true, Some(sd)) => settings.earth.refraction_rad(*sd, *v),
+                        _ => 0.0,
+                    };
+                    push(
+                        Component::V,
+                        v + refraction,
+                        inst.angle_rad,
+                        *s_v_rad,
+                        1.0 / sd_for_units,
+                    );
+                }
+                if let Some(sd) = sd_mm {
+                    push(
+                        Component::Sd,
+                        *sd,
+                        inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * sd,
+                        *s_sd_mm,
+                        1.0,
+                    );
+                }
+            }
+            Reading::Cartesian { xyz_mm, s_xyz_mm } => {
+                let sigma = inst.point_a_mm + inst.point_b_ppm * 1e-6 * xyz_mm.norm();
+                for (k, c) in [Component::X, Component::Y, Component::Z]
+                    .into_iter()
+                    .enumerate()
+                {
+                    push(c, xyz_mm[k], sigma, s_xyz_mm.map(|s| s[k]), 1.0);
+                }
+            }
+        }
+    }
+    for (b, bar) in net.scale_bars.iter().enumerate() {
+        if bar.use_ == BarUse::Constraint {
+            out.push(Row {
+                kind: RowKind::Bar { bar: b },
+                value: bar.length_mm,
+                sigma: bar.sigma_mm,
+            });
+        }
+    }
+    if settings.datum == Datum::Control {
+        for (p, point) in net.points.iter().enumerate() {
+            if let (Some(s), Some(xyz)) = (point.control_sigma_mm, point.approx) {
+                if s > 0.0 {
+                    for axis in 0..3 {
+                        out.push(Row {
+                            kind: RowKind::Control { point: p, axis },
+                            value: xyz[axis],
+                            sigma: s,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    Error::check(problems)?;
+    Ok(out)
+}
+
+/// [LiQuLi2020] eqs. (7)-(11): for every point, the stations that see it get
+/// weights proportional to 1 / (u_x^2 + u_y^2 + u_z^2) of their Type A
+/// uncertainties of the mean, normalised to sum 1 (the closed form of the
+/// Lagrange minimisation). `None` where a reading has no Type A figures.
+fn lagrange_weights(net: &Network) -> Vec<Option<f64>> {
+    let u2: Vec<Option<f64>> = net
+        .observations
+        .iter()
+        .map(|o| {
+            let n = f64::from(o.n.max(1));
+            match &o.reading {
+                Reading::Cartesian { s_xyz_mm, .. } => s_xyz_mm.map(|s| s.norm_squared() / n),
+                Reading::Spherical {
+                    v_rad,
+                    sd_mm,
+                    s_hz_rad,
+                    s_v_rad,
+                    s_sd_mm,
+                    ..
+                } => {
+                    let (sd, v) = (
+                        sd_mm.unwrap_or(0.0),
+                        v_rad.unwrap_or(std::f64::consts::FRAC_PI_2),
+                    );
+                    Some(
+                        (s_sd_mm.unwrap_or(0.0).powi(2)
+                            + sd * sd
+                                * (s_v_rad.unwrap_or(0.0).powi(2)
+                                    + (v.sin() * s_hz_rad.unwrap_or(0.0)).powi(2)))
+                            / n,
+                    )
+                    .filter(|u| *u > 0.0)
+                }
+            }
+        })
+        .collect();
+    let mut total = vec![0.0; net.points.len()];
+    for (o, u) in net.observations.iter().zip(&u2) {
+        if let Some(u) = u {
+            total[o.point] += 1.0 / u;
+        }
+    }
+    net.observations
+        .iter()
+        .zip(&u2)
+        .map(|(o, u)| u.map(|u| (1.0 / u) / total[o.point]))
+        .collect()
+}
+
+/// The points a row measures.
+pub(super) fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Item = usize> {
+    let (a, b) = match kind {
+        RowKind::Reading { obs, .. } => (net.observations[obs].point, None),
+        RowKind::Bar { bar } => (
+            net.scale_bars[bar].point_a,
+            Some(net.scale_bars[bar].point_b),
+        ),
+        RowKind::Control { point, .. } => (point, None),
+    };
+    std::iter::once(a).chain(b)
+}

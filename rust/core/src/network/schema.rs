@@ -1,0 +1,433 @@
+//! The network document's tables, declared once ([`tables`]: names, kinds,
+//! ranges, meanings; the Python layer's schema, templates and cell
+//! conversion take them), and a network written back as those tables
+//! ([`document`]: what [`super::input::NetworkInput::validate`] reads back to
+//! the same network).
+
+use super::types::*;
+use crate::conventions::{ARCSEC, DEG};
+use crate::options::{Choice, Kind, Range};
+use crate::table::{ColumnSpec, Table, TableSpec};
+
+fn column(name: &'static str, kind: Kind, required: bool, help: &'static str) -> ColumnSpec {
+    ColumnSpec {
+        name,
+        kind,
+        required,
+        range: Range::Any,
+        help,
+    }
+}
+
+fn number(name: &'static str, range: Range, help: &'static str) -> ColumnSpec {
+    ColumnSpec {
+        range,
+        ..column(name, Kind::Number, false, help)
+    }
+}
+
+fn choice<T: Choice>(name: &'static str, required: bool, help: &'static str) -> ColumnSpec {
+    column(name, Kind::Choice(T::names), required, help)
+}
+
+/// The tables of a network document.
+pub fn tables() -> Vec<TableSpec> {
+    use Range::*;
+    let id = |help| column("id", Kind::Text, true, help);
+    vec![
+        TableSpec {
+            name: "instruments",
+            required: true,
+            key: Some("id"),
+            help: "instrument uncertainty models (expanded uncertainties U)",
+            columns: vec![
+                id("instrument name"),
+                choice::<InstrumentKind>("kind", true, "laser_tracker, total_station or generic"),
+                number(
+                    "distance_a_mm",
+                    NonNegative,
+                    "range uncertainty U = a + b 1e-6 sd: a, mm",
+                ),
+                number("distance_b_ppm", NonNegative, "range uncertainty: b, ppm"),
+                number(
+                    "angle_arcsec",
+                    NonNegative,
+                    "uncertainty U of hz and of v, arcsec",
+                ),
+                number(
+                    "point_a_mm",
+                    NonNegative,
+                    "point model U = a + b 1e-6 D for Cartesian readings: a, mm",
+                ),
+                number("point_b_ppm", NonNegative, "point model: b, ppm"),
+                number(
+                    "coverage_k",
+                    Between(0.5, 10.0),
+                    "coverage factor of the U above; default 2",
+                ),
+                choice::<HzDirection>("hz_direction", false, "ccw (default) or cw"),
+            ],
+        },
+        TableSpec {
+            name: "stations",
+            required: true,
+            key: Some("id"),
+            help: "instrument set-ups",
+            columns: vec![
+                id("station name"),
+                column("instrument", Kind::Text, true, "an instruments id"),
+                column(
+                    "levelled",
+                    Kind::Bool,
+                    false,
+                    "true: z axis is the local vertical (4 unknowns); default false",
+                ),
+                column(
+                    "free_scale",
+                    Kind::Bool,
+                    false,
+                    "true: one more unknown, the station's scale; default false",
+                ),
+                number("x_mm", Any, "planned position x, mm (metronet plan only)"),
+                number("y_mm", Any, "planned position y, mm (metronet plan only)"),
+                number("z_mm", Any, "planned position z, mm (metronet plan only)"),
+                number(
+                    "heading_deg",
+                    Any,
+                    "planned azimuth of the instrument's x axis about the vertical, degrees \
+                     (metronet plan only; default 0)",
+                ),
+            ],
+        },
+        TableSpec {
+            name: "points",
+            required: true,
+            key: Some("id"),
+            help: "markers, temporary markers, scale-bar ends and control points",
+            columns: vec![
+                id("point name"),
+                choice::<Role>("role", true, "marker, temporary, scalebar or control"),
+                number("x_mm", Any, "approximate x (known, for control), mm"),
+                number("y_mm", Any, "approximate y, mm"),
+                number("z_mm", Any, "approximate z, mm"),
+                number(
+                    "sigma_mm",
+                    NonNegative,
+                    "control points: standard deviation of the known coordinates (0 = fixed)",
+                ),
+            ],
+        },
+        TableSpec {
+            name: "observations",
+            required: true,
+            key: None,
+            help: "one row per station and point: the mean of the repeats",
+            columns: vec![
+                column("station", Kind::Text, true, "a stations id"),
+                column("point", Kind::Text, true, "a points id"),
+                number(
+                    "hz_deg",
+                    Any,
+                    "horizontal angle, degrees (ccw from the instrument's x axis unless cw)",
+                ),
+                number("v_deg", Any, "zenith angle, degrees"),
+                number("sd_mm", Positive, "slope distance, mm"),
+                number("x_mm", Any, "Cartesian reading in the instrument frame, mm"),
+                number("y_mm", Any, "Cartesian reading, mm"),
+                number("z_mm", Any, "Cartesian reading, mm"),
+                ColumnSpec {
+                    range: Between(1.0, 1.0e6),
+                    ..column(
+                        "n",
+                        Kind::Int,
+                        false,
+                        "number of repeats averaged; default 1",
+                    )
+                },
+                number(
+                    "s_hz_arcsec",
+                    NonNegative,
+                    "sample standard deviation of the repeats (Type A)",
+                ),
+                number("s_v_arcsec", NonNegative, "Type A, arcsec"),
+                number("s_sd_mm", NonNegative, "Type A, mm"),
+                number("s_x_mm", NonNegative, "Type A, mm"),
+                number("s_y_mm", NonNegative, "Type A, mm"),
+                number("s_z_mm", NonNegative, "Type A, mm"),
+            ],
+        },
+        TableSpec {
+            name: "scale_bars",
+            required: false,
+            key: Some("id"),
+            help: "calibrated lengths",
+            columns: vec![
+                id("scale bar name"),
+                column("point_a", Kind::Text, true, "a points id"),
+                column("point_b", Kind::Text, true, "a points id"),
+                ColumnSpec {
+                    range: Positive,
+                    ..column("length_mm", Kind::Number, true, "calibrated length, mm")
+                },
+                ColumnSpec {
+                    range: Positive,
+                    ..column(
+                        "sigma_mm",
+                        Kind::Number,
+                        true,
+                        "standard deviation of the length, mm",
+                    )
+                },
+                choice::<BarUse>("use", false, "constraint or check (default)"),
+            ],
+        },
+    ]
+}
+
+/// A network as the document tables [`NetworkInput::validate`] reads back
+/// to the same network, in the data model's units: the instruments'
+/// figures as expanded uncertainties with coverage factor `k`, horizontal
+/// angles counter-clockwise, only the observation columns some row has.
+pub fn document(net: &Network, k: f64) -> Vec<Table> {
+    use crate::table::Shape::Rows;
+    let text = |v: &[String]| v.iter().cloned().map(Some).collect::<Vec<_>>();
+    let name = |v: &[String], i: usize| Some(v[i].clone());
+    let inst = &net.instruments;
+    let mut instruments = Table::new("instruments", Rows);
+    instruments
+        .text("id", text(&net.instrument_names))
+        .text(
+            "kind",
+            inst.iter().map(|i| Some(i.kind.as_str().into())).collect(),
+        )
+        .number(
+            "distance_a_mm",
+            "mm",
+            inst.iter().map(|i| i.distance_a_mm * k).collect(),
+        )
+        .number(
+            "distance_b_ppm",
+            "ppm",
+            inst.iter().map(|i| i.distance_b_ppm * k).collect(),
+        )
+        .number(
+            "angle_arcsec",
+            "arcsec",
+            inst.iter().map(|i| i.angle_rad / ARCSEC * k).collect(),
+        )
+        .number(
+            "point_a_mm",
+            "mm",
+            inst.iter().map(|i| i.point_a_mm * k).collect(),
+        )
+        .number(
+            "point_b_ppm",
+            "ppm",
+            inst.iter().map(|i| i.point_b_ppm * k).collect(),
+        )
+        .number("coverage_k", "", vec![k; inst.len()])
+        .text("hz_direction", vec![Some("ccw".into()); inst.len()]);
+    let st = &net.stations;
+    let mut stations = Table::new("stations", Rows);
+    stations
+        .text("id", text(&net.station_names))
+        .text(
+            "instrument",
+            st.iter()
+                .map(|s| name(&net.instrument_names, s.instrument))
+                .collect(),
+        )
+        .bool("levelled", st.iter().map(|s| Some(s.levelled)).collect())
+        .bool(
+            "free_scale",
+            st.iter().map(|s| Some(s.free_scale)).collect(),
+        );
+    let pts = &net.points;
+    let mut points = Table::new("points", Rows);
+    points.text("id", text(&net.point_names)).text(
+        "role",
+        pts.iter().map(|p| Some(p.role.as_str().into())).collect(),
+    );
+    if pts.iter().any(|p| p.approx.is_some()) {
+        for (axis, c) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
+            points.number(
+                c,
+                "mm",
+                pts.iter()
+                    .map(|p| p.approx.map_or(f64::NAN, |x| x[axis]))
+                    .collect(),
+            );
+        }
+    }
+    if pts.iter().any(|p| p.control_sigma_mm.is_some()) {
+        points.number(
+            "sigma_mm",
+            "mm",
+            pts.iter()
+                .map(|p| p.control_sigma_mm.unwrap_or(f64::NAN))
+                .collect(),
+        );
+    }
+    let obs = &net.observations;
+    // Per row: hz, v, sd (deg, deg, mm), their Type A (arcsec, arcsec, mm),
+    // x, y, z and their Type A (mm); NaN where the row has none.
+    let values: Vec<[f64; 12]> = obs
+        .iter()
+        .map(|o| {
+            let mut v = [f64::NAN; 12];
+            let some = |x: Option<f64>, f: f64| x.map_or(f64::NAN, |x| x * f);
+            match &o.reading {
+                Reading::Spherical {
+                    hz_rad,
+                    v_rad,
+                    sd_mm,
+                    s_hz_rad,
+                    s_v_rad,
+                    s_sd_mm,
+                } => {
+                    v[..6].copy_from_slice(&[
+                        some(*hz_rad, 1.0 / DEG),
+                        some(*v_rad, 1.0 / DEG),
+                        some(*sd_mm, 1.0),
+                        some(*s_hz_rad, 1.0 / ARCSEC),
+                        some(*s_v_rad, 1.0 / ARCSEC),
+                        some(*s_sd_mm, 1.0),
+                    ]);
+                }
+                Reading::Cartesian { xyz_mm, s_xyz_mm } => {
+                    v[6..9].copy_from_slice(xyz_mm.as_slice());
+                    if let Some(s) = s_xyz_mm {
+                        v[9..].copy_from_slice(s.as_slice());
+                    }
+                }
+            }
+            v
+        })
+        .collect();
+    let mut observations = Table::new("observations", Rows);
+    observations
+        .text(
+            "station",
+            obs.iter()
+                .map(|o| name(&net.station_names, o.station))
+                .collect(),
+        )
+        .text(
+            "point",
+            obs.iter()
+                .map(|o| name(&net.point_names, o.point))
+                .collect(),
+        );
+    let columns = [
+        ("hz_deg", "deg"),
+        ("v_deg", "deg"),
+        ("sd_mm", "mm"),
+        ("s_hz_arcsec", "arcsec"),
+        ("s_v_arcsec", "arcsec"),
+        ("s_sd_mm", "mm"),
+        ("x_mm", "mm"),
+        ("y_mm", "mm"),
+        ("z_mm", "mm"),
+        ("s_x_mm", "mm"),
+        ("s_y_mm", "mm"),
+        ("s_z_mm", "mm"),
+    ];
+    let add = |t: &mut Table, k: usize| {
+        if values.iter().any(|v| !v[k].is_nan()) {
+            t.number(
+                columns[k].0,
+                columns[k].1,
+                values.iter().map(|v| v[k]).collect(),
+            );
+        }
+    };
+    for k in 0..3 {
+        add(&mut observations, k);
+    }
+    observations.integer("n", obs.iter().map(|o| i64::from(o.n)).collect());
+    for k in 3..12 {
+        add(&mut observations, k);
+    }
+    let bars = &net.scale_bars;
+    let mut scale_bars = Table::new("scale_bars", Rows);
+    scale_bars
+        .text("id", text(&net.bar_names))
+        .text(
+            "point_a",
+            bars.iter()
+                .map(|b| name(&net.point_names, b.point_a))
+                .collect(),
+        )
+        .text(
+            "point_b",
+            bars.iter()
+                .map(|b| name(&net.point_names, b.point_b))
+                .collect(),
+        )
+        .number(
+            "length_mm",
+            "mm",
+            bars.iter().map(|b| b.length_mm).collect(),
+        )
+        .number("sigma_mm", "mm", bars.iter().map(|b| b.sigma_mm).collect())
+        .text(
+            "use",
+            bars.iter().map(|b| Some(b.use_.as_str().into())).collect(),
+        );
+    vec![instruments, stations, points, observations, scale_bars]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::input::NetworkInput;
+    use crate::network::simulate::RocketSled;
+
+    /// A simulated network written as its document tables reads back as the
+    /// same network.
+    #[test]
+    fn document_round_trip() {
+        let sim = RocketSled {
+            markers: 20,
+            ..Default::default()
+        }
+        .simulate();
+        let net = &sim.network;
+        let back = NetworkInput {
+            tables: document(net, 2.0),
+            planned: false,
+        }
+        .validate()
+        .unwrap();
+        assert_eq!(back.point_names, net.point_names);
+        assert_eq!(back.station_names, net.station_names);
+        assert_eq!(back.observations.len(), net.observations.len());
+        for (a, b) in back.observations.iter().zip(&net.observations) {
+            assert_eq!((a.station, a.point, a.n), (b.station, b.point, b.n));
+            let (
+                Reading::Spherical {
+                    hz_rad: h1,
+                    v_rad: v1,
+                    sd_mm: d1,
+                    ..
+                },
+                Reading::Spherical {
+                    hz_rad: h2,
+                    v_rad: v2,
+                    sd_mm: d2,
+                    ..
+                },
+            ) = (&a.reading, &b.reading)
+            else {
+                panic!("spherical")
+            };
+            assert!((h1.unwrap() - h2.unwrap()).abs() < 1e-15);
+            assert!((v1.unwrap() - v2.unwrap()).abs() < 1e-15);
+            assert_eq!(d1, d2);
+        }
+        for (a, b) in back.instruments.iter().zip(&net.instruments) {
+            assert!((a.angle_rad - b.angle_rad).abs() < 1e-18);
+            assert!((a.distance_a_mm - b.distance_a_mm).abs() < 1e-15);
+        }
+    }
+}

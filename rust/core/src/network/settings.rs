@@ -1,0 +1,383 @@
+//! The settings of a network adjustment, declared once ([`specs`]: key,
+//! kind, default, range, meaning, in the document's units) and resolved into
+//! the core's [`Settings`] against a network ([`Settings::from_values`]).
+
+use super::types::{EarthModel, Network, Role};
+use crate::choice;
+use crate::options::{self, Choice, Kind, Range, Spec, Value};
+use crate::snooping::{self, Snooping};
+use crate::Result;
+
+choice! {
+    /// The datum setting.
+    pub enum DatumKind: "datum" {
+        /// Origin at the first point, +X towards the last in plan, +Z up.
+        Track = "track",
+        /// The control points, fixed or weighted.
+        Control = "control",
+        /// Inner constraints over the markers (minimum trace).
+        Free = "free",
+    }
+}
+
+choice! {
+    /// How the observations are weighted.
+    pub enum Weighting: "weighting" {
+        /// The instruments' uncertainty models.
+        Instrument = "instrument",
+        /// The repeats' sample standard deviations of the mean, s / sqrt(n).
+        TypeA = "type_a",
+        /// Both, root-sum-square.
+        Combined = "combined",
+        /// [LiQuLi2020] eqs. (7)-(12): per-point station weights.
+        Lagrange = "lagrange",
+    }
+}
+
+choice! {
+    /// The earth model setting.
+    pub enum EarthKind: "earth_model" {
+        Sphere = "sphere",
+        Flat = "flat",
+    }
+}
+
+choice! {
+    /// The weight functions of robust estimation.
+    pub enum RobustKind: "robust" {
+        /// Huber (1981): f(u) = 1 for |u| <= k, k / |u| beyond.
+        Huber = "huber",
+        /// The Danish method (Krarup, Juhl and Kubik 1980), in its continuous
+        /// form: f(u) = 1 for |u| <= k, exp(1 - (u / k)^2) beyond.
+        Danish = "danish",
+    }
+}
+
+choice! {
+    /// Which covariance the results carry.
+    pub enum CovarianceKind: "covariance" {
+        /// sigma0^2 Q.
+        APosteriori = "a_posteriori",
+        /// Q: the stated uncertainties taken as right (sigma0 = 1).
+        APriori = "a_priori",
+    }
+}
+
+/// The datum, resolved against the network.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Datum {
+    /// Origin at `first`, +X towards `last` in plan, +Z up (levelled
+    /// stations); `None`: the first (last) marker.
+    Track {
+        first: Option<usize>,
+        last: Option<usize>,
+    },
+    /// The control points (fixed or weighted).
+    Control,
+    /// Inner constraints over all markers (minimum trace).
+    Free,
+}
+
+/// Robust estimation by iteratively reweighted least squares (`robust.rs`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Robust {
+    pub kind: RobustKind,
+    pub k: f64,
+    pub max_rounds: usize,
+}
+
+impl Robust {
+    /// The default k (on the normalised residual): Huber's 2.0 leaves good
+    /// observations nearly alone (4.6 % of them beyond it, slightly
+    /// down-weighted); the Danish method's 2.5 removes blunders beyond about 4.
+    pub fn default_k(kind: RobustKind) -> f64 {
+        match kind {
+            RobustKind::Huber => 2.0,
+            RobustKind::Danish => 2.5,
+        }
+    }
+
+    pub fn factor(&self, u: f64) -> f64 {
+        let a = u.abs();
+        if a <= self.k {
+            return 1.0;
+        }
+        match self.kind {
+            RobustKind::Huber => self.k / a,
+            RobustKind::Danish => (1.0 - (a / self.k).powi(2)).exp(),
+        }
+    }
+}
+
+/// Monte Carlo uncertainty: the adjusted observations perturbed with noise
+/// from their standard deviations, the network adjusted again from the
+/// solution, `samples` times.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonteCarlo {
+    pub samples: usize,
+    pub seed: u64,
+}
+
+/// Power of the w-test for the minimal detectable biases.
+pub const POWER: f64 = 0.80;
+/// Most adjustments robust estimation makes before it reports.
+pub const ROBUST_MAX_ROUNDS: usize = 100;
+
+#[derive(Clone, Debug)]
+pub struct Settings {
+    pub datum: Datum,
+    pub weighting: Weighting,
+    pub earth: EarthModel,
+    pub max_iterations: usize,
+    /// The solver stops when a step changes no unknown by more than this
+    /// many of its standard deviations (`solver.rs`).
+    pub tolerance: f64,
+    pub confidence: f64,
+    /// Data snooping (Baarda's iterative w-test), if any.
+    pub snooping: Option<Snooping>,
+    /// Power of the w-test for the minimal detectable biases.
+    pub power: f64,
+    /// Monte Carlo point covariances, if any.
+    pub monte_carlo: Option<MonteCarlo>,
+    /// Robust estimation instead of plain least squares, if any.
+    pub robust: Option<Robust>,
+    /// Covariances a priori (sigma0 = 1) instead of a posteriori (sigma0^2 Q).
+    pub a_priori: bool,
+}
+
+fn robust_names() -> Vec<&'static str> {
+    std::iter::once("none").chain(RobustKind::names()).collect()
+}
+
+/// Every setting of a network document.
+pub fn specs() -> Vec<Spec> {
+    vec![
+        Spec::choice(
+            "datum",
+            DatumKind::Track,
+            "track (origin at first_point, +X towards last_point in plan, +Z up), control or free \
+             (inner constraints over the markers)",
+        ),
+        Spec::new(
+            "first_point",
+            Kind::Text,
+            None,
+            "track datum origin: a points id; default the first marker",
+        ),
+        Spec::new(
+            "last_point",
+            Kind::Text,
+            None,
+            "track datum +X direction: a points id; default the last marker",
+        ),
+        Spec::choice(
+            "weighting",
+            Weighting::Instrument,
+            "instrument, type_a, combined or lagrange",
+        ),
+        Spec::choice("earth_model", EarthKind::Sphere, "sphere or flat"),
+        Spec::number(
+            "earth_radius_m",
+            6_371_000.0,
+            Range::Between(1.0e3, 1.0e8),
+            "radius of the sphere, m",
+        ),
+        Spec::number(
+            "refraction_k",
+            0.13,
+            Range::Between(-5.0, 5.0),
+            "coefficient of refraction for levelled stations",
+        ),
+        Spec::int(
+            "max_iterations",
+            50,
+            Range::Between(1.0, 10_000.0),
+            "solver iteration limit",
+        ),
+        Spec::number(
+            "tolerance",
+            1e-3,
+            Range::Between(1e-12, 0.1),
+            "the solver stops when a step changes no unknown by more than this many of its standard deviations",
+        ),
+        Spec::number(
+            "confidence",
+            0.95,
+            Range::Probability,
+            "for ellipsoids and the global test",
+        ),
+        Spec::bool(
+            "snooping",
+            false,
+            "data snooping: reject blunders one at a time by Baarda's w-test",
+        ),
+        Spec::number(
+            "significance",
+            0.001,
+            Range::Probability,
+            "significance of each w-test (0.001: critical |w| 3.29)",
+        ),
+        Spec::int(
+            "max_rejections",
+            10,
+            Range::Between(0.0, 1.0e6),
+            "most observations data snooping may reject",
+        ),
+        Spec::int(
+            "monte_carlo_samples",
+            0,
+            Range::Between(0.0, 1.0e7),
+            "Monte Carlo point uncertainties: samples (0: none)",
+        ),
+        Spec::int(
+            "monte_carlo_seed",
+            1,
+            Range::Between(0.0, 9.0e18),
+            "seed of the Monte Carlo noise",
+        ),
+        Spec::new(
+            "robust",
+            Kind::Choice(robust_names),
+            Some(Value::Text("none".into())),
+            "robust estimation: none, huber or danish (reweighting; not with snooping)",
+        ),
+        Spec {
+            range: Range::Between(0.5, 10.0),
+            ..Spec::new(
+                "robust_k",
+                Kind::Number,
+                None,
+                "robust threshold on the normalised residual (default: huber 2.0, danish 2.5)",
+            )
+        },
+        Spec::choice(
+            "covariance",
+            CovarianceKind::APosteriori,
+            "a_posteriori (sigma0^2 Q) or a_priori (Q: the stated uncertainties taken as right)",
+        ),
+    ]
+}
+
+impl Default for Settings {
+    /// Every setting at its declared default.
+    fn default() -> Self {
+        Settings::from_values(None, &[]).expect("the declared defaults are valid")
+    }
+}
+
+impl Settings {
+    /// The settings `given` (key, value; a later value of a key replaces an
+    /// earlier one) over the declared defaults, checked; `net` resolves the
+    /// track datum's points (its ids) when given. Problems are located in
+    /// table `settings` at the entry's index in `given`.
+    pub fn from_values(net: Option<&Network>, given: &[(String, Value)]) -> Result<Settings> {
+        let specs = specs();
+        let mut s = options::parse(&specs, given);
+        let point = |key: &str, s: &mut options::Settings<'_>| -> Option<usize> {
+            let (net, id) = (net?, s.text(key)?.to_string());
+            let found = net.point_names.iter().position(|p| *p == id);
+            if found.is_none() {
+                let problem = s.problem(
+                    key,
+                    format!("setting '{key}': '{id}' is not an id of table 'points'"),
+                );
+                s.problems.push(problem);
+            }
+            found
+        };
+        let datum = match s.choice::<DatumKind>("datum") {
+            DatumKind::Track => {
+                let (first, last) = (point("first_point", &mut s), point("last_point", &mut s));
+                if let Some(net) = net {
+                    let markers = net.points.iter().any(|p| p.role == Role::Marker);
+                    for (key, given) in [("first_point", first), ("last_point", last)] {
+                        if given.is_none() && !s.given(key) && !markers {
+                            let problem = s.problem(
+                                key,
+                                format!(
+                                    "setting '{key}': the track datum needs {key} or markers in the \
+                                     points table"
+                                ),
+                            );
+                            s.problems.push(problem);
+                        }
+                    }
+                }
+                Datum::Track { first, last }
+            }
+            DatumKind::Control => Datum::Control,
+            DatumKind::Free => Datum::Free,
+        };
+        let earth = match s.choice::<EarthKind>("earth_model") {
+            EarthKind::Sphere => EarthModel::Sphere {
+                radius_mm: s.number("earth_radius_m").unwrap_or(f64::NAN) * 1000.0,
+                refraction_k: s.number("refraction_k").unwrap_or(0.0),
+            },
+            EarthKind::Flat => EarthModel::Flat,
+        };
+        let significance = s.number("significance").unwrap_or(0.001);
+        let snooping = s.bool("snooping").then(|| Snooping {
+            significance,
+            max_rejections: s.int("max_rejections") as usize,
+        });
+        let robust = match s.text("robust") {
+            Some("none") | None => None,
+            Some(kind) => {
+                let kind = RobustKind::parse(kind)?;
+                Some(Robust {
+                    kind,
+                    k: s.number("robust_k").unwrap_or(Robust::default_k(kind)),
+                    max_rounds: ROBUST_MAX_ROUNDS,
+                })
+            }
+        };
+        if robust.is_none() && s.given("robust_k") {
+            let problem = s.problem(
+                "robust_k",
+                "setting 'robust_k': robust_k needs robust = huber or danish",
+            );
+            s.problems.push(problem);
+        }
+        s.check()?;
+        let samples = s.int("monte_carlo_samples") as usize;
+        Ok(Settings {
+            datum,
+            weighting: s.choice("weighting"),
+            earth,
+            max_iterations: s.int("max_iterations") as usize,
+            tolerance: s.number("tolerance").unwrap_or(1e-3),
+            confidence: s.number("confidence").unwrap_or(0.95),
+            snooping,
+            power: POWER,
+            monte_carlo: (samples > 0).then(|| MonteCarlo {
+                samples,
+                seed: s.int("monte_carlo_seed") as u64,
+            }),
+            robust,
+            a_priori: s.choice::<CovarianceKind>("covariance") == CovarianceKind::APriori,
+        })
+    }
+
+    /// Baarda's non-centrality delta0 for the minimal detectable biases, at
+    /// the snooping significance (0.001 without snooping) and `power`.
+    pub fn reliability_delta0(&self) -> f64 {
+        let alpha = self.snooping.map_or(0.001, |s| s.significance);
+        snooping::non_centrality(alpha, self.power)
+    }
+
+    /// The setting values as the results name them (the summary's).
+    pub fn datum_kind(&self) -> DatumKind {
+        match self.datum {
+            Datum::Track { .. } => DatumKind::Track,
+            Datum::Control => DatumKind::Control,
+            Datum::Free => DatumKind::Free,
+        }
+    }
+
+    pub fn earth_kind(&self) -> EarthKind {
+        match self.earth {
+            EarthModel::Sphere { .. } => EarthKind::Sphere,
+            EarthModel::Flat => EarthKind::Flat,
+        }
+    }
+}

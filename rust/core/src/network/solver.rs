@@ -1,0 +1,493 @@
+//! The sparse Levenberg-Marquardt solver of the network ([LiQuLi2020] eqs.
+//! 15-20, with Marquardt's diagonal scaling and Nielsen's update of the
+//! damping) on the normal equations `N = J^T W J`, assembled block by block
+//! into a pattern fixed once (`sparse.rs`), and the check that the data
+//! determine every unknown.
+//!
+//! The unknowns are the free coordinates of every point and the pose
+//! parameters of every station (`model.rs`); [`Layout`] says where each lives.
+
+use super::model::{Pose, MAX_STATION_PARAMS};
+use super::result::RowKind;
+use super::rows::Row;
+use super::sparse::SparseSpd;
+use super::types::*;
+use crate::solve::{SolveReport, Termination};
+use crate::{Error, Result};
+use nalgebra::Vector3;
+
+pub(super) const NONE: usize = usize::MAX;
+/// The damping beyond which a step no longer changes the solution.
+const MAX_DAMPING: f64 = 1e12;
+/// Most unknowns in one block: a station and a point.
+pub(super) const MAX_BLOCK: usize = MAX_STATION_PARAMS + 3;
+
+/// Where each unknown lives.
+pub(super) struct Layout {
+    /// Every point's unknown per axis (NONE: held by the datum).
+    pub(super) point: Vec<[usize; 3]>,
+    /// Every station's first unknown; its parameters follow.
+    pub(super) station: Vec<usize>,
+    pub(super) n: usize,
+}
+
+impl Layout {
+    /// The number of points the datum holds in all three coordinates.
+    pub(super) fn fixed_points(&self) -> usize {
+        self.point
+            .iter()
+            .filter(|p| p.iter().all(|i| *i == NONE))
+            .count()
+    }
+
+    pub fn new(fixed: &[[bool; 3]], poses: &[Pose]) -> Layout {
+        let mut n = 0;
+        let mut next = |free: bool| {
+            if free {
+                n += 1;
+                n - 1
+            } else {
+                NONE
+            }
+        };
+        let point = fixed
+            .iter()
+            .map(|f| [next(!f[0]), next(!f[1]), next(!f[2])])
+            .collect();
+        let mut station = Vec::with_capacity(poses.len());
+        for p in poses {
+            station.push(n);
+            n += p.param_count();
+        }
+        Layout { point, station, n }
+    }
+
+    pub fn describe(&self, net: &Network, poses: &[Pose], i: usize) -> String {
+        for (p, idx) in self.point.iter().enumerate() {
+            if let Some(axis) = idx.iter().position(|j| *j == i) {
+                return format!(
+                    "the {} coordinate of point {}",
+                    ["x", "y", "z"][axis],
+                    net.point_names[p]
+                );
+            }
+        }
+        for (s, start) in self.station.iter().enumerate() {
+            let k = i.wrapping_sub(*start);
+            if k < poses[s].param_count() {
+                let what = match (k, poses[s].levelled) {
+                    (0..=2, _) => format!("the {} position", ["x", "y", "z"][k]),
+                    (3, true) => "the azimuth".to_string(),
+                    (3..=5, false) => format!("the rotation about {}", ["x", "y", "z"][k - 3]),
+                    _ => "the scale".to_string(),
+                };
+                return format!("{what} of station {}", net.station_names[s]);
+            }
+        }
+        format!("unknown {i}")
+    }
+}
+
+/// One linearised block: the rows of one observation (or bar, or control
+/// point) and the unknowns they touch.
+pub(super) struct Block {
+    pub idx: [usize; MAX_BLOCK],
+    pub k: usize,
+    pub rows: std::ops::Range<usize>,
+}
+
+/// The network being solved.
+pub(super) struct Solver<'a> {
+    pub net: &'a Network,
+    pub earth: EarthModel,
+    pub rows: Vec<Row>,
+    pub layout: Layout,
+    pub blocks: Vec<Block>,
+    /// Per block, the value positions of its (a <= b) unknown pairs.
+    positions: Vec<Vec<usize>>,
+    pub normal: SparseSpd,
+    diag: Vec<usize>,
+}
+
+#[derive(Clone)]
+pub(super) struct State {
+    pub points: Vec<Vector3<f64>>,
+    pub poses: Vec<Pose>,
+}
+
+/// Where an iteration starts: a state, its linearisation and normal equations.
+pub(super) struct Start {
+    pub state: State,
+    pub lin: Linearised,
+    pub values: Vec<f64>,
+    g: Vec<f64>,
+}
+
+/// Where the iteration ended.
+pub(super) struct Iterated {
+    pub state: State,
+    pub lin: Linearised,
+    pub cost: f64,
+    pub values: Vec<f64>,
+    pub report: SolveReport,
+}
+
+/// Residuals and Jacobian rows of every block at a state.
+pub(super) struct Linearised {
+    pub residual: Vec<f64>,
+    /// Row-major, MAX_BLOCK entries per row, in the block's unknown order.
+    pub jacobian: Vec<[f64; MAX_BLOCK]>,
+}
+
+impl<'a> Solver<'a> {
+    pub fn new(
+        net: &'a Network,
+        earth: EarthModel,
+        rows: Vec<Row>,
+        layout: Layout,
+        poses: &[Pose],
+    ) -> Solver<'a> {
+        let mut blocks = Vec::new();
+        let mut r = 0;
+        while r < rows.len() {
+            let start = r;
+            let mut idx = [NONE; MAX_BLOCK];
+            let k;
+            match rows[r].kind {
+                RowKind::Reading { obs, .. } => {
+                    while r < rows.len()
+                        && matches!(rows[r].kind, RowKind::Reading { obs: o, .. } if o == obs)
+                    {
+                        r += 1;
+                    }
+                    let o = &net.observations[obs];
+                    let np = poses[o.station].param_count();
+                    for (j, slot) in idx.iter_mut().take(np).enumerate() {
+                        *slot = layout.station[o.station] + j;
+                    }
+                    idx[np..np + 3].copy_from_slice(&layout.point[o.point]);
+                    k = np + 3;
+                }
+                RowKind::Bar { bar } => {
+                    r += 1;
+                    let b = &net.scale_bars[bar];
+                    idx[0..3].copy_from_slice(&layout.point[b.point_a]);
+                    idx[3..6].copy_from_slice(&layout.point[b.point_b]);
+                    k = 6;
+                }
+                RowKind::Control { point, .. } => {
+                    while r < rows.len()
+                        && matches!(rows[r].kind, RowKind::Control { point: p, .. } if p == point)
+                    {
+                        r += 1;
+                    }
+                    idx[0..3].copy_from_slice(&layout.point[point]);
+                    k = 3;
+                }
+            }
+            blocks.push(Block {
+                idx,
+                k,
+                rows: start..r,
+            });
+        }
+        let pairs = blocks.iter().flat_map(|b| {
+            let idx = b.idx;
+            (0..b.k).flat_map(move |a| (a..b.k).map(move |c| (idx[a], idx[c])))
+        });
+        // Every scale bar's endpoint pair joins the pattern (as structural
+        // zeros for check bars), so the selected inverse holds the cross
+        // covariance of the two ends without a solve.
+        let bar_pairs = net.scale_bars.iter().flat_map(|b| {
+            let (pa, pb) = (layout.point[b.point_a], layout.point[b.point_b]);
+            (0..3).flat_map(move |i| (0..3).map(move |j| (pa[i], pb[j])))
+        });
+        let normal = SparseSpd::new(
+            layout.n,
+            pairs
+                .chain(bar_pairs)
+                .filter(|(a, c)| *a != NONE && *c != NONE),
+        );
+        let positions = blocks
+            .iter()
+            .map(|b| {
+                let mut pos = Vec::with_capacity(b.k * (b.k + 1) / 2);
+                for a in 0..b.k {
+                    for c in a..b.k {
+                        pos.push(if b.idx[a] == NONE || b.idx[c] == NONE {
+                            NONE
+                        } else {
+                            normal.position(b.idx[a], b.idx[c])
+                        });
+                    }
+                }
+                pos
+            })
+            .collect();
+        let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
+        Solver {
+            net,
+            earth,
+            rows,
+            layout,
+            blocks,
+            positions,
+            normal,
+            diag,
+        }
+    }
+
+    pub fn linearise(&self, s: &State) -> Linearised {
+        let mut residual = vec![0.0; self.rows.len()];
+        let mut jacobian = vec![[0.0; MAX_BLOCK]; self.rows.len()];
+        for b in &self.blocks {
+            match self.rows[b.rows.start].kind {
+                RowKind::Reading { obs, .. } => {
+                    let o = &self.net.observations[obs];
+                    let pose = &s.poses[o.station];
+                    let np = pose.param_count();
+                    let (x, js, jp) = pose.local(&self.earth, &s.points[o.point]);
+                    for r in b.rows.clone() {
+                        let RowKind::Reading { component, .. } = self.rows[r].kind else {
+                            unreachable!()
+                        };
+                        let (value, g) = component.predict(&x);
+                        residual[r] = component.residual(self.rows[r].value, value);
+                        let gs = g * js;
+                        let gp = g * jp;
+                        jacobian[r][..np].copy_from_slice(&gs.as_slice()[..np]);
+                        jacobian[r][np..np + 3].copy_from_slice(gp.as_slice());
+                    }
+                }
+                RowKind::Bar { bar } => {
+                    let bar = &self.net.scale_bars[bar];
+                    let d = s.points[bar.point_b] - s.points[bar.point_a];
+                    let len = d.norm();
+                    let u = d / len;
+                    let r = b.rows.start;
+                    residual[r] = self.rows[r].value - len;
+                    jacobian[r][0..3].copy_from_slice((-u).as_slice());
+                    jacobian[r][3..6].copy_from_slice(u.as_slice());
+                }
+                RowKind::Control { point, .. } => {
+                    for r in b.rows.clone() {
+                        let RowKind::Control { axis, .. } = self.rows[r].kind else {
+                            unreachable!()
+                        };
+                        residual[r] = self.rows[r].value - s.points[point][axis];
+                        jacobian[r][axis] = 1.0;
+                    }
+                }
+            }
+        }
+        Linearised { residual, jacobian }
+    }
+
+    pub fn cost(&self, lin: &Linearised) -> f64 {
+        lin.residual
+            .iter()
+            .zip(&self.rows)
+            .map(|(r, row)| (r / row.sigma).powi(2))
+            .sum()
+    }
+
+    /// `N = J^T W J` into pattern-ordered values, and `g = J^T W r`.
+    fn normal_equations(&self, lin: &Linearised) -> (Vec<f64>, Vec<f64>) {
+        let mut values = vec![0.0; self.normal.nnz()];
+        let mut g = vec![0.0; self.layout.n];
+        for (b, pos) in self.blocks.iter().zip(&self.positions) {
+            for r in b.rows.clone() {
+                let w = 1.0 / (self.rows[r].sigma * self.rows[r].sigma);
+                let j = &lin.jacobian[r];
+                let mut p = 0;
+                for a in 0..b.k {
+                    if b.idx[a] != NONE {
+                        g[b.idx[a]] += j[a] * w * lin.residual[r];
+                    }
+                    for c in a..b.k {
+                        if pos[p] != NONE {
+                            values[pos[p]] += j[a] * w * j[c];
+                        }
+                        p += 1;
+                    }
+                }
+            }
+        }
+        (values, g)
+    }
+
+    fn step(&self, s: &State, delta: &[f64]) -> State {
+        let mut next = s.clone();
+        for (p, idx) in self.layout.point.iter().enumerate() {
+            for axis in 0..3 {
+                if idx[axis] != NONE {
+                    next.points[p][axis] += delta[idx[axis]];
+                }
+            }
+        }
+        for (st, start) in self.layout.station.iter().enumerate() {
+            let np = next.poses[st].param_count();
+            next.poses[st].update(&delta[*start..start + np]);
+        }
+        next
+    }
+
+    /// The linearisation and normal equations at a state: where an
+    /// iteration starts.
+    pub fn start(&self, state: State) -> Start {
+        let lin = self.linearise(&state);
+        let (values, g) = self.normal_equations(&lin);
+        Start {
+            state,
+            lin,
+            values,
+            g,
+        }
+    }
+
+    /// Levenberg-Marquardt with Marquardt's scaling and Nielsen's update of mu,
+    /// from `start` to the solution. Converged when a step changes no
+    /// unknown by more than `tolerance` of its standard deviation: for any
+    /// unknown i, |delta_i| <= sqrt(delta^T N delta) sqrt((N^-1)_ii), so the
+    /// step's length in the metric of N against tolerance x sigma0 (sigma0^2
+    /// = cost / dof, at least 1e-3 for noise-free data) bounds them all.
+    /// The rule does not depend on the network's size or extent.
+    pub fn iterate(&mut self, start: Start, max_iterations: usize, tolerance: f64) -> Iterated {
+        let Start {
+            mut state,
+            mut lin,
+            mut values,
+            mut g,
+        } = start;
+        let mut cost = self.cost(&lin);
+        let mut mu = 1e-8;
+        let mut nu = 2.0;
+        let mut history = vec![cost];
+        let mut iterations = 0;
+        let mut termination = Termination::MaxIterations;
+        let dof = self.rows.len().saturating_sub(self.layout.n).max(1) as f64;
+        let small = |step: f64, cost: f64| step <= tolerance * tolerance * (cost / dof).max(1e-6);
+        while iterations < max_iterations {
+            iterations += 1;
+            let mut damped = values.clone();
+            for &d in &self.diag {
+                damped[d] += mu * values[d].max(f64::MIN_POSITIVE);
+            }
+            if self.normal.factorize(&damped).is_err() {
+                // Not positive definite at this damping: more of it.
+                mu *= nu;
+                nu *= 2.0;
+                if mu > MAX_DAMPING {
+                    termination = Termination::LineSearchFailed;
+                    break;
+                }
+                continue;
+            }
+            let mut delta = g.clone();
+            self.normal.solve(&mut delta);
+            let trial = self.step(&state, &delta);
+            let trial_lin = self.linearise(&trial);
+            let trial_cost = self.cost(&trial_lin);
+            let predicted: f64 = delta
+                .iter()
+                .zip(&g)
+                .enumerate()
+                .map(|(i, (d, gi))| d * (gi + mu * values[self.diag[i]] * d))
+                .sum();
+            let rho = (cost - trial_cost) / predicted.max(f64::MIN_POSITIVE);
+            // delta^T N delta = delta^T g - mu delta^T D delta, N undamped.
+            let damping: f64 = (delta.iter().enumerate())
+                .map(|(i, d)| mu * values[self.diag[i]].max(f64::MIN_POSITIVE) * d * d)
+                .sum();
+            let step = delta.iter().zip(&g).map(|(d, gi)| d * gi).sum::<f64>() - damping;
+            if rho > 0.0 && trial_cost <= cost {
+                state = trial;
+                lin = trial_lin;
+                cost = trial_cost;
+                history.push(cost);
+                (values, g) = self.normal_equations(&lin);
+                // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
+                // weakly determined directions (heights on the sphere over tens of
+                // km) otherwise creep under a damping they no longer need.
+                mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
+                nu = 2.0;
+                if small(step, cost) {
+                    termination = Termination::Converged;
+                    break;
+                }
+            } else {
+                // A step that small, undamped, cannot lower the cost: rounding.
+                if mu < 1e-3 && small(step, cost) {
+                    termination = Termination::Converged;
+                    break;
+                }
+                mu *= nu;
+                nu *= 2.0;
+                // Even a step along the gradient, damped this much, does not
+                // lower the cost: the limit of floating-point resolution.
+                if mu > MAX_DAMPING {
+                    termination = Termination::NoFurtherDecrease;
+                    break;
+                }
+            }
+        }
+        Iterated {
+            state,
+            lin,
+            cost,
+            values,
+            report: SolveReport {
+                termination,
+                iterations,
+                cost_history: history,
+            },
+        }
+    }
+
+    /// Factorise the undamped normal matrix and name every unknown whose
+    /// pivot vanishes: the motions the data leave free.
+    pub fn check_defect(&mut self, values: &[f64], s: &State) -> Result<()> {
+        if self.normal.factorize(values).is_err() {
+            // An exactly zero pivot: nudged by 1e-14 of the diagonal, it
+            // shows among the vanishing pivots below.
+            let mut nudged = values.to_vec();
+            for &d in &self.diag {
+                nudged[d] += 1e-14 * values[d].abs().max(f64::MIN_POSITIVE);
+            }
+            if self.normal.factorize(&nudged).is_err() {
+                return Err(Error::SingularNormalMatrix {
+                    rank: 0,
+                    n: self.layout.n,
+                });
+            }
+        }
+        let pivots = self.normal.pivots();
+        // A vanishing (or negative, or NaN) pivot: nothing determines it.
+        let zero: Vec<usize> = (0..self.layout.n)
+            .filter(|i| {
+                pivots[*i].partial_cmp(&(1e-10 * values[self.diag[*i]]))
+                    != Some(std::cmp::Ordering::Greater)
+            })
+            .collect();
+        if zero.is_empty() {
+            return Ok(());
+        }
+        // Name the motions the null space holds; the unknowns whose pivots
+        // vanished, if that cannot be done.
+        let finite = values.iter().all(|v| v.is_finite());
+        let mut free_motions = if finite {
+            let null = super::defect::null_vectors(&mut self.normal, values, &zero);
+            super::defect::describe(self.net, &self.layout, &s.points, &null)
+        } else {
+            Vec::new()
+        };
+        free_motions.dedup();
+        if free_motions.is_empty() {
+            free_motions = zero
+                .iter()
+                .map(|i| self.layout.describe(self.net, &s.poses, *i))
+                .collect();
+        }
+        Err(Error::DatumDefect { free_motions })
+    }
+}

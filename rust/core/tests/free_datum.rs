@@ -1,0 +1,208 @@
+//! The free datum's covariance is the minimum-trace one: the point blocks
+//! of the bordered inverse [[N, E], [E^T, 0]]^-1 with E = W G, G the null
+//! space of the full normal matrix N (from its eigen-decomposition, not
+//! from the datum's motion basis) and W the selection of the markers'
+//! coordinates, computed densely here at the adjusted solution. It does not
+//! depend on the order of the tables.
+
+use metronet_core::network::model::{vertical, Pose};
+use metronet_core::network::simulate::RocketSled;
+use metronet_core::network::*;
+use nalgebra::{DMatrix, Matrix3};
+
+/// A short flat track (the simulation's sphere made so large that the flat
+/// model holds): total stations levelled or not, trackers free. Without a
+/// levelled station the markers on their line cannot hold the rotation
+/// about it, so the temporary markers join the datum points.
+fn network(levelled: bool) -> Network {
+    let mut net = RocketSled {
+        markers: 30,
+        earth_radius_m: 1.0e12,
+        refraction_k: 0.0,
+        seed: 5,
+        ..Default::default()
+    }
+    .simulate()
+    .network;
+    for s in &mut net.stations {
+        s.levelled &= levelled;
+    }
+    if !levelled {
+        for p in &mut net.points {
+            if p.role == Role::Temporary {
+                p.role = Role::Marker;
+            }
+        }
+    }
+    net
+}
+
+fn free_flat() -> Settings {
+    Settings {
+        datum: Datum::Free,
+        earth: EarthModel::Flat,
+        ..Default::default()
+    }
+}
+
+/// The minimum-trace cofactor of every point, by the dense bordered inverse.
+fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>> {
+    let earth = EarthModel::Flat;
+    let poses: Vec<Pose> = net
+        .stations
+        .iter()
+        .zip(&adj.stations)
+        .map(|(st, r)| {
+            let local = vertical(&r.t, &earth).0.transpose() * r.rotation;
+            Pose {
+                t: r.t,
+                r: r.rotation,
+                kappa: local[(1, 0)].atan2(local[(0, 0)]),
+                s: r.scale,
+                levelled: st.levelled,
+                free_scale: st.free_scale,
+            }
+        })
+        .collect();
+    // Unknowns: every point's three coordinates, then every station's parameters.
+    let np = 3 * net.points.len();
+    let mut first = Vec::new();
+    let mut n = np;
+    for p in &poses {
+        first.push(n);
+        n += p.param_count();
+    }
+    let mut normal = DMatrix::<f64>::zeros(n, n);
+    for row in &adj.rows {
+        let RowKind::Reading { obs, component } = row.kind else {
+            panic!("only readings in this network");
+        };
+        let o = &net.observations[obs];
+        let pose = &poses[o.station];
+        let (x, js, jp) = pose.local(&earth, &adj.points[o.point]);
+        let g = component.predict(&x).1;
+        let mut j = vec![(0usize, 0.0f64); 0];
+        for k in 0..3 {
+            j.push((3 * o.point + k, (g * jp)[k]));
+        }
+        for k in 0..pose.param_count() {
+            j.push((first[o.station] + k, (g * js)[k]));
+        }
+        let w = 1.0 / (row.sigma * row.sigma);
+        for &(a, va) in &j {
+            for &(b, vb) in &j {
+                normal[(a, b)] += va * w * vb;
+            }
+        }
+    }
+    // Scaled to a unit diagonal first: angles and lengths differ by 1e10.
+    let d: Vec<f64> = (0..n).map(|i| normal[(i, i)].sqrt()).collect();
+    let scaled = DMatrix::from_fn(n, n, |a, b| normal[(a, b)] / (d[a] * d[b]));
+    let eig = scaled.symmetric_eigen();
+    let null: Vec<usize> = (0..n)
+        .filter(|i| eig.eigenvalues[*i].abs() < 1e-9)
+        .collect();
+    let expected = if net.stations.iter().any(|s| s.levelled) {
+        4
+    } else {
+        6
+    };
+    assert_eq!(null.len(), expected, "datum defect");
+    let markers: Vec<bool> = net.points.iter().map(|p| p.role == Role::Marker).collect();
+    let m = null.len();
+    let mut bordered = DMatrix::<f64>::zeros(n + m, n + m);
+    bordered.view_mut((0, 0), (n, n)).copy_from(&normal);
+    for (c, &k) in null.iter().enumerate() {
+        for i in 0..np {
+            if markers[i / 3] {
+                let e = eig.eigenvectors[(i, k)] / d[i];
+                bordered[(i, n + c)] = e;
+                bordered[(n + c, i)] = e;
+            }
+        }
+    }
+    let inverse = bordered
+        .lu()
+        .try_inverse()
+        .expect("regular bordered matrix");
+    (0..net.points.len())
+        .map(|p| Matrix3::from_fn(|r, c| inverse[(3 * p + r, 3 * p + c)]))
+        .collect()
+}
+
+fn compare(adj: &Adjustment, expected: &[Matrix3<f64>], what: &str) {
+    let variance = adj.sigma0 * adj.sigma0;
+    let mut worst: f64 = 0.0;
+    for (c, q) in adj.point_covariance.iter().zip(expected) {
+        let scale = q.diagonal().max();
+        worst = worst.max((c / variance - q).abs().max() / scale);
+    }
+    assert!(
+        worst < 1e-9,
+        "{what}: largest relative difference {worst:e}"
+    );
+}
+
+#[test]
+fn free_datum_covariance_is_the_minimum_trace_one() {
+    for levelled in [true, false] {
+        let net = network(levelled);
+        let adj = adjust(&net, &free_flat()).unwrap();
+        let expected = bordered_point_cofactors(&net, &adj);
+        compare(&adj, &expected, &format!("levelled {levelled}"));
+        // The minimum trace over the markers: their covariance's trace is at
+        // most that of any other datum.
+        let track = adjust(
+            &net,
+            &Settings {
+                datum: Datum::Track {
+                    first: None,
+                    last: None,
+                },
+                ..free_flat()
+            },
+        );
+        if let Ok(track) = track {
+            let trace = |a: &Adjustment| -> f64 {
+                (net.points.iter().zip(&a.point_covariance))
+                    .filter(|(p, _)| p.role == Role::Marker)
+                    .map(|(_, c)| c.trace())
+                    .sum()
+            };
+            assert!(trace(&adj) < trace(&track));
+        }
+    }
+}
+
+#[test]
+fn free_datum_covariance_does_not_depend_on_the_station_order() {
+    for levelled in [true, false] {
+        let net = network(levelled);
+        let adj = adjust(&net, &free_flat()).unwrap();
+        let mut reversed = net.clone();
+        let s = net.stations.len();
+        reversed.stations.reverse();
+        reversed.station_names.reverse();
+        for o in &mut reversed.observations {
+            o.station = s - 1 - o.station;
+        }
+        let again = adjust(&reversed, &free_flat()).unwrap();
+        let expected: Vec<Matrix3<f64>> = again
+            .point_covariance
+            .iter()
+            .map(|c| c / (again.sigma0 * again.sigma0))
+            .collect();
+        compare(
+            &adj,
+            &expected,
+            &format!("reversed stations, levelled {levelled}"),
+        );
+        let moved = adj
+            .points
+            .iter()
+            .zip(&again.points)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        assert!(moved < 1e-6, "points moved by {moved} mm");
+    }
+}

@@ -20,14 +20,20 @@ lint: install
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets -- -D warnings
 	$(VENV)/bin/ruff check python tests tools bench docs
+	$(PY) -m mypy.stubtest metronet._core
 
+# The core, its vector kernels (also without libmvec: the path of every
+# platform that lacks it) and its writers.
 test-rust:
-	cargo test -p metronet-core
+	cargo test -p metronet-core -p metronet-vecmath -p metronet-io
+	cargo test -p metronet-vecmath --no-default-features
 
 test-python: install
-	$(PY) -m pytest tests
+	$(PY) -m pytest tests --durations=5
 
-test: lint test-rust test-python
+test:
+	@start=$$(date +%s); $(MAKE) --no-print-directory lint test-rust test-python && \
+	  echo "make test: passed in $$(( $$(date +%s) - start )) s"
 
 bench: install
 	cargo run --release -q -p metronet-core --example fit_timing

@@ -16,8 +16,9 @@ import time
 from pathlib import Path
 
 import metronet
-from metronet import cad, jsonio, scene
-from metronet.network import simulate_rocket_sled
+from metronet import cad, simulate
+from metronet.cad import scene
+from metronet.io import jsonfile
 
 
 def timed(fn, *args, **kw) -> float:
@@ -31,14 +32,14 @@ def main() -> None:
     import cadquery as cq
 
     t_import = time.perf_counter() - t0
-    from metronet import step
+    from metronet.cad import step
 
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        doc = simulate_rocket_sled(markers=10_000, seed=2)
-        (folder / "sled.json").write_text(jsonio.dumps(doc))
+        doc = simulate.rocket_sled_tables(markers=10_000, seed=2)
+        (folder / "sled.json").write_text(jsonfile.dumps(doc))
         res = metronet.load_network(folder / "sled.json").adjust().to_dict()
-        (folder / "sled-results.json").write_text(jsonio.dumps(res))
+        (folder / "sled-results.json").write_text(jsonfile.dumps(res))
         points, stations = len(res["points"]), len(res["stations"])
 
         def export(suffix, options=None):

@@ -17,9 +17,11 @@ from pathlib import Path
 
 import openpyxl
 
-from metronet import documents, excel, network
-from metronet.schema import NETWORK
-from metronet.tables import validate
+from metronet import network, simulate
+from metronet.documents import network as network_document
+from metronet.io import excel, files
+from metronet.io.schema import NETWORK
+from metronet.io.tables import validate
 
 OUT = Path(__file__).parent / "out"
 
@@ -30,6 +32,25 @@ def timed(fn):
     return time.perf_counter() - t0, out
 
 
+def cells(sheets):
+    """Each sheet's header, units and rows of cells (a record as key and
+    value rows, a column of k numbers as k cells): the baseline's input,
+    made before it is timed."""
+    out = []
+    for name, table in sheets:
+        if table.shape == "record":
+            out.append((name, ["key", "value"], ["", ""], list(table.record().items())))
+            continue
+        rows = []
+        for r in table.rows():
+            row = []
+            for v in r.values():
+                row.extend(v if isinstance(v, list) else [v])
+            rows.append(row)
+        out.append((name, table.header, table.header_units, rows))
+    return out
+
+
 def xlsxwriter_write(path: Path, sheets) -> None:
     """The baseline: the same sheets, cells, column formats and frozen
     header by XlsxWriter (constant memory, no URL check on text)."""
@@ -38,10 +59,10 @@ def xlsxwriter_write(path: Path, sheets) -> None:
     wb = xlsxwriter.Workbook(str(path), {"constant_memory": True, "nan_inf_to_errors": True,
                                          "strings_to_urls": False})
     bold, formats = wb.add_format({"bold": True}), {}
-    for name, header, rows in sheets:
+    for name, header, units, rows in sheets:
         ws = wb.add_worksheet(name)
-        for j, h in enumerate(header):
-            fmt = excel._format_for(h)
+        for j, (h, u) in enumerate(zip(header, units)):
+            fmt = excel._format_for(h, u)
             if fmt and fmt not in formats:
                 formats[fmt] = wb.add_format({"num_format": fmt})
             ws.set_column(j, j, max(12, len(h) + 2), formats.get(fmt))
@@ -54,10 +75,10 @@ def xlsxwriter_write(path: Path, sheets) -> None:
 
 def main() -> None:
     OUT.mkdir(exist_ok=True)
-    doc = network.simulate_rocket_sled(markers=33_500, seed=1)
+    doc = simulate.rocket_sled_tables(markers=33_500, seed=1)
     rows = len(doc["observations"])
     survey = OUT / "big-survey.xlsx"
-    t_write, _ = timed(lambda: documents.save_document(survey, doc, force=True))
+    t_write, _ = timed(lambda: files.save_document(survey, doc, force=True))
     t_read, raw = timed(lambda: excel.read(survey))
     t_validate, _ = timed(lambda: validate(raw, NETWORK))
 
@@ -70,12 +91,13 @@ def main() -> None:
     t_openpyxl, _ = timed(openpyxl_read)
     net = network.Network(validate(raw, NETWORK))
     t_adjust, result = timed(net.adjust)
-    res = result.to_dict()
+    res = result.results()
     out = OUT / "big-results.xlsx"
-    t_results, _ = timed(lambda: documents.save(out, res, network.sheets, [survey], force=True,
-                                                charts=network.charts))
+    t_results, _ = timed(lambda: files.save(out, res, network_document.sheets, [survey], force=True,
+                                            charts=network_document.charts))
     baseline = OUT / "big-results-xlsxwriter.xlsx"
-    t_xlsxwriter, _ = timed(lambda: xlsxwriter_write(baseline, network.sheets(res)))
+    prepared = cells(network_document.sheets(res))
+    t_xlsxwriter, _ = timed(lambda: xlsxwriter_write(baseline, prepared))
     print(f"network workbook with {rows:,} observation rows ({len(doc['points']):,} points)")
     print(f"  write the survey workbook   {t_write:6.2f} s   (target 10 s)")
     print(f"  read it with calamine       {t_read:6.2f} s   (target 5 s); openpyxl read-only {t_openpyxl:.2f} s: "

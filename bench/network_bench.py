@@ -30,20 +30,39 @@ from scipy.sparse.linalg import splu
 from scipy.spatial.transform import Rotation
 
 import metronet
-from metronet.network import Network, core_options, simulate_rocket_sled
-from metronet.tables import validate
+from metronet import _core, simulate
+from metronet.io import jsonfile
+from metronet.network import Network
+from metronet.units import ARCSEC, DEG
 
 HERE = Path(__file__).parent
 
 
 def load(doc) -> Network:
-    from metronet import jsonio
-    from metronet.schema import NETWORK
-
     path = HERE / "out" / "sled.json"
     path.parent.mkdir(exist_ok=True)
-    path.write_text(jsonio.dumps(doc))
-    return Network(validate(jsonio.read(path), NETWORK))
+    path.write_text(jsonfile.dumps(doc))
+    return metronet.load_network(path)
+
+
+def arrays(doc):
+    """The survey as the baseline's arrays (its own reading of the document):
+    per station its instrument's one-sigma figures (distance a, b, angle in
+    radians) and whether it is levelled; per observation its station, point
+    and readings in radians and mm."""
+    inst = {i["id"]: i for i in doc["instruments"]}
+    st_index = {s["id"]: k for k, s in enumerate(doc["stations"])}
+    pt_index = {p["id"]: k for k, p in enumerate(doc["points"])}
+    sigma = np.array([[inst[s["instrument"]]["distance_a_mm"] / inst[s["instrument"]]["coverage_k"],
+                       inst[s["instrument"]]["distance_b_ppm"] / inst[s["instrument"]]["coverage_k"],
+                       inst[s["instrument"]]["angle_arcsec"] * ARCSEC / inst[s["instrument"]]["coverage_k"]]
+                      for s in doc["stations"]])
+    obs = doc["observations"]
+    return {"levelled": np.array([bool(s["levelled"]) for s in doc["stations"]]), "sigma": sigma,
+            "station": np.array([st_index[o["station"]] for o in obs]),
+            "point": np.array([pt_index[o["point"]] for o in obs]),
+            "values": np.array([[o["hz_deg"] * DEG, o["v_deg"] * DEG, o["sd_mm"]] for o in obs]),
+            "roles": [p["role"] for p in doc["points"]]}
 
 
 def vertical(t, radius):
@@ -55,22 +74,22 @@ def vertical(t, radius):
     return Rotation.from_euler("YX", [beta, alpha]).as_matrix()
 
 
-def baseline(net: Network, truth, truth_stations, result):
+def baseline(doc, truth, truth_stations, result):
     """The same adjustment written with numpy and scipy. Returns its points,
     its number of evaluations, its weighted sum of squares, and its own
     model's weighted sum of squares at metronet's solution (equal to
     metronet's if the two models are the same)."""
-    pl = net.payload
+    pl = arrays(doc)
     radius, k_refr = 6371e6, 0.13
-    levelled = np.array(pl["station_levelled"])
-    inst = pl["instrument_sigma"][pl["station_instrument"]]
-    obs_s, obs_p = pl["obs_station"], pl["obs_point"]
-    hz, v, sd = pl["obs_values"].T
+    levelled = pl["levelled"]
+    inst = pl["sigma"]
+    obs_s, obs_p = pl["station"], pl["point"]
+    hz, v, sd = pl["values"].T
     lev_obs = levelled[obs_s]
     v = v + np.where(lev_obs, k_refr * sd * np.sin(v) / (2 * radius), 0.0)
     sigma = np.concatenate([inst[obs_s, 2], inst[obs_s, 2], inst[obs_s, 0] + inst[obs_s, 1] * 1e-6 * sd])
-    npts, nst = len(pl["point_role"]), len(levelled)
-    markers = [i for i, r in enumerate(pl["point_role"]) if r == "marker"]
+    npts, nst = len(pl["roles"]), len(levelled)
+    markers = [i for i, r in enumerate(pl["roles"]) if r == "marker"]
     first, last = markers[0], markers[-1]
     free = np.ones((npts, 3), bool)
     free[first] = False
@@ -150,7 +169,9 @@ def baseline(net: Network, truth, truth_stations, result):
     sd_scipy = point_sd(sol.jac, sol.fun)
     pts, _, _ = unpack(sol.x)
     z = [result.points[free]]
-    for t, r, lev in zip(result._core.station_positions, result._core.station_rotations, levelled):
+    stations = result.tables["stations"]
+    positions = np.column_stack([stations.column(c) for c in ("x_mm", "y_mm", "z_mm")])
+    for t, r, lev in zip(positions, stations.column("rotation").reshape(-1, 3, 3), levelled):
         if lev:
             rz = vertical(t, radius).T @ r
             z.append(np.concatenate([t, [math.atan2(rz[1, 0], rz[0, 0])]]))
@@ -179,35 +200,20 @@ def timed(fn, repeats):
 
 def scaling_child(markers: int) -> None:
     """Run in a fresh process: simulate, adjust with covariance, print time
-    and peak memory. The survey goes to the core as arrays (as
-    `Network.payload` holds them), without a file."""
-    d = metronet._core.simulate_rocket_sled(markers, 3.0, 1)
-    obs = d["obs_spherical"]
-    payload = {
-        "instrument_kind": d["instrument_kind"], "instrument_sigma": d["instrument_u"] / 2.0,
-        "station_instrument": d["station_instrument"], "station_levelled": d["station_levelled"],
-        "station_free_scale": d["station_free_scale"], "point_role": d["point_role"],
-        "point_approx": np.full((len(d["point_role"]), 3), np.nan),
-        "point_control_sigma": np.full(len(d["point_role"]), np.nan),
-        "obs_station": np.asarray(d["obs_station"], np.int64), "obs_point": np.asarray(d["obs_point"], np.int64),
-        "obs_cartesian": np.zeros(len(obs), np.int64), "obs_values": np.ascontiguousarray(obs[:, :3]),
-        "obs_sdev": np.ascontiguousarray(obs[:, 3:]), "obs_n": np.asarray(d["obs_n"], np.int64),
-        "bar_a": d["bar_a"], "bar_b": d["bar_b"], "bar_length": d["bar_length"], "bar_sigma": d["bar_sigma"],
-        "bar_constraint": [False] * len(d["bar_a"]), "station_names": d["station_names"],
-        "point_names": d["point_names"],
-    }
-    markers_idx = [i for i, r in enumerate(d["point_role"]) if r == "marker"]
-    options = core_options({"datum": "track"}, markers_idx[0], markers_idx[-1])
+    and peak memory. The survey goes to the core as its tables, without a
+    file."""
+    doc = simulate.rocket_sled_tables(markers=markers, seed=1)
+    net = _core.Network([doc[t] for t in ("instruments", "stations", "points", "observations", "scale_bars")])
     t0 = time.perf_counter()
-    core = metronet._core.adjust_network(payload, options)
+    core = net.adjust([(k, v) for k, v in doc["settings"].items()])
     took = time.perf_counter() - t0
-    res = type("R", (), {"summary": core.summary})
+    summary = core.table("summary").record()
     # VmHWM belongs to this process image; ru_maxrss would carry the
     # parent's peak across exec.
     status = Path("/proc/self/status").read_text()
     peak_mb = int(next(line for line in status.splitlines() if line.startswith("VmHWM")).split()[1]) / 1024
-    print(json.dumps({"markers": markers, "seconds": took, "peak_mb": peak_mb, "unknowns": res.summary["unknowns"],
-                      "iterations": res.summary["iterations"]}))
+    print(json.dumps({"markers": markers, "seconds": took, "peak_mb": peak_mb, "unknowns": summary["unknowns"],
+                      "iterations": summary["iterations"]}))
 
 
 def main() -> None:
@@ -218,15 +224,15 @@ def main() -> None:
     if args.child:
         scaling_child(args.child)
         return
-    doc = simulate_rocket_sled(markers=1000, seed=1)
+    doc = simulate.rocket_sled(markers=1000, seed=1)
     net = load(doc)
     truth = np.array([[t["x_mm"], t["y_mm"], t["z_mm"]] for t in doc["truth"]])
     t_metronet, res = timed(net.adjust, 7)
     # The truth's station poses, for the baseline's head start.
-    core = metronet._core.simulate_rocket_sled(1000, 3.0, 1)
-    truth_stations = list(zip(core["truth_station_positions"], core["truth_station_rotations"]))
+    truth_stations = [(np.array([s["x_mm"], s["y_mm"], s["z_mm"]]), np.reshape(s["rotation"], (3, 3)))
+                      for s in doc["truth_stations"]]
     t_scipy, (pts, sd_scipy, nfev, scipy_cost, model_at_metronet, check) = timed(
-        lambda: baseline(net, truth, truth_stations, res), 1)
+        lambda: baseline(doc, truth, truth_stations, res), 1)
     diff = np.abs(pts - res.points).max()
     sd_metronet = np.sqrt(np.diagonal(res.point_covariance, axis1=1, axis2=2))
     held = sd_scipy == 0

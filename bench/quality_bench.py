@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 
 import metronet
-from metronet import jsonio
-from metronet.network import inject_blunders, simulate_rocket_sled
+from metronet.io import jsonfile
+from metronet.simulate import inject_blunders
+from metronet.simulate import rocket_sled as simulate_rocket_sled
 
 ARCSEC = math.pi / (180 * 3600)
 
@@ -28,13 +29,13 @@ def main() -> None:
     doc = simulate_rocket_sled(markers=1000, seed=5)
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "sled.json"
-        path.write_text(jsonio.dumps(doc))
+        path.write_text(jsonfile.dumps(doc))
         net = metronet.load_network(path)
         clean = net.adjust()
         rows = clean.observations_table()
         # Ten checked components, spread over the survey, 5 to 20 sigma.
         bad, wanted = inject_blunders(doc, rows, np.linspace(5, 20, 10))
-        path.write_text(jsonio.dumps(bad))
+        path.write_text(jsonfile.dumps(bad))
         net_bad = metronet.load_network(path)
         t0 = time.perf_counter()
         snooped = net_bad.adjust(snooping=True, max_rejections=20)

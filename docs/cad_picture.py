@@ -18,8 +18,8 @@ import cadquery as cq
 from cadquery.vis import show
 from OCP.STEPControl import STEPControl_Reader
 
-from metronet import cli, network
-from metronet.documents import save_document
+from metronet import cli, simulate
+from metronet.io.files import save_document
 
 HERE = Path(__file__).parent
 
@@ -27,7 +27,7 @@ HERE = Path(__file__).parent
 def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        save_document(folder / "sled.json", network.simulate_rocket_sled(markers=30, seed=5))
+        save_document(folder / "sled.json", simulate.rocket_sled(markers=30, seed=5))
         step = folder / "sled.step"
         assert cli.main(["adjust", str(folder / "sled.json"), "--step", str(step), "--sphere", "800",
                          "--ellipsoids", "10000", "--axis-length", "5000"]) == 0

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 import metronet
-from metronet import jsonio
-from metronet.network import simulate_rocket_sled
+from metronet.io import jsonfile
+from metronet.simulate import rocket_sled as simulate_rocket_sled
 
 HERE = Path(__file__).parent
 VARIANTS = {"combined": ("TS", "LT"), "total stations only": ("TS",), "trackers only": ("LT",)}
@@ -52,7 +52,7 @@ def subset(doc, prefixes):
 
 def errors(doc, earth, folder):
     path = Path(folder) / "survey.json"
-    path.write_text(jsonio.dumps(doc))
+    path.write_text(jsonfile.dumps(doc))
     result = metronet.load_network(path).adjust(earth_model=earth)
     truth = {t["id"]: np.array([t["x_mm"], t["y_mm"], t["z_mm"]]) for t in doc["truth"]}
     ids = [p["id"] for p in doc["points"]]
@@ -81,7 +81,7 @@ def paper_layout_trackers_only():
     doc = subset(simulate_rocket_sled(markers=1000, seed=1), ("LT",))
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "survey.json"
-        path.write_text(jsonio.dumps(doc))
+        path.write_text(jsonfile.dumps(doc))
         try:
             metronet.load_network(path).adjust()
         except metronet.UndeterminedError as e:

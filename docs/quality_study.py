@@ -1,7 +1,7 @@
 """Blunders on the rocket sled: data snooping against robust estimation
 (docs/quality-study.md). Each of 5 simulated surveys (1000 markers, 3 km) is
 adjusted clean, then with 10 blunders of 5 to 20 sigma on observations that
-something checks (metronet.network.inject_blunders), by plain least squares,
+something checks (metronet.simulate.inject_blunders), by plain least squares,
 by Baarda's data snooping (alpha 0.001), by Huber (k 2) and by the Danish
 method (k 2.5). For each: the blunders handled (rejected, or weight below
 0.1), the other observations rejected or so down-weighted, how far the
@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 import metronet
-from metronet import jsonio
-from metronet.network import inject_blunders, simulate_rocket_sled
+from metronet.io import jsonfile
+from metronet.simulate import inject_blunders
+from metronet.simulate import rocket_sled as simulate_rocket_sled
 
 METHODS = {"least squares": {}, "data snooping": {"snooping": True, "max_rejections": 30},
            "Huber, k 2": {"robust": "huber"}, "Danish, k 2.5": {"robust": "danish"}}
@@ -59,14 +60,14 @@ def main() -> None:
         path = Path(folder) / "sled.json"
         for seed in range(21, 26):
             doc = simulate_rocket_sled(markers=1000, seed=seed)
-            path.write_text(jsonio.dumps(doc))
+            path.write_text(jsonfile.dumps(doc))
             net = metronet.load_network(path)
             clean = net.adjust().to_dict()
             for m, kw in METHODS.items():
                 if kw:
                     clean_rows[m].append(len(removed(net.adjust(**kw).to_dict())))
             bad, wanted = inject_blunders(doc, clean["observations"], np.linspace(5, 20, 10))
-            path.write_text(jsonio.dumps(bad))
+            path.write_text(jsonfile.dumps(bad))
             net_bad = metronet.load_network(path)
             for m, kw in METHODS.items():
                 t0 = time.perf_counter()

@@ -1,15 +1,14 @@
-"""The Python transformation API: properties (hypothesis), the error
-mapping, the paper's indirect iteration, propagation through `apply`."""
+"""The Python transformation API: the error mapping, the paper's indirect
+iteration, propagation through `apply`. (Exact recovery for every model and
+method, and invariance under relabelling and translation, are the core's
+tests: rust/core/src/transform/tests.rs.)"""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import metronet
 from metronet import _core, errors
-from metronet.transform import METHODS, MODELS
 
 
 def _truth(model, rotvec, scale):
@@ -21,29 +20,6 @@ def _truth(model, rotvec, scale):
     return r @ np.array([[1.001, 0.002, 0.0], [0.0, 0.999, 0.003], [0.001, 0.0, 1.0]])
 
 
-@settings(max_examples=30, deadline=None)
-@given(
-    rotvec=st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3),
-    scale=st.floats(0.9, 1.1),
-    seed=st.integers(0, 10_000),
-)
-def test_noise_free_recovery_all_nine_pairs(rotvec, scale, seed):
-    rng = np.random.default_rng(seed)
-    src = rng.uniform(-10_000, 10_000, (6, 3))
-    t = np.array([1234.5, -987.6, 55.0])
-    cov = np.array([np.diag(rng.uniform(0.01, 0.1, 3)) for _ in range(6)])
-    for model in MODELS:
-        s = _truth(model, rotvec, scale)
-        tgt = src @ s.T + t
-        for method in METHODS:
-            fit = metronet.fit_transform(src, tgt, model=model, method=method, source_cov=cov, target_cov=cov)
-            np.testing.assert_allclose(fit.matrix, s, atol=1e-11)
-            np.testing.assert_allclose(fit.translation, t, atol=1e-7)
-            if fit.rotation is not None:
-                np.testing.assert_allclose(fit.rotation @ fit.rotation.T, np.eye(3), atol=1e-14)
-                assert abs(np.linalg.det(fit.rotation) - 1) < 1e-14
-
-
 def _noisy(seed, n=8):
     rng = np.random.default_rng(seed)
     src_true = rng.uniform(-5000, 5000, (n, 3))
@@ -52,41 +28,39 @@ def _noisy(seed, n=8):
     return src_true + rng.normal(0, 0.05, (n, 3)), tgt_true + rng.normal(0, 0.1, (n, 3))
 
 
-@settings(max_examples=20, deadline=None)
-@given(seed=st.integers(0, 10_000), shift=st.lists(st.floats(-1e6, 1e6), min_size=3, max_size=3))
-def test_invariant_under_relabelling_and_translation(seed, shift):
-    src, tgt = _noisy(seed)
-    sig_s, sig_t = np.full_like(src, 0.05), np.full_like(tgt, 0.1)
-    base = metronet.fit_transform(src, tgt, source_sigma=sig_s, target_sigma=sig_t)
-    perm = np.random.default_rng(seed).permutation(len(src))
-    relabelled = metronet.fit_transform(src[perm], tgt[perm], source_sigma=sig_s, target_sigma=sig_t)
-    np.testing.assert_allclose(relabelled.matrix, base.matrix, atol=1e-12)
-    np.testing.assert_allclose(relabelled.residual_target, base.residual_target[perm], atol=1e-8)
-    moved = metronet.fit_transform(src + shift, tgt, source_sigma=sig_s, target_sigma=sig_t)
-    np.testing.assert_allclose(moved.matrix, base.matrix, atol=1e-11)
-    np.testing.assert_allclose(moved.translation, base.translation - base.matrix @ shift, atol=1e-5)
-    assert moved.cost == pytest.approx(base.cost, rel=1e-7)
-
-
 def test_every_core_error_maps_to_a_class():
     for kind in _core.error_kinds():
         assert kind in errors.CORE_KINDS, kind
         assert issubclass(errors.CORE_KINDS[kind], metronet.MetronetError)
+    families = {metronet.InputError: 2, metronet.UndeterminedError: 3}
+    for kind, cls in errors.CORE_KINDS.items():
+        if kind != "Internal":
+            family = next(f for f in families if issubclass(cls, f))
+            assert cls.exit_code == families[family], kind
 
 
-def test_collinear_points_raise_undetermined_naming_the_motion():
+def test_collinear_points_raise_a_datum_defect_naming_the_motion():
     line = np.outer(np.arange(5), [1.0, 0.0, 0.0]) * 1000
-    with pytest.raises(metronet.UndeterminedError) as e:
+    with pytest.raises(metronet.DatumDefectError) as e:
         metronet.fit_transform(line, line)
     assert e.value.exit_code == 3
     assert "rotation about the line" in e.value.free_motions[0]
     assert "[1.0000, 0.0000, 0.0000]" in e.value.free_motions[0]
 
 
-def test_too_few_points():
+def test_too_few_points_carry_their_counts():
     pts = np.eye(3) * 1000
-    with pytest.raises(metronet.UndeterminedError, match="at least 4 points"):
+    with pytest.raises(metronet.TooFewPointsError, match="at least 4 points") as e:
         metronet.fit_transform(pts, pts, model="affine")
+    assert (e.value.model, e.value.needed, e.value.given) == ("affine", 4, 3)
+
+
+def test_an_unknown_option_carries_its_fields():
+    pts = np.random.default_rng(0).uniform(-1000, 1000, (6, 3))
+    with pytest.raises(metronet.UnknownOptionError) as e:
+        metronet.Transformation("projective", np.eye(3), np.zeros(3)).apply(pts)
+    assert (e.value.option, e.value.value) == ("model", "projective")
+    assert e.value.expected == ["rigid", "similarity", "affine"]
 
 
 def test_bad_values_are_located_and_never_panic():

@@ -106,11 +106,18 @@ class NetworkResult:
     def __init__(self, network: Network, core):
         self.network = network
         self._core = core
-        self.tables = {t.name: t for t in core.tables()}
+        self._tables: Dict[str, Any] = {}
         #: The summary's fields (sigma0, dof, the global test, the settings used).
-        self.summary: Dict[str, Any] = self.tables["summary"].record()
+        self.summary: Dict[str, Any] = core.table("summary").record()
         #: The solver's report: termination, iterations, usable, message, brief, cost_history.
         self.report: Dict[str, Any] = core.report
+
+    @property
+    def tables(self) -> Dict[str, Any]:
+        """The result tables by name (`_core.Table`), made when first read."""
+        if not self._tables:
+            self._tables = {name: self._core.table(name) for name in self._core.table_names()}
+        return self._tables
 
     @property
     def points(self) -> np.ndarray:

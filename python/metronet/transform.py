@@ -75,12 +75,11 @@ class Transformation:
         pts = _points(points, "points")
         pc = _covariance(cov, None, len(pts), "points")
         base = self.matrix if self.rotation is None else self.rotation
-        p = len(self.parameter_names) or {"rigid": 6, "similarity": 7, "affine": 12}[self.model]
-        covariance = self.covariance if self.covariance.size else np.zeros((p, p))
+        # An empty covariance: the parameters taken as exact.
         return _core.apply_transform(
             self.model, np.ascontiguousarray(base, dtype=float),
             np.ascontiguousarray(self.translation, dtype=float), float(self.scale),
-            np.ascontiguousarray(covariance, dtype=float), pts, pc,
+            np.ascontiguousarray(self.covariance, dtype=float).reshape(self.covariance.shape or (0, 0)), pts, pc,
         )
 
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, Dict, Optional, Sequence
 
-from . import excel, jsonfile
+from .. import _core
 from ..errors import InputError
+from . import excel, jsonfile
 from .output import check_target, write_atomic
 from .schema import DOCUMENTS
-from .. import _core
 from .tables import Document, record, table_from_rows, validate
 
 SUFFIXES = (".json", ".xlsx")

@@ -15,8 +15,9 @@ def rocket_sled_tables(markers: int = 1000, spacing_m: float = 3.0, seed: int = 
                        repeats: int = 10, temporary_offset_m: float = 60.0,
                        tracker_range_m: float = 80.0) -> Dict[str, Any]:
     """The simulated survey as a network document of the core's tables (what
-    the writers take as they are), with its settings and its `truth`."""
-    tables, truth = _core.simulate_rocket_sled(markers, spacing_m, seed, noise, repeats,
+    the writers take as they are), with its settings, its `truth` (points)
+    and `truth_stations` (poses: position and rotation, X = R x + t)."""
+    tables, truth, truth_stations = _core.simulate_rocket_sled(markers, spacing_m, seed, noise, repeats,
                                                temporary_offset_m=temporary_offset_m,
                                                tracker_range_m=tracker_range_m)
     doc: Dict[str, Any] = {t.name: t for t in tables}
@@ -25,13 +26,15 @@ def rocket_sled_tables(markers: int = 1000, spacing_m: float = 3.0, seed: int = 
     doc["settings"] = {"datum": "track", "first_point": ids[0], "last_point": ids[-1], "weighting": "instrument",
                        "earth_model": "sphere"}
     doc["truth"] = truth
+    doc["truth_stations"] = truth_stations
     return doc
 
 
 def rocket_sled(markers: int = 1000, spacing_m: float = 3.0, seed: int = 1, noise: float = 1.0,
                 repeats: int = 10, temporary_offset_m: float = 60.0, tracker_range_m: float = 80.0) -> Dict[str, Any]:
     """The simulated survey as a network document of plain tables (lists of
-    row objects, as a JSON file holds them), with the truth in `truth`."""
+    row objects, as a JSON file holds them), with the truth in `truth` and
+    `truth_stations`."""
     return plain(rocket_sled_tables(markers, spacing_m, seed, noise, repeats, temporary_offset_m, tracker_range_m))
 
 

@@ -8,6 +8,7 @@
 use metronet_core::network::model::{vertical, Pose};
 use metronet_core::network::simulate::RocketSled;
 use metronet_core::network::*;
+use metronet_core::transform::{fit, Method, Model, Options};
 use nalgebra::{DMatrix, Matrix3};
 
 /// A short flat track (the simulation's sphere made so large that the flat
@@ -45,8 +46,11 @@ fn free_flat() -> Settings {
     }
 }
 
-/// The minimum-trace cofactor of every point, by the dense bordered inverse.
-fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>> {
+/// The full normal matrix N of an adjustment at its solution (unknowns:
+/// every point's coordinates, then every station's parameters) and its
+/// null space G (columns), from the eigen-decomposition of N scaled to a
+/// unit diagonal (angles and lengths differ by 1e10).
+fn dense_normal(net: &Network, adj: &Adjustment) -> (DMatrix<f64>, DMatrix<f64>) {
     let earth = EarthModel::Flat;
     let poses: Vec<Pose> = net
         .stations
@@ -64,7 +68,6 @@ fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>
             }
         })
         .collect();
-    // Unknowns: every point's three coordinates, then every station's parameters.
     let np = 3 * net.points.len();
     let mut first = Vec::new();
     let mut n = np;
@@ -81,7 +84,7 @@ fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>
         let pose = &poses[o.station];
         let (x, js, jp) = pose.local(&earth, &adj.points[o.point]);
         let g = component.predict(&x).1;
-        let mut j = vec![(0usize, 0.0f64); 0];
+        let mut j = Vec::new();
         for k in 0..3 {
             j.push((3 * o.point + k, (g * jp)[k]));
         }
@@ -95,7 +98,6 @@ fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>
             }
         }
     }
-    // Scaled to a unit diagonal first: angles and lengths differ by 1e10.
     let d: Vec<f64> = (0..n).map(|i| normal[(i, i)].sqrt()).collect();
     let scaled = DMatrix::from_fn(n, n, |a, b| normal[(a, b)] / (d[a] * d[b]));
     let eig = scaled.symmetric_eigen();
@@ -108,26 +110,44 @@ fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>
         6
     };
     assert_eq!(null.len(), expected, "datum defect");
-    let markers: Vec<bool> = net.points.iter().map(|p| p.role == Role::Marker).collect();
-    let m = null.len();
+    let g = DMatrix::from_fn(n, null.len(), |i, c| eig.eigenvectors[(i, null[c])] / d[i]);
+    (normal, g)
+}
+
+/// W: the selection of the markers' coordinates among the unknowns.
+fn markers(net: &Network, n: usize) -> DMatrix<f64> {
+    DMatrix::from_fn(n, n, |i, j| {
+        let marker = i < 3 * net.points.len() && net.points[i / 3].role == Role::Marker;
+        if i == j && marker {
+            1.0
+        } else {
+            0.0
+        }
+    })
+}
+
+fn point_blocks(q: &DMatrix<f64>, points: usize) -> Vec<Matrix3<f64>> {
+    (0..points)
+        .map(|p| Matrix3::from_fn(|r, c| q[(3 * p + r, 3 * p + c)]))
+        .collect()
+}
+
+/// The minimum-trace cofactor of every point, by the dense bordered inverse
+/// [[N, W G], [(W G)^T, 0]]^-1.
+fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>> {
+    let (normal, g) = dense_normal(net, adj);
+    let n = normal.nrows();
+    let e = markers(net, n) * &g;
+    let m = g.ncols();
     let mut bordered = DMatrix::<f64>::zeros(n + m, n + m);
     bordered.view_mut((0, 0), (n, n)).copy_from(&normal);
-    for (c, &k) in null.iter().enumerate() {
-        for i in 0..np {
-            if markers[i / 3] {
-                let e = eig.eigenvectors[(i, k)] / d[i];
-                bordered[(i, n + c)] = e;
-                bordered[(n + c, i)] = e;
-            }
-        }
-    }
+    bordered.view_mut((0, n), (n, m)).copy_from(&e);
+    bordered.view_mut((n, 0), (m, n)).copy_from(&e.transpose());
     let inverse = bordered
         .lu()
         .try_inverse()
         .expect("regular bordered matrix");
-    (0..net.points.len())
-        .map(|p| Matrix3::from_fn(|r, c| inverse[(3 * p + r, 3 * p + c)]))
-        .collect()
+    point_blocks(&inverse.view((0, 0), (n, n)).into_owned(), net.points.len())
 }
 
 fn compare(adj: &Adjustment, expected: &[Matrix3<f64>], what: &str) {
@@ -204,5 +224,83 @@ fn free_datum_covariance_does_not_depend_on_the_station_order() {
             .map(|(a, b)| (a - b).norm())
             .fold(0.0, f64::max);
         assert!(moved < 1e-6, "points moved by {moved} mm");
+    }
+}
+
+#[test]
+fn free_datum_is_the_s_transformation_of_the_track_datum() {
+    // The track datum is minimal (the first marker, the last one's y): its
+    // cofactor is N's inverse without those four unknowns (here densely),
+    // equal to the adjustment's; S = I - G (G^T W G)^-1 G^T W carries it to
+    // the inner constraints over the markers, and the rotation from the
+    // track frame to the free datum's into its frame: the free datum's.
+    for seed in [5, 6, 7] {
+        let mut net = network(true);
+        if seed != 5 {
+            net = RocketSled {
+                markers: 25,
+                earth_radius_m: 1.0e12,
+                refraction_k: 0.0,
+                seed,
+                ..Default::default()
+            }
+            .simulate()
+            .network;
+        }
+        let track = adjust(
+            &net,
+            &Settings {
+                datum: Datum::Track {
+                    first: None,
+                    last: None,
+                },
+                ..free_flat()
+            },
+        )
+        .unwrap();
+        let (normal, g) = dense_normal(&net, &track);
+        let n = normal.nrows();
+        let datum = net.datum_points();
+        let (first, last) = (datum[0], datum[datum.len() - 1]);
+        let held = [3 * first, 3 * first + 1, 3 * first + 2, 3 * last + 1];
+        let keep: Vec<usize> = (0..n).filter(|i| !held.contains(i)).collect();
+        let reduced = DMatrix::from_fn(keep.len(), keep.len(), |a, b| normal[(keep[a], keep[b])]);
+        let inverse = reduced.try_inverse().expect("the track datum is minimal");
+        let mut q_track = DMatrix::<f64>::zeros(n, n);
+        for (a, &i) in keep.iter().enumerate() {
+            for (b, &j) in keep.iter().enumerate() {
+                q_track[(i, j)] = inverse[(a, b)];
+            }
+        }
+        compare(
+            &track,
+            &point_blocks(&q_track, net.points.len()),
+            "track datum",
+        );
+        let w = markers(&net, n);
+        let a = (g.transpose() * &w * &g)
+            .try_inverse()
+            .expect("datum points span G");
+        let s = DMatrix::<f64>::identity(n, n) - &g * a * g.transpose() * &w;
+        let q_free = &s * q_track * s.transpose();
+        let free = adjust(&net, &free_flat()).unwrap();
+        let r = fit(
+            &track.points,
+            &free.points,
+            None,
+            None,
+            Model::Rigid,
+            Method::Ls,
+            &Options::default(),
+        )
+        .unwrap()
+        .transform
+        .rotation()
+        .unwrap();
+        let carried: Vec<Matrix3<f64>> = point_blocks(&q_free, net.points.len())
+            .iter()
+            .map(|q| r * q * r.transpose())
+            .collect();
+        compare(&free, &carried, &format!("S-transformed, seed {seed}"));
     }
 }

@@ -106,14 +106,19 @@ pub struct PyNetworkAdjustment {
 
 #[pymethods]
 impl PyNetworkAdjustment {
-    /// Every result table (summary, points, stations, observations,
-    /// scale_bars, and as the run asks rejected, downweighted, unchecked,
-    /// solver), in the data model's units.
-    fn tables(&self, py: Python<'_>) -> Vec<PyTable> {
-        py.detach(|| report::tables(&self.net, &self.settings, &self.adj))
-            .into_iter()
+    /// The names of the result tables (summary, points, stations,
+    /// observations, scale_bars, and as the run asks rejected, downweighted,
+    /// unchecked, solver), in order.
+    fn table_names(&self) -> Vec<&'static str> {
+        report::names(&self.settings, &self.adj)
+    }
+    /// The result table `name`, in the data model's units.
+    fn table(&self, py: Python<'_>, name: &str) -> PyResult<PyTable> {
+        py.detach(|| report::table(&self.net, &self.settings, &self.adj, name))
             .map(PyTable::of)
-            .collect()
+            .ok_or_else(|| {
+                pyo3::exceptions::PyKeyError::new_err(format!("no result table '{name}'"))
+            })
     }
     /// The solver's report: termination, iterations, usable, message, brief, cost_history.
     #[getter]
@@ -145,7 +150,8 @@ impl PyNetworkAdjustment {
 }
 
 /// [LiQuLi2020]'s rocket-sled survey, simulated: the network document's
-/// tables (instruments as expanded uncertainties, k = 2) and the truth.
+/// tables (instruments as expanded uncertainties, k = 2), the true points
+/// and the true station poses.
 #[pyfunction]
 #[pyo3(signature = (markers, spacing_m, seed, noise=1.0, repeats=10, total_station_range_m=700.0, tracker_range_m=80.0, temporary_offset_m=60.0))]
 #[allow(clippy::too_many_arguments)]
@@ -159,7 +165,7 @@ pub fn simulate_rocket_sled(
     total_station_range_m: f64,
     tracker_range_m: f64,
     temporary_offset_m: f64,
-) -> PyResult<(Vec<PyTable>, PyTable)> {
+) -> PyResult<(Vec<PyTable>, PyTable, PyTable)> {
     let layout = RocketSled {
         markers,
         spacing_m,
@@ -181,11 +187,35 @@ pub fn simulate_rocket_sled(
     for (k, c) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
         truth.number(c, "mm", sim.truth_points.iter().map(|p| p[k]).collect());
     }
+    let stations = &sim.truth_stations;
+    let mut truth_stations = Table::new("truth_stations", Shape::Rows);
+    truth_stations.text(
+        "id",
+        sim.network
+            .station_names
+            .iter()
+            .cloned()
+            .map(Some)
+            .collect(),
+    );
+    for (k, c) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
+        truth_stations.number(c, "mm", stations.iter().map(|s| s.t[k]).collect());
+    }
+    truth_stations.vectors(
+        "rotation",
+        "",
+        9,
+        stations
+            .iter()
+            .flat_map(|s| (0..9).map(move |i| s.rotation[(i / 3, i % 3)]))
+            .collect(),
+    );
     Ok((
         document(&sim.network, 2.0)
             .into_iter()
             .map(PyTable::of)
             .collect(),
         PyTable::of(truth),
+        PyTable::of(truth_stations),
     ))
 }

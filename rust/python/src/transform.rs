@@ -243,7 +243,13 @@ fn apply_transform<'py>(
             Model::Similarity => Transform::similarity(scale, m, t),
             Model::Affine => Transform::affine(m, t),
         };
-        base.with_covariance(cov)?.apply(&pts, pc.as_deref())
+        // An empty covariance: the parameters taken as exact.
+        let fitted = if cov.is_empty() {
+            base
+        } else {
+            base.with_covariance(cov)?
+        };
+        fitted.apply(&pts, pc.as_deref())
     })?;
     Ok((rows_to_numpy(py, &out), matrices_to_numpy(py, &out_cov)))
 }

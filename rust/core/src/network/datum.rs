@@ -101,12 +101,16 @@ pub(super) fn hold(
             Ok(Held { fixed, free: None })
         }
         Datum::Free => {
-            let datum = net.datum_points();
+            // In the order of their ids, so that nothing depends on the order
+            // of the points table.
+            let mut datum = net.datum_points();
+            datum.sort_by(|a, b| net.point_names[*a].cmp(&net.point_names[*b]));
             if any_levelled {
                 // The sphere's centre is tied to the frame's origin, so the
-                // free datum starts from the track frame (origin at the first
-                // datum point, +X towards the last) and the inner constraints
-                // then move it by no more than the adjustment's corrections.
+                // free datum starts from the track frame (origin at the datum
+                // point with the first id, +X towards the one with the last)
+                // and the inner constraints then move it by no more than the
+                // adjustment's corrections.
                 to_track_frame(state, datum[0], datum[datum.len() - 1], earth);
             }
             let fixed = minimal_fixing(&datum, &state.points, any_levelled, scale_free);

@@ -29,31 +29,58 @@ fn components(adj: &Adjustment) -> Vec<Component> {
         .collect()
 }
 
-/// Every result table of `adj`, an adjustment of `net` with `settings`.
-pub fn tables(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<Table> {
-    let unchecked = unchecked(net, adj);
+/// The names of the result tables of `adj` (an adjustment with
+/// `settings`), in the order results list them.
+pub fn names(settings: &Settings, adj: &Adjustment) -> Vec<&'static str> {
     let mut out = vec![
-        summary(net, settings, adj, unchecked.rows()),
-        points(net, adj),
-        stations(net, adj),
-        observations(net, settings, adj),
-        scale_bars(net, adj),
+        "summary",
+        "points",
+        "stations",
+        "observations",
+        "scale_bars",
     ];
     if settings.snooping.is_some() && !adj.pre_analysis {
-        out.push(rejected(net, adj));
+        out.push("rejected");
     }
     if settings.robust.is_some() {
-        out.push(downweighted(net, adj));
+        out.push("downweighted");
     }
-    out.push(unchecked);
+    out.push("unchecked");
     if !adj.pre_analysis {
-        let mut solver = Record::new("solver");
-        solver
-            .list("cost_history", "", adj.report.cost_history.clone())
-            .text("report", &adj.report.brief());
-        out.push(solver.table());
+        out.push("solver");
     }
     out
+}
+
+/// The result table `name` (one of [`names`]) of `adj`, an adjustment of
+/// `net` with `settings`.
+pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -> Option<Table> {
+    Some(match name {
+        "summary" => summary(net, settings, adj, unchecked(net, adj).rows()),
+        "points" => points(net, adj),
+        "stations" => stations(net, adj),
+        "observations" => observations(net, settings, adj),
+        "scale_bars" => scale_bars(net, adj),
+        "rejected" => rejected(net, adj),
+        "downweighted" => downweighted(net, adj),
+        "unchecked" => unchecked(net, adj),
+        "solver" => {
+            let mut solver = Record::new("solver");
+            solver
+                .list("cost_history", "", adj.report.cost_history.clone())
+                .text("report", &adj.report.brief());
+            solver.table()
+        }
+        _ => return None,
+    })
+}
+
+/// Every result table of `adj`, an adjustment of `net` with `settings`.
+pub fn tables(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<Table> {
+    names(settings, adj)
+        .into_iter()
+        .filter_map(|n| table(net, settings, adj, n))
+        .collect()
 }
 
 fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usize) -> Table {

@@ -344,7 +344,7 @@ fn pose_lanes(c: &[Lanes; 11], range_rad: f64, trig: &Trig) -> ([Lanes; 4], [boo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conventions::{rot_x, rot_y, target_attitude};
+    use crate::conventions::{rot_x, rot_y, rot_z, target_attitude};
     use nalgebra::Vector3;
 
     const D: f64 = std::f64::consts::PI / 180.0;
@@ -380,6 +380,37 @@ mod tests {
                 (b - beta * D).abs() < 1e-14 && (g - gamma * D).abs() < 1e-14,
                 "{b} {g}"
             );
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+        /// Attitude round trip: an attitude within the inclinometer's and
+        /// camera's ranges, its inclinometer readings and the beam's angles
+        /// in the camera frame give back its pitch, roll (eq. 1) and yaw
+        /// (eqs. 4, 8).
+        #[test]
+        fn attitude_round_trip(
+            yaw_deg in -180.0f64..180.0,
+            pitch_deg in -14.0f64..14.0,
+            roll_deg in -14.0f64..14.0,
+            off_deg in -10.0f64..10.0,
+            up_deg in -10.0f64..10.0,
+        ) {
+            let (alpha, beta, gamma) = (yaw_deg * D, pitch_deg * D, roll_deg * D);
+            let r = target_attitude(alpha, beta, gamma);
+            let (b, g) = pitch_roll((-r[(2, 0)]).asin(), r[(2, 1)].asin()).unwrap();
+            proptest::prop_assert!((b - beta).abs() < 1e-12 && (g - gamma).abs() < 1e-12);
+            // A beam that meets the camera within its field of view: travelling
+            // along the target's +y axis turned by off and up, seen from the
+            // reference frame; eq. (4)'s theta is its azimuth from +y.
+            let beam = r * (rot_z(off_deg * D) * rot_x(up_deg * D) * Vector3::y());
+            let theta = (-beam.x).atan2(beam.y);
+            let local = r.transpose() * beam;
+            let (mu, nu) = ((local.x / local.y).atan(), (local.z / local.y).atan());
+            let a = yaw(theta, mu, nu, b, g, 0.0);
+            let d = (a - alpha + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            proptest::prop_assert!(d.abs() < 1e-9, "yaw {} vs {}", a, alpha);
         }
     }
 

@@ -83,3 +83,25 @@ pub(crate) fn affine(
     let matrix = m.cross * inverse;
     Ok((matrix, m.mean_target - matrix * m.mean_source))
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    /// Coplanar points leave the affine matrix's column along the normal
+    /// free: each row of S with its translation has rank 3 of 4, the whole
+    /// normal matrix 9 of 12.
+    #[test]
+    fn coplanar_points_give_the_computed_rank() {
+        let pts: Vec<Vector3<f64>> = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (0.5, 0.3)]
+            .iter()
+            .map(|(x, y)| Vector3::new(*x, *y, 0.0) * 1000.0)
+            .collect();
+        let centred: Vec<Vector3<f64>> = {
+            let c = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+            pts.iter().map(|p| p - c).collect()
+        };
+        let e = super::affine(&centred, &centred, &vec![1.0; pts.len()]).unwrap_err();
+        assert_eq!(e, crate::Error::SingularNormalMatrix { rank: 9, n: 12 });
+    }
+}

@@ -18,9 +18,11 @@ from typing import Dict, Tuple
 import numpy as np
 
 from . import _core
+from .io.schema import POSE
 
-#: DA-A45 inclinometer range ([Yang2015]): +-15 degrees.
-INCLINOMETER_RANGE = math.radians(15.0)
+#: The inclinometer's range ([Yang2015]'s DA-A45: +-15 degrees), radians: the
+#: laser-target document's default (the core's).
+INCLINOMETER_RANGE = math.radians(POSE.setting("inclinometer_range_deg").default)
 
 
 def _cols(*arrays) -> Tuple[np.ndarray, ...]:

@@ -234,15 +234,24 @@ impl<'a> Reader<'a> {
         ));
     }
 
-    fn empty(&mut self, name: &str, rows: impl Iterator<Item = usize>) {
-        for row in rows {
-            self.problems.push(crate::InputProblem::at(
-                &self.table.name,
-                row,
-                Some(name),
-                "empty; a value is required",
-            ));
+    /// `values` of column `name`, which every row must have: a missing
+    /// column, or else every empty cell, reported.
+    fn require<T>(&mut self, name: &str, values: Vec<Option<T>>) -> Vec<Option<T>> {
+        if self.table.column(name).is_none() {
+            self.missing(name);
+            return values;
         }
+        for (row, v) in values.iter().enumerate() {
+            if v.is_none() {
+                self.problems.push(crate::InputProblem::at(
+                    &self.table.name,
+                    row,
+                    Some(name),
+                    "empty; a value is required",
+                ));
+            }
+        }
+        values
     }
 
     /// A column of numbers (`None`: empty or absent); a non-finite number is empty.
@@ -261,17 +270,8 @@ impl<'a> Reader<'a> {
 
     /// A column of numbers every row must have (NaN where a problem was reported).
     pub fn required_numbers(&mut self, name: &str) -> Vec<f64> {
-        if self.table.column(name).is_none() {
-            self.missing(name);
-        }
         let v = self.numbers(name);
-        self.empty(
-            name,
-            v.iter()
-                .enumerate()
-                .filter(|(_, x)| x.is_none())
-                .map(|(i, _)| i),
-        );
+        let v = self.require(name, v);
         v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect()
     }
 
@@ -296,17 +296,8 @@ impl<'a> Reader<'a> {
 
     /// A column of text every row must have (empty where a problem was reported).
     pub fn required_texts(&mut self, name: &str) -> Vec<String> {
-        if self.table.column(name).is_none() {
-            self.missing(name);
-        }
         let v = self.texts(name);
-        self.empty(
-            name,
-            v.iter()
-                .enumerate()
-                .filter(|(_, x)| x.is_none())
-                .map(|(i, _)| i),
-        );
+        let v = self.require(name, v);
         v.into_iter().map(Option::unwrap_or_default).collect()
     }
 
@@ -348,18 +339,8 @@ impl<'a> Reader<'a> {
 
     /// A choice column every row must have.
     pub fn required_choices<T: crate::options::Choice>(&mut self, name: &str) -> Vec<Option<T>> {
-        if self.table.column(name).is_none() {
-            self.missing(name);
-        }
         let texts = self.texts(name);
-        self.empty(
-            name,
-            texts
-                .iter()
-                .enumerate()
-                .filter(|(_, x)| x.is_none())
-                .map(|(i, _)| i),
-        );
+        self.require(name, texts);
         self.choices(name)
     }
 }

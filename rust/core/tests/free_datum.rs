@@ -16,11 +16,15 @@ use nalgebra::{DMatrix, Matrix3};
 /// levelled station the markers on their line cannot hold the rotation
 /// about it, so the temporary markers join the datum points.
 fn network(levelled: bool) -> Network {
+    sled(30, 5, levelled)
+}
+
+fn sled(markers: usize, seed: u64, levelled: bool) -> Network {
     let mut net = RocketSled {
-        markers: 30,
+        markers,
         earth_radius_m: 1.0e12,
         refraction_k: 0.0,
-        seed: 5,
+        seed,
         ..Default::default()
     }
     .simulate()
@@ -132,6 +136,17 @@ fn point_blocks(q: &DMatrix<f64>, points: usize) -> Vec<Matrix3<f64>> {
         .collect()
 }
 
+/// The track datum from the first to the last marker, flat.
+fn track_flat() -> Settings {
+    Settings {
+        datum: Datum::Track {
+            first: None,
+            last: None,
+        },
+        ..free_flat()
+    }
+}
+
 /// The minimum-trace cofactor of every point, by the dense bordered inverse
 /// [[N, W G], [(W G)^T, 0]]^-1.
 fn bordered_point_cofactors(net: &Network, adj: &Adjustment) -> Vec<Matrix3<f64>> {
@@ -172,16 +187,7 @@ fn free_datum_covariance_is_the_minimum_trace_one() {
         compare(&adj, &expected, &format!("levelled {levelled}"));
         // The minimum trace over the markers: their covariance's trace is at
         // most that of any other datum.
-        let track = adjust(
-            &net,
-            &Settings {
-                datum: Datum::Track {
-                    first: None,
-                    last: None,
-                },
-                ..free_flat()
-            },
-        );
+        let track = adjust(&net, &track_flat());
         if let Ok(track) = track {
             let trace = |a: &Adjustment| -> f64 {
                 (net.points.iter().zip(&a.point_covariance))
@@ -234,30 +240,9 @@ fn free_datum_is_the_s_transformation_of_the_track_datum() {
     // equal to the adjustment's; S = I - G (G^T W G)^-1 G^T W carries it to
     // the inner constraints over the markers, and the rotation from the
     // track frame to the free datum's into its frame: the free datum's.
-    for seed in [5, 6, 7] {
-        let mut net = network(true);
-        if seed != 5 {
-            net = RocketSled {
-                markers: 25,
-                earth_radius_m: 1.0e12,
-                refraction_k: 0.0,
-                seed,
-                ..Default::default()
-            }
-            .simulate()
-            .network;
-        }
-        let track = adjust(
-            &net,
-            &Settings {
-                datum: Datum::Track {
-                    first: None,
-                    last: None,
-                },
-                ..free_flat()
-            },
-        )
-        .unwrap();
+    for (count, seed) in [(30, 5), (25, 6), (25, 7)] {
+        let net = sled(count, seed, true);
+        let track = adjust(&net, &track_flat()).unwrap();
         let (normal, g) = dense_normal(&net, &track);
         let n = normal.nrows();
         let datum = net.datum_points();

@@ -12,6 +12,7 @@ import openpyxl
 import pytest
 
 from metronet import cli
+from metronet.errors import InputError
 from metronet.io import templates
 from metronet.io.schema import TRANSFORM
 
@@ -68,7 +69,9 @@ def test_results_workbook_layout(tmp_path):
     assert rule.operator == "notBetween" and rule.formula == ["-3", "3"]
     assert str(next(iter(ws.conditional_formatting)).sqref) == "D2:D3"
     assert wb.sheetnames == ["Points", "Charts"] and len(wb["Charts"]._charts) == 1
-    assert excel.read(tmp_path / "r.xlsx").tables["Points"].rows[0][1]["x_mm"] == 1.25
+    # Read back, Excel's error value is refused where it is.
+    with pytest.raises(InputError, match=r"row 3, column 'extra': the cell holds Excel's error #DIV/0! \(E3\)"):
+        excel.read(tmp_path / "r.xlsx")
 
 
 def test_a_failed_write_is_reported_and_leaves_nothing(tmp_path, capsys, monkeypatch):

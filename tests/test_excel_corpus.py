@@ -100,7 +100,7 @@ CORPUS = [
     ("merged cells", "transform", "transform", merge("source", "B2:B3"), ["table 'source', row 3, column 'x_mm'"]),
     ("empty sheet", "transform", "transform", empty_sheet("target"), ["table 'target'", "no rows"]),
     ("formula without a value", "transform", "transform", cell("source", "B2", "=1+2"),
-     ["table 'source', row 2, column 'B'", "cached value"]),
+     ["table 'source', row 2, column 'x_mm'", "cached value"]),
     ("bad setting", "transform", "transform", cell("settings", "B2", "projective"), ["setting 'model'"]),
     ("unknown station", "adjust", "network", cell("observations", "A2", "LT99"), ["table 'observations'", "LT99"]),
     ("bad boolean", "adjust", "network", cell("stations", "C2", "maybe"), ["table 'stations'", "'levelled'"]),
@@ -151,7 +151,7 @@ def test_what_a_user_would_expect_is_read(tmp_path):
     path = template(tmp_path, "transform")
     wb = openpyxl.load_workbook(path)
     ws = wb["source"]
-    ws["B2"] = str(ws["B2"].value).replace(".", ",")
+    ws["B2"] = f"{ws['B2'].value:.4f}".replace(".", ",")
     ws["C3"] = f" {ws['C3'].value} "
     for r in range(20, 25):
         ws[f"A{r}"] = "  "

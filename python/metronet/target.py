@@ -18,6 +18,7 @@ from typing import Dict, Tuple
 import numpy as np
 
 from . import _core
+from .arrays import real
 from .io.schema import POSE
 
 #: The inclinometer's range ([Yang2015]'s DA-A45: +-15 degrees), radians: the
@@ -25,15 +26,16 @@ from .io.schema import POSE
 INCLINOMETER_RANGE = math.radians(POSE.setting("inclinometer_range_deg").default)
 
 
-def _cols(*arrays) -> Tuple[np.ndarray, ...]:
-    b = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in arrays])
+def _cols(**arrays) -> Tuple[np.ndarray, ...]:
+    """The arguments, named, broadcast to one shape and flattened; then the shape."""
+    b = np.broadcast_arrays(*[real(a, name) for name, a in arrays.items()])
     return tuple(np.ascontiguousarray(x).ravel() for x in b) + (b[0].shape,)
 
 
-def _columns(*arrays) -> Tuple[np.ndarray, ...]:
+def _columns(**named) -> Tuple[np.ndarray, ...]:
     """Like `_cols`, but a single value stays a one-element column (the core
     broadcasts it) instead of being copied to the full length."""
-    arrays = [np.asarray(a, dtype=float) for a in arrays]
+    arrays = [real(a, name) for name, a in named.items()]
     shape = np.broadcast_shapes(*[a.shape for a in arrays])
     out = [a.ravel() if a.size == 1 else np.ascontiguousarray(np.broadcast_to(a, shape)).ravel() for a in arrays]
     return tuple(out) + (shape,)
@@ -55,26 +57,27 @@ def pitch_roll(incl_x, incl_y, range_rad: float = INCLINOMETER_RANGE):
     """Pitch and roll from the inclinometer's x (gamma') and y (beta')
     readings, eq. (1). Raises InputError for readings outside the range or
     with |sin(incl_x)| >= cos(incl_y), listing them."""
-    x, y, shape = _cols(incl_x, incl_y)
+    x, y, shape = _cols(incl_x=incl_x, incl_y=incl_y)
     p, r = _core.target_pitch_roll(x, y, float(range_rad))
     return p.reshape(shape), r.reshape(shape)
 
 
 def yaw(theta, mu, nu, pitch, roll, delta_alpha=0.0):
     """Yaw, eqs. (4) and (8)."""
-    *cols, shape = _cols(theta, mu, nu, pitch, roll, delta_alpha)
+    *cols, shape = _cols(theta=theta, mu=mu, nu=nu, pitch=pitch, roll=roll, delta_alpha=delta_alpha)
     return _core.target_yaw(*cols).reshape(shape)
 
 
 def roll_std(incl_x, incl_y, s_incl):
     """Roll standard deviation, eq. (9)."""
-    *cols, shape = _cols(incl_x, incl_y, s_incl)
+    *cols, shape = _cols(incl_x=incl_x, incl_y=incl_y, s_incl=s_incl)
     return _core.target_roll_std(*cols).reshape(shape)
 
 
 def yaw_std(mu, nu, pitch, roll, *, s_mu, s_nu, s_pitch, s_roll, s_delta_alpha=0.0, s_theta=0.0, delta_alpha=0.0):
     """Yaw standard deviation, eq. (10) (independent sigmas, the paper's form)."""
-    *cols, shape = _cols(mu, nu, pitch, roll, delta_alpha, s_pitch, s_roll, s_mu, s_nu, s_delta_alpha, s_theta)
+    *cols, shape = _cols(mu=mu, nu=nu, pitch=pitch, roll=roll, delta_alpha=delta_alpha, s_pitch=s_pitch, s_roll=s_roll,
+                         s_mu=s_mu, s_nu=s_nu, s_delta_alpha=s_delta_alpha, s_theta=s_theta)
     return _core.target_yaw_std(np.column_stack(cols)).reshape(shape)
 
 
@@ -86,7 +89,8 @@ def poses(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.
     reading and s_pitch its sigma: those two are read-only views of incl_y
     and s_incl. Raises InputError listing readings outside the inclinometer's
     range or that no attitude can give."""
-    *cols, shape = _columns(theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu, s_nu, s_delta_alpha, s_theta)
+    *cols, shape = _columns(theta=theta, mu=mu, nu=nu, incl_x=incl_x, incl_y=incl_y, delta_alpha=delta_alpha,
+                            s_incl=s_incl, s_mu=s_mu, s_nu=s_nu, s_delta_alpha=s_delta_alpha, s_theta=s_theta)
     yaw, roll, s_yaw, s_roll = (c.reshape(shape) for c in _core.target_poses(list(cols), float(range_rad)))
     pitch, s_pitch = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (incl_y, s_incl))
     return {"yaw": yaw, "pitch": pitch, "roll": roll, "s_yaw": s_yaw, "s_pitch": s_pitch, "s_roll": s_roll}
@@ -100,12 +104,20 @@ def trig_kernels() -> str:
 
 
 def monte_carlo(theta, mu, nu, incl_x, incl_y, *, s_incl, s_mu, s_nu, s_delta_alpha=0.0, s_theta=0.0,
-                delta_alpha=0.0, samples: int = 100_000, seed: int = 1) -> Dict[str, float]:
+                delta_alpha=0.0, samples: int = 100_000, seed: int = 1,
+                range_rad: float = INCLINOMETER_RANGE) -> Dict[str, float]:
     """Standard deviations of yaw, pitch and roll of one pose by Monte Carlo
-    (the inputs perturbed by their sigmas, both inclinometer axes)."""
-    s = [float(s_incl), float(s_mu), float(s_nu), float(s_delta_alpha), float(s_theta)]
-    a, b, g = _core.target_monte_carlo(float(theta), float(mu), float(nu), float(incl_x), float(incl_y),
-                                       float(delta_alpha), s, int(samples), int(seed))
+    (the inputs perturbed by their sigmas, both inclinometer axes). A
+    reading `poses` refuses is refused here too (InputError)."""
+    for name, v in (("samples", samples), ("seed", seed)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name == "samples" else 0):
+            raise ValueError(f"{name}: expected a whole number of at least {1 if name == 'samples' else 0}, "
+                             f"got {v!r}")
+    values = [float(real(v, name)) for name, v in (("theta", theta), ("mu", mu), ("nu", nu), ("incl_x", incl_x),
+                                                      ("incl_y", incl_y), ("delta_alpha", delta_alpha))]
+    s = [float(real(v, name)) for name, v in (("s_incl", s_incl), ("s_mu", s_mu), ("s_nu", s_nu),
+                                                 ("s_delta_alpha", s_delta_alpha), ("s_theta", s_theta))]
+    a, b, g = _core.target_monte_carlo(*values, s, int(samples), int(seed), float(range_rad))
     return {"yaw": a, "pitch": b, "roll": g}
 
 
@@ -115,7 +127,7 @@ def spot_centre(frame, *, threshold_sigmas: float = 6.0, saturation: float = mat
     saturated, clipped by the frame's edge or smaller than `min_pixels`."""
     if isinstance(frame, (str, bytes)) or hasattr(frame, "__fspath__"):
         frame = read_frame(frame)
-    f = np.ascontiguousarray(frame, dtype=float)
+    f = np.ascontiguousarray(real(frame, "frame"))
     if f.ndim != 2:
         raise ValueError(f"a camera frame is a 2-D array, got shape {f.shape}")
     return _core.target_spot_centre(f, float(threshold_sigmas), float(saturation), int(min_pixels))
@@ -131,7 +143,14 @@ def read_frame(path) -> np.ndarray:
     if not p.is_file():
         raise InputError(f"{p}: no such camera frame")
     if p.suffix.lower() == ".npy":
-        return np.load(p)
+        try:
+            frame = np.load(p, allow_pickle=False)
+        except (ValueError, OSError, EOFError) as e:
+            raise InputError(f"{p}: not a readable .npy array of numbers ({e})") from None
+        if frame.ndim != 2 or frame.dtype.kind not in "fiu":
+            raise InputError(f"{p}: a camera frame is a 2-D array of numbers, this is {frame.ndim}-D of "
+                             f"{frame.dtype}")
+        return frame
     try:
         from PIL import Image
     except ImportError:
@@ -149,7 +168,8 @@ class CalibrationMap:
     extrapolation."""
 
     def __init__(self, x_px, y_px, mu, nu):
-        table = np.column_stack([np.asarray(v, dtype=float).ravel() for v in (x_px, y_px, mu, nu)])
+        table = np.column_stack([real(v, name).ravel() for name, v in (("x_px", x_px), ("y_px", y_px), ("mu", mu),
+                                                                          ("nu", nu))])
         self._core = _core.CalibrationMap(np.ascontiguousarray(table))
 
     @property
@@ -157,7 +177,7 @@ class CalibrationMap:
         return self._core.kind
 
     def __call__(self, x, y):
-        xs, ys, shape = _cols(x, y)
+        xs, ys, shape = _cols(x=x, y=y)
         mu, nu = self._core.map(xs, ys)
         return mu.reshape(shape), nu.reshape(shape)
 
@@ -180,7 +200,12 @@ def calibrate_offset(theta, mu, nu, pitch, roll, target_mm, prism_mm, sigma_mm: 
     poses of the target with the prism (eqs. 5-6), jointly by least squares
     with their covariance (order: delta_alpha, p_x, p_y, p_z); `per_pose` is
     the paper's back-calculation for that offset."""
-    *cols, _ = _cols(theta, mu, nu, pitch, roll)
-    poses = np.column_stack(cols + [np.asarray(target_mm, float).reshape(-1, 3),
-                                    np.asarray(prism_mm, float).reshape(-1, 3)])
+    *cols, _ = _cols(theta=theta, mu=mu, nu=nu, pitch=pitch, roll=roll)
+    points = []
+    for name, a in (("target_mm", target_mm), ("prism_mm", prism_mm)):
+        a = real(a, name)
+        if a.ndim != 2 or a.shape != (len(cols[0]), 3):
+            raise ValueError(f"{name}: expected an ({len(cols[0])}, 3) array (a point a pose), got shape {a.shape}")
+        points.append(a)
+    poses = np.column_stack(cols + points)
     return _core.target_calibrate_offset(np.ascontiguousarray(poses), float(sigma_mm))

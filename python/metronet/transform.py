@@ -17,6 +17,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from . import _core
+from .arrays import real
 from .errors import InputError, Problem
 from .io.schema import TRANSFORM
 
@@ -26,7 +27,7 @@ METHODS = TRANSFORM.setting("method").choices
 
 
 def _points(a, name: str) -> np.ndarray:
-    arr = a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, dtype=float)
+    arr = real(a, name)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name}: expected an (N, 3) array, got shape {arr.shape}")
     return arr
@@ -48,7 +49,7 @@ def _covariance(cov, sigma, n: int, name: str) -> Optional[np.ndarray]:
         cov = covariance_from_sigma(sigma)
     if cov is None:
         return None
-    c = cov if type(cov) is np.ndarray and cov.dtype == np.float64 else np.asarray(cov, dtype=float)
+    c = real(cov, f"{name}_cov")
     if c.shape != (n, 3, 3):
         raise ValueError(f"{name}_cov: expected shape ({n}, 3, 3), got {c.shape}")
     return c
@@ -166,6 +167,14 @@ class TransformFit:
         return self._get("report")
 
     @property
+    def global_test(self) -> Optional[Dict[str, Any]]:
+        """The chi-square test of the weighted sum of squares with its
+        degrees of freedom at the confidence: chi2, lower, upper, passed
+        (None when dof = 0). It says whether the stated uncertainties fit the
+        residuals; with unit weights (no sigmas) it tests 1 mm."""
+        return self._get("global_test")
+
+    @property
     def iterations(self) -> int:
         """Gauss-Newton iterations."""
         return self.report["iterations"]
@@ -260,6 +269,7 @@ def fit_transform(
     snooping: Optional[bool] = None,
     significance: Optional[float] = None,
     max_rejections: Optional[int] = None,
+    confidence: Optional[float] = None,
 ) -> TransformFit:
     """Fit `target = S @ source + T` to matched (N, 3) point arrays.
 
@@ -280,7 +290,7 @@ def fit_transform(
     ct = _covariance(target_cov, target_sigma, len(src), "target")
     pairs = _settings({"model": model, "method": method, "max_iterations": max_iterations,
                        "tolerance": tolerance, "snooping": snooping, "significance": significance,
-                       "max_rejections": max_rejections})
+                       "max_rejections": max_rejections, "confidence": confidence})
     try:
         return TransformFit(_core.fit_transform(src, tgt, cs, ct, pairs))
     except InputError as e:

@@ -180,9 +180,9 @@ def _pose(res: Dict[str, Any], name: str, source: str) -> Scene:
 # Reading results files -------------------------------------------------------
 
 #: Results sheets whose rows become the results object's lists, by kind.
-_SHEETS = {"network": {"Points": "points", "Stations": "stations", "ScaleBars": "scale_bars"},
-           "transform": {"Applied": "applied"},
-           "pose": {"Poses": "readings"}}
+_SHEETS = {"network": {"points": "points", "stations": "stations", "scalebars": "scale_bars"},
+           "transform": {"applied": "applied"},
+           "pose": {"poses": "readings"}}
 _LISTS = ("rotation", "ellipsoid_mm", "ellipsoid_axes")
 
 
@@ -209,19 +209,19 @@ def _read_workbook(path: Path) -> Dict[str, Any]:
     from ..io.excel import read as read_workbook
 
     tables = read_workbook(path).tables
-    kind = "network" if "Stations" in tables else "transform" if "Matrix" in tables else (
-        "pose" if "Poses" in tables else None)
+    kind = "network" if "stations" in tables else "transform" if "matrix" in tables else (
+        "pose" if "poses" in tables else None)
     if kind is None:
         raise InputError(f"{path}: not a metronet results workbook (no sheet Stations, Matrix or Poses)")
     out: Dict[str, Any] = {key: _records(tables[sheet]) if sheet in tables else []
                            for sheet, key in _SHEETS[kind].items()}
-    if "Summary" in tables:
-        out["summary"] = {str(r["key"]): r.get("value") for _, r in tables["Summary"].rows if r.get("key")}
+    if "summary" in tables:
+        out["summary"] = {str(r["key"]): r.get("value") for _, r in tables["summary"].rows if r.get("key")}
     if kind == "transform":
-        rows = [r for _, r in tables["Matrix"].rows][:3]
+        rows = [r for _, r in tables["matrix"].rows][:3]
         try:
-            out["matrix"] = [float(r[f"S_{j}"]) for r in rows for j in (1, 2, 3)]
-            out["translation"] = [float(r["T_mm"]) for r in rows]
+            out["matrix"] = [float(r[f"s_{j}"]) for r in rows for j in (1, 2, 3)]
+            out["translation"] = [float(r["t_mm"]) for r in rows]
         except (KeyError, TypeError, ValueError):
             raise InputError(f"{path}: sheet 'Matrix': rows 2-4 must hold S_1, S_2, S_3 and T_mm") from None
     return out

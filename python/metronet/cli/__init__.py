@@ -34,8 +34,19 @@ def _version() -> str:
     return f"metronet {__version__}"
 
 
+def _terminated(signum, frame) -> None:
+    """SIGTERM as an exception, so that a run stopped while it writes
+    removes its temporary files on the way out."""
+    raise SystemExit(128 + signum)
+
+
 def main(argv: Optional[List[str]] = None) -> int:
+    import signal
+    import threading
+
     args = parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminated)
     try:
         return args.run(args)
     except MetronetError as e:

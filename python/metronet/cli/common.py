@@ -54,7 +54,7 @@ def save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], 
     outputs = [(out, files.results_writer(out, res, sheets, charts))]
     if step:
         outputs.append((step, cad.writer(step, res, path.stem, cad_options(args), str(path))))
-    write_together(outputs)
+    write_together(outputs, args.force)
     if step:
         print(f"  STEP: {step}")
 

@@ -6,6 +6,14 @@ import argparse
 import time
 from pathlib import Path
 
+from ..errors import InputError
+
+
+#: Every file the demo writes into its folder.
+FILES = ("rocket-sled.xlsx", "rocket-sled-results.xlsx", "rocket-sled-results.json", "error-along-track.png",
+         "residuals.png", "transform.xlsx", "transform-results.json", "laser-target.json",
+         "laser-target-results.json", "rocket-sled.step")
+
 
 class _Steps:
     """A progress display: one line a step, with its time."""
@@ -34,6 +42,11 @@ def run(args: argparse.Namespace) -> int:
     from ..io.tables import plain
 
     folder = Path(args.dir)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"{folder}: a file, not a folder")
+    there = [f for f in FILES if (folder / f).exists()]
+    if there and not args.force:
+        raise InputError(f"{folder}: the demo would overwrite {', '.join(there)}; use --force, or another folder")
     folder.mkdir(parents=True, exist_ok=True)
     step_file = folder / "rocket-sled.step"
     try:
@@ -45,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     survey = folder / "rocket-sled.xlsx"
     doc = step("simulating [LiQuLi2020]'s rocket-sled field test (1000 markers, 3 km)",
                simulate.rocket_sled_tables, markers=1000, seed=args.seed)
-    step(f"writing the survey workbook {survey}", files.save_document, survey, doc, force=True)
+    step(f"writing the survey workbook {survey}", files.save_document, survey, doc, force=args.force)
     net = step("reading the workbook back", network.load_network, survey)
     result = step("adjusting the network (sphere, refraction, track datum)", net.adjust)
     res = result.results()
@@ -53,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
 
     def write_results():
         for out in outputs:
-            files.save(out, res, network_document.sheets, [survey], force=True, charts=network_document.charts)
+            files.save(out, res, network_document.sheets, [survey], force=args.force,
+                       charts=network_document.charts)
 
     step("writing the results workbook and JSON", write_results)
     truth = doc["truth"].rows()
@@ -63,17 +77,19 @@ def run(args: argparse.Namespace) -> int:
         transform_survey = folder / "transform.xlsx"
         templates.copy("transform", transform_survey)
         fit = transform_document.run(files.load(transform_survey, "transform"))
-        files.save(folder / "transform-results.json", fit, transform_document.sheets, [transform_survey], force=True)
+        files.save(folder / "transform-results.json", fit, transform_document.sheets, [transform_survey],
+                   force=args.force)
         pose_survey = folder / "laser-target.json"
-        files.save_document(pose_survey, simulate.laser_target(seed=args.seed), force=True)
+        files.save_document(pose_survey, simulate.laser_target(seed=args.seed), force=args.force)
         poses = pose_document.run(files.load(pose_survey, "pose"))
-        files.save(folder / "laser-target-results.json", poses, pose_document.sheets, [pose_survey], force=True)
+        files.save(folder / "laser-target-results.json", poses, pose_document.sheets, [pose_survey],
+                   force=args.force)
         return fit, poses
 
     fit, poses = step("the station transformation and laser-target examples", examples)
     if not cad:
         export = cad_module.writer(step_file, res, "rocket-sled", cad_module.Options(sphere_mm=38.1))
-        step(f"exporting the points and frames to STEP {step_file}", write_atomic, step_file, export)
+        step(f"exporting the points and frames to STEP {step_file}", write_atomic, step_file, export, args.force)
         made.append(step_file)
         cad = f"{len(net.point_ids)} points (38.1 mm spheres) and {len(net.station_ids)} station frames: {step_file}"
     s = result.summary
@@ -96,4 +112,5 @@ def register(sub) -> None:
     d = sub.add_parser("demo", help="the rocket-sled field test end to end, and the other examples")
     d.add_argument("dir", nargs="?", default="metronet-demo", help="output folder (default metronet-demo)")
     d.add_argument("--seed", type=int, default=1, help="simulation seed")
+    d.add_argument("--force", action="store_true", help="overwrite the demo's files in DIR")
     d.set_defaults(run=run)

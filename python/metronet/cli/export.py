@@ -20,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
     suffix, expected = KINDS[args.kind]
     out = Path(args.output) if args.output else path.with_suffix(suffix)
     check_export(out, expected, f"export {args.kind}", path, args.force)
-    write_atomic(out, cad.writer(out, scene.read(path), path.stem, cad_options(args), str(path)))
+    write_atomic(out, cad.writer(out, scene.read(path), path.stem, cad_options(args), str(path)), args.force)
     print(f"{expected} of {path} -> {out}")
     return 0
 

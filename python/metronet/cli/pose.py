@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import cad_arguments, document_command, paths, save
+from .common import cad_arguments, document_command, paths, save, warn
 
 
 def run(args: argparse.Namespace) -> int:
@@ -13,7 +13,9 @@ def run(args: argparse.Namespace) -> int:
     from ..io import files
 
     path, out, step = paths(args)
-    res = document.run(files.load(path, "pose"))
+    doc = files.load(path, "pose")
+    warn(doc.warnings)
+    res = document.run(doc)
     save(args, path, out, step, res, document.sheets)
     print(f"laser target: {len(res['readings'])} poses, delta_alpha {res['delta_alpha_deg']:.5f} deg "
           f"(sd {res['s_delta_alpha_deg']:.5f})")

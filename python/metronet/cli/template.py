@@ -16,7 +16,7 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".xlsx":
         raise InputError(f"{out}: a template is an .xlsx workbook")
     check_target(out, [], args.force)
-    write_atomic(out, lambda tmp: templates.copy(args.kind, tmp))
+    write_atomic(out, lambda tmp: templates.copy(args.kind, tmp), args.force)
     print(f"{args.kind} template written to {out}")
     return 0
 

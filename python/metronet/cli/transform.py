@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..errors import ConvergenceError
-from .common import cad_arguments, choices, document_command, paths, save
+from .common import cad_arguments, choices, document_command, paths, save, warn
 
 
 def run(args: argparse.Namespace) -> int:
@@ -16,6 +16,7 @@ def run(args: argparse.Namespace) -> int:
 
     path, out, step = paths(args)
     doc = files.load(path, "transform")
+    warn(doc.warnings)
     res = document.run(doc, args.model, args.method, args.snooping)
     if not res["converged"]:
         raise ConvergenceError(f"{path}: the fit did not converge: {res['report']}")
@@ -25,12 +26,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def report(res: dict, out: Optional[Path]) -> None:
+    import sys
+
     s0 = "n/a (dof 0)" if res["sigma0"] is None else f"{res['sigma0']:.4f}"
     print(f"{res['model']} by {res['method']}: sigma0 {s0}, dof {res['dof']}, {res['report']}")
+    test = res.get("global_test")
+    if test:
+        verdict = "passed" if test["passed"] else "FAILED"
+        print(f"  chi2 {test['chi2']:.2f} in [{test['lower']:.2f}, {test['upper']:.2f}] at {res['confidence']}: "
+              f"global test {verdict}")
     print(f"  scale {res['scale']:.9f}   translation [{', '.join(f'{t:.4f}' for t in res['translation'])}] mm")
-    worst = max(res["points"], key=lambda p: sum(v * v for v in p["residual_target_mm"]))
-    norm = sum(v * v for v in worst["residual_target_mm"]) ** 0.5
-    print(f"  largest target residual {norm:.4f} mm at {worst['id']}")
+    print(f"  target residuals: RMS {res['rms_residual_mm']:.4f} mm, largest {res['largest_residual_mm']:.4f} mm "
+          f"at {res['largest_residual_id']}")
+    if test and not test["passed"]:
+        why = "smaller" if test["chi2"] < test["lower"] else "larger"
+        print(f"metronet: warning: the residuals are {why} than the stated uncertainties allow (sigma0 {s0}): "
+              "check the units (millimetres), the s_*_mm columns, and the points' matching", file=sys.stderr)
     for r in res.get("rejected", []):
         print(f"  rejected ({r['round']}): point {r['id']}, misclosure {r['misclosure_norm_mm']:.4f} mm, "
               f"{res['test']} statistic {r['statistic']:.1f} > {r['critical']:.1f}")

@@ -13,6 +13,7 @@ import numpy as np
 from .. import target
 from ..errors import InputError, Problem
 from ..io.tables import Document, record, table_from_rows
+from .network import with_warnings
 from ..units import ARCSEC
 from ..units import DEG as D
 
@@ -109,6 +110,7 @@ def run(doc: Document) -> Dict[str, Any]:
                      for i, r in enumerate(readings)],
         "delta_alpha_deg": delta_alpha / D,
         "s_delta_alpha_deg": s_da / D,
+        "warnings": [str(w) for w in doc.warnings],
     }
     if calibration:
         out["calibration"] = calibration
@@ -118,7 +120,8 @@ def run(doc: Document) -> Dict[str, Any]:
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table)."""
     out = [("Poses", table_from_rows("poses", res["readings"])),
-           ("Summary", record("summary", {k: res[k] for k in ("delta_alpha_deg", "s_delta_alpha_deg")}))]
+           ("Summary", with_warnings({k: res[k] for k in ("delta_alpha_deg", "s_delta_alpha_deg")},
+                                     res.get("warnings", [])))]
     if "calibration" in res:
         c = res["calibration"]
         listed = {k: v if not isinstance(v, list) else ", ".join(f"{x:.6g}" if isinstance(x, float) else str(x)

@@ -13,7 +13,8 @@ from .. import _core
 from ..errors import InputError, Problem
 from ..helmert import CONVENTIONS, Helmert
 from ..io.schema import TRANSFORM
-from ..io.tables import Document, Record, record, table_from_rows
+from ..io.tables import Document, Record, table_from_rows
+from .network import with_warnings
 from ..transform import TransformFit, covariance_from_sigma, fit_transform
 from ..units import ARCSEC
 
@@ -80,6 +81,7 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
         target_sigma=None if s_tgt is None else s_tgt[ti],
         max_iterations=s["max_iterations"], tolerance=s["tolerance"],
         snooping=s["snooping"], significance=s["significance"], max_rejections=s["max_rejections"],
+        confidence=s["confidence"],
     )
     applied = []
     if doc.tables["apply"]:
@@ -88,7 +90,8 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
             sd = np.sqrt(np.diag(c))
             applied.append({"id": rec.values["id"], "x_mm": p[0], "y_mm": p[1], "z_mm": p[2],
                             "sx_mm": sd[0], "sy_mm": sd[1], "sz_mm": sd[2]})
-    out = results(fit, [r.values["id"] for r in src], applied)
+    out = results(fit, [r.values["id"] for r in src], applied, s["confidence"])
+    out["warnings"] = [str(w) for w in doc.warnings]
     if s["snooping"]:
         s_all, t_all = _xyz(src), _xyz(tgt)
         out["test"] = fit.test
@@ -105,9 +108,12 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
     return out
 
 
-def results(fit: TransformFit, ids: List[str], applied: List[dict]) -> Dict[str, Any]:
-    """The results object of DATAMODEL.md, with the Helmert parameters of a
-    rigid or similarity fit in both conventions."""
+def results(fit: TransformFit, ids: List[str], applied: List[dict], confidence: float) -> Dict[str, Any]:
+    """The results object of docs/datamodel.md, with the global test, the
+    RMS and largest residual, and the Helmert parameters of a rigid or
+    similarity fit in both conventions."""
+    norms = np.linalg.norm(fit.residual_target, axis=1)
+    worst = int(np.argmax(norms)) if len(norms) else 0
     out: Dict[str, Any] = {
         "model": fit.model,
         "method": fit.method,
@@ -122,6 +128,8 @@ def results(fit: TransformFit, ids: List[str], applied: List[dict]) -> Dict[str,
         "termination": fit.termination,
         "converged": fit.converged,
         "report": fit.report["brief"],
+        "global_test": fit.global_test,
+        "confidence": confidence,
         "parameter_names": list(fit.transformation.parameter_names),
         "parameter_sd": np.sqrt(np.diag(fit.covariance)).tolist(),
         "covariance": fit.covariance.tolist(),
@@ -132,6 +140,10 @@ def results(fit: TransformFit, ids: List[str], applied: List[dict]) -> Dict[str,
                                        fit.point_redundancy)
         ],
         "applied": applied,
+        # The target residuals' 3-D RMS and the largest, with its point.
+        "rms_residual_mm": float(np.sqrt(np.mean(norms**2))) if len(norms) else None,
+        "largest_residual_mm": float(norms[worst]) if len(norms) else None,
+        "largest_residual_id": ids[fit.kept[worst]] if len(norms) else None,
     }
     if fit.rotation is not None:
         out["helmert"] = {}
@@ -148,8 +160,14 @@ def results(fit: TransformFit, ids: List[str], applied: List[dict]) -> Dict[str,
 
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table)."""
-    summary = record("summary", {k: res[k] for k in ("model", "method", "sigma0", "dof", "cost", "iterations",
-                                                       "termination", "converged", "scale")})
+    test = res.get("global_test") or {}
+    summary = with_warnings({
+        **{k: res[k] for k in ("model", "method", "sigma0", "dof", "cost", "iterations", "termination", "converged",
+                               "scale")},
+        "chi2_lower": test.get("lower"), "chi2_upper": test.get("upper"), "global_test_passed": test.get("passed"),
+        "confidence": res["confidence"], "rms_residual_mm": res["rms_residual_mm"],
+        "largest_residual_mm": res["largest_residual_mm"], "largest_residual_id": res["largest_residual_id"]},
+        res.get("warnings", []))
     s, t = np.array(res["matrix"]).reshape(3, 3), res["translation"]
     matrix = [{"row": f"row {r + 1}", "S_1": s[r, 0], "S_2": s[r, 1], "S_3": s[r, 2], "T_mm": t[r]} for r in range(3)]
     params = [{"name": n, "value": v, "sd": sd}

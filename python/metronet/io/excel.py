@@ -12,12 +12,11 @@ comments, are written with openpyxl (templates.py)."""
 
 from __future__ import annotations
 
-import re
-import zipfile
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from ..errors import InputError, Problem
+from . import cells
 from .tables import RawDocument, RawTable
 
 #: A sheet to write: its name and table (`_core.Table`; a record is written
@@ -33,71 +32,120 @@ def _cell(v: Any) -> Any:
     return None if isinstance(v, str) and v == "" else v
 
 
+def _rows_list(rows: List[int]) -> str:
+    shown = ", ".join(str(r) for r in rows[:8])
+    return shown + (f" and {len(rows) - 8} more" if len(rows) > 8 else "")
+
+
 def read(path: Path) -> RawDocument:
+    """The cells of every sheet of an .xlsx or .ods workbook (whatever its
+    suffix says), with their rows as the spreadsheet numbers them; header
+    names and sheet names read case-insensitively. Refused, every problem
+    located: an unreadable, encrypted or corrupt file or sheet, two columns
+    of one name, Excel's error values, formulas without a cached value, a
+    cell far from the table. Rows hidden by the user or an AutoFilter are
+    used, with a warning."""
     from python_calamine import CalamineWorkbook
 
+    kind = cells.kind_of(path)
+    if kind == "encrypted":
+        raise InputError(f"{path}: a password-protected workbook (or an old .xls file): save it as .xlsx or .ods "
+                         "without a password")
+    if kind is None:
+        raise InputError(f"{path}: not a readable .xlsx workbook (nor .ods: either is a zip archive of a "
+                         "spreadsheet, and this file is not)")
+    warnings: List[Problem] = []
+    if kind == "ods" and path.suffix.lower() != ".ods":
+        warnings.append(Problem(f"an OpenDocument spreadsheet named {path.suffix}: read as .ods", file=str(path)))
+    scan = cells.scan_xlsx(path) if kind == "xlsx" else cells.scan_ods(path)
+    problems: List[Problem] = []
+    tables: Dict[str, RawTable] = {}
+    settings: Dict[str, tuple] = {}
     try:
-        wb = CalamineWorkbook.from_path(str(path))
-    except Exception as e:  # calamine raises its own error types for every kind of unreadable file
-        raise InputError(f"{path}: not a readable .xlsx workbook ({type(e).__name__}: {e}); a protected or "
-                         "encrypted workbook must be saved without a password") from None
-    problems = _formulas_without_values(path)
-    if problems:
-        raise InputError(f"{path}: {len(problems)} formula cell(s) without a cached value: the file was written by "
-                         "a program and never opened in a spreadsheet; open and save it in Excel or LibreOffice, or "
-                         "type the values", problems)
-    tables, settings = {}, {}
-    for name in wb.sheet_names:
-        rows = wb.get_sheet_by_name(name).to_python(skip_empty_area=False)
-        header = [str(h).strip() if h not in (None, "") else "" for h in (rows[0] if rows else [])]
-        body: List[tuple] = []
-        for number, values in enumerate(rows[1:], start=2):
-            values = [_cell(v) for v in values]
-            if _is_empty(values):
-                continue
-            body.append((number, {h: v for h, v in zip(header, values) if h}))
-        title = name.strip()
-        if title.lower() == "settings":
-            for number, rec in body:
-                key = rec.get("key")
-                if key is not None and str(key).strip():
-                    settings[str(key).strip()] = (number, rec.get("value"))
-        else:
-            tables[title] = RawTable(title, [h for h in header if h], body)
-    return RawDocument(str(path), tables, settings)
-
-
-# A formula cell whose value is missing or empty: <f>..</f> then </c>, <v/> or <v></v>.
-_FORMULA_CELL = re.compile(rb'<c r="([A-Z]+)(\d+)"[^>]*>\s*<f[^>/]*>(.*?)</f>\s*(?:<v\s*/>|<v>\s*</v>)?\s*</c>', re.S)
-_TAG = re.compile(rb"<(sheet|Relationship)\b([^>]*)>")
-_ATTR = re.compile(rb'([\w:]+)="([^"]*)"')
-
-
-def _formulas_without_values(path: Path) -> List[Problem]:
-    """Formula cells with no cached value, located; a sheet's cells are only
-    scanned if it holds a formula at all."""
-    out: List[Problem] = []
-    try:
-        with zipfile.ZipFile(path) as z:
-            sheets, rels = [], {}
-            for xml in (z.read("xl/workbook.xml"), z.read("xl/_rels/workbook.xml.rels")):
-                for tag, attrs in _TAG.findall(xml):
-                    a = dict(_ATTR.findall(attrs))
-                    if tag == b"sheet":
-                        sheets.append((a.get(b"name", b"").decode(), a.get(b"r:id", b"").decode()))
-                    else:
-                        rels[a.get(b"Id", b"").decode()] = a.get(b"Target", b"").decode()
-            for sheet, rid in sheets:
-                target = rels.get(rid, "").lstrip("/")
-                xml = z.read(target if target.startswith("xl/") else "xl/" + target)
-                if b"<f" not in xml:
+        with open(path, "rb") as f:
+            wb = CalamineWorkbook.from_filelike(f)
+            names = list(wb.sheet_names)
+            for name in names:
+                sc = scan.get(name, cells.SheetCells())
+                where = dict(file=str(path), table=name.strip())
+                if sc.stray:
+                    refs = ", ".join(cells.cell_name(r, c) for r, c in sc.stray[:5])
+                    rows, cols = sc.extent or (0, 0)
+                    problems.append(Problem(
+                        f"the sheet's used range runs to {cells.cell_name(rows, cols - 1)} because of cells far from "
+                        f"the table ({refs}{' and more' if len(sc.stray) > 5 else ''}); delete them", **where))
                     continue
-                for col, row, formula in _FORMULA_CELL.findall(xml):
-                    out.append(Problem(f"formula ={formula.decode(errors='replace')} without a cached value",
-                                       file=str(path), table=sheet, row=int(row), column=col.decode()))
-    except (KeyError, zipfile.BadZipFile, OSError):
-        return []
-    return out
+                try:
+                    grid = wb.get_sheet_by_name(name).to_python(skip_empty_area=False)
+                except Exception as e:  # calamine's own errors for a corrupt sheet
+                    problems.append(Problem(f"the sheet cannot be read ({type(e).__name__}: {e})", **where))
+                    continue
+                _sheet(path, name.strip(), grid, sc, problems, warnings, tables, settings)
+    except InputError:
+        raise
+    except Exception as e:  # calamine raises its own error types for every kind of unreadable file
+        raise InputError(f"{path}: not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
+    if problems:
+        raise InputError(f"{path}: {len(problems)} problem(s) in the workbook", problems)
+    return RawDocument(str(path), tables, settings, warnings=warnings, sheets=[n.strip() for n in names])
+
+
+def _sheet(path: Path, title: str, grid: List[List[Any]], sc: "cells.SheetCells", problems: List[Problem],
+           warnings: List[Problem], tables: Dict[str, RawTable], settings: Dict[str, tuple]) -> None:
+    """One sheet's header and rows into `tables` (or `settings`)."""
+    where = dict(file=str(path), table=title)
+    raw_header = grid[0] if grid else []
+    header = [str(h).strip().lower() if h not in (None, "") else "" for h in raw_header]
+    first: Dict[str, int] = {}
+    for j, h in enumerate(header):
+        if not h:
+            continue
+        if h in first:
+            problems.append(Problem(f"columns {cells.column_letters(first[h])} and {cells.column_letters(j)} are "
+                                    f"both named '{h}'", row=1, **where))
+        else:
+            first[h] = j
+    for r, c, formula in sc.formulas:
+        problems.append(Problem(f"formula ={formula} without a cached value: the file was written by a program and "
+                                "never opened in a spreadsheet; open and save it in Excel or LibreOffice, or type "
+                                "the values", row=r, column=header[c] if c < len(header) and header[c] else
+                                cells.column_letters(c), **where))
+    for r, c, value in sc.errors:
+        problems.append(Problem(f"the cell holds Excel's error {value} ({cells.cell_name(r, c)})", row=r,
+                                column=header[c] if c < len(header) and header[c] else cells.column_letters(c),
+                                **where))
+    body: List[tuple] = []
+    for number, values in enumerate(grid[1:], start=2):
+        values = [_cell(v) for v in values]
+        if _is_empty(values):
+            continue
+        for j, v in enumerate(values):
+            if isinstance(v, str) and v.strip() in cells.ERRORS:
+                problems.append(Problem(f"the cell holds Excel's error {v.strip()} ({cells.cell_name(number, j)})",
+                                        row=number, column=header[j] if j < len(header) and header[j] else
+                                        cells.column_letters(j), **where))
+        body.append((number, {h: v for h, v in zip(header, values) if h}))
+    hidden = [r for r in sc.hidden_rows if r > 1]
+    if hidden:
+        warnings.append(Problem(f"rows {_rows_list(hidden)} are hidden (by the user or an AutoFilter); they are "
+                                "used", **where))
+    if title.lower() == "settings":
+        if body and not {"key", "value"} <= set(header):
+            found = ", ".join(h for h in header if h) or "none"
+            problems.append(Problem(f"the settings sheet needs the columns key and value in row 1 (found {found})",
+                                    row=1, **where))
+            return
+        for number, rec in body:
+            key = rec.get("key")
+            if key is not None and str(key).strip():
+                key = str(key).strip()
+                if key.lower() in (k.lower() for k in settings):
+                    problems.append(Problem(f"setting '{key}' is given twice", row=number, column="key", **where))
+                    continue
+                settings[key] = (number, rec.get("value"))
+        return
+    tables[title.lower()] = RawTable(title, [h for h in header if h], body,
+                                     preview=[list(r) for r in grid[1:11]])
 
 
 #: Number formats by a column's unit.

@@ -13,20 +13,22 @@ from .output import check_target, write_atomic
 from .schema import DOCUMENTS
 from .tables import Document, record, table_from_rows, validate
 
+#: What results are written as, and what documents are read from.
 SUFFIXES = (".json", ".xlsx")
+INPUT_SUFFIXES = (".json", ".xlsx", ".ods")
 
 
-def check_suffix(path: Path) -> str:
+def check_suffix(path: Path, allowed=SUFFIXES) -> str:
     suffix = path.suffix.lower()
-    if suffix not in SUFFIXES:
-        raise InputError(f"{path}: unknown file kind '{path.suffix}'; expected .json or .xlsx")
+    if suffix not in allowed:
+        raise InputError(f"{path}: unknown file kind '{path.suffix}'; expected {' or '.join(allowed)}")
     return suffix
 
 
 def load(path: Path, kind: str) -> Document:
     """Read and validate a document of `kind` ("transform", ...)."""
     path = Path(path)
-    suffix = check_suffix(path)
+    suffix = check_suffix(path, INPUT_SUFFIXES)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
     raw = jsonfile.read(path) if suffix == ".json" else excel.read(path)
@@ -40,7 +42,7 @@ def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], 
     atomically, never over an input."""
     out = Path(out)
     check_target(out, [Path(p) for p in inputs], force)
-    write_atomic(out, results_writer(out, results, sheets, charts))
+    write_atomic(out, results_writer(out, results, sheets, charts), force)
 
 
 def results_writer(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], Sequence],
@@ -61,7 +63,7 @@ def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:
     check_target(out, [], force)
     if suffix == ".json":
         text = jsonfile.dumps(doc)
-        write_atomic(out, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+        write_atomic(out, lambda tmp: tmp.write_text(text, encoding="utf-8"), force)
         return
     sheets = []
     for name, rows in doc.items():
@@ -69,4 +71,4 @@ def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:
             sheets.append(("settings", record("settings", rows)))
         else:
             sheets.append((name, rows if isinstance(rows, _core.Table) else table_from_rows(name, rows)))
-    write_atomic(out, lambda tmp: excel.write(tmp, sheets))
+    write_atomic(out, lambda tmp: excel.write(tmp, sheets), force)

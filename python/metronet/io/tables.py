@@ -32,11 +32,14 @@ class RawTable:
     rows: List[tuple]
     #: how rows are counted in messages: "row" (spreadsheet) or "record" (JSON)
     row_label: str = "row"
+    #: a sheet's rows 2 to 11 as they are (to find a header below row 1)
+    preview: List[List[Any]] = field(default_factory=list)
 
 
 @dataclass
 class RawDocument:
     file: str
+    #: by the table's name in lower case
     tables: Dict[str, RawTable]
     #: key -> (row number, raw value)
     settings: Dict[str, tuple] = field(default_factory=dict)
@@ -44,6 +47,10 @@ class RawDocument:
     settings_row_label: str = "row"
     #: how the tables' rows are counted in messages ("row" or "record")
     row_label: str = "row"
+    #: what was read but looks suspicious, located
+    warnings: List[Problem] = field(default_factory=list)
+    #: the sheets (or keys) the file has, as it names them
+    sheets: List[str] = field(default_factory=list)
 
 
 @dataclass
@@ -77,6 +84,8 @@ class Document:
     row_label: str = "row"
     settings_row_label: str = "row"
     schema: Optional[DocumentSchema] = None
+    #: what was read but looks suspicious, located
+    warnings: List[Problem] = field(default_factory=list)
 
     def problem(self, table: str, record: Optional[Record], column: Optional[str], message: str) -> Problem:
         """A problem located in this document's file, table, row and column."""
@@ -141,28 +150,48 @@ class Document:
         return _core.Table(name, cols, {c: unit_of(c) for c in cols})
 
 
-_NUMBER = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$")
+_NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
+_AMBIGUOUS = re.compile(r"^[+-]?\d{1,3},\d{3}$")
 
 
-def parse_number(value: Any) -> Optional[float]:
+def parse_number(value: Any, decimal: str = "auto") -> Optional[float]:
     """A number from a cell: numbers as they are; text as a user types it,
-    with a decimal comma and spaces or apostrophes as thousands separators.
-    Returns None for an empty cell; raises ValueError otherwise."""
+    with spaces or apostrophes separating thousands, and the decimal mark
+    `decimal` says (the setting decimal_separator): "point" (commas then
+    separate thousands), "comma" (points then do), or "auto": a point, or a
+    comma unless it is followed by exactly three digits (4,040: 4.040 or
+    4040?), which is refused. Returns None for an empty cell; raises
+    ValueError otherwise."""
     if value is None:
         return None
     if isinstance(value, bool):
         raise ValueError("a boolean")
     if isinstance(value, (int, float)):
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:
+            raise ValueError(f"{value} (too large)") from None
     else:
         text = str(value).strip().replace("\u00a0", "").replace(" ", "").replace("'", "")
         if text == "":
             return None
         if text.lower().lstrip("+-") in ("nan", "inf", "infinity"):
             raise ValueError(f"'{value}' (not finite)")
+        if decimal == "point":
+            text = text.replace(",", "")
+        elif decimal == "comma":
+            text = text.replace(".", "").replace(",", ".")
+        elif "," in text:
+            if "." in text or text.count(",") > 1:
+                raise ValueError(f"'{value}' (a point and a comma, or two commas: say which is the decimal mark "
+                                 "with the setting decimal_separator, point or comma)")
+            if _AMBIGUOUS.match(text):
+                raise ValueError(f"'{value}' is ambiguous (a decimal comma, or a thousands separator?): say "
+                                 "which with the setting decimal_separator, point or comma")
+            text = text.replace(",", ".")
         if not _NUMBER.match(text):
             raise ValueError(f"'{value}'")
-        v = float(text.replace(",", "."))
+        v = float(text)
     if not math.isfinite(v):
         raise ValueError(f"'{value}' (not finite)")
     return v
@@ -181,7 +210,15 @@ def _parse_bool(value: Any) -> Optional[bool]:
     raise ValueError(f"'{value}'")
 
 
-def convert(value: Any, kind: str, choices: Sequence[str] = (), range: Optional[Range] = None) -> Any:
+def choice_list(choices: Sequence[str]) -> str:
+    """"a, b or c"."""
+    if len(choices) < 2:
+        return "".join(choices)
+    return ", ".join(choices[:-1]) + " or " + choices[-1]
+
+
+def convert(value: Any, kind: str, choices: Sequence[str] = (), range: Optional[Range] = None,
+            decimal: str = "auto") -> Any:
     """Convert one raw cell; raises ValueError with what was wrong."""
     if kind == "text":
         if value is None:
@@ -196,9 +233,9 @@ def convert(value: Any, kind: str, choices: Sequence[str] = (), range: Optional[
             return None
         text = str(value).strip().lower()
         if text not in choices:
-            raise ValueError(f"'{value}' is not one of {', '.join(choices)}")
+            raise ValueError(f"'{value}'")
         return text
-    v = parse_number(value)
+    v = parse_number(value, decimal)
     if v is None:
         return None
     if kind == "int":
@@ -217,24 +254,63 @@ def _expectation(col: Column) -> str:
         "number": "a number",
         "int": "a whole number",
         "bool": "true or false",
-        "choice": "one of " + ", ".join(col.choices),
+        "choice": choice_list(col.choices),
         "text": "text",
     }[col.kind] + (f" {words}" if words and col.kind in ("number", "int") else "")
 
 
-def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> tuple:
-    raw = doc.tables[table.name]
+#: More problems than this in one column of a table are summarised.
+SUMMARISED = 5
+
+
+def _summarised(problems: List[Problem]) -> List[Problem]:
+    """Every problem, but a column with more than SUMMARISED problems of one
+    kind as one line: how many, and the first rows."""
+    groups: Dict[tuple, List[Problem]] = {}
+    for p in problems:
+        kind = p.message.split(",")[0].split(" got ")[0]
+        groups.setdefault((p.table, p.column, kind), []).append(p)
+    out = []
+    for (table, column, _), group in groups.items():
+        if len(group) <= SUMMARISED or column is None:
+            out += group
+            continue
+        first = group[0]
+        rows = ", ".join(str(p.row) for p in group[:SUMMARISED])
+        out.append(Problem(f"{len(group)} cells: {first.message} (and so on; {first.row_label}s {rows}, ...)",
+                           file=first.file, table=table, column=column, row=None, row_label=first.row_label))
+    return out
+
+
+def _header_below(raw: RawTable, table: Table) -> Optional[int]:
+    """The spreadsheet row below row 1 that holds the table's required
+    column names, if one does (a title row above the header)."""
+    required = {c.name for c in table.columns if c.required}
+    for k, row in enumerate(raw.preview):
+        names = {str(v).strip().lower() for v in row if v not in (None, "")}
+        if required and required <= names:
+            return k + 2
+    return None
+
+
+def _validate_table(doc: RawDocument, raw: RawTable, table: Table, decimal: str,
+                    problems: List[Problem]) -> tuple:
     label = raw.row_label
+    mine: List[Problem] = []
 
     def problem(message: str, row: Optional[int] = None, column: Optional[str] = None) -> None:
-        problems.append(Problem(message, file=doc.file, table=table.name, row=row, column=column,
-                                row_label=label))
+        mine.append(Problem(message, file=doc.file, table=raw.name, row=row, column=column, row_label=label))
 
     if not raw.rows:
         if table.required:
             problem("the table has no rows")
+        problems += mine
         return [], []
     missing = [c.name for c in table.columns if c.required and c.name not in raw.header]
+    if missing and (below := _header_below(raw, table)):
+        problem(f"the column names must be in row 1; they are in row {below} (delete the rows above it)")
+        problems += mine
+        return [], []
     for name in missing:
         problem(f"missing required column '{name}'")
     known = {c.name: c for c in table.columns}
@@ -246,7 +322,7 @@ def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> 
             if name not in raw.header:
                 continue
             try:
-                v = convert(values.get(name), col.kind, col.choices, col.range)
+                v = convert(values.get(name), col.kind, col.choices, col.range, decimal)
             except ValueError as e:
                 problem(f"expected {_expectation(col)}, got {e}", row, name)
                 continue
@@ -260,10 +336,26 @@ def _validate_table(doc: RawDocument, table: Table, problems: List[Problem]) -> 
             else:
                 seen[key] = row
         records.append(Record(row, out))
+    problems += _summarised(mine)
     return records, [c for c in raw.header if c in known]
 
 
-def _validate_settings(doc: RawDocument, settings: Sequence[Setting], problems: List[Problem]) -> List[Given]:
+def _decimal(doc: RawDocument, problems: List[Problem]) -> str:
+    """The document's decimal_separator (its raw setting, read first: the
+    tables' cells depend on it)."""
+    for key, (row, value) in doc.settings.items():
+        if key.strip().lower() == "decimal_separator":
+            text = str(value).strip().lower() if value is not None else "auto"
+            if text in ("auto", "point", "comma"):
+                return text
+            problems.append(Problem(f"setting 'decimal_separator': expected auto, point or comma, got '{value}'",
+                                    file=doc.file, table="settings", row=row, column="value",
+                                    row_label=doc.settings_row_label))
+    return "auto"
+
+
+def _validate_settings(doc: RawDocument, settings: Sequence[Setting], decimal: str,
+                       problems: List[Problem]) -> List[Given]:
     """Each setting's cell converted to its kind (a key the schema does not
     know is passed on as it is: the core names it and its nearest key)."""
     known = {s.key: s for s in settings}
@@ -281,7 +373,7 @@ def _validate_settings(doc: RawDocument, settings: Sequence[Setting], problems: 
             out.append(Given(key, value, row))
             continue
         try:
-            v = convert(value, s.kind, s.choices)
+            v = convert(value, s.kind, s.choices, None, decimal)
         except ValueError as e:
             expected = _expectation(Column(key, s.kind, choices=s.choices))
             problems.append(Problem(f"setting '{key}': expected {expected}, got {e}", column="value", **where))
@@ -295,18 +387,22 @@ def validate(doc: RawDocument, schema: DocumentSchema) -> Document:
     """Convert and check every table of `doc`; raise InputError listing
     every problem, or return the typed document."""
     problems: List[Problem] = []
+    decimal = _decimal(doc, problems)
     tables, columns = {}, {}
     for table in schema.tables:
-        if table.name not in doc.tables:
+        raw = doc.tables.get(table.name)
+        if raw is None:
             if table.required:
-                problems.append(Problem(f"missing table '{table.name}'", file=doc.file))
+                found = f" (the file has {', '.join(doc.sheets)})" if doc.sheets else ""
+                problems.append(Problem(f"missing table '{table.name}'{found}", file=doc.file))
             tables[table.name], columns[table.name] = [], []
             continue
-        tables[table.name], columns[table.name] = _validate_table(doc, table, problems)
-    given = _validate_settings(doc, schema.settings, problems)
+        tables[table.name], columns[table.name] = _validate_table(doc, raw, table, decimal, problems)
+    given = _validate_settings(doc, schema.settings, decimal, problems)
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the {schema.kind} document", problems)
-    return Document(doc.file, tables, given, columns, doc.row_label, doc.settings_row_label, schema)
+    return Document(doc.file, tables, given, columns, doc.row_label, doc.settings_row_label, schema,
+                    list(doc.warnings))
 
 
 def table_from_rows(name: str, rows: Sequence[Dict[str, Any]], header: Optional[Sequence[str]] = None,

@@ -13,6 +13,7 @@ pub mod network;
 pub mod options;
 pub mod snooping;
 pub mod solve;
+pub mod statistics;
 pub mod table;
 pub mod target;
 pub mod transform;

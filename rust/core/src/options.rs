@@ -278,6 +278,29 @@ impl Spec {
     }
 }
 
+crate::choice! {
+    /// How text cells write numbers: which character is the decimal mark.
+    pub enum DecimalSeparator: "decimal_separator" {
+        /// A point is the decimal mark; a comma too, unless it is followed by
+        /// exactly three digits (4,040: 4.040 or 4040?), which is refused.
+        Auto = "auto",
+        /// The point is the decimal mark; commas separate thousands.
+        Point = "point",
+        /// The comma is the decimal mark; points separate thousands.
+        Comma = "comma",
+    }
+}
+
+/// The settings every document has: how its cells are read.
+pub fn reading_specs() -> Vec<Spec> {
+    vec![Spec::choice(
+        "decimal_separator",
+        DecimalSeparator::Auto,
+        "the decimal mark of numbers typed as text: auto (a point, or a comma unless followed by exactly \
+         three digits, which is ambiguous and refused), point or comma",
+    )]
+}
+
 /// Settings checked against their specs: every given key known (case
 /// ignored), every value of its kind and in its range; a later value of a
 /// key replaces an earlier one (a document's, then the arguments').

@@ -173,6 +173,23 @@ pub fn write_workbook(
             })
         })
         .collect::<PyResult<Vec<_>>>()?;
-    py.detach(|| xlsx::write(&path, &sheets, &charts, flag))
-        .map_err(|e| PyOSError::new_err(format!("{path}: {}", e.message)))
+    // A panic in the writer (a full disk in its temporary files) is an
+    // error of the machine, not a crash.
+    let written = py.detach(|| {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            xlsx::write(&path, &sheets, &charts, flag)
+        }))
+    });
+    match written {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(PyOSError::new_err(format!("{path}: {}", e.message))),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "the writer stopped".into());
+            Err(PyOSError::new_err(format!("{path}: {msg}")))
+        }
+    }
 }

@@ -157,27 +157,27 @@ impl PyNetworkAdjustment {
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_rocket_sled(
     py: Python<'_>,
-    markers: usize,
+    markers: i64,
     spacing_m: f64,
-    seed: u64,
+    seed: i64,
     noise: f64,
-    repeats: u32,
+    repeats: i64,
     total_station_range_m: f64,
     tracker_range_m: f64,
     temporary_offset_m: f64,
 ) -> PyResult<(Vec<PyTable>, PyTable, PyTable)> {
-    let layout = RocketSled {
-        markers,
-        spacing_m,
-        seed,
-        noise,
-        repeats,
-        total_station_range_m,
-        tracker_range_m,
-        temporary_offset_m,
-        ..Default::default()
-    };
-    let checked = run(py, || layout.check())?;
+    let checked = run(py, || {
+        RocketSled::checked(
+            markers,
+            spacing_m,
+            seed,
+            noise,
+            repeats,
+            total_station_range_m,
+            tracker_range_m,
+            temporary_offset_m,
+        )
+    })?;
     let sim = py.detach(|| checked.simulate());
     let mut truth = Table::new("truth", Shape::Rows);
     truth.text(

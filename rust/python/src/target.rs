@@ -195,8 +195,9 @@ pub fn target_monte_carlo(
     sigmas: [f64; 5],
     samples: usize,
     seed: u64,
+    range_rad: f64,
 ) -> PyResult<(f64, f64, f64)> {
-    Ok(py.detach(|| {
+    run(py, || {
         metronet_core::target::monte_carlo(
             theta,
             mu,
@@ -207,8 +208,9 @@ pub fn target_monte_carlo(
             sigmas,
             samples,
             seed,
+            range_rad,
         )
-    }))
+    })
 }
 
 /// The spot centre of a camera frame (2-D array); raises with the reason.

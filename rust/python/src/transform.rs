@@ -182,6 +182,22 @@ impl PyTransformFit {
     fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         report(py, &self.snooped.fit.report)
     }
+    /// The global test (chi2, lower, upper, passed); None when dof = 0.
+    #[getter]
+    fn global_test<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.snooped
+            .fit
+            .global_test
+            .map(|t| {
+                let d = PyDict::new(py);
+                d.set_item("chi2", t.chi2)?;
+                d.set_item("lower", t.lower)?;
+                d.set_item("upper", t.upper)?;
+                d.set_item("passed", t.passed)?;
+                Ok(d)
+            })
+            .transpose()
+    }
 }
 
 /// Fit `target = S source + T`; `given`: the settings as (key, value).

@@ -177,7 +177,7 @@ pub(super) fn adjust_rows(
         bars,
         sigma0,
         dof,
-        global_test: quality::global_test(cost, dof, settings.confidence),
+        global_test: crate::statistics::global_test(cost, dof, settings.confidence),
         report,
         unknowns: n,
         normal_nonzeros: solver.normal.nnz(),

@@ -114,14 +114,29 @@ pub(super) fn hold(
                 to_track_frame(state, datum[0], datum[datum.len() - 1], earth);
             }
             let fixed = minimal_fixing(&datum, &state.points, any_levelled, scale_free);
+            let free = FreeDatum {
+                datum,
+                approx: state.points.clone(),
+                levelled: any_levelled,
+                scale_free,
+            };
+            if free.try_motion(&state.points).is_none() {
+                return Err(Error::DatumDefect {
+                    free_motions: vec![format!(
+                        "the free datum's inner constraints: its {} datum points (the markers) cannot hold the \
+                         network's {}; add markers off their line or use the track or control datum",
+                        free.datum.len(),
+                        if any_levelled {
+                            "position and azimuth"
+                        } else {
+                            "position and rotations"
+                        }
+                    )],
+                });
+            }
             Ok(Held {
                 fixed,
-                free: Some(FreeDatum {
-                    datum,
-                    approx: state.points.clone(),
-                    levelled: any_levelled,
-                    scale_free,
-                }),
+                free: Some(free),
             })
         }
     }
@@ -253,7 +268,15 @@ impl FreeDatum {
         DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
     }
 
+    /// The motion, at a solution whose datum points span the free motions
+    /// (checked when the datum is chosen, `hold`).
     pub fn motion(&self, points: &[Vector3<f64>]) -> Motion {
+        self.try_motion(points)
+            .expect("the datum points span the motions (checked by `hold`)")
+    }
+
+    /// The motion, or None when the datum points do not span the motions.
+    fn try_motion(&self, points: &[Vector3<f64>]) -> Option<Motion> {
         let centre =
             self.datum.iter().map(|p| points[*p]).sum::<Vector3<f64>>() / self.datum.len() as f64;
         let dims = self.columns(&centre, &centre).ncols();
@@ -265,14 +288,23 @@ impl FreeDatum {
             gtr += g.transpose()
                 * DMatrix::from_column_slice(3, 1, (self.approx[*p] - points[*p]).as_slice());
         }
-        let a = gtg.try_inverse().expect("datum points span the motions");
+        // Scaled to a unit diagonal (rotations and translations differ by the
+        // network's size squared), nearly singular is singular.
+        let d = DMatrix::from_diagonal(
+            &gtg.diagonal()
+                .map(|v| 1.0 / v.max(f64::MIN_POSITIVE).sqrt()),
+        );
+        if (&d * &gtg * &d).symmetric_eigenvalues().min() < 1e-10 {
+            return None;
+        }
+        let a = gtg.try_inverse()?;
         let xi = &a * gtr;
         let w = if self.levelled {
             Vector3::new(0.0, 0.0, xi[3])
         } else {
             Vector3::new(xi[3], xi[4], xi[5])
         };
-        Motion {
+        Some(Motion {
             centre,
             t: Vector3::new(xi[0], xi[1], xi[2]),
             w,
@@ -283,7 +315,7 @@ impl FreeDatum {
                 1.0
             },
             a,
-        }
+        })
     }
 }
 

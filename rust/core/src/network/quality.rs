@@ -4,7 +4,7 @@
 //! effect on the points (external reliability), scale-bar lengths and their
 //! sigmas, the global test and the confidence ellipsoids.
 
-use super::result::{BarResult, Ellipsoid, GlobalTest, RowResult};
+use super::result::{BarResult, Ellipsoid, RowResult};
 use super::rows::observed_points;
 use super::solver::{Linearised, Solver, NONE};
 use super::types::Network;
@@ -93,19 +93,6 @@ pub(super) fn bars(
             }
         })
         .collect()
-}
-
-/// The chi-square test of the weighted sum of squares at `confidence`.
-pub(super) fn global_test(chi2: f64, dof: usize, confidence: f64) -> GlobalTest {
-    let d = ChiSquared::new(dof as f64).expect("dof > 0");
-    let alpha = 1.0 - confidence;
-    let (lower, upper) = (d.inverse_cdf(alpha / 2.0), d.inverse_cdf(1.0 - alpha / 2.0));
-    GlobalTest {
-        chi2,
-        lower,
-        upper,
-        passed: (lower..=upper).contains(&chi2),
-    }
 }
 
 /// Every point's confidence ellipsoid at `confidence` (3 degrees of freedom).

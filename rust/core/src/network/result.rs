@@ -5,6 +5,7 @@
 use super::model::Component;
 use crate::snooping::Rejection;
 use crate::solve::SolveReport;
+pub use crate::statistics::GlobalTest;
 use nalgebra::{Matrix3, Vector3};
 
 /// What a scalar observation row measures.
@@ -95,16 +96,6 @@ impl Ellipsoid {
 pub struct RejectedRow {
     pub kind: RowKind,
     pub residual: f64,
-}
-
-/// The global test of the variance factor: the weighted sum of squares
-/// against the chi-square interval of `dof` at the confidence.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GlobalTest {
-    pub chi2: f64,
-    pub lower: f64,
-    pub upper: f64,
-    pub passed: bool,
 }
 
 #[derive(Clone, Debug)]

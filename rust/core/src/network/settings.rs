@@ -151,6 +151,12 @@ fn robust_names() -> Vec<&'static str> {
 
 /// Every setting of a network document.
 pub fn specs() -> Vec<Spec> {
+    let mut out = declared();
+    out.extend(crate::options::reading_specs());
+    out
+}
+
+fn declared() -> Vec<Spec> {
     vec![
         Spec::choice(
             "datum",

@@ -112,42 +112,56 @@ pub fn laser_tracker() -> Instrument {
 }
 
 impl RocketSled {
-    /// The layout, if every figure of it can make a survey; else every one
-    /// that cannot, named (table `simulation`, column the figure).
-    pub fn check(&self) -> crate::Result<RocketSled> {
+    /// The field test's layout from a user's figures (the others as in
+    /// [`RocketSled::default`]), if every one can make a survey; else every
+    /// one that cannot, named (table `simulation`, column the figure).
+    #[allow(clippy::too_many_arguments)]
+    pub fn checked(
+        markers: i64,
+        spacing_m: f64,
+        seed: i64,
+        noise: f64,
+        repeats: i64,
+        total_station_range_m: f64,
+        tracker_range_m: f64,
+        temporary_offset_m: f64,
+    ) -> crate::Result<RocketSled> {
         let mut problems = Vec::new();
         let mut refuse = |name: &str, why: String| {
             problems.push(crate::InputProblem::of("simulation", Some(name), why))
         };
-        if !(2..=2_000_000).contains(&self.markers) {
+        if !(2..=2_000_000).contains(&markers) {
             refuse(
                 "markers",
-                format!("{} markers; 2 to 2000000 make a track", self.markers),
+                format!("{markers}: 2 to 2000000 markers make a track"),
             );
         }
+        if seed < 0 {
+            refuse(
+                "seed",
+                format!("{seed}: a seed is a whole number of at least 0"),
+            );
+        }
+        if !(1..=1000).contains(&repeats) {
+            refuse("repeats", format!("{repeats}: must be between 1 and 1000"));
+        }
         for (name, v, low, high) in [
-            ("spacing_m", self.spacing_m, 0.01, 1000.0),
-            ("temporary_offset_m", self.temporary_offset_m, 0.0, 1000.0),
+            ("spacing_m", spacing_m, 0.01, 1000.0),
+            ("temporary_offset_m", temporary_offset_m, 0.0, 1000.0),
             (
                 "total_station_range_m",
-                self.total_station_range_m,
+                total_station_range_m,
                 1.0,
                 10_000.0,
             ),
-            ("tracker_range_m", self.tracker_range_m, 1.0, 1000.0),
-            ("noise", self.noise, 0.0, 1000.0),
+            ("tracker_range_m", tracker_range_m, 1.0, 1000.0),
+            ("noise", noise, 0.0, 1000.0),
         ] {
             if !(low..=high).contains(&v) {
                 refuse(name, format!("{v}: must be between {low} and {high}"));
             }
         }
-        if !(1..=1000).contains(&self.repeats) {
-            refuse(
-                "repeats",
-                format!("{}: must be between 1 and 1000", self.repeats),
-            );
-        }
-        let length_km = (self.markers.max(1) - 1) as f64 * self.spacing_m / 1000.0;
+        let length_km = (markers.max(1) - 1) as f64 * spacing_m / 1000.0;
         if length_km > 20_000.0 {
             refuse(
                 "spacing_m",
@@ -155,7 +169,17 @@ impl RocketSled {
             );
         }
         crate::Error::check(problems)?;
-        Ok(self.clone())
+        Ok(RocketSled {
+            markers: markers as usize,
+            spacing_m,
+            seed: seed as u64,
+            noise,
+            repeats: repeats as u32,
+            total_station_range_m,
+            tracker_range_m,
+            temporary_offset_m,
+            ..Default::default()
+        })
     }
 
     /// A point at arc length `s_m` along the track, `y_m` across it and

@@ -13,7 +13,9 @@ use rand_distr::StandardNormal;
 /// Monte Carlo of one pose: the inclinometer readings (both axes), mu, nu,
 /// delta_alpha and theta perturbed with `sigmas = [incl, mu, nu,
 /// delta_alpha, theta]`; returns the standard deviations of yaw, pitch, roll.
-/// Samples whose perturbed readings no attitude can give are skipped.
+/// Samples whose perturbed readings no attitude can give are skipped. A
+/// reading [`pose::poses`] refuses (outside the inclinometer's `range_rad`,
+/// not finite, a negative sigma) is refused here too, and so are no samples.
 #[allow(clippy::too_many_arguments)]
 pub fn monte_carlo(
     theta: f64,
@@ -25,7 +27,33 @@ pub fn monte_carlo(
     sigmas: [f64; 5],
     samples: usize,
     seed: u64,
-) -> (f64, f64, f64) {
+    range_rad: f64,
+) -> crate::Result<(f64, f64, f64)> {
+    let inputs = [
+        theta,
+        mu,
+        nu,
+        incl_x,
+        incl_y,
+        delta_alpha,
+        sigmas[0],
+        sigmas[1],
+        sigmas[2],
+        sigmas[3],
+        sigmas[4],
+    ];
+    let mut problems: Vec<crate::InputProblem> = pose::refusal(&inputs, range_rad)
+        .map(|reason| crate::InputProblem::at("readings", 0, None, reason))
+        .into_iter()
+        .collect();
+    if samples == 0 {
+        problems.push(crate::InputProblem::of(
+            "samples",
+            None,
+            "at least one sample",
+        ));
+    }
+    crate::Error::check(problems)?;
     let mut rng = StdRng::seed_from_u64(seed);
     let (b0, g0) = pose::pitch_roll(incl_x, incl_y).unwrap_or((f64::NAN, f64::NAN));
     let a0 = pose::yaw(theta, mu, nu, b0, g0, delta_alpha);
@@ -52,5 +80,5 @@ pub fn monte_carlo(
         n += 1;
     }
     let n = n.max(1) as f64;
-    ((sa / n).sqrt(), (sb / n).sqrt(), (sg / n).sqrt())
+    Ok(((sa / n).sqrt(), (sb / n).sqrt(), (sg / n).sqrt()))
 }

@@ -217,7 +217,7 @@ pub fn poses(
     };
     // A reading at the edge of the attitudes (|sin gamma'| = cos beta to the
     // last bit) may fall either side in the vector kernels: std decides.
-    let mut still = Vec::new();
+    let mut problems = Vec::new();
     for i in refused {
         let lanes = lanes_from(columns, i);
         let (values, ok) = pose_lanes(&lanes, range_rad, Trig::std());
@@ -226,10 +226,37 @@ pub fn poses(
                 c[i] = v[0];
             }
         } else {
-            still.push((i, lanes[3][0], lanes[4][0]));
+            let inputs: [f64; 11] = std::array::from_fn(|j| lanes[j][0]);
+            let reason = refusal(&inputs, range_rad).unwrap_or_else(|| "refused".into());
+            problems.push(InputProblem::at("readings", i, None, reason));
         }
     }
-    refuse_inclinometer(still.into_iter(), range_rad)
+    Error::check(problems)
+}
+
+/// Where the standard deviations begin among [`POSE_INPUTS`].
+const SIGMAS: usize = 6;
+
+/// Why [`poses`] refuses a reading (its [`POSE_INPUTS`]), if it does.
+pub(crate) fn refusal(inputs: &[f64; 11], range_rad: f64) -> Option<String> {
+    let bad: Vec<&str> = (inputs.iter().zip(POSE_INPUTS))
+        .filter(|(v, _)| !v.is_finite())
+        .map(|(_, name)| name)
+        .collect();
+    if !bad.is_empty() {
+        return Some(format!("not finite: {}", bad.join(", ")));
+    }
+    let negative: Vec<&str> = (inputs[SIGMAS..].iter().zip(&POSE_INPUTS[SIGMAS..]))
+        .filter(|(v, _)| **v < 0.0)
+        .map(|(_, name)| *name)
+        .collect();
+    if !negative.is_empty() {
+        return Some(format!(
+            "a negative standard deviation: {}",
+            negative.join(", ")
+        ));
+    }
+    inclinometer_refusal(inputs[3], inputs[4], range_rad)
 }
 
 /// The inputs of readings `first..first + 8` (a single value repeated; past
@@ -297,7 +324,12 @@ fn pose_lanes(c: &[Lanes; 11], range_rad: f64, trig: &Trig) -> ([Lanes; 4], [boo
         // eq. (1): sin gamma = sin gamma' / cos beta.
         let s = sx[k] / cb[k];
         let in_range = incl_x[k].abs() <= range_rad && incl_y[k].abs() <= range_rad;
-        ok[k] = in_range && s.abs() < 1.0 && cb[k] > 0.0;
+        // Every reading finite, every standard deviation finite and >= 0.
+        let mut valid = true;
+        for (j, column) in c.iter().enumerate() {
+            valid &= column[k].is_finite() && (j < SIGMAS || column[k] >= 0.0);
+        }
+        ok[k] = in_range && s.abs() < 1.0 && cb[k] > 0.0 && valid;
         sg[k] = if ok[k] { s } else { 0.0 };
         m[k] = mu[k] + delta_alpha[k];
     }

@@ -8,6 +8,12 @@ pub const INCLINOMETER_RANGE_DEG: f64 = 15.0;
 
 /// Every setting of a laser-target document.
 pub fn specs() -> Vec<Spec> {
+    let mut out = declared();
+    out.extend(crate::options::reading_specs());
+    out
+}
+
+fn declared() -> Vec<Spec> {
     use Range::*;
     vec![
         Spec::number(

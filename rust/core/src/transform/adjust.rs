@@ -78,7 +78,7 @@ struct Evaluation {
 }
 
 impl Problem<'_> {
-    fn evaluate<const P: usize, M: Parametrisation<P>>(&self, m: &M) -> Evaluation {
+    fn evaluate<const P: usize, M: Parametrisation<P>>(&self, m: &M) -> Result<Evaluation> {
         let (s, t) = (m.matrix(), m.translation());
         let n = self.source.len();
         let mut e = Evaluation {
@@ -94,8 +94,20 @@ impl Problem<'_> {
             if let Some(cs) = self.source_cov {
                 q += s * cs[i] * s.transpose();
             }
-            // Q is SPD: the sum of an SPD and a PSD matrix.
-            let w = q.cholesky().expect("SPD misclosure covariance").inverse();
+            // Q is SPD (an SPD and a PSD matrix), unless rounding has spoilt
+            // it: covariances of magnitudes far apart.
+            let w = q
+                .cholesky()
+                .ok_or_else(|| Error::InvalidInput {
+                    problems: vec![crate::InputProblem::at(
+                        "target covariance",
+                        i,
+                        None,
+                        "with the source's carried across, no longer positive definite: the covariances \
+                         differ too much in magnitude",
+                    )],
+                })?
+                .inverse();
             let wr = w * r;
             e.cost += r.dot(&wr);
             e.true_source.push(match self.source_cov {
@@ -105,7 +117,7 @@ impl Problem<'_> {
             e.weight.push(w);
             e.weighted_misclosure.push(wr);
         }
-        e
+        Ok(e)
     }
 
     /// Reduced normal matrix and right-hand side.
@@ -133,7 +145,7 @@ impl Problem<'_> {
         tolerance: f64,
     ) -> Result<Solution<P, M>> {
         let mut m = start;
-        let mut e = self.evaluate(&m);
+        let mut e = self.evaluate(&m)?;
         let mut termination = Termination::MaxIterations;
         let mut iterations = 0;
         let mut history = vec![e.cost];
@@ -146,7 +158,7 @@ impl Problem<'_> {
             let accepted = loop {
                 let mut trial = m.clone();
                 trial.update(&(step * scale));
-                let trial_e = self.evaluate(&trial);
+                let trial_e = self.evaluate(&trial)?;
                 if trial_e.cost <= e.cost * (1.0 + 1e-12) + f64::MIN_POSITIVE {
                     break Some((trial, trial_e));
                 }
@@ -178,7 +190,7 @@ impl Problem<'_> {
             }
         }
         m.tidy();
-        let e = self.evaluate(&m);
+        let e = self.evaluate(&m)?;
         let (normal, _) = self.normal_equations(&m, &e);
         let (s, t) = (m.matrix(), m.translation());
         let true_target = e.true_source.iter().map(|xi| s * xi + t).collect();

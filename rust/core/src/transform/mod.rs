@@ -84,6 +84,8 @@ pub struct Options {
     /// Largest dimensionless parameter step at convergence (translations over
     /// the point spread, angles in radians, scale and matrix terms as such).
     pub tolerance: f64,
+    /// For the global test.
+    pub confidence: f64,
 }
 
 impl Default for Options {
@@ -91,6 +93,7 @@ impl Default for Options {
         Options {
             max_iterations: 100,
             tolerance: 1e-12,
+            confidence: 0.95,
         }
     }
 }
@@ -218,6 +221,21 @@ impl Transform {
         if let Some(c) = covariance {
             check_len("point covariances", points.len(), c.len())?;
         }
+        let mut problems = Vec::new();
+        for (i, x) in points.iter().enumerate() {
+            if !x.iter().all(|v| v.is_finite()) {
+                problems.push(InputProblem::at(
+                    "points",
+                    i,
+                    None,
+                    "coordinates are not finite",
+                ));
+            }
+            if covariance.is_some_and(|c| !c[i].iter().all(|v| v.is_finite())) {
+                problems.push(InputProblem::at("points covariance", i, None, "not finite"));
+            }
+        }
+        Error::check(problems)?;
         let (s, t) = (self.matrix(), self.translation());
         let mut out = Vec::with_capacity(points.len());
         let mut cov = Vec::with_capacity(points.len());
@@ -257,6 +275,9 @@ pub struct Fit {
     /// Per point, its redundancy (they sum to dof).
     pub point_redundancy: Vec<f64>,
     pub report: SolveReport,
+    /// The chi-square test of `cost` with `dof` (none when dof = 0): with
+    /// the stated uncertainties right, it passes at the confidence.
+    pub global_test: Option<crate::statistics::GlobalTest>,
 }
 
 fn check_len(what: &str, expected: usize, got: usize) -> Result<()> {
@@ -304,6 +325,13 @@ fn validate(
         for (i, c) in cov.iter().enumerate() {
             if !c.iter().all(|v| v.is_finite()) {
                 problem(field, i, "not finite".into());
+            } else if c.diagonal().iter().any(|v| !(1e-24..=1e18).contains(v)) {
+                problem(
+                    field,
+                    i,
+                    "a variance outside 1e-24 to 1e18 mm^2 (a standard deviation of 1e-12 mm to 1e9 mm)"
+                        .into(),
+                );
             } else if (c - c.transpose()).abs().max() > 1e-12 * c.abs().max() {
                 problem(field, i, "not symmetric".into());
             } else if c.cholesky().is_none() {
@@ -369,6 +397,7 @@ pub fn fit(
         c_t,
         problem: &problem,
         method,
+        confidence: options.confidence,
     };
     match model {
         Model::Rigid => {
@@ -417,6 +446,7 @@ struct Centring<'a> {
     c_t: Vector3<f64>,
     problem: &'a Problem<'a>,
     method: Method,
+    confidence: f64,
 }
 
 impl Centring<'_> {
@@ -467,6 +497,8 @@ impl Centring<'_> {
             point_test: sol.point_test,
             point_redundancy: sol.point_redundancy,
             report: sol.report,
+            global_test: (dof > 0)
+                .then(|| crate::statistics::global_test(cost, dof, self.confidence)),
         })
     }
 }

@@ -8,6 +8,12 @@ use crate::Result;
 
 /// Every setting of a transformation document (and keyword of the API).
 pub fn specs() -> Vec<Spec> {
+    let mut out = declared();
+    out.extend(crate::options::reading_specs());
+    out
+}
+
+fn declared() -> Vec<Spec> {
     let o = Options::default();
     vec![
         Spec::choice(
@@ -32,6 +38,12 @@ pub fn specs() -> Vec<Spec> {
             o.tolerance,
             Range::Between(1e-15, 1e-2),
             "largest dimensionless parameter step at convergence",
+        ),
+        Spec::number(
+            "confidence",
+            o.confidence,
+            Range::Probability,
+            "for the global test",
         ),
         Spec::bool(
             "snooping",
@@ -81,6 +93,7 @@ impl TransformSettings {
             options: Options {
                 max_iterations: s.int("max_iterations") as usize,
                 tolerance: s.number("tolerance").unwrap_or(1e-12),
+                confidence: s.number("confidence").unwrap_or(0.95),
             },
             snooping: s.bool("snooping").then(|| Snooping {
                 significance: s.number("significance").unwrap_or(0.001),

@@ -1,0 +1,171 @@
+"""What a workbook's sheets hold beyond the values calamine reads, found in
+their XML: cells holding Excel's error values (which calamine reads as
+empty), formula cells without a cached value, rows hidden by the user or by
+an AutoFilter, and the used range (a stray cell far from the table makes
+the range, and any reader's grid, enormous). An .xlsx sheet's XML is read
+once; an .ods file's content only when it hides rows."""
+
+from __future__ import annotations
+
+import re
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+#: Excel's error values, as a cell shows them.
+ERRORS = ("#NULL!", "#DIV/0!", "#VALUE!", "#REF!", "#NAME?", "#NUM!", "#N/A", "#GETTING_DATA", "#SPILL!", "#CALC!")
+
+#: A sheet whose used range spans more cells than this is searched for
+#: cells far from the table.
+LARGE_RANGE = 20_000_000
+
+
+@dataclass
+class SheetCells:
+    """Cells of one sheet, by (row, column): rows from 1, columns from 0."""
+
+    errors: List[Tuple[int, int, str]] = field(default_factory=list)
+    formulas: List[Tuple[int, int, str]] = field(default_factory=list)
+    hidden_rows: List[int] = field(default_factory=list)
+    #: cells far outside the table (row, column)
+    stray: List[Tuple[int, int]] = field(default_factory=list)
+    #: the used range's extent (rows, columns) when it is enormous
+    extent: Optional[Tuple[int, int]] = None
+
+
+def column_index(letters: str) -> int:
+    n = 0
+    for ch in letters:
+        n = n * 26 + ord(ch) - 64
+    return n - 1
+
+
+def column_letters(index: int) -> str:
+    out = ""
+    index += 1
+    while index:
+        index, r = divmod(index - 1, 26)
+        out = chr(65 + r) + out
+    return out
+
+
+def cell_name(row: int, column: int) -> str:
+    return f"{column_letters(column)}{row}"
+
+
+_TAG = re.compile(rb"<(sheet|Relationship)\b([^>]*)>")
+_ATTR = re.compile(rb'([\w:]+)="([^"]*)"')
+_DIMENSION = re.compile(rb'<dimension ref="(?:[A-Z]+\d+:)?([A-Z]+)(\d+)"')
+# A formula cell whose value is missing or empty: <f>..</f> then </c>, <v/> or <v></v>.
+_FORMULA_CELL = re.compile(rb'<c r="([A-Z]+)(\d+)"[^>]*>\s*<f[^>/]*>(.*?)</f>\s*(?:<v\s*/>|<v>\s*</v>)?\s*</c>', re.S)
+_ERROR_CELL = re.compile(rb'<c r="([A-Z]+)(\d+)"[^>]*\bt="e"[^>]*>.*?<v>([^<]*)</v>', re.S)
+_HIDDEN_ROW = re.compile(rb'<row r="(\d+)"[^>]*\bhidden="(?:1|true)"')
+_CELL_REF = re.compile(rb'<c r="([A-Z]+)(\d+)"')
+
+
+def _xlsx_sheets(z: zipfile.ZipFile) -> List[Tuple[str, str]]:
+    """(sheet name, part) of every sheet of an .xlsx archive."""
+    sheets, rels = [], {}
+    for xml in (z.read("xl/workbook.xml"), z.read("xl/_rels/workbook.xml.rels")):
+        for tag, attrs in _TAG.findall(xml):
+            a = dict(_ATTR.findall(attrs))
+            if tag == b"sheet":
+                sheets.append((a.get(b"name", b"").decode(), a.get(b"r:id", b"").decode()))
+            else:
+                rels[a.get(b"Id", b"").decode()] = a.get(b"Target", b"").decode()
+    out = []
+    for name, rid in sheets:
+        target = rels.get(rid, "").lstrip("/")
+        out.append((name, target if target.startswith("xl/") else "xl/" + target))
+    return out
+
+
+def _stray(xml: bytes) -> List[Tuple[int, int]]:
+    """The cells of a sheet far outside the block most of its cells fill."""
+    cells = [(int(r), column_index(c.decode())) for c, r in _CELL_REF.findall(xml)]
+    if not cells:
+        return []
+    rows = sorted(r for r, _ in cells)
+    cols = sorted(c for _, c in cells)
+    # The table proper: where 99 % of the cells are, with room to spare.
+    row_limit = 2 * rows[int(0.99 * (len(rows) - 1))] + 100
+    col_limit = 2 * cols[int(0.99 * (len(cols) - 1))] + 20
+    return [(r, c) for r, c in cells if r > row_limit or c > col_limit]
+
+
+def scan_xlsx(path: Path) -> Dict[str, SheetCells]:
+    """Every sheet's error cells, formulas without values, hidden rows and
+    stray cells (an unreadable archive gives nothing: calamine reports it)."""
+    out: Dict[str, SheetCells] = {}
+    try:
+        with zipfile.ZipFile(path) as z:
+            for name, part in _xlsx_sheets(z):
+                xml = z.read(part)
+                s = SheetCells()
+                if b"<f" in xml:
+                    s.formulas = [(int(r), column_index(c.decode()), f.decode(errors="replace"))
+                                  for c, r, f in _FORMULA_CELL.findall(xml)]
+                if b't="e"' in xml:
+                    s.errors = [(int(r), column_index(c.decode()), v.decode(errors="replace"))
+                                for c, r, v in _ERROR_CELL.findall(xml)]
+                if b"hidden=" in xml:
+                    s.hidden_rows = [int(r) for r in _HIDDEN_ROW.findall(xml)]
+                dim = _DIMENSION.search(xml[:4096])
+                if dim:
+                    rows, cols = int(dim.group(2)), column_index(dim.group(1).decode()) + 1
+                    if rows * cols > LARGE_RANGE:
+                        s.extent = (rows, cols)
+                        s.stray = _stray(xml)
+                out[name] = s
+    except (KeyError, zipfile.BadZipFile, OSError, ValueError):
+        return {}
+    return out
+
+
+_ODS_ROW = re.compile(rb"<table:table-row\b([^>]*?)(/?)>")
+_ODS_TABLE = re.compile(rb'<table:table\b[^>]*?table:name="([^"]*)"')
+
+
+def scan_ods(path: Path) -> Dict[str, SheetCells]:
+    """Every sheet's hidden rows (collapsed or filtered) of an .ods file."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            content = z.read("content.xml")
+    except (KeyError, zipfile.BadZipFile, OSError):
+        return {}
+    if b"table:visibility=" not in content:
+        return {}
+    out: Dict[str, SheetCells] = {}
+    tables = [(m.start(), m.group(1).decode()) for m in _ODS_TABLE.finditer(content)]
+    for k, (start, name) in enumerate(tables):
+        end = tables[k + 1][0] if k + 1 < len(tables) else len(content)
+        s, row = SheetCells(), 1
+        for m in _ODS_ROW.finditer(content, start, end):
+            attrs = dict(_ATTR.findall(m.group(1)))
+            repeat = int(attrs.get(b"table:number-rows-repeated", b"1"))
+            if attrs.get(b"table:visibility", b"visible") != b"visible":
+                s.hidden_rows.extend(range(row, row + min(repeat, 1000)))
+            row += repeat
+        out[name] = s
+    return out
+
+
+def kind_of(path: Path) -> Optional[str]:
+    """What a workbook file is by its content: "xlsx", "ods", "encrypted"
+    (an OLE compound file: a password-protected workbook, or an old .xls),
+    or None."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+        if head.startswith(b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1"):
+            return "encrypted"
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            if "mimetype" in names and z.read("mimetype").startswith(b"application/vnd.oasis.opendocument"):
+                return "ods"
+            if "xl/workbook.xml" in names:
+                return "xlsx"
+    except (OSError, zipfile.BadZipFile, KeyError):
+        return None
+    return None

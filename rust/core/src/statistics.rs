@@ -1,0 +1,38 @@
+//! The global test of an adjustment, as networks and transformations report
+//! it: the weighted sum of squares against the chi-square interval of its
+//! degrees of freedom at the confidence.
+
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GlobalTest {
+    pub chi2: f64,
+    pub lower: f64,
+    pub upper: f64,
+    pub passed: bool,
+}
+
+/// The two-sided chi-square test of `chi2` with `dof` (> 0) degrees of
+/// freedom at `confidence` (in (0, 1)).
+pub fn global_test(chi2: f64, dof: usize, confidence: f64) -> GlobalTest {
+    let d = ChiSquared::new(dof as f64).expect("dof > 0");
+    let alpha = 1.0 - confidence;
+    let (lower, upper) = (d.inverse_cdf(alpha / 2.0), d.inverse_cdf(1.0 - alpha / 2.0));
+    GlobalTest {
+        chi2,
+        lower,
+        upper,
+        passed: (lower..=upper).contains(&chi2),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn chi_square_interval() {
+        // chi2(10) quantiles 0.025 and 0.975: 3.247 and 20.483 (any table).
+        let t = super::global_test(12.0, 10, 0.95);
+        assert!((t.lower - 3.2470).abs() < 1e-3 && (t.upper - 20.4832).abs() < 1e-3);
+        assert!(t.passed && !super::global_test(25.0, 10, 0.95).passed);
+    }
+}

@@ -218,6 +218,7 @@ def target_monte_carlo(
     sigmas: Sequence[float],
     samples: int,
     seed: int,
+    range_rad: float,
 ) -> Tuple[float, float, float]: ...
 def target_spot_centre(
     frame: _F64, threshold_sigmas: float, saturation: float, min_pixels: int

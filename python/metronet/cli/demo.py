@@ -8,7 +8,6 @@ from pathlib import Path
 
 from ..errors import InputError
 
-
 #: Every file the demo writes into its folder.
 FILES = ("rocket-sled.xlsx", "rocket-sled-results.xlsx", "rocket-sled-results.json", "error-along-track.png",
          "residuals.png", "transform.xlsx", "transform-results.json", "laser-target.json",

@@ -13,9 +13,9 @@ import numpy as np
 from .. import target
 from ..errors import InputError, Problem
 from ..io.tables import Document, record, table_from_rows
-from .network import with_warnings
 from ..units import ARCSEC
 from ..units import DEG as D
+from .network import with_warnings
 
 
 def run(doc: Document) -> Dict[str, Any]:

@@ -14,9 +14,9 @@ from ..errors import InputError, Problem
 from ..helmert import CONVENTIONS, Helmert
 from ..io.schema import TRANSFORM
 from ..io.tables import Document, Record, table_from_rows
-from .network import with_warnings
 from ..transform import TransformFit, covariance_from_sigma, fit_transform
 from ..units import ARCSEC
+from .network import with_warnings
 
 #: The rotation matrix each Helmert convention states (the core's text).
 ROTATION_ORDER = dict(_core.helmert_conventions())

@@ -90,7 +90,7 @@ def read(path: Path) -> RawDocument:
     return RawDocument(str(path), tables, settings, warnings=warnings, sheets=[n.strip() for n in names])
 
 
-def _sheet(path: Path, title: str, grid: List[List[Any]], sc: "cells.SheetCells", problems: List[Problem],
+def _sheet(path: Path, title: str, grid: List[List[Any]], sc: cells.SheetCells, problems: List[Problem],
            warnings: List[Problem], tables: Dict[str, RawTable], settings: Dict[str, tuple]) -> None:
     """One sheet's header and rows into `tables` (or `settings`)."""
     where = dict(file=str(path), table=title)

@@ -105,7 +105,7 @@ def write_together(outputs: Sequence[Tuple[Path, Callable[[Path], None]]], repla
         # A results file gets the user's usual permissions.
         mask = os.umask(0)
         os.umask(mask)
-        for (out, _), tmp in zip(outputs, temps):
+        for tmp in temps:
             os.chmod(tmp, 0o666 & ~mask)
         for (out, _), tmp in zip(outputs, temps):
             _publish(tmp, out, replace)

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
+from .simulate import whole
 
 #: Every file the demo writes into its folder.
 FILES = ("rocket-sled.xlsx", "rocket-sled-results.xlsx", "rocket-sled-results.json", "error-along-track.png",
@@ -110,6 +111,6 @@ def run(args: argparse.Namespace) -> int:
 def register(sub) -> None:
     d = sub.add_parser("demo", help="the rocket-sled field test end to end, and the other examples")
     d.add_argument("dir", nargs="?", default="metronet-demo", help="output folder (default metronet-demo)")
-    d.add_argument("--seed", type=int, default=1, help="simulation seed")
+    d.add_argument("--seed", type=whole, default=1, help="simulation seed")
     d.add_argument("--force", action="store_true", help="overwrite the demo's files in DIR")
     d.set_defaults(run=run)

@@ -23,15 +23,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def whole(text: str) -> int:
+    """A command-line whole number the core can take (64 bits); the core
+    checks its range."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if abs(value) >= 2**63:
+        raise argparse.ArgumentTypeError(f"{text} is too large")
+    return value
+
+
 def register(sub) -> None:
     s = sub.add_parser("simulate", help="simulate a survey with known truth")
     s.add_argument("case", choices=["rocket-sled", "laser-target"])
     s.add_argument("output", metavar="OUT.(json|xlsx)")
-    s.add_argument("--seed", type=int, default=1)
-    s.add_argument("--markers", type=int, default=1000)
+    s.add_argument("--seed", type=whole, default=1)
+    s.add_argument("--markers", type=whole, default=1000)
     s.add_argument("--spacing", type=float, default=3.0, help="marker spacing, m (default 3)")
     s.add_argument("--noise", type=float, default=1.0, help="multiplies the instruments' noise (0: exact)")
-    s.add_argument("--repeats", type=int, default=10, help="readings averaged per point (default 10)")
+    s.add_argument("--repeats", type=whole, default=10, help="readings averaged per point (default 10)")
     s.add_argument("--temporary-offset", type=float, default=60.0,
                    help="temporary markers' distance either side of the track, m (default 60)")
     s.add_argument("--force", action="store_true", help="overwrite an existing output file")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
@@ -32,6 +33,8 @@ class SheetCells:
     stray: List[Tuple[int, int]] = field(default_factory=list)
     #: the used range's extent (rows, columns) when it is enormous
     extent: Optional[Tuple[int, int]] = None
+    #: why the sheet's part of the archive cannot be read (damaged data)
+    damaged: Optional[str] = None
 
 
 def column_index(letters: str) -> int:
@@ -96,13 +99,18 @@ def _stray(xml: bytes) -> List[Tuple[int, int]]:
 
 def scan_xlsx(path: Path) -> Dict[str, SheetCells]:
     """Every sheet's error cells, formulas without values, hidden rows and
-    stray cells (an unreadable archive gives nothing: calamine reports it)."""
+    stray cells, or why its data is damaged (an unreadable archive gives
+    nothing: calamine reports it)."""
     out: Dict[str, SheetCells] = {}
     try:
         with zipfile.ZipFile(path) as z:
             for name, part in _xlsx_sheets(z):
-                xml = z.read(part)
-                s = SheetCells()
+                s = out[name] = SheetCells()
+                try:
+                    xml = z.read(part)
+                except (zlib.error, zipfile.BadZipFile, EOFError) as e:
+                    s.damaged = str(e)
+                    continue
                 if b"<f" in xml:
                     s.formulas = [(int(r), column_index(c.decode()), f.decode(errors="replace"))
                                   for c, r, f in _FORMULA_CELL.findall(xml)]
@@ -117,7 +125,6 @@ def scan_xlsx(path: Path) -> Dict[str, SheetCells]:
                     if rows * cols > LARGE_RANGE:
                         s.extent = (rows, cols)
                         s.stray = _stray(xml)
-                out[name] = s
     except (KeyError, zipfile.BadZipFile, OSError, ValueError):
         return {}
     return out
@@ -132,7 +139,7 @@ def scan_ods(path: Path) -> Dict[str, SheetCells]:
     try:
         with zipfile.ZipFile(path) as z:
             content = z.read("content.xml")
-    except (KeyError, zipfile.BadZipFile, OSError):
+    except (KeyError, zipfile.BadZipFile, OSError, zlib.error, EOFError):
         return {}
     if b"table:visibility=" not in content:
         return {}

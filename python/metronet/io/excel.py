@@ -68,6 +68,10 @@ def read(path: Path) -> RawDocument:
             for name in names:
                 sc = scan.get(name, cells.SheetCells())
                 where = dict(file=str(path), table=name.strip())
+                if sc.damaged:
+                    problems.append(Problem(f"the sheet's data is damaged ({sc.damaged}); open the workbook in "
+                                            "Excel or LibreOffice to repair it, or use a backup", **where))
+                    continue
                 if sc.stray:
                     refs = ", ".join(cells.cell_name(r, c) for r, c in sc.stray[:5])
                     rows, cols = sc.extent or (0, 0)

@@ -19,7 +19,11 @@ INPUT_SUFFIXES = (".json", ".xlsx", ".ods")
 
 
 def check_suffix(path: Path, allowed=SUFFIXES) -> str:
+    """The file kind by the suffix of `path`, lower-case; refused when not
+    `allowed`."""
     suffix = path.suffix.lower()
+    if path.is_dir():
+        raise InputError(f"{path}: a folder; name the file")
     if suffix not in allowed:
         raise InputError(f"{path}: unknown file kind '{path.suffix}'; expected {' or '.join(allowed)}")
     return suffix

@@ -25,7 +25,7 @@ def check_target(out: Path, inputs: Sequence[Path], force: bool) -> None:
         if out.exists() and i.exists() and os.path.samefile(out, i) or out.resolve() == i.resolve():
             raise InputError(f"{out}: refusing to write the results over the input file")
     if out.is_dir():
-        raise InputError(f"{out}: a folder; name the file to write")
+        raise InputError(f"{out}: a folder; name the file")
     if out.exists() and not force:
         raise InputError(f"{out}: the file exists; use --force to overwrite it")
     if not out.parent.exists():

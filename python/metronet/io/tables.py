@@ -202,6 +202,8 @@ def _parse_bool(value: Any) -> Optional[bool]:
         return None
     if isinstance(value, bool):
         return value
+    if isinstance(value, (int, float)) and value in (0, 1):  # a spreadsheet's 1 and 0
+        return bool(value)
     text = str(value).strip().lower()
     if text in ("true", "yes", "1", "y"):
         return True

@@ -8,10 +8,11 @@ copies the shipped file."""
 from __future__ import annotations
 
 import shutil
+import textwrap
 from pathlib import Path
 from typing import Dict, List, Sequence
 
-from .schema import DOCUMENTS, DocumentSchema
+from .schema import DOCUMENTS, DocumentSchema, unit_of
 
 #: Where the package keeps its templates.
 PACKAGED = Path(__file__).resolve().parent.parent / "templates"
@@ -44,30 +45,71 @@ TRANSFORM_EXAMPLE = {
     "apply": [["Q1", -1000.0, -2000.0, 500.0, 0.3, 0.3, 0.3, 1]],
 }
 
+#: The resolution instruments record readings with: a total station 0.1"
+#: and 0.01 mm, a laser tracker 0.01" and 0.001 mm (degrees as 1/36000 of a
+#: degree for 0.1"); the standard deviations of the repeats to three digits.
+RESOLUTION = {"total_station": {"deg": 1 / 36000, "mm": 0.01}, "laser_tracker": {"deg": 1 / 360000, "mm": 0.001},
+              "generic": {"deg": 1 / 360000, "mm": 0.001}}
+
+
+def _recorded(row: Dict, kind: str) -> Dict:
+    """An observation row as an instrument of `kind` records it."""
+    out = {}
+    for name, v in row.items():
+        step = RESOLUTION[kind].get(unit_of(name)) if isinstance(v, float) else None
+        if name.startswith("s_") and isinstance(v, float):
+            v = float(f"{v:.3g}")
+        elif step:
+            v = round(round(v / step) * step, 10)
+        out[name] = v
+    return out
+
+
 def _examples(kind: str) -> Dict[str, List]:
     """Example rows: the transformation example above; for networks and laser
-    targets a small simulated survey (deterministic), so that a filled
-    template runs as it is."""
+    targets a small simulated survey (deterministic, its readings rounded as
+    instruments record them; the total station reads clockwise, as total
+    stations do), so that a filled template runs as it is."""
     if kind == "transform":
         return TRANSFORM_EXAMPLE
     if kind == "network":
         from ..simulate import rocket_sled
 
         doc = rocket_sled(markers=40, seed=1)
+        clockwise = {i["id"] for i in doc["instruments"] if i["kind"] == "total_station"}
+        for i in doc["instruments"]:
+            if i["id"] in clockwise:
+                i["hz_direction"] = "cw"
+        stations = {s["id"] for s in doc["stations"] if s["instrument"] in clockwise}
+        kinds = {i["id"]: i["kind"] for i in doc["instruments"]}
+        kind_of = {s["id"]: kinds[s["instrument"]] for s in doc["stations"]}
+        for o in doc["observations"]:
+            if o["station"] in stations and o.get("hz_deg") is not None:
+                o["hz_deg"] = (-o["hz_deg"]) % 360.0
+        doc["observations"] = [_recorded(o, kind_of[o["station"]]) for o in doc["observations"]]
     else:
         from ..simulate import laser_target
 
         doc = laser_target(poses=4, seed=1)
         # A coarser grid keeps the template short (every 80 px).
         doc["calibration"] = [r for r in doc["calibration"] if r["x_px"] % 80 == 0 and r["y_px"] % 80 == 0]
-    return {name: rows for name, rows in doc.items() if name not in ("settings", "truth")}
+    return {name: rows for name, rows in doc.items() if name not in ("settings", "truth", "truth_stations")}
+
+
+def _shown(value) -> str:
+    """A setting's default as a user writes it."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return str(value).lower()
+    return str(value)
 
 
 def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
     """The template workbook for `schema` (an openpyxl Workbook)."""
     import openpyxl
     from openpyxl.comments import Comment
-    from openpyxl.styles import Alignment, Font
+    from openpyxl.styles import Font
     from openpyxl.worksheet.datavalidation import DataValidation
 
     wb = openpyxl.Workbook()
@@ -75,7 +117,7 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
     info.title = "instructions"
     lines = [
         f"metronet {schema.kind} document",
-        schema.note,
+        *textwrap.wrap(schema.note, 110),
         "",
         "One sheet per table. Row 1 holds the field names: keep them, add rows below. "
         "Unknown columns are kept and ignored. Empty rows are skipped.",
@@ -88,12 +130,13 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
         for c in t.columns:
             lines.append(f"      {c.name}{' (required)' if c.required else ''}: {c.help}")
     lines += ["", "Settings (sheet 'settings', columns key and value):"]
-    lines += [f"  {s.key} (default {s.default}): {s.help}" for s in schema.settings]
+    lines += [f"  {s.key} (default {_shown(s.default)}): {s.help}" for s in schema.settings]
     for i, line in enumerate(lines, start=1):
         info.cell(row=i, column=1, value=line)
     info["A1"].font = Font(bold=True, size=14)
+    # A taller first row, so that the title does not run into the line below.
+    info.row_dimensions[1].height = 24
     info.column_dimensions["A"].width = 120
-    info["A2"].alignment = Alignment(wrap_text=True)
 
     bold = Font(bold=True)
     for t in schema.tables:
@@ -113,8 +156,10 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
             elif c.kind == "number":
                 dv = DataValidation(type="decimal", operator="between", formula1="-1E+12", formula2="1E+12",
                                     allow_blank=True, showErrorMessage=True, error=f"{c.name} must be a number")
-            elif c.kind == "choice":
-                dv = DataValidation(type="list", formula1='"' + ",".join(c.choices) + '"', allow_blank=True)
+            elif c.kind in ("choice", "bool"):
+                choices = c.choices if c.kind == "choice" else ("true", "false")
+                dv = DataValidation(type="list", formula1='"' + ",".join(choices) + '"', allow_blank=True,
+                                    showErrorMessage=True, error=f"{c.name}: one of {', '.join(choices)}")
             else:
                 continue
             ws.add_data_validation(dv)
@@ -131,8 +176,10 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
     for s in schema.settings:
         ws.append([s.key, s.default if not isinstance(s.default, bool) else str(s.default).lower(), s.help])
     for i, s in enumerate(schema.settings, start=2):
-        if s.choices:
-            dv = DataValidation(type="list", formula1='"' + ",".join(s.choices) + '"', allow_blank=True)
+        choices = s.choices or (("true", "false") if s.kind == "bool" else ())
+        if choices:
+            dv = DataValidation(type="list", formula1='"' + ",".join(choices) + '"', allow_blank=True,
+                                showErrorMessage=True, error=f"{s.key}: one of {', '.join(choices)}")
             ws.add_data_validation(dv)
             dv.add(f"B{i}")
     ws.column_dimensions["A"].width = 18

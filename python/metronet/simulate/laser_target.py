@@ -10,6 +10,7 @@ from typing import Any, Dict
 import numpy as np
 
 from .. import target
+from ..errors import InputError, Problem
 from ..units import ARCSEC
 from ..units import DEG as D
 
@@ -22,6 +23,15 @@ def simulate(poses: int = 20, seed: int = 1, delta_alpha_deg: float = 0.3, s_inc
     the inclinometer's readings of each true attitude, the instrument's
     azimuth, and a reference prism 150 mm from the target for the calibration;
     every reading with its noise. The truth is in a table `truth`."""
+    problems = [Problem(f"{v!r}: {why}", table="simulation", column=name) for name, v, ok, why in (
+        ("poses", poses, isinstance(poses, int) and 2 <= poses <= 100_000, "2 to 100000 poses"),
+        ("seed", seed, isinstance(seed, int) and seed >= 0, "a whole number of at least 0"),
+        ("s_incl_deg", s_incl_deg, 0 <= s_incl_deg <= 1, "0 to 1 degree"),
+        ("s_spot_px", s_spot_px, 0 <= s_spot_px <= 10, "0 to 10 pixels"),
+        ("s_theta_arcsec", s_theta_arcsec, 0 <= s_theta_arcsec <= 100, "0 to 100 arc seconds"),
+        ("s_prism_mm", s_prism_mm, 0 <= s_prism_mm <= 10, "0 to 10 mm")) if not ok]
+    if problems:
+        raise InputError("the laser-target simulation cannot be made", problems)
     rng = np.random.default_rng(seed)
     da = delta_alpha_deg * D
     cx, cy = 320.0, 240.0

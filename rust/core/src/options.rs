@@ -172,7 +172,7 @@ impl Range {
             Range::Positive => "must be greater than 0".to_string(),
             Range::NonNegative => "must not be negative".to_string(),
             Range::Probability => "must lie strictly between 0 and 1".to_string(),
-            Range::Between(lo, hi) => format!("must be between {lo} and {hi}"),
+            Range::Between(lo, hi) => format!("must be between {} and {}", bound(*lo), bound(*hi)),
         })
     }
 
@@ -185,6 +185,15 @@ impl Range {
             Range::Probability => (0.0, 1.0, true, true),
             Range::Between(lo, hi) => (*lo, *hi, false, false),
         }
+    }
+}
+
+/// A range's bound as people write it: 1000, 0.25, 1e8, 1e-12.
+fn bound(x: f64) -> String {
+    if x != 0.0 && !(1e-3..1e5).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
     }
 }
 
@@ -255,6 +264,9 @@ impl Spec {
         };
         match (self.kind, value) {
             (Kind::Bool, Value::Bool(_)) => Ok(value.clone()),
+            // A spreadsheet's 1 and 0 for true and false.
+            (Kind::Bool, Value::Int(i @ (0 | 1))) => Ok(Value::Bool(*i == 1)),
+            (Kind::Bool, Value::Number(x)) if *x == 0.0 || *x == 1.0 => Ok(Value::Bool(*x == 1.0)),
             (Kind::Int, Value::Int(i)) => number(*i as f64).map(|_| value.clone()),
             (Kind::Int, Value::Number(x)) if x.fract() == 0.0 && x.abs() < 9.0e15 => {
                 number(*x).map(|x| Value::Int(x as i64))
@@ -518,6 +530,18 @@ mod tests {
         assert!(p[3].reason.contains("true or false"));
         assert!(p[4].reason.contains("one of red, green"));
         assert!(p[1..].iter().all(|q| q.column.as_deref() == Some("value")));
+    }
+
+    #[test]
+    fn a_spreadsheet_one_and_zero_are_true_and_false() {
+        let specs = specs();
+        let s = parse(&specs, &given(&[("snooping", Value::Number(0.0))]));
+        assert!(s.problems.is_empty(), "{:?}", s.problems);
+        assert!(!s.bool("snooping"));
+        let s = parse(&specs, &given(&[("snooping", Value::Int(1))]));
+        assert!(s.bool("snooping"));
+        let s = parse(&specs, &given(&[("snooping", Value::Number(2.0))]));
+        assert!(s.problems[0].reason.contains("true or false"));
     }
 
     #[test]

@@ -42,7 +42,8 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                 Weighting::Lagrange => lagrange.as_ref().and_then(|w| w[i]).map(|w| unit / w),
             };
             match sigma {
-                Some(s) if s > 0.0 && s.is_finite() => out.push(Row {
+                // Beyond 1e-12 to 1e12 (mm or rad) a weight is no longer a number to trust.
+                Some(s) if (1e-12..=1e12).contains(&s) => out.push(Row {
                     kind: RowKind::Reading { obs: i, component },
                     value,
                     sigma: s,
@@ -53,7 +54,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                     None,
                     format!(
                         "no usable standard deviation for {} under {} weighting (the s_* column of the \
-                         repeats, or a positive instrument uncertainty)",
+                         repeats, or a positive instrument uncertainty; 1e-12 to 1e12 mm or rad)",
                         component.as_str(),
                         settings.weighting.as_str()
                     ),

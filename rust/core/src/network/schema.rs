@@ -45,21 +45,25 @@ pub fn tables() -> Vec<TableSpec> {
                 choice::<InstrumentKind>("kind", true, "laser_tracker, total_station or generic"),
                 number(
                     "distance_a_mm",
-                    NonNegative,
+                    Between(0.0, 1.0e4),
                     "range uncertainty U = a + b 1e-6 sd: a, mm",
                 ),
-                number("distance_b_ppm", NonNegative, "range uncertainty: b, ppm"),
+                number(
+                    "distance_b_ppm",
+                    Between(0.0, 1.0e5),
+                    "range uncertainty: b, ppm",
+                ),
                 number(
                     "angle_arcsec",
-                    NonNegative,
+                    Between(0.0, 3600.0),
                     "uncertainty U of hz and of v, arcsec",
                 ),
                 number(
                     "point_a_mm",
-                    NonNegative,
+                    Between(0.0, 1.0e4),
                     "point model U = a + b 1e-6 D for Cartesian readings: a, mm",
                 ),
-                number("point_b_ppm", NonNegative, "point model: b, ppm"),
+                number("point_b_ppm", Between(0.0, 1.0e5), "point model: b, ppm"),
                 number(
                     "coverage_k",
                     Between(0.5, 10.0),

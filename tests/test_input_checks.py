@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import openpyxl
@@ -576,3 +577,36 @@ def test_jsonfile_reads_keys_case_insensitively_and_refuses_repeats(tmp_path):
     with pytest.raises(metronet.InputError) as e:
         jsonfile.read(path)
     assert "gives 'X_MM' twice" in str(e.value) and "record 1" in str(e.value)
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
+def test_a_full_disk_is_an_os_error_not_a_panic():
+    from metronet.io import excel
+
+    table = _core.Table("t", {"x": np.arange(100_000.0)})
+    with pytest.raises(OSError, match="No space left"):
+        excel.write(Path("/dev/full"), [("t", table)])
+
+
+@pytest.mark.parametrize("table,column,near", [("points", "x_m", "x_mm"), ("observations", "hz", "hz_deg"),
+                                               ("observations", "s_hz_mgon", "s_hz_arcsec"),
+                                               ("points", "sigma_mmm", "sigma_mm")])
+def test_a_column_in_another_unit_or_misspelt_is_refused(tmp_path, capsys, sled_doc, table, column, near):
+    doc = json.loads(json.dumps(sled_doc))
+    doc[table][0][column] = 1.0
+    refused(capsys, tmp_path, ["adjust", network_json(tmp_path, doc), "-o", tmp_path / "r.json"],
+            [f"table '{table}', column '{column}': not a column of this table; did you mean '{near}'?"])
+
+
+def test_a_misspelt_table_is_refused_and_a_note_column_warned_of(tmp_path, capsys, sled_doc):
+    doc = json.loads(json.dumps(sled_doc))
+    doc["scalebars"] = doc.pop("scale_bars")
+    refused(capsys, tmp_path, ["adjust", network_json(tmp_path, doc), "-o", tmp_path / "r.json"],
+            ["table 'scalebars' is not one of the network document's; did you mean 'scale_bars'?"])
+    doc = json.loads(json.dumps(sled_doc))
+    doc["points"][0]["comment"] = "nail in the sleeper"
+    doc["notes"] = [{"text": "rain"}]
+    assert run("adjust", network_json(tmp_path, doc), "-o", tmp_path / "r.json") == 0
+    err = capsys.readouterr().err
+    assert "table 'points': column(s) 'comment' not read (ignored)" in err
+    assert "table 'notes': the table is not one metronet reads (ignored)" in err

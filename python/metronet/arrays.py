@@ -16,6 +16,6 @@ def real(value: Any, name: str) -> np.ndarray:
     if np.iscomplexobj(value):
         raise TypeError(f"{name}: complex values (their imaginary part would be dropped)")
     a = np.asarray(value)
-    if a.dtype.kind not in "fiub" or a.dtype == np.bool_ and a.ndim > 0:
-        raise TypeError(f"{name}: expected numbers, got an array of {a.dtype}")
+    if a.dtype.kind not in "fiu":
+        raise TypeError(f"{name}: expected numbers, got {'true/false' if a.dtype == np.bool_ else a.dtype}")
     return a.astype(float, copy=False)

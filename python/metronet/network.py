@@ -50,8 +50,9 @@ class Network:
         except InputError as e:
             raise doc.relocate(e, "network document") from None
         #: What was read but looks suspicious, located in the file.
-        self.warnings: List[Problem] = [doc.locate(Problem(message, table=table, index=row, column=column))
-                                        for table, row, column, message in self._core.warnings]
+        self.warnings: List[Problem] = list(doc.warnings) + [
+            doc.locate(Problem(message, table=table, index=row, column=column))
+            for table, row, column, message in self._core.warnings]
 
     @property
     def point_ids(self) -> List[str]:

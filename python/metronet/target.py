@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _core
 from .arrays import real
+from .errors import InputError
 from .io.schema import POSE
 
 #: The inclinometer's range ([Yang2015]'s DA-A45: +-15 degrees), radians: the
@@ -207,5 +208,8 @@ def calibrate_offset(theta, mu, nu, pitch, roll, target_mm, prism_mm, sigma_mm: 
         if a.ndim != 2 or a.shape != (len(cols[0]), 3):
             raise ValueError(f"{name}: expected an ({len(cols[0])}, 3) array (a point a pose), got shape {a.shape}")
         points.append(a)
+    sigma = float(real(sigma_mm, "sigma_mm"))
+    if not (math.isfinite(sigma) and sigma > 0):
+        raise InputError(f"sigma_mm: {sigma_mm!r} is no standard deviation (finite and greater than 0)")
     poses = np.column_stack(cols + points)
-    return _core.target_calibrate_offset(np.ascontiguousarray(poses), float(sigma_mm))
+    return _core.target_calibrate_offset(np.ascontiguousarray(poses), sigma)

@@ -3,7 +3,7 @@ their XML: cells holding Excel's error values (which calamine reads as
 empty), formula cells without a cached value, rows hidden by the user or by
 an AutoFilter, and the used range (a stray cell far from the table makes
 the range, and any reader's grid, enormous). An .xlsx sheet's XML is read
-once; an .ods file's content only when it hides rows."""
+once, as is an .ods file's content."""
 
 from __future__ import annotations
 
@@ -84,9 +84,8 @@ def _xlsx_sheets(z: zipfile.ZipFile) -> List[Tuple[str, str]]:
     return out
 
 
-def _stray(xml: bytes) -> List[Tuple[int, int]]:
-    """The cells of a sheet far outside the block most of its cells fill."""
-    cells = [(int(r), column_index(c.decode())) for c, r in _CELL_REF.findall(xml)]
+def _far(cells: List[Tuple[int, int]]) -> List[Tuple[int, int]]:
+    """The cells (row, column) far outside the block most of them fill."""
     if not cells:
         return []
     rows = sorted(r for r, _ in cells)
@@ -124,37 +123,61 @@ def scan_xlsx(path: Path) -> Dict[str, SheetCells]:
                     rows, cols = int(dim.group(2)), column_index(dim.group(1).decode()) + 1
                     if rows * cols > LARGE_RANGE:
                         s.extent = (rows, cols)
-                        s.stray = _stray(xml)
+                        s.stray = _far([(int(r), column_index(c.decode())) for c, r in _CELL_REF.findall(xml)])
     except (KeyError, zipfile.BadZipFile, OSError, ValueError):
         return {}
     return out
 
 
-_ODS_ROW = re.compile(rb"<table:table-row\b([^>]*?)(/?)>")
-_ODS_TABLE = re.compile(rb'<table:table\b[^>]*?table:name="([^"]*)"')
+
+
+# The elements of an .ods sheet that place its cells: a table, a row, a cell.
+_ODS_ELEMENT = re.compile(rb"<table:(table|table-row|table-cell|covered-table-cell)(?=[\s/>])([^>]*)>")
+_ODS_NAME = re.compile(rb'table:name="([^"]*)"')
+_ODS_ROWS = re.compile(rb'table:number-rows-repeated="(\d+)"')
+_ODS_COLUMNS = re.compile(rb'table:number-columns-repeated="(\d+)"')
 
 
 def scan_ods(path: Path) -> Dict[str, SheetCells]:
-    """Every sheet's hidden rows (collapsed or filtered) of an .ods file."""
+    """Every sheet's hidden rows (collapsed or filtered) and stray cells of
+    an .ods file, its content read once (an unreadable archive gives
+    nothing: calamine reports it)."""
     try:
         with zipfile.ZipFile(path) as z:
             content = z.read("content.xml")
     except (KeyError, zipfile.BadZipFile, OSError, zlib.error, EOFError):
         return {}
-    if b"table:visibility=" not in content:
-        return {}
     out: Dict[str, SheetCells] = {}
-    tables = [(m.start(), m.group(1).decode()) for m in _ODS_TABLE.finditer(content)]
-    for k, (start, name) in enumerate(tables):
-        end = tables[k + 1][0] if k + 1 < len(tables) else len(content)
-        s, row = SheetCells(), 1
-        for m in _ODS_ROW.finditer(content, start, end):
-            attrs = dict(_ATTR.findall(m.group(1)))
-            repeat = int(attrs.get(b"table:number-rows-repeated", b"1"))
-            if attrs.get(b"table:visibility", b"visible") != b"visible":
-                s.hidden_rows.extend(range(row, row + min(repeat, 1000)))
-            row += repeat
-        out[name] = s
+    sheet, used, row, col, repeat = SheetCells(), [], 0, 0, 1
+
+    def close() -> None:
+        if used:
+            rows, cols = max(r for r, _ in used), max(c for _, c in used) + 1
+            if rows * cols > LARGE_RANGE:
+                sheet.extent, sheet.stray = (rows, cols), _far(used)
+
+    for m in _ODS_ELEMENT.finditer(content):
+        tag, attrs = m.group(1), m.group(2)
+        if tag == b"table":
+            close()
+            name = _ODS_NAME.search(attrs)
+            sheet, used, row, repeat = SheetCells(), [], 0, 1
+            out[name.group(1).decode() if name else ""] = sheet
+        elif tag == b"table-row":
+            row, col = row + repeat, 0  # (the previous row's repeat)
+            n = _ODS_ROWS.search(attrs)
+            repeat = int(n.group(1)) if n else 1
+            if b"table:visibility=" in attrs and b'table:visibility="visible"' not in attrs:
+                sheet.hidden_rows.extend(range(row, row + min(repeat, 1000)))
+        else:
+            n = _ODS_COLUMNS.search(attrs)
+            span = int(n.group(1)) if n else 1
+            if b"office:value-type=" in attrs:
+                used.append((row, col))
+                if span > 1 or repeat > 1:  # a block of repeated cells or rows: its far corner too
+                    used.append((row + repeat - 1, col + span - 1))
+            col += span
+    close()
     return out
 
 

@@ -58,6 +58,7 @@ def read(path: Path) -> RawDocument:
     if kind == "ods" and path.suffix.lower() != ".ods":
         warnings.append(Problem(f"an OpenDocument spreadsheet named {path.suffix}: read as .ods", file=str(path)))
     scan = cells.scan_xlsx(path) if kind == "xlsx" else cells.scan_ods(path)
+    stray = {name: _stray(path, name, sc) for name, sc in scan.items() if sc.stray}
     problems: List[Problem] = []
     tables: Dict[str, RawTable] = {}
     settings: Dict[str, tuple] = {}
@@ -72,12 +73,8 @@ def read(path: Path) -> RawDocument:
                     problems.append(Problem(f"the sheet's data is damaged ({sc.damaged}); open the workbook in "
                                             "Excel or LibreOffice to repair it, or use a backup", **where))
                     continue
-                if sc.stray:
-                    refs = ", ".join(cells.cell_name(r, c) for r, c in sc.stray[:5])
-                    rows, cols = sc.extent or (0, 0)
-                    problems.append(Problem(
-                        f"the sheet's used range runs to {cells.cell_name(rows, cols - 1)} because of cells far from "
-                        f"the table ({refs}{' and more' if len(sc.stray) > 5 else ''}); delete them", **where))
+                if name in stray:
+                    problems.append(stray[name])
                     continue
                 try:
                     grid = wb.get_sheet_by_name(name).to_python(skip_empty_area=False)
@@ -88,10 +85,21 @@ def read(path: Path) -> RawDocument:
     except InputError:
         raise
     except Exception as e:  # calamine raises its own error types for every kind of unreadable file
-        raise InputError(f"{path}: not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
+        if stray:  # (too many cells to open the file at all)
+            raise InputError(f"{path}: {len(stray)} problem(s) in the workbook", list(stray.values())) from None
+        raise InputError(f"{path}: not a readable .{kind} {'workbook' if kind == 'xlsx' else 'spreadsheet'} "
+                         f"({type(e).__name__}: {e})") from None
     if problems:
         raise InputError(f"{path}: {len(problems)} problem(s) in the workbook", problems)
     return RawDocument(str(path), tables, settings, warnings=warnings, sheets=[n.strip() for n in names])
+
+
+def _stray(path: Path, name: str, sc: cells.SheetCells) -> Problem:
+    refs = ", ".join(cells.cell_name(r, c) for r, c in sc.stray[:5])
+    rows, cols = sc.extent or (0, 0)
+    return Problem(f"the sheet's used range runs to {cells.cell_name(rows, cols - 1)} because of cells far from the "
+                   f"table ({refs}{' and more' if len(sc.stray) > 5 else ''}); delete them", file=str(path),
+                   table=name.strip())
 
 
 def _sheet(path: Path, title: str, grid: List[List[Any]], sc: cells.SheetCells, problems: List[Problem],
@@ -109,15 +117,21 @@ def _sheet(path: Path, title: str, grid: List[List[Any]], sc: cells.SheetCells, 
                                     f"both named '{h}'", row=1, **where))
         else:
             first[h] = j
-    for r, c, formula in sc.formulas:
-        problems.append(Problem(f"formula ={formula} without a cached value: the file was written by a program and "
-                                "never opened in a spreadsheet; open and save it in Excel or LibreOffice, or type "
-                                "the values", row=r, column=header[c] if c < len(header) and header[c] else
-                                cells.column_letters(c), **where))
-    for r, c, value in sc.errors:
-        problems.append(Problem(f"the cell holds Excel's error {value} ({cells.cell_name(r, c)})", row=r,
+    settings_sheet = title.lower() == "settings"
+
+    def cell(r: int, c: int, message: str) -> None:
+        """A problem of the cell at row r, column c, named by its header (and
+        on the settings sheet by its setting)."""
+        key = grid[r - 1][0] if settings_sheet and r - 1 < len(grid) and grid[r - 1] else None
+        problems.append(Problem(f"setting '{key}': {message}" if key not in (None, "") else message, row=r,
                                 column=header[c] if c < len(header) and header[c] else cells.column_letters(c),
                                 **where))
+
+    for r, c, formula in sc.formulas:
+        cell(r, c, f"formula ={formula} without a cached value: the file was written by a program and never opened "
+                   "in a spreadsheet; open and save it in Excel or LibreOffice, or type the values")
+    for r, c, value in sc.errors:
+        cell(r, c, f"the cell holds Excel's error {value} ({cells.cell_name(r, c)})")
     body: List[tuple] = []
     for number, values in enumerate(grid[1:], start=2):
         values = [_cell(v) for v in values]
@@ -125,9 +139,7 @@ def _sheet(path: Path, title: str, grid: List[List[Any]], sc: cells.SheetCells, 
             continue
         for j, v in enumerate(values):
             if isinstance(v, str) and v.strip() in cells.ERRORS:
-                problems.append(Problem(f"the cell holds Excel's error {v.strip()} ({cells.cell_name(number, j)})",
-                                        row=number, column=header[j] if j < len(header) and header[j] else
-                                        cells.column_letters(j), **where))
+                cell(number, j, f"the cell holds Excel's error {v.strip()} ({cells.cell_name(number, j)})")
         body.append((number, {h: v for h, v in zip(header, values) if h}))
     hidden = [r for r in sc.hidden_rows if r > 1]
     if hidden:

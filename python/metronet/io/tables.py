@@ -12,6 +12,7 @@ problems (table, row index) their place in the file."""
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import re
 from dataclasses import dataclass, field
@@ -372,7 +373,9 @@ def _validate_settings(doc: RawDocument, settings: Sequence[Setting], decimal: s
         seen[folded] = row
         s = known.get(folded)
         if s is None:
-            out.append(Given(key, value, row))
+            # The core refuses the key (naming its nearest); whatever the value
+            # is, it goes as a value the core takes.
+            out.append(Given(key, value if isinstance(value, (bool, int, float, str)) else repr(value), row))
             continue
         try:
             v = convert(value, s.kind, s.choices, None, decimal)
@@ -385,11 +388,71 @@ def _validate_settings(doc: RawDocument, settings: Sequence[Setting], decimal: s
     return out
 
 
+#: Tables a document may carry for people, not read: the template's
+#: instructions, the simulator's truth.
+NOT_READ = ("instructions", "truth", "truth_stations")
+
+#: Unit words of column names (x_mm), and others a user might write (x_m).
+_UNITS = {"m", "mm", "cm", "um", "km", "in", "ft", "deg", "gon", "mgon", "grad", "rad", "mrad", "arcsec",
+          "arcmin", "ppm", "s", "px"}
+
+
+def resembles(name: str, known: Sequence[str]) -> Optional[str]:
+    """The known name that `name` (not known) looks like a misspelling of,
+    or the same quantity in another unit or without one (x_m or x for x_mm,
+    hz_gon for hz_deg); None if it resembles none."""
+    stem, _, unit = name.rpartition("_")
+    for k in known:
+        k_stem, _, k_unit = k.rpartition("_")
+        if k_unit in _UNITS and k_stem and (name == k_stem or (stem == k_stem and unit in _UNITS)):
+            return k
+    near = difflib.get_close_matches(name, known, n=1, cutoff=0.8)
+    return near[0] if near else None
+
+
+def _unread(doc: RawDocument, schema: DocumentSchema, problems: List[Problem], warnings: List[Problem]) -> None:
+    """Tables and columns the document has and the schema does not: refused
+    when they resemble one it reads (a misspelling, or another unit, read as
+    nothing would be a silent wrong answer), else a warning that they are
+    ignored."""
+    names = [t.name for t in schema.tables]
+    for name, raw in doc.tables.items():
+        table = schema.table(name) if name in names else None
+        if table is None:
+            if name in NOT_READ:
+                continue
+            near = resembles(name, names)
+            if near:
+                problems.append(Problem(f"table '{raw.name}' is not one of the {schema.kind} document's; did you "
+                                        f"mean '{near}'?", file=doc.file, table=raw.name))
+            else:
+                warnings.append(Problem("the table is not one metronet reads (ignored)", file=doc.file,
+                                        table=raw.name))
+            continue
+        known = [c.name for c in table.columns]
+        ignored = []
+        for column in raw.header:
+            if column in known or not column:
+                continue
+            near = resembles(column, known)
+            if near:
+                problems.append(Problem(f"not a column of this table; did you mean '{near}'? (rename it: a note "
+                                        "column needs a name unlike the table's columns)", file=doc.file,
+                                        table=raw.name, column=column))
+            else:
+                ignored.append(column)
+        if ignored:
+            warnings.append(Problem(f"column(s) {', '.join(repr(c) for c in ignored)} not read (ignored)",
+                                    file=doc.file, table=raw.name))
+
+
 def validate(doc: RawDocument, schema: DocumentSchema) -> Document:
     """Convert and check every table of `doc`; raise InputError listing
     every problem, or return the typed document."""
     problems: List[Problem] = []
+    warnings = list(doc.warnings)
     decimal = _decimal(doc, problems)
+    _unread(doc, schema, problems, warnings)
     tables, columns = {}, {}
     for table in schema.tables:
         raw = doc.tables.get(table.name)
@@ -403,8 +466,7 @@ def validate(doc: RawDocument, schema: DocumentSchema) -> Document:
     given = _validate_settings(doc, schema.settings, decimal, problems)
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the {schema.kind} document", problems)
-    return Document(doc.file, tables, given, columns, doc.row_label, doc.settings_row_label, schema,
-                    list(doc.warnings))
+    return Document(doc.file, tables, given, columns, doc.row_label, doc.settings_row_label, schema, warnings)
 
 
 def table_from_rows(name: str, rows: Sequence[Dict[str, Any]], header: Optional[Sequence[str]] = None,

@@ -90,7 +90,7 @@ pub fn total_station() -> Instrument {
         kind: InstrumentKind::TotalStation,
         distance_a_mm: 0.6,
         distance_b_ppm: 1.0,
-        angle_rad: 0.5 / 206_264.806,
+        angle_rad: 0.5 * crate::conventions::ARCSEC,
         point_a_mm: 0.6,
         point_b_ppm: 2.5,
     }

@@ -235,7 +235,7 @@ impl Transform {
                 problems.push(InputProblem::at("points covariance", i, None, "not finite"));
             }
         }
-        Error::check(problems)?;
+        Error::check(std::mem::take(&mut problems))?;
         let (s, t) = (self.matrix(), self.translation());
         let mut out = Vec::with_capacity(points.len());
         let mut cov = Vec::with_capacity(points.len());
@@ -247,8 +247,17 @@ impl Transform {
             if let Some(pc) = covariance {
                 c += s * pc[i] * s.transpose();
             }
+            if !(out[i].iter().chain(c.iter()).all(|v| v.is_finite())) {
+                problems.push(InputProblem::at(
+                    "points",
+                    i,
+                    None,
+                    "so far out that its transformed coordinates or their covariance overflow",
+                ));
+            }
             cov.push(c);
         }
+        Error::check(problems)?;
         Ok((out, cov))
     }
 }

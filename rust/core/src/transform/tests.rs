@@ -373,6 +373,16 @@ fn apply_propagates_parameter_and_point_covariance() {
     );
     assert!((c0[0] - c0[0].transpose()).abs().max() < 1e-15);
     assert!(c0[0].cholesky().is_some());
+    // A point so far out that its covariance overflows is refused, located.
+    let far = Vector3::new(1e300, -1e300, 1e300);
+    let e = f.transform.apply(&[x, far], None).unwrap_err();
+    match e {
+        crate::Error::InvalidInput { problems: p } => {
+            assert_eq!((p.len(), p[0].row), (1, Some(1)), "{p:?}");
+            assert!(p[0].reason.contains("overflow"));
+        }
+        other => panic!("{other:?}"),
+    }
 }
 
 #[test]

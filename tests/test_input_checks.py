@@ -272,10 +272,18 @@ def test_instrument_figures_that_make_no_weight_are_refused(tmp_path, capsys, sl
 def test_json_that_python_cannot_hold(tmp_path, capsys):
     path = tmp_path / "big.json"
     path.write_text('{"source": [{"id": "P1", "x_mm": 1' + "0" * 400 + '}], "target": []}')
-    refused(capsys, tmp_path, ["transform", path, "-o", tmp_path / "r.json"], ["record 1", "'x_mm'", "too large"])
+    refused(capsys, tmp_path, ["transform", path, "-o", tmp_path / "r.json"],
+            ["not valid JSON", "line 1: number out of range (column 434)"])
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100_000 + "]" * 100_000)
-    refused(capsys, tmp_path, ["transform", deep, "-o", tmp_path / "r.json"], ["nested too deeply"])
+    refused(capsys, tmp_path, ["transform", deep, "-o", tmp_path / "r.json"],
+            ["expected a JSON object with one key per table"])
+    deep.write_text('{"source": [{"id": "P1", "x_mm": ' + "[" * 100_000 + "]" * 100_000 + "}]}")
+    refused(capsys, tmp_path, ["transform", deep, "-o", tmp_path / "r.json"],
+            ["table 'source', record 1, column 'x_mm': expected a number, got a list"])
+    deep.write_text('{"source": [{"id": "P1", "x_mm": NaN}]}')
+    refused(capsys, tmp_path, ["transform", deep, "-o", tmp_path / "r.json"],
+            ["line 1: NaN and Infinity are not JSON: leave the value out or write null"])
 
 
 def _corrupt(book, part, change):

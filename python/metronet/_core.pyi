@@ -40,7 +40,9 @@ __all__ = [
     "target_trig",
     "target_yaw",
     "target_yaw_std",
+    "read_json",
     "write_json",
+    "write_json_file",
     "write_workbook",
 ]
 
@@ -169,6 +171,8 @@ def simulate_rocket_sled(
     temporary_offset_m: float = 60.0,
 ) -> Tuple[List[Table], Table, Table]: ...
 def write_json(results: Any) -> str: ...
+def write_json_file(path: str, results: Any) -> None: ...
+def read_json(data: bytes) -> Dict[str, Any]: ...
 def write_workbook(
     path: str,
     sheets: Sequence[Tuple[str, Table, bool, Sequence[Optional[str]], Sequence[float], Sequence[int]]],

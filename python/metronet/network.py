@@ -42,13 +42,13 @@ class Network:
         row without readings plans every component its instrument reads
         (hz, v, sd; x, y, z for a generic instrument), one with some plans
         those (their values are ignored)."""
-        self.doc = doc
         self.planned = planned
-        tables = [doc.table(t.name) for t in NETWORK.tables]
         try:
-            self._core = _core.Network(tables, planned)
+            self._core = _core.Network([doc.table(t.name) for t in NETWORK.tables], planned)
         except InputError as e:
             raise doc.relocate(e, "network document") from None
+        #: The document as far as locating problems needs it (the core holds its tables).
+        self.doc = doc.rows_only()
         #: What was read but looks suspicious, located in the file.
         self.warnings: List[Problem] = list(doc.warnings) + [
             doc.locate(Problem(message, table=table, index=row, column=column))

@@ -33,15 +33,21 @@ def _points(a, name: str) -> np.ndarray:
     return arr
 
 
-def covariance_from_sigma(sigma, name: str = "sigma") -> np.ndarray:
-    """(N, 3) standard deviations to (N, 3, 3) diagonal covariances; each
-    must be finite and greater than 0."""
+def _sigmas(sigma, name: str) -> np.ndarray:
+    """(N, 3) standard deviations, each finite and greater than 0."""
     s = _points(sigma, name)
     bad = np.flatnonzero(~(np.isfinite(s) & (s > 0)).all(axis=1))
     if len(bad):
         raise InputError(f"{name}: {len(bad)} point(s) with standard deviations not finite and greater than 0",
                          [Problem("not a standard deviation: " + ", ".join(f"{v:g}" for v in s[i]),
                                   table=name, index=int(i)) for i in bad[:20]])
+    return s
+
+
+def covariance_from_sigma(sigma, name: str = "sigma") -> np.ndarray:
+    """(N, 3) standard deviations to (N, 3, 3) diagonal covariances; each
+    must be finite and greater than 0."""
+    s = _sigmas(sigma, name)
     cov = np.zeros((len(s), 3, 3))
     idx = np.arange(3)
     cov[:, idx, idx] = s**2
@@ -49,10 +55,15 @@ def covariance_from_sigma(sigma, name: str = "sigma") -> np.ndarray:
 
 
 def _covariance(cov, sigma, n: int, name: str) -> Optional[np.ndarray]:
+    """Covariances as the core takes them: (N, 3, 3), or (N, 3) standard
+    deviations (the core makes their diagonal covariances)."""
     if cov is not None and sigma is not None:
         raise ValueError(f"give {name}_cov or {name}_sigma, not both")
     if sigma is not None:
-        cov = covariance_from_sigma(sigma, f"{name}_sigma")
+        s = _sigmas(sigma, f"{name}_sigma")
+        if s.shape != (n, 3):
+            raise ValueError(f"{name}_sigma: expected shape ({n}, 3), got {s.shape}")
+        return s
     if cov is None:
         return None
     c = real(cov, f"{name}_cov")

@@ -216,9 +216,9 @@ def _read_workbook(path: Path) -> Dict[str, Any]:
     out: Dict[str, Any] = {key: _records(tables[sheet]) if sheet in tables else []
                            for sheet, key in _SHEETS[kind].items()}
     if "summary" in tables:
-        out["summary"] = {str(r["key"]): r.get("value") for _, r in tables["summary"].rows if r.get("key")}
+        out["summary"] = {str(r["key"]): r.get("value") for r in tables["summary"].dicts() if r.get("key")}
     if kind == "transform":
-        rows = [r for _, r in tables["matrix"].rows][:3]
+        rows = tables["matrix"].dicts()[:3]
         try:
             out["matrix"] = [float(r[f"s_{j}"]) for r in rows for j in (1, 2, 3)]
             out["translation"] = [float(r["t_mm"]) for r in rows]
@@ -236,8 +236,7 @@ def _records(table) -> List[Dict[str, Any]]:
         if m and m.group(1) in _LISTS:
             numbered.setdefault(m.group(1), []).append((int(m.group(2)), h))
     out = []
-    for _, rec in table.rows:
-        rec = dict(rec)
+    for rec in table.dicts():
         for base, cols in numbered.items():
             rec[base] = [rec.pop(h, None) for _, h in sorted(cols)]
         out.append(rec)

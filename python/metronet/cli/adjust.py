@@ -7,6 +7,9 @@ import argparse
 from ..errors import ConvergenceError
 from .common import cad_arguments, choices, document_command, paths, save, warn
 
+#: Scale bars listed on the console (the results have them all).
+SHOWN = 10
+
 
 def run(args: argparse.Namespace) -> int:
     from .. import network
@@ -40,7 +43,11 @@ def run(args: argparse.Namespace) -> int:
         for row in sorted(down, key=lambda row: row["factor"])[:10]:
             print(f"    {row['station']} -> {row['point']} {row['component']}: weight x {row['factor']:.3g} "
                   f"(w {row['w']:.1f})")
-    for bar in result.scale_bars_table():
+    bars = result.scale_bars_table()
+    if len(bars) > SHOWN:
+        print(f"  {len(bars)} scale bars; the {SHOWN} with the largest error in sigmas (all in the results):")
+        bars = sorted(bars, key=lambda b: -abs(b["error_mm"] / b["sigma_mm"]) if b["sigma_mm"] else 0.0)[:SHOWN]
+    for bar in bars:
         print(f"  scale bar {bar['id']}: error {bar['error_mm']:+.4f} mm (sigma {bar['sigma_mm']:.4f})")
     print(f"  results: {out}")
     return 0

@@ -22,22 +22,19 @@ def run(doc: Document) -> Dict[str, Any]:
     s = doc.resolved("pose")
     readings = doc.tables["readings"]
     problems: List[Problem] = []
-    cal_rows = doc.tables["calibration"]
+    cal = doc.tables["calibration"]
     cmap = None
-    if cal_rows:
+    if len(cal):
         try:
-            cmap = target.CalibrationMap(*[[r.values[c] for r in cal_rows] for c in ("x_px", "y_px")],
-                                         *[[r.values[c] * D for r in cal_rows] for c in ("mu_deg", "nu_deg")])
+            cmap = target.CalibrationMap(cal["x_px"], cal["y_px"], cal["mu_deg"] * D, cal["nu_deg"] * D)
         except InputError as e:
             raise InputError(f"{doc.file}: table 'calibration': the calibration cannot be used",
-                             [Problem(p.message, file=doc.file, table="calibration",
-                                      row=cal_rows[p.index].row if p.index is not None else None)
-                              for p in e.problems]) from None
+                             [doc.problem("calibration", p.index, None, p.message) for p in e.problems]) from None
     mu = np.zeros(len(readings))
     nu = np.zeros(len(readings))
     s_mu = np.full(len(readings), s["s_mapping_deg"] * D)
     s_nu = s_mu.copy()
-    for i, rec in enumerate(readings):
+    for i, rec in enumerate(readings.records()):
         v = rec.values
         spot = None
         if v.get("mu_deg") is not None and v.get("nu_deg") is not None:
@@ -48,47 +45,44 @@ def run(doc: Document) -> Dict[str, Any]:
                 spot = target.spot_centre(Path(doc.file).parent / v["image"])
             except InputError as e:
                 reason = "; ".join(p.message for p in e.problems) or str(e)
-                problems.append(doc.problem("readings", rec, "image", reason))
+                problems.append(doc.problem("readings", i, "image", reason))
                 continue
         elif v.get("spot_x_px") is not None and v.get("spot_y_px") is not None:
             spot = (v["spot_x_px"], v["spot_y_px"])
         else:
-            problems.append(doc.problem("readings", rec, None, "no beam angles: give spot_x_px and spot_y_px, an "
+            problems.append(doc.problem("readings", i, None, "no beam angles: give spot_x_px and spot_y_px, an "
                                         "image, or mu_deg and nu_deg"))
             continue
         if cmap is None:
-            problems.append(doc.problem("readings", rec, "spot_x_px", "a spot needs the 'calibration' table"))
+            problems.append(doc.problem("readings", i, "spot_x_px", "a spot needs the 'calibration' table"))
             continue
         try:
             m, n = cmap(*spot)
             sm, sn = cmap.sigma(*spot, s["s_spot_px"])
         except InputError as e:
-            problems.append(doc.problem("readings", rec, "spot_x_px", e.problems[0].message if e.problems else str(e)))
+            problems.append(doc.problem("readings", i, "spot_x_px", e.problems[0].message if e.problems else str(e)))
             continue
         mu[i], nu[i] = m, n
         s_mu[i] = math.hypot(sm, s_mu[i])
         s_nu[i] = math.hypot(sn, s_nu[i])
-    incl_x = np.array([r.values["incl_x_deg"] for r in readings]) * D
-    incl_y = np.array([r.values["incl_y_deg"] for r in readings]) * D
+    incl_x, incl_y = readings["incl_x_deg"] * D, readings["incl_y_deg"] * D
     try:
         pitch, roll = target.pitch_roll(incl_x, incl_y, s["inclinometer_range_deg"] * D)
     except InputError as e:
-        problems += [doc.problem("readings", readings[p.index], "incl_x_deg", p.message) for p in e.problems]
+        problems += [doc.problem("readings", p.index, "incl_x_deg", p.message) for p in e.problems]
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the pose document", problems)
-    theta = target.theta_from_hz(np.array([r.values["theta_deg"] for r in readings]) * D)
+    theta = target.theta_from_hz(readings["theta_deg"] * D)
 
     delta_alpha, s_da = s["delta_alpha_deg"] * D, s["s_delta_alpha_deg"] * D
     calibration = None
     if s["calibrate"]:
-        cols = [f"{w}_{a}_mm" for w in ("target", "prism") for a in "xyz"]
-        with_prism = [i for i, r in enumerate(readings) if all(r.values.get(c) is not None for c in cols)]
-        if len(with_prism) < 2:
+        tgt, prm = (np.column_stack([readings.numbers(f"{w}_{a}_mm") for a in "xyz"]) for w in ("target", "prism"))
+        idx = np.flatnonzero(~np.isnan(np.hstack([tgt, prm])).any(axis=1))
+        if len(idx) < 2:
             raise InputError(f"{doc.file}: calibrate = true needs at least 2 readings with target_*_mm and "
-                             f"prism_*_mm; {len(with_prism)} given")
-        idx = np.array(with_prism)
-        tgt = np.array([[readings[i].values[f"target_{a}_mm"] for a in "xyz"] for i in idx])
-        prm = np.array([[readings[i].values[f"prism_{a}_mm"] for a in "xyz"] for i in idx])
+                             f"prism_*_mm; {len(idx)} given")
+        tgt, prm = tgt[idx], prm[idx]
         cal = target.calibrate_offset(theta[idx], mu[idx], nu[idx], pitch[idx], roll[idx], tgt, prm,
                                       s["s_prism_mm"])
         delta_alpha, s_da = cal["delta_alpha"], math.sqrt(cal["covariance"][0][0])
@@ -96,7 +90,7 @@ def run(doc: Document) -> Dict[str, Any]:
                        "prism_offset_mm": cal["prism_offset_mm"], "sigma0": cal["sigma0"],
                        "per_pose_delta_alpha_deg": (np.asarray(cal["per_pose"]) / D).tolist(),
                        "per_pose_mean_deg": float(np.mean(cal["per_pose"]) / D),
-                       "readings": [readings[i].values["id"] for i in idx]}
+                       "readings": [readings["id"][i] for i in idx]}
     p = target.poses(theta, mu, nu, incl_x, incl_y, s_incl=s["s_incl_deg"] * D, s_mu=s_mu, s_nu=s_nu,
                      s_delta_alpha=s_da, s_theta=s["s_theta_arcsec"] * ARCSEC, delta_alpha=delta_alpha,
                      range_rad=s["inclinometer_range_deg"] * D)
@@ -107,7 +101,7 @@ def run(doc: Document) -> Dict[str, Any]:
                       # The target's position (instrument frame) where the reading gives it, and its attitude.
                       **{f"{a}_mm": r.values.get(f"target_{a}_mm") for a in "xyz"},
                       "rotation": target.attitude(p["yaw"][i], p["pitch"][i], p["roll"][i]).ravel().tolist()}
-                     for i, r in enumerate(readings)],
+                     for i, r in enumerate(readings.records())],
         "delta_alpha_deg": delta_alpha / D,
         "s_delta_alpha_deg": s_da / D,
         "warnings": [str(w) for w in doc.warnings],

@@ -13,7 +13,7 @@ from .. import _core
 from ..errors import InputError, Problem
 from ..helmert import CONVENTIONS, Helmert
 from ..io.schema import TRANSFORM
-from ..io.tables import Document, Record, table_from_rows
+from ..io.tables import Document, table_from_columns, table_from_rows
 from ..transform import TransformFit, covariance_from_sigma, fit_transform
 from ..units import ARCSEC
 from .network import with_warnings
@@ -25,7 +25,8 @@ SIGMA_COLUMNS = ("s_x_mm", "s_y_mm", "s_z_mm")
 
 def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.ndarray]:
     """Standard deviations of the means, s / sqrt(n), or None without s_* columns."""
-    present = [c for c in SIGMA_COLUMNS if c in doc.columns[table]]
+    t = doc.tables[table]
+    present = [c for c in SIGMA_COLUMNS if c in t]
     if not present:
         return None
     if len(present) < 3:
@@ -33,36 +34,32 @@ def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.nd
         problems.append(Problem(f"give all of {', '.join(SIGMA_COLUMNS)} or none; missing {', '.join(missing)}",
                                 file=doc.file, table=table))
         return None
-    out = np.empty((len(doc.tables[table]), 3))
-    for i, rec in enumerate(doc.tables[table]):
-        n = rec.values.get("n") or 1
-        for j, c in enumerate(SIGMA_COLUMNS):
-            s = rec.values.get(c)
-            if s is None:
-                problems.append(doc.problem(table, rec, c, "empty; a standard deviation is needed for every point "
-                                            "when the column is given"))
-                s = math.nan
-            out[i, j] = s / math.sqrt(n)
-    return out
+    s = np.column_stack([t[c] for c in SIGMA_COLUMNS])
+    for i, j in zip(*np.nonzero(np.isnan(s))):
+        problems.append(doc.problem(table, int(i), SIGMA_COLUMNS[j], "empty; a standard deviation is needed for "
+                                    "every point when the column is given"))
+    n = np.nan_to_num(t.numbers("n", 1.0), nan=1.0)
+    return s / np.sqrt(n)[:, None]
 
 
-def _xyz(records: List[Record]) -> np.ndarray:
-    return np.array([[r.values["x_mm"], r.values["y_mm"], r.values["z_mm"]] for r in records], dtype=float)
+def _xyz(doc: Document, table: str) -> np.ndarray:
+    t = doc.tables[table]
+    return np.column_stack([t["x_mm"], t["y_mm"], t["z_mm"]])
 
 
-def _match(doc: Document, problems: List[Problem]) -> Tuple[List[Record], List[Record], List[int], List[int]]:
-    """Common points in source order, and their row indices on each side."""
-    src, tgt = doc.tables["source"], doc.tables["target"]
-    tgt_index = {r.values["id"]: i for i, r in enumerate(tgt)}
-    src_ids = {r.values["id"] for r in src}
-    for table, records, other in (("source", src, tgt_index), ("target", tgt, src_ids)):
-        for r in records:
-            if r.values["id"] not in other:
-                message = f"point '{r.values['id']}' has no match in the other table"
-                problems.append(doc.problem(table, r, "id", message))
-    si = [i for i, r in enumerate(src) if r.values["id"] in tgt_index]
-    ti = [tgt_index[src[i].values["id"]] for i in si]
-    return [src[i] for i in si], [tgt[i] for i in ti], si, ti
+def _match(doc: Document, problems: List[Problem]) -> Tuple[np.ndarray, np.ndarray]:
+    """The common points' row indices on each side, in source order."""
+    src, tgt = doc.tables["source"]["id"], doc.tables["target"]["id"]
+    if src == tgt:  # the same points in the same order, as often
+        return np.arange(len(src)), np.arange(len(src))
+    tgt_index = {p: i for i, p in enumerate(tgt)}
+    src_index = {p: i for i, p in enumerate(src)}
+    for table, ids, other in (("source", src, tgt_index), ("target", tgt, src_index)):
+        for i, p in enumerate(ids):
+            if p not in other:
+                problems.append(doc.problem(table, i, "id", f"point '{p}' has no match in the other table"))
+    si = [i for i, p in enumerate(src) if p in tgt_index]
+    return np.array(si, dtype=np.int64), np.array([tgt_index[src[i]] for i in si], dtype=np.int64)
 
 
 def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None,
@@ -70,37 +67,39 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
     """Fit the document's transformation; returns the results object."""
     problems: List[Problem] = []
     s = doc.resolved("transform", {"model": model, "method": method, "snooping": snooping})
-    src, tgt, si, ti = _match(doc, problems)
+    si, ti = _match(doc, problems)
     s_src, s_tgt = _sigma(doc, "source", problems), _sigma(doc, "target", problems)
-    s_apply = _sigma(doc, "apply", problems) if doc.tables["apply"] else None
+    apply = doc.tables["apply"]
+    s_apply = _sigma(doc, "apply", problems) if len(apply) else None
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the transform document", problems)
+    s_all, t_all = _xyz(doc, "source")[si], _xyz(doc, "target")[ti]
     fit = fit_transform(
-        _xyz(src), _xyz(tgt), model=s["model"], method=s["method"],
+        s_all, t_all, model=s["model"], method=s["method"],
         source_sigma=None if s_src is None else s_src[si],
         target_sigma=None if s_tgt is None else s_tgt[ti],
         max_iterations=s["max_iterations"], tolerance=s["tolerance"],
         snooping=s["snooping"], significance=s["significance"], max_rejections=s["max_rejections"],
         confidence=s["confidence"],
     )
-    applied = []
-    if doc.tables["apply"]:
-        pts, cov = fit.apply(_xyz(doc.tables["apply"]), None if s_apply is None else covariance_from_sigma(s_apply))
-        for rec, p, c in zip(doc.tables["apply"], pts, cov):
-            sd = np.sqrt(np.diag(c))
-            applied.append({"id": rec.values["id"], "x_mm": p[0], "y_mm": p[1], "z_mm": p[2],
-                            "sx_mm": sd[0], "sy_mm": sd[1], "sz_mm": sd[2]})
-    out = results(fit, [r.values["id"] for r in src], applied, s["confidence"])
+    applied: Any = []
+    if len(apply):
+        pts, cov = fit.apply(_xyz(doc, "apply"), None if s_apply is None else covariance_from_sigma(s_apply))
+        sd = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+        applied = table_from_columns("applied", {"id": apply["id"], "x_mm": pts[:, 0], "y_mm": pts[:, 1],
+                                                 "z_mm": pts[:, 2], "sx_mm": sd[:, 0], "sy_mm": sd[:, 1],
+                                                 "sz_mm": sd[:, 2]})
+    ids = doc.tables["source"]["id"]
+    out = results(fit, [ids[i] for i in si], applied, s["confidence"])
     out["warnings"] = [str(w) for w in doc.warnings]
     if s["snooping"]:
-        s_all, t_all = _xyz(src), _xyz(tgt)
         out["test"] = fit.test
         out["critical"] = fit.critical
         out["rejected"] = []
         for r in fit.rejected:
             # The rejected point's misclosure under the final transformation.
             m = t_all[r["index"]] - (fit.matrix @ s_all[r["index"]] + fit.translation)
-            out["rejected"].append({"id": src[r["index"]].values["id"], "round": r["round"],
+            out["rejected"].append({"id": ids[si[r["index"]]], "round": r["round"],
                                     "statistic": r["statistic"], "critical": r["critical"],
                                     "misclosure_mm": m.tolist(), "misclosure_norm_mm": float(np.linalg.norm(m)),
                                     "reason": f"{out['test']} statistic {r['statistic']:.2f} > {r['critical']:.2f} "
@@ -108,7 +107,7 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
     return out
 
 
-def results(fit: TransformFit, ids: List[str], applied: List[dict], confidence: float) -> Dict[str, Any]:
+def results(fit: TransformFit, ids: List[str], applied: Any, confidence: float) -> Dict[str, Any]:
     """The results object of docs/datamodel.md, with the global test, the
     RMS and largest residual, and the Helmert parameters of a rigid or
     similarity fit in both conventions."""
@@ -133,12 +132,11 @@ def results(fit: TransformFit, ids: List[str], applied: List[dict], confidence: 
         "parameter_names": list(fit.transformation.parameter_names),
         "parameter_sd": np.sqrt(np.diag(fit.covariance)).tolist(),
         "covariance": fit.covariance.tolist(),
-        "points": [
-            {"id": ids[k], "residual_source_mm": rs.tolist(), "residual_target_mm": rt.tolist(), "statistic": t,
-             "redundancy": r}
-            for k, rs, rt, t, r in zip(fit.kept, fit.residual_source, fit.residual_target, fit.point_statistic,
-                                       fit.point_redundancy)
-        ],
+        "points": table_from_columns("points", {
+            "id": [ids[k] for k in fit.kept], "residual_source_mm": np.asarray(fit.residual_source, dtype=float),
+            "residual_target_mm": np.asarray(fit.residual_target, dtype=float),
+            "statistic": np.array([math.nan if t is None else t for t in fit.point_statistic], dtype=float),
+            "redundancy": np.asarray(fit.point_redundancy, dtype=float)}),
         "applied": applied,
         # The target residuals' 3-D RMS and the largest, with its point.
         "rms_residual_mm": float(np.sqrt(np.mean(norms**2))) if len(norms) else None,
@@ -173,19 +171,21 @@ def sheets(res: Dict[str, Any]) -> list:
     params = [{"name": n, "value": v, "sd": sd}
               for n, v, sd in zip(res["parameter_names"], _parameter_values(res), res["parameter_sd"])]
     axes = ("x", "y", "z")
-    points = [{"id": p["id"], **{f"rs_{a}_mm": v for a, v in zip(axes, p["residual_source_mm"])},
-               **{f"rt_{a}_mm": v for a, v in zip(axes, p["residual_target_mm"])},
-               "rt_norm_mm": float(np.linalg.norm(p["residual_target_mm"])), "statistic": p["statistic"],
-               "redundancy": p["redundancy"]} for p in res["points"]]
+    p = res["points"]
+    rs, rt = p.column("residual_source_mm"), p.column("residual_target_mm")
+    points = table_from_columns("points", {
+        "id": p.column("id"), **{f"rs_{a}_mm": rs[:, k] for k, a in enumerate(axes)},
+        **{f"rt_{a}_mm": rt[:, k] for k, a in enumerate(axes)}, "rt_norm_mm": np.linalg.norm(rt, axis=1),
+        "statistic": p.column("statistic"), "redundancy": p.column("redundancy")})
     out = [("Summary", summary), ("Matrix", table_from_rows("matrix", matrix)),
-           ("Parameters", table_from_rows("parameters", params)), ("Points", table_from_rows("points", points))]
+           ("Parameters", table_from_rows("parameters", params)), ("Points", points)]
     if res.get("rejected"):
         rejected = [{"id": r["id"], "round": r["round"], "statistic": r["statistic"], "critical": r["critical"],
                      **{f"m_{a}_mm": v for a, v in zip(axes, r["misclosure_mm"])},
                      "m_norm_mm": r["misclosure_norm_mm"], "reason": r["reason"]} for r in res["rejected"]]
         out.append(("Rejected", table_from_rows("rejected", rejected)))
-    if res["applied"]:
-        out.append(("Applied", table_from_rows("applied", res["applied"])))
+    if len(res["applied"]):
+        out.append(("Applied", res["applied"]))
     if "helmert" in res:
         keys = ["tx_mm", "ty_mm", "tz_mm", "rx_arcsec", "ry_arcsec", "rz_arcsec", "ds_ppm"]
         out.append(("Helmert", table_from_rows("helmert", [{"convention": c, **{k: h[k] for k in keys}}

@@ -160,7 +160,8 @@ def _sheet(path: Path, title: str, grid: List[List[Any]], sc: cells.SheetCells, 
                     continue
                 settings[key] = (number, rec.get("value"))
         return
-    tables[title.lower()] = RawTable(title, [h for h in header if h], body,
+    columns = {h: [values.get(h) for _, values in body] for h in first}
+    tables[title.lower()] = RawTable(title, columns, [number for number, _ in body],
                                      preview=[list(r) for r in grid[1:11]])
 
 

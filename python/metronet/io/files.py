@@ -53,8 +53,7 @@ def results_writer(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[st
                    charts: Optional[Callable[[Dict[str, Any]], Sequence]] = None) -> Callable[[Path], None]:
     """What writes the results to a file of `out`'s kind (JSON or workbook)."""
     if check_suffix(Path(out)) == ".json":
-        text = jsonfile.dumps(results)
-        return lambda tmp: tmp.write_text(text, encoding="utf-8")
+        return lambda tmp: _core.write_json_file(str(tmp), results)
     return lambda tmp: excel.write(tmp, sheets(results), charts(results) if charts else None)
 
 

@@ -41,9 +41,13 @@ class Range:
 
     def refuses(self, x: float) -> Optional[str]:
         """Why `x` is out of the range, or None."""
+        return f"must be {self.words()}" if self.outside(x) else None
+
+    def outside(self, x):
+        """Whether `x` (a number or an array of them) is out of the range."""
         below = x <= self.low if self.low_open else x < self.low
         above = x >= self.high if self.high_open else x > self.high
-        return f"must be {self.words()}" if below or above else None
+        return below | above
 
 
 ANY = Range()

@@ -12,6 +12,7 @@ problems (table, row index) their place in the file."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import math
 import re
@@ -28,13 +29,25 @@ from .schema import Column, DocumentSchema, Range, Setting, Table, unit_of
 @dataclass
 class RawTable:
     name: str
-    header: List[str]
-    #: (row number as the user sees it, {column: raw value})
-    rows: List[tuple]
+    #: each column's cells by its name in lower case, in the file's order: a
+    #: float array (NaN: empty) when the reader has only numbers, else a list
+    #: (None: empty)
+    columns: Dict[str, Any]
+    #: each row's number as the user sees it
+    rows: Sequence[int]
     #: how rows are counted in messages: "row" (spreadsheet) or "record" (JSON)
     row_label: str = "row"
     #: a sheet's rows 2 to 11 as they are (to find a header below row 1)
     preview: List[List[Any]] = field(default_factory=list)
+
+    @property
+    def header(self) -> List[str]:
+        return list(self.columns)
+
+    def dicts(self) -> List[Dict[str, Any]]:
+        """Each row's cells by column, as read."""
+        cols = [(c, v.tolist() if isinstance(v, np.ndarray) else v) for c, v in self.columns.items()]
+        return [{c: v[i] for c, v in cols} for i in range(len(self.rows))]
 
 
 @dataclass
@@ -56,8 +69,49 @@ class RawDocument:
 
 @dataclass
 class Record:
+    """One row of a validated table: its number in the file, its values."""
+
     row: int
     values: Dict[str, Any]
+
+
+@dataclass
+class Columns:
+    """A validated table, by column: numbers (and whole numbers) as float
+    arrays (NaN: empty), text, flags and choices as lists (None: empty);
+    only the columns the document has. `rows`: each row's number in the
+    file."""
+
+    name: str
+    rows: np.ndarray
+    values: Dict[str, Any]
+    kinds: Dict[str, str]
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __contains__(self, column: str) -> bool:
+        return column in self.values
+
+    def __getitem__(self, column: str) -> Any:
+        return self.values[column]
+
+    def numbers(self, column: str, default: float = math.nan) -> np.ndarray:
+        """A number column, `default` throughout if the table has none."""
+        v = self.values.get(column)
+        return np.full(len(self), default) if v is None else v
+
+    def record(self, i: int) -> Record:
+        def cell(column: str, v: Any) -> Any:
+            if self.kinds[column] in ("number", "int"):
+                x = v[i]
+                return None if math.isnan(x) else int(x) if self.kinds[column] == "int" else float(x)
+            return v[i]
+
+        return Record(int(self.rows[i]), {c: cell(c, v) for c, v in self.values.items()})
+
+    def records(self) -> List[Record]:
+        return [self.record(i) for i in range(len(self))]
 
 
 @dataclass(frozen=True)
@@ -76,11 +130,9 @@ ARGUMENTS = "arguments"
 @dataclass
 class Document:
     file: str
-    tables: Dict[str, List[Record]]
+    tables: Dict[str, Columns]
     #: the settings the document gives, in order (their defaults are the core's)
     given: List[Given]
-    #: columns present in each table
-    columns: Dict[str, List[str]]
     #: how rows are counted in messages ("row" in a spreadsheet, "record" in JSON)
     row_label: str = "row"
     settings_row_label: str = "row"
@@ -88,10 +140,17 @@ class Document:
     #: what was read but looks suspicious, located
     warnings: List[Problem] = field(default_factory=list)
 
-    def problem(self, table: str, record: Optional[Record], column: Optional[str], message: str) -> Problem:
-        """A problem located in this document's file, table, row and column."""
-        return Problem(message, file=self.file, table=table, row=record.row if record else None, column=column,
-                       row_label=self.row_label)
+    def problem(self, table: str, index: Optional[int], column: Optional[str], message: str) -> Problem:
+        """A problem of the table's row `index` (from 0; None: the table)
+        located in this document's file, table, row and column."""
+        row = int(self.tables[table].rows[index]) if index is not None else None
+        return Problem(message, file=self.file, table=table, row=row, column=column, row_label=self.row_label)
+
+    def rows_only(self) -> Document:
+        """This document without its cells: what locating a problem needs
+        (each row's number in the file), once the core holds the tables."""
+        tables = {name: Columns(name, t.rows, {}, {}) for name, t in self.tables.items()}
+        return dataclasses.replace(self, tables=tables)
 
     def settings(self, overrides: Optional[Dict[str, Any]] = None) -> List[Tuple[str, Any]]:
         """The (key, value) pairs for the core: the document's settings, then
@@ -112,9 +171,9 @@ class Document:
             return Problem(p.message, table=ARGUMENTS, column=key)
         if p.table == "settings":
             return Problem(p.message, file=self.file, table="settings", column=p.column)
-        records = self.tables.get(p.table)
-        if records is not None and p.index is not None and p.index < len(records):
-            return self.problem(p.table, records[p.index], p.column, p.message)
+        table = self.tables.get(p.table)
+        if table is not None and p.index is not None and p.index < len(table):
+            return self.problem(p.table, p.index, p.column, p.message)
         return Problem(p.message, file=self.file, table=p.table, column=p.column)
 
     def relocate(self, e: InputError, what: str, overrides: Optional[Dict[str, Any]] = None) -> InputError:
@@ -139,16 +198,8 @@ class Document:
         """A table as the core takes it (`_core.Table`): the columns the
         document has, numbers as float arrays (NaN: empty), text and flags
         as lists (None: empty)."""
-        records = self.tables[name]
-        spec = self.schema.table(name)
-        cols: Dict[str, Any] = {}
-        for c in self.columns[name]:
-            values = [r.values.get(c) for r in records]
-            if spec.column(c).kind in ("number", "int"):
-                cols[c] = np.array([math.nan if v is None else v for v in values], dtype=float)
-            else:
-                cols[c] = values
-        return _core.Table(name, cols, {c: unit_of(c) for c in cols})
+        t = self.tables[name]
+        return _core.Table(name, dict(t.values), {c: unit_of(c) for c in t.values})
 
 
 _NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
@@ -165,8 +216,8 @@ def parse_number(value: Any, decimal: str = "auto") -> Optional[float]:
     ValueError otherwise."""
     if value is None:
         return None
-    if isinstance(value, bool):
-        raise ValueError("a boolean")
+    if isinstance(value, (bool, list, dict)):
+        raise ValueError(_kind_of(value))
     if isinstance(value, (int, float)):
         try:
             v = float(value)
@@ -220,12 +271,19 @@ def choice_list(choices: Sequence[str]) -> str:
     return ", ".join(choices[:-1]) + " or " + choices[-1]
 
 
+def _kind_of(value: Any) -> str:
+    """What a value that is no cell's value is, in words."""
+    return "true or false" if isinstance(value, bool) else "a list" if isinstance(value, list) else "an object"
+
+
 def convert(value: Any, kind: str, choices: Sequence[str] = (), range: Optional[Range] = None,
             decimal: str = "auto") -> Any:
     """Convert one raw cell; raises ValueError with what was wrong."""
     if kind == "text":
         if value is None:
             return None
+        if isinstance(value, (bool, list, dict)):
+            raise ValueError(_kind_of(value))
         # A spreadsheet stores the id 7 as the number 7.0.
         text = str(int(value)) if isinstance(value, float) and value.is_integer() else str(value).strip()
         return text or None
@@ -296,51 +354,106 @@ def _header_below(raw: RawTable, table: Table) -> Optional[int]:
     return None
 
 
+def _numbers(cells: Any, col: Column, decimal: str) -> Tuple[np.ndarray, List[Tuple[int, str]]]:
+    """A number column's cells as floats (NaN: empty) and the problems of its
+    cells (index, what was given); a column the reader gave as numbers is
+    checked as a whole."""
+    bad: List[Tuple[int, str]] = []
+    if isinstance(cells, np.ndarray):
+        a = cells
+    else:
+        a = np.full(len(cells), math.nan)
+        for i, v in enumerate(cells):
+            if v is None:
+                continue
+            if type(v) is float and math.isfinite(v):
+                a[i] = v
+                continue
+            try:
+                x = parse_number(v, decimal)
+            except ValueError as e:
+                bad.append((i, str(e)))
+                continue
+            if x is not None:
+                a[i] = x
+    given = ~np.isnan(a)
+    if col.kind == "int":
+        for i in np.flatnonzero(given & (a != np.floor(a))):
+            bad.append((int(i), f"'{a[i]:g}' is not a whole number"))
+    for i in np.flatnonzero(given & col.range.outside(a)):
+        bad.append((int(i), f"{a[i]:g}"))
+    return a, sorted(bad)
+
+
+def _cells(cells: Any, col: Column, decimal: str) -> Tuple[Any, List[Tuple[int, str]]]:
+    """A column's cells converted to its kind, and the problems of its
+    cells (index, what was given)."""
+    if col.kind in ("number", "int"):
+        return _numbers(cells, col, decimal)
+    if isinstance(cells, np.ndarray):
+        cells = [None if math.isnan(x) else float(x) for x in cells]
+    if col.kind == "text" and all(type(v) is str for v in cells):
+        return [v.strip() or None for v in cells], []
+    out: List[Any] = []
+    bad: List[Tuple[int, str]] = []
+    for i, v in enumerate(cells):
+        try:
+            out.append(convert(v, col.kind, col.choices, None, decimal))
+        except ValueError as e:
+            out.append(None)
+            bad.append((i, str(e)))
+    return out, bad
+
+
 def _validate_table(doc: RawDocument, raw: RawTable, table: Table, decimal: str,
-                    problems: List[Problem]) -> tuple:
+                    problems: List[Problem]) -> Columns:
     label = raw.row_label
     mine: List[Problem] = []
+    rows = np.asarray(raw.rows, dtype=np.int64)
 
     def problem(message: str, row: Optional[int] = None, column: Optional[str] = None) -> None:
         mine.append(Problem(message, file=doc.file, table=raw.name, row=row, column=column, row_label=label))
 
-    if not raw.rows:
+    empty = Columns(table.name, np.zeros(0, dtype=np.int64), {}, {})
+    if not len(rows):
         if table.required:
             problem("the table has no rows")
         problems += mine
-        return [], []
-    missing = [c.name for c in table.columns if c.required and c.name not in raw.header]
+        return empty
+    missing = [c.name for c in table.columns if c.required and c.name not in raw.columns]
     if missing and (below := _header_below(raw, table)):
         problem(f"the column names must be in row 1; they are in row {below} (delete the rows above it)")
         problems += mine
-        return [], []
+        return empty
     for name in missing:
         problem(f"missing required column '{name}'")
-    known = {c.name: c for c in table.columns}
-    records = []
-    seen: Dict[str, int] = {}
-    for row, values in raw.rows:
-        out = {}
-        for name, col in known.items():
-            if name not in raw.header:
+    values: Dict[str, Any] = {}
+    for col in table.columns:
+        if col.name not in raw.columns:
+            continue
+        v, bad = _cells(raw.columns[col.name], col, decimal)
+        for i, given in bad:
+            problem(f"expected {_expectation(col)}, got {given}", int(rows[i]), col.name)
+        if col.required:
+            blank = np.isnan(v) if isinstance(v, np.ndarray) else np.array([x is None for x in v], dtype=bool)
+            failed = {i for i, _ in bad}
+            for i in np.flatnonzero(blank):
+                if int(i) not in failed:
+                    problem(f"empty; expected {_expectation(col)}", int(rows[i]), col.name)
+        values[col.name] = v
+    keys = values.get(table.key, []) if table.key else []
+    given = [k for k in keys if k is not None]
+    if len(set(given)) < len(given):  # a key repeats: say where
+        seen: Dict[str, int] = {}
+        for i, key in enumerate(keys):
+            if key is None:
                 continue
-            try:
-                v = convert(values.get(name), col.kind, col.choices, col.range, decimal)
-            except ValueError as e:
-                problem(f"expected {_expectation(col)}, got {e}", row, name)
-                continue
-            if v is None and col.required:
-                problem(f"empty; expected {_expectation(col)}", row, name)
-            out[name] = v
-        if table.key and out.get(table.key) is not None:
-            key = out[table.key]
             if key in seen:
-                problem(f"duplicate {table.key} '{key}' (first at {label} {seen[key]})", row, table.key)
+                problem(f"duplicate {table.key} '{key}' (first at {label} {seen[key]})", int(rows[i]), table.key)
             else:
-                seen[key] = row
-        records.append(Record(row, out))
+                seen[key] = int(rows[i])
     problems += _summarised(mine)
-    return records, [c for c in raw.header if c in known]
+    return Columns(table.name, rows, values, {c: table.column(c).kind for c in values})
 
 
 def _decimal(doc: RawDocument, problems: List[Problem]) -> str:
@@ -453,20 +566,20 @@ def validate(doc: RawDocument, schema: DocumentSchema) -> Document:
     warnings = list(doc.warnings)
     decimal = _decimal(doc, problems)
     _unread(doc, schema, problems, warnings)
-    tables, columns = {}, {}
+    tables: Dict[str, Columns] = {}
     for table in schema.tables:
         raw = doc.tables.get(table.name)
         if raw is None:
             if table.required:
                 found = f" (the file has {', '.join(doc.sheets)})" if doc.sheets else ""
                 problems.append(Problem(f"missing table '{table.name}'{found}", file=doc.file))
-            tables[table.name], columns[table.name] = [], []
+            tables[table.name] = Columns(table.name, np.zeros(0, dtype=np.int64), {}, {})
             continue
-        tables[table.name], columns[table.name] = _validate_table(doc, raw, table, decimal, problems)
+        tables[table.name] = _validate_table(doc, raw, table, decimal, problems)
     given = _validate_settings(doc, schema.settings, decimal, problems)
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the {schema.kind} document", problems)
-    return Document(doc.file, tables, given, columns, doc.row_label, doc.settings_row_label, schema, warnings)
+    return Document(doc.file, tables, given, doc.row_label, doc.settings_row_label, schema, warnings)
 
 
 def table_from_rows(name: str, rows: Sequence[Dict[str, Any]], header: Optional[Sequence[str]] = None,
@@ -481,6 +594,12 @@ def table_from_rows(name: str, rows: Sequence[Dict[str, Any]], header: Optional[
         header = list(seen)
     cols = {h: [r.get(h) for r in rows] for h in header}
     return _core.Table(name, cols, {h: unit_of(h) for h in header}, shape)
+
+
+def table_from_columns(name: str, columns: Dict[str, Any]):
+    """A core table (`_core.Table`) of columns (arrays, (N, k) arrays of
+    k numbers a row, or lists), each column's unit from its name."""
+    return _core.Table(name, columns, {h: unit_of(h) for h in columns})
 
 
 def record(name: str, fields: Dict[str, Any]):

@@ -275,17 +275,15 @@ impl<'a> Reader<'a> {
         v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect()
     }
 
-    pub fn texts(&mut self, name: &str) -> Vec<Option<String>> {
+    /// A column of text, trimmed (`None`: empty or absent).
+    pub fn texts(&mut self, name: &str) -> Vec<Option<&'a str>> {
         let n = self.table.rows();
-        match self.table.column(name).map(|c| &c.values) {
+        let table = self.table;
+        match table.column(name).map(|c| &c.values) {
             None => vec![None; n],
             Some(Values::Text(v)) => v
                 .iter()
-                .map(|t| {
-                    t.as_ref()
-                        .map(|t| t.trim().to_string())
-                        .filter(|t| !t.is_empty())
-                })
+                .map(|t| t.as_deref().map(str::trim).filter(|t| !t.is_empty()))
                 .collect(),
             Some(_) => {
                 self.wrong_kind(name, "text");
@@ -295,7 +293,7 @@ impl<'a> Reader<'a> {
     }
 
     /// A column of text every row must have (empty where a problem was reported).
-    pub fn required_texts(&mut self, name: &str) -> Vec<String> {
+    pub fn required_texts(&mut self, name: &str) -> Vec<&'a str> {
         let v = self.texts(name);
         let v = self.require(name, v);
         v.into_iter().map(Option::unwrap_or_default).collect()

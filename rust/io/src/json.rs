@@ -18,6 +18,11 @@ pub fn number(out: &mut String, x: f64) {
 /// A JSON string literal.
 pub fn string(out: &mut String, s: &str) {
     out.push('"');
+    if !s.bytes().any(|b| b == b'"' || b == b'\\' || b < 0x20) {
+        out.push_str(s);
+        out.push('"');
+        return;
+    }
     for c in s.chars() {
         match c {
             '"' => out.push_str("\\\""),
@@ -66,21 +71,42 @@ fn cell(out: &mut String, values: &Values, row: usize) {
     }
 }
 
-fn object(out: &mut String, t: &Table, row: usize) {
+/// Row `row` of `t` as an object, each key written before as `keys` holds
+/// it (`"name": `, after the first with its comma).
+fn object(out: &mut String, t: &Table, keys: &[String], row: usize) {
     out.push('{');
-    for (k, c) in t.columns.iter().enumerate() {
-        if k > 0 {
-            out.push_str(", ");
-        }
-        string(out, &c.name);
-        out.push_str(": ");
+    for (c, key) in t.columns.iter().zip(keys) {
+        out.push_str(key);
         cell(out, &c.values, row);
     }
     out.push('}');
 }
 
+/// The keys of `t`'s row objects as `object` writes them.
+fn keys(t: &Table) -> Vec<String> {
+    (t.columns.iter().enumerate())
+        .map(|(k, c)| {
+            let mut key = String::from(if k > 0 { ", " } else { "" });
+            string(&mut key, &c.name);
+            key.push_str(": ");
+            key
+        })
+        .collect()
+}
+
 /// `t` as JSON, its lines after the first indented by `indent` spaces.
 pub fn table(out: &mut String, t: &Table, indent: usize) {
+    table_spilling(out, t, indent, &mut |_| {});
+}
+
+/// `table`, handing `out` to `spill` every few thousand rows (which may
+/// write it out and clear it): a million rows never one string.
+pub fn table_spilling(
+    out: &mut String,
+    t: &Table,
+    indent: usize,
+    spill: &mut dyn FnMut(&mut String),
+) {
     let pad = " ".repeat(indent + 1);
     match t.shape {
         Shape::Record => {
@@ -106,10 +132,14 @@ pub fn table(out: &mut String, t: &Table, indent: usize) {
                 return;
             }
             out.push_str("[\n");
+            let keys = keys(t);
             for row in 0..n {
                 out.push_str(&pad);
-                object(out, t, row);
+                object(out, t, &keys, row);
                 out.push_str(if row + 1 < n { ",\n" } else { "\n" });
+                if row % 4096 == 4095 {
+                    spill(out);
+                }
             }
             out.push_str(&" ".repeat(indent));
             out.push(']');

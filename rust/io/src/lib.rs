@@ -1,7 +1,9 @@
-//! metronet's result tables ([`metronet_core::table::Table`]) to files:
-//! JSON text ([`json`]) and Excel workbooks ([`xlsx`], by rust_xlsxwriter,
-//! the layout decided by the caller). No mathematics here, and no pyo3: the
-//! binding hands over the tables and the layout.
+//! metronet's files: JSON documents read into columns ([`json_read`]),
+//! result tables ([`metronet_core::table::Table`]) written as JSON text
+//! ([`json`]) and as Excel workbooks ([`xlsx`], by rust_xlsxwriter, the
+//! layout decided by the caller). No mathematics here, and no pyo3: the
+//! binding hands over the bytes, the tables and the layout.
 
 pub mod json;
+pub mod json_read;
 pub mod xlsx;

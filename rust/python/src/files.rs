@@ -1,14 +1,17 @@
-// Result files through metronet-io: a results object (dicts, lists, numbers,
-// text and metronet._core.Table) to JSON text, and sheets of tables with
-// their layout to a workbook. Conversion only; the layout is decided in
-// python/metronet/io/excel.py.
+// Files through metronet-io: a JSON document read into columns; a results
+// object (dicts, lists, numbers, text and metronet._core.Table) to JSON, and
+// sheets of tables with their layout to a workbook. Conversion only; the
+// layout is decided in python/metronet/io/excel.py.
 
 use crate::table::PyTable;
 use metronet_io::json;
+use metronet_io::json_read::{self, Cell, Cells};
 use metronet_io::xlsx::{self, Chart, ChartKind, Layout, Series, Sheet};
+use numpy::IntoPyArray;
 use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use std::collections::HashMap;
 
 fn pad(out: &mut String, indent: usize) {
     out.push('\n');
@@ -24,7 +27,12 @@ fn scalar(v: &Bound<'_, PyAny>) -> bool {
         || v.is_instance_of::<PyString>()
 }
 
-fn value(out: &mut String, v: &Bound<'_, PyAny>, indent: usize) -> PyResult<()> {
+fn value(
+    out: &mut String,
+    v: &Bound<'_, PyAny>,
+    indent: usize,
+    spill: &mut dyn FnMut(&mut String),
+) -> PyResult<()> {
     if v.is_none() {
         out.push_str("null");
     } else if let Ok(b) = v.cast::<PyBool>() {
@@ -34,7 +42,7 @@ fn value(out: &mut String, v: &Bound<'_, PyAny>, indent: usize) -> PyResult<()> 
     } else if let Ok(s) = v.cast::<PyString>() {
         json::string(out, &s.to_cow()?);
     } else if let Ok(t) = v.cast::<PyTable>() {
-        json::table(out, &t.get().table, indent);
+        json::table_spilling(out, &t.get().table, indent, spill);
     } else if let Ok(d) = v.cast::<PyDict>() {
         if d.is_empty() {
             out.push_str("{}");
@@ -51,7 +59,7 @@ fn value(out: &mut String, v: &Bound<'_, PyAny>, indent: usize) -> PyResult<()> 
                 .map_err(|_| PyTypeError::new_err("a JSON object's keys are text"))?;
             json::string(out, &key.to_cow()?);
             out.push_str(": ");
-            value(out, &item, indent + 1)?;
+            value(out, &item, indent + 1, spill)?;
         }
         pad(out, indent);
         out.push('}');
@@ -63,7 +71,7 @@ fn value(out: &mut String, v: &Bound<'_, PyAny>, indent: usize) -> PyResult<()> 
                 if k > 0 {
                     out.push_str(", ");
                 }
-                value(out, item, indent)?;
+                value(out, item, indent, spill)?;
             }
             out.push(']');
             return Ok(());
@@ -74,13 +82,13 @@ fn value(out: &mut String, v: &Bound<'_, PyAny>, indent: usize) -> PyResult<()> 
                 out.push(',');
             }
             pad(out, indent + 1);
-            value(out, item, indent + 1)?;
+            value(out, item, indent + 1, spill)?;
         }
         pad(out, indent);
         out.push(']');
     } else if v.hasattr("tolist")? {
         // A numpy array or scalar: its Python values.
-        value(out, &v.call_method0("tolist")?, indent)?;
+        value(out, &v.call_method0("tolist")?, indent, spill)?;
     } else if let Ok(x) = v.extract::<f64>() {
         json::number(out, x);
     } else {
@@ -97,8 +105,142 @@ fn value(out: &mut String, v: &Bound<'_, PyAny>, indent: usize) -> PyResult<()> 
 #[pyfunction]
 pub fn write_json(results: &Bound<'_, PyAny>) -> PyResult<String> {
     let mut out = String::new();
-    value(&mut out, results, 0)?;
+    value(&mut out, results, 0, &mut |_| {})?;
     out.push('\n');
+    Ok(out)
+}
+
+/// A results object written as JSON to the file `path`, as it is made (the
+/// text is never one string, nor a Python one).
+#[pyfunction]
+pub fn write_json_file(path: String, results: &Bound<'_, PyAny>) -> PyResult<()> {
+    use std::io::Write;
+    let failed = |e: std::io::Error| PyOSError::new_err(format!("{path}: {e}"));
+    let mut file = std::io::BufWriter::new(std::fs::File::create(&path).map_err(failed)?);
+    let mut error = None;
+    let mut out = String::new();
+    value(&mut out, results, 0, &mut |text: &mut String| {
+        if error.is_none() {
+            error = file.write_all(text.as_bytes()).err();
+        }
+        text.clear();
+    })?;
+    out.push('\n');
+    match error {
+        Some(e) => Err(failed(e)),
+        None => file
+            .write_all(out.as_bytes())
+            .and_then(|_| file.flush())
+            .map_err(failed),
+    }
+}
+
+/// A column's texts as Python strings, equal ones one object while that
+/// pays (repeated references: station and point names), not for a column
+/// of names that hardly repeat (ids).
+struct Texts<'py, 'c> {
+    seen: HashMap<&'c str, Bound<'py, PyString>>,
+    looked_up: usize,
+    caching: bool,
+}
+
+impl<'py, 'c> Texts<'py, 'c> {
+    fn new() -> Self {
+        Texts {
+            seen: HashMap::new(),
+            looked_up: 0,
+            caching: true,
+        }
+    }
+
+    fn get(&mut self, py: Python<'py>, s: &'c str) -> Bound<'py, PyString> {
+        if !self.caching {
+            return PyString::new(py, s);
+        }
+        self.looked_up += 1;
+        if let Some(t) = self.seen.get(s) {
+            return t.clone();
+        }
+        let t = PyString::new(py, s);
+        self.seen.insert(s, t.clone());
+        // Mostly new names after a few thousand: no more caching.
+        if self.looked_up >= 4096 && 4 * self.seen.len() > 3 * self.looked_up {
+            self.caching = false;
+            self.seen.clear();
+        }
+        t
+    }
+}
+
+/// One cell as a Python value: None, bool, float, str (equal texts of a
+/// column one object), an empty list or dict for a list or an object.
+fn cell<'py, 'c>(
+    py: Python<'py>,
+    c: &'c Cell<'_>,
+    texts: &mut Texts<'py, 'c>,
+) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match c {
+        Cell::Empty => py.None().into_bound(py),
+        Cell::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
+        Cell::Number(x) => PyFloat::new(py, *x).into_any(),
+        Cell::Text(s) => texts.get(py, s).into_any(),
+        Cell::Nested("a list") => PyList::empty(py).into_any(),
+        Cell::Nested(_) => PyDict::new(py).into_any(),
+    })
+}
+
+/// A JSON document's tables as columns: `{"tables": [(name, records,
+/// [(column, values)])], "settings": [(key, value)] or None, "problems":
+/// [(table, record, key, message)]}`, a column of numbers as a float
+/// array (NaN: empty), any other as a list; or `{"unreadable": (line,
+/// column, message)}` for text that is not JSON.
+#[pyfunction]
+pub fn read_json<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    let doc = match py.detach(|| json_read::read(data)) {
+        Ok(doc) => doc,
+        Err(e) => {
+            out.set_item("unreadable", (e.line, e.column, e.message))?;
+            return Ok(out);
+        }
+    };
+    let tables = PyList::empty(py);
+    for t in doc.tables {
+        let columns = PyList::empty(py);
+        for c in t.columns {
+            let values = match c.cells {
+                Cells::Numbers(v) => v.into_pyarray(py).into_any(),
+                Cells::Mixed(v) => {
+                    let mut texts = Texts::new();
+                    let items = v
+                        .iter()
+                        .map(|x| cell(py, x, &mut texts))
+                        .collect::<PyResult<Vec<_>>>()?;
+                    PyList::new(py, items)?.into_any()
+                }
+            };
+            columns.append((c.name, values))?;
+        }
+        tables.append((t.name, t.records, columns))?;
+    }
+    out.set_item("tables", tables)?;
+    let settings = match doc.settings {
+        Some(pairs) => {
+            let list = PyList::empty(py);
+            for (k, v) in &pairs {
+                list.append((k, cell(py, v, &mut Texts::new())?))?;
+            }
+            list.into_any()
+        }
+        None => py.None().into_bound(py),
+    };
+    out.set_item("settings", settings)?;
+    let problems: Vec<_> = doc
+        .problems
+        .into_iter()
+        .map(|p| (p.table, p.record, p.key, p.message))
+        .collect();
+    out.set_item("problems", problems)?;
     Ok(out)
 }
 

@@ -168,6 +168,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(options::check_settings, m)?,
         wrap_pyfunction!(network::simulate_rocket_sled, m)?,
         wrap_pyfunction!(files::write_json, m)?,
+        wrap_pyfunction!(files::write_json_file, m)?,
+        wrap_pyfunction!(files::read_json, m)?,
         wrap_pyfunction!(files::write_workbook, m)?,
     ] {
         m.add_function(f)?;

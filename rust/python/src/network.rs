@@ -31,7 +31,7 @@ impl PyNetwork {
     #[pyo3(signature = (tables, planned=false))]
     fn new(py: Python<'_>, tables: Vec<PyRef<'_, PyTable>>, planned: bool) -> PyResult<Self> {
         let input = NetworkInput {
-            tables: tables.iter().map(|t| (*t.table).clone()).collect(),
+            tables: tables.iter().map(|t| t.table.clone()).collect(),
             planned,
         };
         let net = run(py, || input.validate())?;

@@ -43,6 +43,25 @@ fn matrices(a: &PyReadonlyArray3<'_, f64>, what: &str) -> PyResult<Vec<Matrix3<f
         .collect())
 }
 
+/// Covariances given as (N, 3, 3) matrices, or as (N, 3) standard
+/// deviations (diagonal covariances, made here: no (N, 3, 3) array).
+fn covariances(a: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Matrix3<f64>>> {
+    if let Ok(m) = a.extract::<PyReadonlyArray3<'_, f64>>() {
+        return matrices(&m, what);
+    }
+    let s = a.extract::<PyReadonlyArray2<'_, f64>>()?;
+    let v = s.as_array();
+    if v.shape()[1] != 3 {
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected shape (N, 3) or (N, 3, 3), got {:?}",
+            v.shape()
+        )));
+    }
+    Ok(v.outer_iter()
+        .map(|r| Matrix3::from_diagonal(&Vector3::new(r[0] * r[0], r[1] * r[1], r[2] * r[2])))
+        .collect())
+}
+
 fn matrix3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Matrix3<f64>> {
     let v = a.as_array();
     if v.shape() != [3, 3] {
@@ -206,14 +225,18 @@ fn fit_transform<'py>(
     py: Python<'py>,
     source: PyReadonlyArray2<'py, f64>,
     target: PyReadonlyArray2<'py, f64>,
-    source_cov: Option<PyReadonlyArray3<'py, f64>>,
-    target_cov: Option<PyReadonlyArray3<'py, f64>>,
+    source_cov: Option<Bound<'py, PyAny>>,
+    target_cov: Option<Bound<'py, PyAny>>,
     given: Vec<(String, Bound<'py, PyAny>)>,
 ) -> PyResult<PyTransformFit> {
     let src = points(&source, "source")?;
     let tgt = points(&target, "target")?;
-    let cs = source_cov.map(|c| matrices(&c, "source_cov")).transpose()?;
-    let ct = target_cov.map(|c| matrices(&c, "target_cov")).transpose()?;
+    let cs = source_cov
+        .map(|c| covariances(&c, "source_cov"))
+        .transpose()?;
+    let ct = target_cov
+        .map(|c| covariances(&c, "target_cov"))
+        .transpose()?;
     let values = crate::options::given(&given)?;
     let s = TransformSettings::from_values(&values).map_err(|e| core_error(py, e))?;
     let snooped = run(py, || {

@@ -12,7 +12,6 @@ use super::quality;
 use super::result::{Adjustment, StationResult};
 use super::robust::robust_adjust;
 use super::rows::{rows, Row};
-use super::selinv::SelectedInverse;
 use super::settings::Settings;
 use super::snooping::snoop;
 use super::solver::{Iterated, Layout, Solver, State, NONE};
@@ -72,10 +71,22 @@ pub(super) fn adjust_rows(
         report,
     } = solver.iterate(start, settings.max_iterations, settings.tolerance);
     let mut state = state;
+    solver.assembled();
 
     // Covariance: the undamped normal matrix at the solution.
     solver.check_defect(&values, &state)?;
-    let z = SelectedInverse::new(&solver.normal.factor());
+    drop(values);
+    // A free datum's projection solves with the factor: before the
+    // inversion spends it.
+    let motion = held.free.as_ref().map(|free| free.motion(&state.points));
+    let free = (held.free.as_ref().zip(motion.as_ref())).map(|(free, motion)| {
+        (
+            motion,
+            Projection::new(&mut solver, free, motion, &state.points),
+        )
+    });
+    let inverse = solver.normal.invert();
+    let z = solver.normal.inverse(inverse);
     let dof = nrows - n;
     let sigma0 = (cost / dof as f64).sqrt();
     let variance = if settings.a_priori {
@@ -124,11 +135,9 @@ pub(super) fn adjust_rows(
             mc,
         )
     });
-    if let Some(free) = &held.free {
+    if let Some((motion, projection)) = &free {
         // In the minimal datum's frame, then every block and the network
         // carried by the motion to the inner constraints.
-        let motion = free.motion(&state.points);
-        let projection = Projection::new(&mut solver, free, &motion, &state.points);
         let project = |q: &Matrix3<f64>, a: &Coordinates, b: &Coordinates| {
             motion.carry(&projection.block(q, a, b))
         };

@@ -37,8 +37,8 @@ pub(super) fn null_vectors(
     let mut decoupled = values.to_vec();
     let mut columns: Vec<Vec<f64>> = vec![vec![0.0; n]; zero.len()];
     for c in 0..n {
-        for e in col_ptr[c]..col_ptr[c + 1] {
-            let r = row_idx[e];
+        for e in col_ptr[c] as usize..col_ptr[c + 1] as usize {
+            let r = row_idx[e] as usize;
             // The columns of N at the zero pivots, for the right-hand sides.
             if let Some(k) = slot[c] {
                 columns[k][r] = values[e];

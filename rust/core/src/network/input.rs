@@ -12,7 +12,9 @@ use crate::conventions::{ARCSEC, DEG};
 use crate::table::{Reader, Table};
 use crate::{Error, InputProblem, Result};
 use nalgebra::Vector3;
+use std::borrow::Cow;
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// A network document's tables (any not given are empty) and whether its
 /// observations are planned (pre-analysis: an observation row without
@@ -20,19 +22,24 @@ use std::collections::HashMap;
 /// plans those, their values ignored).
 #[derive(Clone, Debug, Default)]
 pub struct NetworkInput {
-    pub tables: Vec<Table>,
+    /// Shared, not copied: a binding hands over the tables it holds.
+    pub tables: Vec<Arc<Table>>,
     pub planned: bool,
 }
 
 /// The ids of a table, with every duplicate reported.
-fn index(table: &str, ids: &[String], problems: &mut Vec<InputProblem>) -> HashMap<String, usize> {
+fn index<'a>(
+    table: &str,
+    ids: &[&'a str],
+    problems: &mut Vec<InputProblem>,
+) -> HashMap<&'a str, usize> {
     let mut out = HashMap::with_capacity(ids.len());
-    for (row, id) in ids.iter().enumerate() {
+    for (row, &id) in ids.iter().enumerate() {
         if id.is_empty() {
             continue;
         }
-        if let Some(first) = out.insert(id.clone(), row) {
-            out.insert(id.clone(), first);
+        if let Some(first) = out.insert(id, row) {
+            out.insert(id, first);
             problems.push(InputProblem::at(
                 table,
                 row,
@@ -44,9 +51,13 @@ fn index(table: &str, ids: &[String], problems: &mut Vec<InputProblem>) -> HashM
     out
 }
 
+fn owned(names: &[&str]) -> Vec<String> {
+    names.iter().map(|s| s.to_string()).collect()
+}
+
 /// Resolves ids of one table from the columns of another.
 struct Refs<'a> {
-    index: &'a HashMap<String, usize>,
+    index: &'a HashMap<&'a str, usize>,
     target: &'static str,
 }
 
@@ -81,12 +92,11 @@ fn xyz(c: [&Option<f64>; 3]) -> Option<Vector3<f64>> {
 }
 
 impl NetworkInput {
-    fn table(&self, name: &str) -> Table {
-        self.tables
-            .iter()
-            .find(|t| t.name == name)
-            .cloned()
-            .unwrap_or_else(|| Table::new(name, crate::table::Shape::Rows))
+    fn table(&self, name: &str) -> Cow<'_, Table> {
+        match self.tables.iter().find(|t| t.name == name) {
+            Some(t) => Cow::Borrowed(t.as_ref()),
+            None => Cow::Owned(Table::new(name, crate::table::Shape::Rows)),
+        }
     }
 
     /// The network, or every problem found.
@@ -158,7 +168,7 @@ impl NetworkInput {
                     "stations",
                     i,
                     "instrument",
-                    &station_instruments[i],
+                    station_instruments[i],
                     &mut problems,
                 ),
                 levelled: levelled[i].unwrap_or(false),
@@ -218,8 +228,8 @@ impl NetworkInput {
         let mut observations = Vec::with_capacity(t.rows());
         for i in 0..t.rows() {
             let station =
-                station_refs.get("observations", i, "station", &obs_station[i], &mut problems);
-            let point = point_refs.get("observations", i, "point", &obs_point[i], &mut problems);
+                station_refs.get("observations", i, "station", obs_station[i], &mut problems);
+            let point = point_refs.get("observations", i, "point", obs_point[i], &mut problems);
             let sph = spherical.each_ref().map(|c| c[i]);
             let car = cartesian.each_ref().map(|c| c[i]);
             let has = |v: &[Option<f64>; 3]| v.iter().any(Option::is_some);
@@ -320,7 +330,7 @@ impl NetworkInput {
                         "scale_bars",
                         i,
                         c,
-                        &ends[(c == "point_b") as usize][i],
+                        ends[(c == "point_b") as usize][i],
                         &mut problems,
                     )
                 });
@@ -382,10 +392,10 @@ impl NetworkInput {
             points,
             observations,
             scale_bars,
-            instrument_names,
-            station_names,
-            point_names,
-            bar_names,
+            instrument_names: owned(&instrument_names),
+            station_names: owned(&station_names),
+            point_names: owned(&point_names),
+            bar_names: owned(&bar_names),
             setups,
             planned: self.planned,
             warnings,
@@ -416,7 +426,7 @@ mod tests {
             v[0] = Some("XX".into());
         }
         let Err(Error::InvalidInput { problems }) = (NetworkInput {
-            tables,
+            tables: tables.into_iter().map(Arc::new).collect(),
             planned: false,
         })
         .validate() else {

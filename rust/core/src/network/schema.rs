@@ -398,7 +398,10 @@ mod tests {
         .simulate();
         let net = &sim.network;
         let back = NetworkInput {
-            tables: document(net, 2.0),
+            tables: document(net, 2.0)
+                .into_iter()
+                .map(std::sync::Arc::new)
+                .collect(),
             planned: false,
         }
         .validate()

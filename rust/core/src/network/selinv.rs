@@ -11,55 +11,74 @@
 //! of a column of `L` is a clique of the filled graph. The work is the sum of
 //! the squared column counts, the same order as the factorization.
 
-use super::sparse::Factor;
+//!
+//! The columns of `Z` are computed from the last to the first, and column
+//! `j` reads only the columns after it: so `Z` overwrites the factor's
+//! values in place, and the inverse costs no memory beyond the factor.
 
-pub(crate) struct SelectedInverse {
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+use super::sparse::Ix;
+
+/// `Z = A^-1` on the pattern of the factor `L`, sharing its pattern.
+pub(crate) struct SelectedInverse<'a> {
+    col_ptr: &'a [Ix],
+    row_idx: &'a [Ix],
     /// Z on the pattern of L (the diagonal slot holds Z_jj).
     values: Vec<f64>,
     perm_inv: Vec<usize>,
 }
 
-impl SelectedInverse {
-    pub fn new(f: &Factor<'_>) -> SelectedInverse {
-        let n = f.col_ptr.len() - 1;
-        let mut z = vec![0.0; f.values.len()];
-        let find = |z: &[f64], r: usize, c: usize| -> f64 {
-            let start = f.col_ptr[c];
-            let rows = &f.row_idx[start..f.col_ptr[c + 1]];
-            // rows[0] is the diagonal itself.
-            z[start + rows.binary_search(&r).expect("clique entry on the pattern")]
-        };
-        let mut column: Vec<(usize, f64)> = Vec::new();
-        for j in (0..n).rev() {
-            let start = f.col_ptr[j];
-            let end = f.col_ptr[j + 1];
-            column.clear();
-            column.extend((start + 1..end).map(|p| (f.row_idx[p], f.values[p])));
-            let mut diag = 1.0 / f.values[start];
-            for (a, &(i, _)) in column.iter().enumerate() {
-                let mut sum = 0.0;
-                for (b, &(k, lkj)) in column.iter().enumerate() {
-                    let zik = match a.cmp(&b) {
-                        std::cmp::Ordering::Equal => z[f.col_ptr[i]],
-                        std::cmp::Ordering::Less => find(&z, k, i),
-                        std::cmp::Ordering::Greater => find(&z, i, k),
-                    };
-                    sum += lkj * zik;
-                }
-                z[start + 1 + a] = -sum;
+/// Overwrite an LDL^T factor's values (column `j`: `d_j` then its sorted
+/// sub-diagonal entries, on the pattern `col_ptr`, `row_idx`) with `Z`.
+pub(crate) fn invert(col_ptr: &[Ix], row_idx: &[Ix], values: &mut [f64]) {
+    let n = col_ptr.len() - 1;
+    let at = |j: usize| col_ptr[j] as usize;
+    let find = |z: &[f64], r: usize, c: usize| -> f64 {
+        let start = at(c);
+        let rows = &row_idx[start..at(c + 1)];
+        // rows[0] is the diagonal itself.
+        z[start
+            + rows
+                .binary_search(&(r as Ix))
+                .expect("clique entry on the pattern")]
+    };
+    let mut column: Vec<(usize, f64)> = Vec::new();
+    for j in (0..n).rev() {
+        let (start, end) = (at(j), at(j + 1));
+        column.clear();
+        column.extend((start + 1..end).map(|p| (row_idx[p] as usize, values[p])));
+        let mut diag = 1.0 / values[start];
+        for (a, &(i, _)) in column.iter().enumerate() {
+            let mut sum = 0.0;
+            for (b, &(k, lkj)) in column.iter().enumerate() {
+                let zik = match a.cmp(&b) {
+                    std::cmp::Ordering::Equal => values[at(i)],
+                    std::cmp::Ordering::Less => find(values, k, i),
+                    std::cmp::Ordering::Greater => find(values, i, k),
+                };
+                sum += lkj * zik;
             }
-            for (a, &(_, lkj)) in column.iter().enumerate() {
-                diag -= lkj * z[start + 1 + a];
-            }
-            z[start] = diag;
+            values[start + 1 + a] = -sum;
         }
+        for (a, &(_, lkj)) in column.iter().enumerate() {
+            diag -= lkj * values[start + 1 + a];
+        }
+        values[start] = diag;
+    }
+}
+
+impl<'a> SelectedInverse<'a> {
+    /// From `Z` on the factor's pattern (`invert`) and its permutation.
+    pub fn new(
+        col_ptr: &'a [Ix],
+        row_idx: &'a [Ix],
+        values: Vec<f64>,
+        perm_inv: Vec<usize>,
+    ) -> SelectedInverse<'a> {
         SelectedInverse {
-            col_ptr: f.col_ptr.to_vec(),
-            row_idx: f.row_idx.to_vec(),
-            values: z,
-            perm_inv: f.perm_inv.clone(),
+            col_ptr,
+            row_idx,
+            values,
+            perm_inv,
         }
     }
 
@@ -67,16 +86,17 @@ impl SelectedInverse {
     pub fn get(&self, a: usize, b: usize) -> Option<f64> {
         let (i, j) = (self.perm_inv[a], self.perm_inv[b]);
         let (r, c) = if i >= j { (i, j) } else { (j, i) };
-        let start = self.col_ptr[c];
-        let rows = &self.row_idx[start..self.col_ptr[c + 1]];
-        rows.binary_search(&r).ok().map(|p| self.values[start + p])
+        let start = self.col_ptr[c] as usize;
+        let rows = &self.row_idx[start..self.col_ptr[c + 1] as usize];
+        rows.binary_search(&(r as Ix))
+            .ok()
+            .map(|p| self.values[start + p])
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::sparse::SparseSpd;
-    use super::*;
     use nalgebra::DMatrix;
 
     #[test]
@@ -107,7 +127,15 @@ mod tests {
         }
         spd.factorize(&values).unwrap();
         let inv = dense.clone().try_inverse().unwrap();
-        let z = SelectedInverse::new(&spd.factor());
+        // The solve and the pivots first: the inversion consumes the factor.
+        let mut b: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let want = &inv * DMatrix::from_column_slice(n, 1, &b);
+        spd.solve(&mut b);
+        assert!((DMatrix::from_column_slice(n, 1, &b) - want).amax() < 1e-12);
+        // Pivots of an SPD matrix are positive.
+        assert!(spd.pivots().iter().all(|d| *d > 0.0));
+        let inverse = spd.invert();
+        let z = spd.inverse(inverse);
         let mut checked = 0;
         for a in 0..n {
             for b in 0..n {
@@ -126,12 +154,5 @@ mod tests {
         for &(i, j) in &pairs {
             assert!(z.get(i, j).is_some());
         }
-        // And the solve agrees with the dense inverse.
-        let mut b: Vec<f64> = (0..n).map(|i| i as f64).collect();
-        let want = &inv * DMatrix::from_column_slice(n, 1, &b);
-        spd.solve(&mut b);
-        assert!((DMatrix::from_column_slice(n, 1, &b) - want).amax() < 1e-12);
-        // Pivots of an SPD matrix are positive.
-        assert!(spd.pivots().iter().all(|d| *d > 0.0));
     }
 }

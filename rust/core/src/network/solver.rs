@@ -10,7 +10,7 @@
 use super::model::{Pose, MAX_STATION_PARAMS};
 use super::result::RowKind;
 use super::rows::Row;
-use super::sparse::SparseSpd;
+use super::sparse::{ix, Ix, SparseSpd};
 use super::types::*;
 use crate::solve::{SolveReport, Termination};
 use crate::{Error, Result};
@@ -21,6 +21,9 @@ pub(super) const NONE: usize = usize::MAX;
 const MAX_DAMPING: f64 = 1e12;
 /// Most unknowns in one block: a station and a point.
 pub(super) const MAX_BLOCK: usize = MAX_STATION_PARAMS + 3;
+
+/// A block's unknown pair with no value in the normal matrix (a held unknown).
+const NO_VALUE: u32 = u32::MAX;
 
 /// Where each unknown lives.
 pub(super) struct Layout {
@@ -103,8 +106,10 @@ pub(super) struct Solver<'a> {
     pub rows: Vec<Row>,
     pub layout: Layout,
     pub blocks: Vec<Block>,
-    /// Per block, the value positions of its (a <= b) unknown pairs.
-    positions: Vec<Vec<usize>>,
+    /// The value positions of every block's (a <= b) unknown pairs, block
+    /// after block (k (k + 1) / 2 for a block of k unknowns; `NO_VALUE`
+    /// where an unknown is held); u32 keeps them in half the memory.
+    positions: Vec<u32>,
     pub normal: SparseSpd,
     diag: Vec<usize>,
 }
@@ -137,6 +142,54 @@ pub(super) struct Linearised {
     pub residual: Vec<f64>,
     /// Row-major, MAX_BLOCK entries per row, in the block's unknown order.
     pub jacobian: Vec<[f64; MAX_BLOCK]>,
+}
+
+/// The normal matrix's pattern (upper triangle, CSC, rows sorted) from the
+/// pairs of groups some block joins: group `g < points` is point g's
+/// unknowns, group `points + s` station s's. Built group by group (unknowns
+/// are numbered points first, then stations, each group's in a run), so
+/// that no list of every (row, column) pair, with its repeats, is ever made.
+fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>, Vec<Ix>) {
+    let points = layout.point.len();
+    let groups = points + poses.len();
+    let unknowns = |g: usize| -> Vec<usize> {
+        if g < points {
+            layout.point[g]
+                .iter()
+                .copied()
+                .filter(|i| *i != NONE)
+                .collect()
+        } else {
+            let first = layout.station[g - points];
+            (first..first + poses[g - points].param_count()).collect()
+        }
+    };
+    // Each group's neighbours, both ways, sorted and once.
+    let mut both: Vec<(u32, u32)> = joins.iter().flat_map(|&(a, b)| [(a, b), (b, a)]).collect();
+    drop(joins);
+    both.sort_unstable();
+    both.dedup();
+    let mut start = vec![0usize; groups + 1];
+    for &(a, _) in &both {
+        start[a as usize + 1] += 1;
+    }
+    for g in 0..groups {
+        start[g + 1] += start[g];
+    }
+    let mut col_ptr = Vec::with_capacity(layout.n + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for g in 0..groups {
+        let near: Vec<Vec<usize>> = both[start[g]..start[g + 1]]
+            .iter()
+            .map(|&(_, h)| unknowns(h as usize))
+            .collect();
+        for c in unknowns(g) {
+            row_idx.extend(near.iter().flatten().filter(|r| **r <= c).map(|r| ix(*r)));
+            col_ptr.push(ix(row_idx.len()));
+        }
+    }
+    (col_ptr, row_idx)
 }
 
 impl<'a> Solver<'a> {
@@ -191,39 +244,37 @@ impl<'a> Solver<'a> {
                 rows: start..r,
             });
         }
-        let pairs = blocks.iter().flat_map(|b| {
-            let idx = b.idx;
-            (0..b.k).flat_map(move |a| (a..b.k).map(move |c| (idx[a], idx[c])))
-        });
-        // Every scale bar's endpoint pair joins the pattern (as structural
-        // zeros for check bars), so the selected inverse holds the cross
-        // covariance of the two ends without a solve.
-        let bar_pairs = net.scale_bars.iter().flat_map(|b| {
-            let (pa, pb) = (layout.point[b.point_a], layout.point[b.point_b]);
-            (0..3).flat_map(move |i| (0..3).map(move |j| (pa[i], pb[j])))
-        });
-        let normal = SparseSpd::new(
-            layout.n,
-            pairs
-                .chain(bar_pairs)
-                .filter(|(a, c)| *a != NONE && *c != NONE),
-        );
-        let positions = blocks
-            .iter()
-            .map(|b| {
-                let mut pos = Vec::with_capacity(b.k * (b.k + 1) / 2);
-                for a in 0..b.k {
-                    for c in a..b.k {
-                        pos.push(if b.idx[a] == NONE || b.idx[c] == NONE {
-                            NONE
-                        } else {
-                            normal.position(b.idx[a], b.idx[c])
-                        });
-                    }
-                }
-                pos
-            })
+        // Which groups of unknowns (a point's, a station's) a block joins:
+        // an observation joins its station and point; a bar its two points.
+        // Every scale bar's two points are joined (as structural zeros for
+        // check bars), so the selected inverse holds the cross covariance of
+        // the two ends without a solve.
+        let points = net.points.len();
+        let mut joins: Vec<(u32, u32)> = (0..points + poses.len())
+            .map(|g| (g as u32, g as u32))
             .collect();
+        for b in &blocks {
+            if let RowKind::Reading { obs, .. } = rows[b.rows.start].kind {
+                let o = &net.observations[obs];
+                joins.push((o.point as u32, (points + o.station) as u32));
+            }
+        }
+        joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
+        let (col_ptr, row_idx) = pattern(&layout, poses, joins);
+        let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx);
+        let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
+        for b in &blocks {
+            for a in 0..b.k {
+                for c in a..b.k {
+                    positions.push(if b.idx[a] == NONE || b.idx[c] == NONE {
+                        NO_VALUE
+                    } else {
+                        // (fewer than 2^32 - 1 non-zeros: 32 GB of values)
+                        normal.position(b.idx[a], b.idx[c]) as u32
+                    });
+                }
+            }
+        }
         let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
         Solver {
             net,
@@ -238,8 +289,13 @@ impl<'a> Solver<'a> {
     }
 
     pub fn linearise(&self, s: &State) -> Linearised {
+        self.evaluate(s, true)
+    }
+
+    /// The residuals at `s`, and the Jacobian if `jacobian` (else empty).
+    fn evaluate(&self, s: &State, with_jacobian: bool) -> Linearised {
         let mut residual = vec![0.0; self.rows.len()];
-        let mut jacobian = vec![[0.0; MAX_BLOCK]; self.rows.len()];
+        let mut jacobian = vec![[0.0; MAX_BLOCK]; if with_jacobian { self.rows.len() } else { 0 }];
         for b in &self.blocks {
             match self.rows[b.rows.start].kind {
                 RowKind::Reading { obs, .. } => {
@@ -253,10 +309,10 @@ impl<'a> Solver<'a> {
                         };
                         let (value, g) = component.predict(&x);
                         residual[r] = component.residual(self.rows[r].value, value);
-                        let gs = g * js;
-                        let gp = g * jp;
-                        jacobian[r][..np].copy_from_slice(&gs.as_slice()[..np]);
-                        jacobian[r][np..np + 3].copy_from_slice(gp.as_slice());
+                        if let Some(j) = jacobian.get_mut(r) {
+                            j[..np].copy_from_slice(&(g * js).as_slice()[..np]);
+                            j[np..np + 3].copy_from_slice((g * jp).as_slice());
+                        }
                     }
                 }
                 RowKind::Bar { bar } => {
@@ -266,8 +322,10 @@ impl<'a> Solver<'a> {
                     let u = d / len;
                     let r = b.rows.start;
                     residual[r] = self.rows[r].value - len;
-                    jacobian[r][0..3].copy_from_slice((-u).as_slice());
-                    jacobian[r][3..6].copy_from_slice(u.as_slice());
+                    if let Some(j) = jacobian.get_mut(r) {
+                        j[0..3].copy_from_slice((-u).as_slice());
+                        j[3..6].copy_from_slice(u.as_slice());
+                    }
                 }
                 RowKind::Control { point, .. } => {
                     for r in b.rows.clone() {
@@ -275,7 +333,9 @@ impl<'a> Solver<'a> {
                             unreachable!()
                         };
                         residual[r] = self.rows[r].value - s.points[point][axis];
-                        jacobian[r][axis] = 1.0;
+                        if let Some(j) = jacobian.get_mut(r) {
+                            j[axis] = 1.0;
+                        }
                     }
                 }
             }
@@ -293,9 +353,25 @@ impl<'a> Solver<'a> {
 
     /// `N = J^T W J` into pattern-ordered values, and `g = J^T W r`.
     fn normal_equations(&self, lin: &Linearised) -> (Vec<f64>, Vec<f64>) {
-        let mut values = vec![0.0; self.normal.nnz()];
-        let mut g = vec![0.0; self.layout.n];
-        for (b, pos) in self.blocks.iter().zip(&self.positions) {
+        let (mut values, mut g) = (Vec::new(), Vec::new());
+        self.assemble(lin, &mut values, &mut g);
+        (values, g)
+    }
+
+    /// `normal_equations` into the buffers of the last ones (no second copy of N).
+    fn assemble(&self, lin: &Linearised, values: &mut Vec<f64>, g: &mut Vec<f64>) {
+        values.clear();
+        values.resize(self.normal.nnz(), 0.0);
+        g.clear();
+        g.resize(self.layout.n, 0.0);
+        assert!(
+            !self.positions.is_empty() || self.blocks.is_empty(),
+            "assembled already"
+        );
+        let mut start = 0;
+        for b in &self.blocks {
+            let pos = &self.positions[start..start + b.k * (b.k + 1) / 2];
+            start += pos.len();
             for r in b.rows.clone() {
                 let w = 1.0 / (self.rows[r].sigma * self.rows[r].sigma);
                 let j = &lin.jacobian[r];
@@ -305,15 +381,14 @@ impl<'a> Solver<'a> {
                         g[b.idx[a]] += j[a] * w * lin.residual[r];
                     }
                     for c in a..b.k {
-                        if pos[p] != NONE {
-                            values[pos[p]] += j[a] * w * j[c];
+                        if pos[p] != NO_VALUE {
+                            values[pos[p] as usize] += j[a] * w * j[c];
                         }
                         p += 1;
                     }
                 }
             }
         }
-        (values, g)
     }
 
     fn step(&self, s: &State, delta: &[f64]) -> State {
@@ -351,7 +426,10 @@ impl<'a> Solver<'a> {
     /// unknown i, |delta_i| <= sqrt(delta^T N delta) sqrt((N^-1)_ii), so the
     /// step's length in the metric of N against tolerance x sigma0 (sigma0^2
     /// = cost / dof, at least 1e-3 for noise-free data) bounds them all.
-    /// The rule does not depend on the network's size or extent.
+    /// The rule does not depend on the network's size or extent; but a step
+    /// whose decrease of the cost the cost's own rounding (16 eps sqrt(m)
+    /// cost for m rows) hides is converged too: in networks of millions of
+    /// rows that floor lies above tolerance^2 sigma0^2.
     pub fn iterate(&mut self, start: Start, max_iterations: usize, tolerance: f64) -> Iterated {
         let Start {
             mut state,
@@ -366,14 +444,22 @@ impl<'a> Solver<'a> {
         let mut iterations = 0;
         let mut termination = Termination::MaxIterations;
         let dof = self.rows.len().saturating_sub(self.layout.n).max(1) as f64;
-        let small = |step: f64, cost: f64| step <= tolerance * tolerance * (cost / dof).max(1e-6);
+        let rounding = 16.0 * f64::EPSILON * (self.rows.len() as f64).sqrt();
+        let small = |step: f64, cost: f64| {
+            step <= (tolerance * tolerance * (cost / dof).max(1e-6)).max(rounding * cost)
+        };
         while iterations < max_iterations {
             iterations += 1;
-            let mut damped = values.clone();
-            for &d in &self.diag {
-                damped[d] += mu * values[d].max(f64::MIN_POSITIVE);
+            // Damped in place (the diagonal kept and put back: no copy of N).
+            let diagonal: Vec<f64> = self.diag.iter().map(|&d| values[d]).collect();
+            for (&d, &v) in self.diag.iter().zip(&diagonal) {
+                values[d] = v + mu * v.max(f64::MIN_POSITIVE);
             }
-            if self.normal.factorize(&damped).is_err() {
+            let factorized = self.normal.factorize(&values);
+            for (&d, &v) in self.diag.iter().zip(&diagonal) {
+                values[d] = v;
+            }
+            if factorized.is_err() {
                 // Not positive definite at this damping: more of it.
                 mu *= nu;
                 nu *= 2.0;
@@ -386,8 +472,9 @@ impl<'a> Solver<'a> {
             let mut delta = g.clone();
             self.normal.solve(&mut delta);
             let trial = self.step(&state, &delta);
-            let trial_lin = self.linearise(&trial);
-            let trial_cost = self.cost(&trial_lin);
+            // The trial's residuals only (its Jacobian if it is taken): one
+            // linearisation in memory, not two.
+            let trial_cost = self.cost(&self.evaluate(&trial, false));
             let predicted: f64 = delta
                 .iter()
                 .zip(&g)
@@ -401,11 +488,13 @@ impl<'a> Solver<'a> {
                 .sum();
             let step = delta.iter().zip(&g).map(|(d, gi)| d * gi).sum::<f64>() - damping;
             if rho > 0.0 && trial_cost <= cost {
+                // (the old Jacobian let go first: one in memory at a time)
+                lin.jacobian = Vec::new();
+                lin = self.linearise(&trial);
                 state = trial;
-                lin = trial_lin;
                 cost = trial_cost;
                 history.push(cost);
-                (values, g) = self.normal_equations(&lin);
+                self.assemble(&lin, &mut values, &mut g);
                 // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
                 // weakly determined directions (heights on the sphere over tens of
                 // km) otherwise creep under a damping they no longer need.
@@ -442,6 +531,13 @@ impl<'a> Solver<'a> {
                 cost_history: history,
             },
         }
+    }
+
+    /// Let go of what only assembling the normal equations needs (the value
+    /// positions of the blocks' unknown pairs), once they are assembled for
+    /// the last time: the covariances and row results need the memory.
+    pub fn assembled(&mut self) {
+        self.positions = Vec::new();
     }
 
     /// Factorise the undamped normal matrix and name every unknown whose

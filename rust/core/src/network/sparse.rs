@@ -13,15 +13,26 @@ use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
+use super::selinv::{self, SelectedInverse};
+
+/// The index type of the sparse patterns: 32 bits, half the memory of
+/// usize (a normal matrix or factor of 2^32 non-zeros would take 32 GB).
+pub(crate) type Ix = u32;
+
+/// `i` as a pattern index.
+pub(crate) fn ix(i: usize) -> Ix {
+    Ix::try_from(i).expect("a sparse pattern of fewer than 2^32 entries")
+}
+
 /// A factorisation stopped by a pivot that is exactly zero.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct ZeroPivot;
 
 pub(crate) struct SparseSpd {
     n: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    symbolic: SymbolicCholesky<usize>,
+    col_ptr: Vec<Ix>,
+    row_idx: Vec<Ix>,
+    symbolic: SymbolicCholesky<Ix>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     factored: bool,
@@ -30,8 +41,8 @@ pub(crate) struct SparseSpd {
 /// The simplicial LDL^T factor of `P A P^T`: column `j` of `L` starts with
 /// `d_j` at `col_ptr[j]`, followed by its sorted sub-diagonal entries.
 pub(crate) struct Factor<'a> {
-    pub col_ptr: &'a [usize],
-    pub row_idx: &'a [usize],
+    pub col_ptr: &'a [Ix],
+    pub row_idx: &'a [Ix],
     pub values: &'a [f64],
     /// Permuted index of each original unknown.
     pub perm_inv: Vec<usize>,
@@ -40,6 +51,7 @@ pub(crate) struct Factor<'a> {
 impl SparseSpd {
     /// The pattern from every (row, column) pair that may be non-zero; pairs
     /// are folded into the upper triangle and the diagonal is always present.
+    #[cfg(test)]
     pub fn new(n: usize, pairs: impl IntoIterator<Item = (usize, usize)>) -> SparseSpd {
         let mut columns: Vec<Vec<usize>> = (0..n).map(|j| vec![j]).collect();
         for (i, j) in pairs {
@@ -52,9 +64,15 @@ impl SparseSpd {
         for mut rows in columns {
             rows.sort_unstable();
             rows.dedup();
-            row_idx.extend(rows);
-            col_ptr.push(row_idx.len());
+            row_idx.extend(rows.into_iter().map(ix));
+            col_ptr.push(ix(row_idx.len()));
         }
+        SparseSpd::from_pattern(n, col_ptr, row_idx)
+    }
+
+    /// From the upper triangle's pattern (CSC, each column's rows sorted,
+    /// its diagonal included): the symbolic analysis, done once.
+    pub fn from_pattern(n: usize, col_ptr: Vec<Ix>, row_idx: Vec<Ix>) -> SparseSpd {
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
@@ -84,7 +102,7 @@ impl SparseSpd {
     }
 
     /// The upper triangle's pattern: column pointers and row indices.
-    pub fn pattern(&self) -> (&[usize], &[usize]) {
+    pub fn pattern(&self) -> (&[Ix], &[Ix]) {
         (&self.col_ptr, &self.row_idx)
     }
 
@@ -95,8 +113,11 @@ impl SparseSpd {
     /// Position of entry (i, j) in the value array (the upper triangle).
     pub fn position(&self, i: usize, j: usize) -> usize {
         let (r, c) = if i <= j { (i, j) } else { (j, i) };
-        let rows = &self.row_idx[self.col_ptr[c]..self.col_ptr[c + 1]];
-        self.col_ptr[c] + rows.binary_search(&r).expect("entry in the pattern")
+        let (start, end) = (self.col_ptr[c] as usize, self.col_ptr[c + 1] as usize);
+        start
+            + self.row_idx[start..end]
+                .binary_search(&ix(r))
+                .expect("entry in the pattern")
     }
 
     /// Factorise the matrix with these values (in pattern order). A pivot
@@ -113,6 +134,8 @@ impl SparseSpd {
             ),
             values,
         );
+        // (after `invert`, the values are the inverse's)
+        self.l_values.resize(self.symbolic.len_val(), 0.0);
         let stack = MemStack::new(&mut self.mem);
         let regularization = LdltRegularization {
             dynamic_regularization_signs: None,
@@ -150,7 +173,7 @@ impl SparseSpd {
     /// The permutation, as the permuted position of each original index.
     fn perm_inv(&self) -> Vec<usize> {
         match self.symbolic.perm() {
-            Some(p) => p.arrays().1.to_vec(),
+            Some(p) => p.arrays().1.iter().map(|&i| i as usize).collect(),
             None => (0..self.n).collect(),
         }
     }
@@ -159,8 +182,26 @@ impl SparseSpd {
     pub fn pivots(&self) -> Vec<f64> {
         let f = self.factor();
         (0..self.n)
-            .map(|i| f.values[f.col_ptr[f.perm_inv[i]]])
+            .map(|i| f.values[f.col_ptr[f.perm_inv[i]] as usize])
             .collect()
+    }
+
+    /// The inverse on the factor's pattern (selected inversion), computed
+    /// over the factor's values: the factor is spent (factorise again to
+    /// solve). Read it with `inverse`.
+    pub fn invert(&mut self) -> Vec<f64> {
+        assert!(self.factored);
+        self.factored = false;
+        let mut values = std::mem::take(&mut self.l_values);
+        let f = self.factor();
+        selinv::invert(f.col_ptr, f.row_idx, &mut values);
+        values
+    }
+
+    /// The inverse that `invert` gave, on this factor's pattern.
+    pub fn inverse(&self, values: Vec<f64>) -> SelectedInverse<'_> {
+        let f = self.factor();
+        SelectedInverse::new(f.col_ptr, f.row_idx, values, f.perm_inv)
     }
 
     pub fn factor(&self) -> Factor<'_> {

@@ -38,7 +38,9 @@ def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.nd
     for i, j in zip(*np.nonzero(np.isnan(s))):
         problems.append(doc.problem(table, int(i), SIGMA_COLUMNS[j], "empty; a standard deviation is needed for "
                                     "every point when the column is given"))
-    n = np.nan_to_num(t.numbers("n", 1.0), nan=1.0)
+    if "n" not in t:
+        return s
+    n = np.nan_to_num(t["n"], nan=1.0)
     return s / np.sqrt(n)[:, None]
 
 
@@ -47,11 +49,17 @@ def _xyz(doc: Document, table: str) -> np.ndarray:
     return np.column_stack([t["x_mm"], t["y_mm"], t["z_mm"]])
 
 
-def _match(doc: Document, problems: List[Problem]) -> Tuple[np.ndarray, np.ndarray]:
-    """The common points' row indices on each side, in source order."""
+def _rows(a: Optional[np.ndarray], index: Optional[np.ndarray]) -> Optional[np.ndarray]:
+    """The rows `index` of `a` (all of them for None)."""
+    return a if a is None or index is None else a[index]
+
+
+def _match(doc: Document, problems: List[Problem]) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+    """The common points' row indices on each side, in source order; None
+    and None when both tables have the same points in the same order."""
     src, tgt = doc.tables["source"]["id"], doc.tables["target"]["id"]
-    if src == tgt:  # the same points in the same order, as often
-        return np.arange(len(src)), np.arange(len(src))
+    if src == tgt:  # as often
+        return None, None
     tgt_index = {p: i for i, p in enumerate(tgt)}
     src_index = {p: i for i, p in enumerate(src)}
     for table, ids, other in (("source", src, tgt_index), ("target", tgt, src_index)):
@@ -73,11 +81,10 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
     s_apply = _sigma(doc, "apply", problems) if len(apply) else None
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the transform document", problems)
-    s_all, t_all = _xyz(doc, "source")[si], _xyz(doc, "target")[ti]
+    s_all, t_all = _rows(_xyz(doc, "source"), si), _rows(_xyz(doc, "target"), ti)
     fit = fit_transform(
         s_all, t_all, model=s["model"], method=s["method"],
-        source_sigma=None if s_src is None else s_src[si],
-        target_sigma=None if s_tgt is None else s_tgt[ti],
+        source_sigma=_rows(s_src, si), target_sigma=_rows(s_tgt, ti),
         max_iterations=s["max_iterations"], tolerance=s["tolerance"],
         snooping=s["snooping"], significance=s["significance"], max_rejections=s["max_rejections"],
         confidence=s["confidence"],
@@ -90,7 +97,8 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
                                                  "z_mm": pts[:, 2], "sx_mm": sd[:, 0], "sy_mm": sd[:, 1],
                                                  "sz_mm": sd[:, 2]})
     ids = doc.tables["source"]["id"]
-    out = results(fit, [ids[i] for i in si], applied, s["confidence"])
+    common = ids if si is None else [ids[i] for i in si]
+    out = results(fit, common, applied, s["confidence"])
     out["warnings"] = [str(w) for w in doc.warnings]
     if s["snooping"]:
         out["test"] = fit.test
@@ -99,7 +107,7 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
         for r in fit.rejected:
             # The rejected point's misclosure under the final transformation.
             m = t_all[r["index"]] - (fit.matrix @ s_all[r["index"]] + fit.translation)
-            out["rejected"].append({"id": ids[si[r["index"]]], "round": r["round"],
+            out["rejected"].append({"id": common[r["index"]], "round": r["round"],
                                     "statistic": r["statistic"], "critical": r["critical"],
                                     "misclosure_mm": m.tolist(), "misclosure_norm_mm": float(np.linalg.norm(m)),
                                     "reason": f"{out['test']} statistic {r['statistic']:.2f} > {r['critical']:.2f} "

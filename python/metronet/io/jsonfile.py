@@ -33,8 +33,9 @@ def read(path: Path) -> RawDocument:
         raise InputError(f"{path}: {len(problems)} problem(s)", problems)
     tables = {}
     for name, records, columns in doc["tables"]:
-        cells = {c.lower(): v for c, v in columns}
-        tables[name.lower()] = RawTable(name, cells, np.arange(1, records + 1), row_label="record")
+        cells = {c.lower(): v for c, v, _ in columns}
+        clean = {c.lower() for c, _, is_clean in columns if is_clean}
+        tables[name.lower()] = RawTable(name, cells, np.arange(1, records + 1), row_label="record", clean=clean)
     settings = {k: (k, v) for k, v in doc["settings"] or []}
     return RawDocument(str(path), tables, settings, settings_row_label="key", row_label="record",
                        sheets=[t[0] for t in doc["tables"]])

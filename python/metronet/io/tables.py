@@ -17,7 +17,7 @@ import difflib
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -39,6 +39,9 @@ class RawTable:
     row_label: str = "row"
     #: a sheet's rows 2 to 11 as they are (to find a header below row 1)
     preview: List[List[Any]] = field(default_factory=list)
+    #: the columns whose cells are all None or text with no space around
+    #: it, as the reader found (nothing to convert for a text column)
+    clean: Set[str] = field(default_factory=set)
 
     @property
     def header(self) -> List[str]:
@@ -385,11 +388,14 @@ def _numbers(cells: Any, col: Column, decimal: str) -> Tuple[np.ndarray, List[Tu
     return a, sorted(bad)
 
 
-def _cells(cells: Any, col: Column, decimal: str) -> Tuple[Any, List[Tuple[int, str]]]:
+def _cells(cells: Any, col: Column, decimal: str, clean: bool) -> Tuple[Any, List[Tuple[int, str]]]:
     """A column's cells converted to its kind, and the problems of its
-    cells (index, what was given)."""
+    cells (index, what was given); `clean`: the cells are all None or text
+    with no space around it."""
     if col.kind in ("number", "int"):
         return _numbers(cells, col, decimal)
+    if col.kind == "text" and clean:
+        return cells, []
     if isinstance(cells, np.ndarray):
         cells = [None if math.isnan(x) else float(x) for x in cells]
     if col.kind == "text" and all(type(v) is str for v in cells):
@@ -431,19 +437,21 @@ def _validate_table(doc: RawDocument, raw: RawTable, table: Table, decimal: str,
     for col in table.columns:
         if col.name not in raw.columns:
             continue
-        v, bad = _cells(raw.columns[col.name], col, decimal)
+        v, bad = _cells(raw.columns[col.name], col, decimal, col.name in raw.clean)
         for i, given in bad:
             problem(f"expected {_expectation(col)}, got {given}", int(rows[i]), col.name)
         if col.required:
-            blank = np.isnan(v) if isinstance(v, np.ndarray) else np.array([x is None for x in v], dtype=bool)
+            if isinstance(v, np.ndarray):
+                blank = np.flatnonzero(np.isnan(v))
+            else:
+                blank = [i for i, x in enumerate(v) if x is None] if None in v else []
             failed = {i for i, _ in bad}
-            for i in np.flatnonzero(blank):
+            for i in blank:
                 if int(i) not in failed:
                     problem(f"empty; expected {_expectation(col)}", int(rows[i]), col.name)
         values[col.name] = v
     keys = values.get(table.key, []) if table.key else []
-    given = [k for k in keys if k is not None]
-    if len(set(given)) < len(given):  # a key repeats: say where
+    if len(set(keys) - {None}) < len(keys) - keys.count(None):  # a key repeats: say where
         seen: Dict[str, int] = {}
         for i, key in enumerate(keys):
             if key is None:

@@ -189,11 +189,24 @@ fn cell<'py, 'c>(
     })
 }
 
+/// Whether a cell is empty or text without space around it: a column of
+/// such cells needs no trimming (Python's str.strip() strips what Rust's
+/// trim() does, and the four separators U+001C to U+001F).
+fn clean_text(c: &Cell<'_>) -> bool {
+    let space = |c: char| c.is_whitespace() || ('\u{1c}'..='\u{1f}').contains(&c);
+    match c {
+        Cell::Empty => true,
+        Cell::Text(s) => !s.is_empty() && !s.starts_with(space) && !s.ends_with(space),
+        _ => false,
+    }
+}
+
 /// A JSON document's tables as columns: `{"tables": [(name, records,
-/// [(column, values)])], "settings": [(key, value)] or None, "problems":
+/// [(column, values, clean)])], "settings": [(key, value)] or None, "problems":
 /// [(table, record, key, message)]}`, a column of numbers as a float
 /// array (NaN: empty), any other as a list; or `{"unreadable": (line,
-/// column, message)}` for text that is not JSON.
+/// column, message)}` for text that is not JSON. `clean`: every cell is
+/// None or text with no space around it.
 #[pyfunction]
 pub fn read_json<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
@@ -208,9 +221,11 @@ pub fn read_json<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyDic
     for t in doc.tables {
         let columns = PyList::empty(py);
         for c in t.columns {
+            let mut clean = false;
             let values = match c.cells {
                 Cells::Numbers(v) => v.into_pyarray(py).into_any(),
                 Cells::Mixed(v) => {
+                    clean = v.iter().all(clean_text);
                     let mut texts = Texts::new();
                     let items = v
                         .iter()
@@ -219,7 +234,7 @@ pub fn read_json<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyDic
                     PyList::new(py, items)?.into_any()
                 }
             };
-            columns.append((c.name, values))?;
+            columns.append((c.name, values, clean))?;
         }
         tables.append((t.name, t.records, columns))?;
     }

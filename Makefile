@@ -3,15 +3,47 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PYTHON ?= python3
 
-.PHONY: install demo lint test test-rust test-python bench clean
+.PHONY: install wheel wheel-test sdist sdist-test demo lint test test-rust test-python bench clean
+
+# The wheel's platform: manylinux2014 (glibc 2.17), linked by zig (ziglang
+# from PyPI) against that glibc's symbols, so it loads on RHEL 7 and later.
+MANYLINUX ?= manylinux2014
+TARGET ?= x86_64-unknown-linux-gnu
+ARCH := $(firstword $(subst -, ,$(TARGET)))
+BUILD_TOOLS := "maturin>=1.16,<2" "ziglang>=0.13" "auditwheel>=6"
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-# Build the Rust extension and install metronet with its test and CAD extras.
-install: $(PY)
-	$(PY) -m pip install --quiet ".[test,cad]"
+# The manylinux wheel in dist/, checked by auditwheel (TARGET=aarch64-unknown-linux-gnu
+# for ARM, with `rustup target add` first).
+wheel: $(PY)
+	$(PY) -m pip install --quiet $(BUILD_TOOLS)
+	rm -f dist/metronet-*$(ARCH).whl
+	PATH="$(abspath $(VENV))/bin:$$PATH" maturin build --quiet --release --zig --compatibility $(MANYLINUX) --target $(TARGET) --out dist
+	$(VENV)/bin/auditwheel show dist/metronet-*$(ARCH).whl | tee dist/auditwheel-$(ARCH).txt
+	@grep -q '"manylinux_2_17_$(ARCH)"' dist/auditwheel-$(ARCH).txt || \
+	  { echo "make wheel: auditwheel does not find the wheel manylinux_2_17_$(ARCH)"; exit 1; }
+
+# metronet from that wheel, with its test and CAD extras: the tests run
+# against what users install.
+install: wheel
+	$(PY) -m pip install --quiet --force-reinstall --no-deps dist/metronet-*x86_64.whl
+	$(PY) -m pip install --quiet "$$(ls dist/metronet-*x86_64.whl)[test,cad]"
+
+# The wheel in a fresh venv with no Rust toolchain on the PATH.
+wheel-test: wheel
+	tools/wheel_test.sh dist/metronet-*x86_64.whl
+
+# The source distribution, built into a wheel in a fresh venv (Rust needed).
+sdist: $(PY)
+	$(PY) -m pip install --quiet $(BUILD_TOOLS)
+	rm -f dist/metronet-*.tar.gz
+	$(VENV)/bin/maturin sdist --out dist
+
+sdist-test: sdist
+	tools/sdist_test.sh dist/metronet-*.tar.gz
 
 demo: install
 	$(VENV)/bin/metronet demo
@@ -43,6 +75,8 @@ bench: install
 	$(PY) bench/excel_bench.py
 	$(PY) bench/quality_bench.py
 	$(PY) bench/cad_bench.py
+	$(PY) bench/scale_bench.py
+	$(PY) bench/studies_bench.py
 
 clean:
-	rm -rf $(VENV) target bench/out
+	rm -rf $(VENV) target bench/out dist

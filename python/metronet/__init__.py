@@ -13,6 +13,7 @@ lists) and `simulate` are adapters; `cli` is the command line.
 # Layer rule: the API may import metronet._core and metronet.io; _core
 # imports nothing from here but errors.
 
+from . import _core
 from .errors import (
     ConflictingOptionsError,
     ConvergenceError,
@@ -31,7 +32,8 @@ from .helmert import Helmert
 from .network import Network, NetworkResult, load_network
 from .transform import Transformation, TransformFit, fit_affine_indirect, fit_transform
 
-__version__ = "0.1.0"
+#: the workspace's version (Cargo.toml), which the wheel's metadata carries too
+__version__ = _core.__version__
 
 __all__ = [
     "ConflictingOptionsError",

@@ -9,9 +9,11 @@ import numpy.typing as npt
 _F64 = npt.NDArray[np.float64]
 
 __all__ = [
+    "__version__",
     "ARCSEC",
     "CalibrationMap",
     "DEG",
+    "MonteCarloSampler",
     "DEGENERACY_RATIO",
     "Network",
     "NetworkAdjustment",
@@ -25,6 +27,7 @@ __all__ = [
     "helmert_conventions",
     "helmert_forward",
     "helmert_inverse",
+    "monte_carlo_chunks",
     "nearest_rotation",
     "network_tables",
     "settings_specs",
@@ -46,6 +49,7 @@ __all__ = [
     "write_workbook",
 ]
 
+__version__: str
 DEGENERACY_RATIO: float
 DEG: float
 ARCSEC: float
@@ -73,6 +77,7 @@ class Table:
     def rows(self) -> List[Dict[str, Any]]: ...
     def record(self) -> Dict[str, Any]: ...
     def values(self) -> List[Any]: ...
+    def __reduce__(self) -> Tuple[Any, Tuple[str, Dict[str, Any], Dict[str, str], str]]: ...
 
 @final
 class Network:
@@ -87,6 +92,13 @@ class Network:
     def planned(self) -> bool: ...
     def adjust(self, given: Sequence[Tuple[str, Any]]) -> NetworkAdjustment: ...
     def plan(self, given: Sequence[Tuple[str, Any]]) -> NetworkAdjustment: ...
+    def sampler(self, given: Sequence[Tuple[str, Any]]) -> MonteCarloSampler: ...
+
+@final
+class MonteCarloSampler:
+    def sums(self, seed: int, first: int, count: int) -> _F64: ...  # (points, 6)
+    @property
+    def point_ids(self) -> List[str]: ...
 
 @final
 class NetworkAdjustment:
@@ -102,6 +114,7 @@ class NetworkAdjustment:
     def station_position_covariance(self) -> _F64: ...
     @property
     def monte_carlo_covariance(self) -> Optional[_F64]: ...
+    def with_monte_carlo(self, covariance: _F64) -> NetworkAdjustment: ...
 
 @final
 class TransformFit:
@@ -160,6 +173,7 @@ def helmert_conventions() -> List[Tuple[str, str]]: ...
 def settings_specs(kind: str) -> List[Dict[str, Any]]: ...
 def network_tables() -> List[Dict[str, Any]]: ...
 def check_settings(kind: str, given: Sequence[Tuple[str, Any]]) -> Dict[str, Any]: ...
+def monte_carlo_chunks(samples: int) -> List[Tuple[int, int]]: ...
 def simulate_rocket_sled(
     markers: int,
     spacing_m: float,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import difflib
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -43,8 +43,10 @@ class Network:
         (hz, v, sd; x, y, z for a generic instrument), one with some plans
         those (their values are ignored)."""
         self.planned = planned
+        #: The document's tables as the core took them (shared with it, not copied).
+        self.tables = [doc.table(t.name) for t in NETWORK.tables]
         try:
-            self._core = _core.Network([doc.table(t.name) for t in NETWORK.tables], planned)
+            self._core = _core.Network(self.tables, planned)
         except InputError as e:
             raise doc.relocate(e, "network document") from None
         #: The document as far as locating problems needs it (the core holds its tables).
@@ -62,14 +64,26 @@ class Network:
     def station_ids(self) -> List[str]:
         return self._core.station_ids
 
-    def _run(self, call: str, overrides: Dict[str, Any]) -> NetworkResult:
+    def settings_for(self, call: str, overrides: Dict[str, Any]) -> List[Tuple[str, Any]]:
+        """The (key, value) settings of a run: the document's, then the
+        keyword arguments of `call` (TypeError for one that is no setting)."""
         _keywords(call, overrides)
-        run = self._core.plan if call == "plan" else self._core.adjust
+        return self.doc.settings(overrides)
+
+    def _core_call(self, run, pairs: List[Tuple[str, Any]], overrides: Dict[str, Any]):
         try:
-            core = run(self.doc.settings(overrides))
+            return run(pairs)
         except InputError as e:
             raise self.doc.relocate(e, "network document's settings", overrides) from None
-        return NetworkResult(self, core)
+
+    def _run(self, call: str, overrides: Dict[str, Any]) -> NetworkResult:
+        run = self._core.plan if call == "plan" else self._core.adjust
+        return NetworkResult(self, self._core_call(run, self.settings_for(call, overrides), overrides))
+
+    def sampler(self, pairs: List[Tuple[str, Any]], overrides: Optional[Dict[str, Any]] = None):
+        """The core's Monte Carlo sampler of the least-squares adjustment
+        with these settings (metronet.studies)."""
+        return self._core_call(self._core.sampler, list(pairs), overrides or {})
 
     def adjust(self, *, datum: Optional[str] = None, weighting: Optional[str] = None,
                earth_model: Optional[str] = None, snooping: Optional[bool] = None, robust: Optional[str] = None,
@@ -129,6 +143,21 @@ class NetworkResult:
     def point_covariance(self) -> np.ndarray:
         """Every point's covariance (N, 3, 3), mm^2."""
         return self._core.point_covariance
+
+    @property
+    def monte_carlo_covariance(self) -> Optional[np.ndarray]:
+        """The points' Monte Carlo covariances (N, 3, 3), mm^2, a priori, if
+        the run had a Monte Carlo (`monte_carlo_samples`, or
+        `with_monte_carlo`)."""
+        return self._core.monte_carlo_covariance
+
+    def with_monte_carlo(self, mc) -> NetworkResult:
+        """This result with the point covariances of a Monte Carlo study
+        (metronet.studies.monte_carlo): the points table then carries
+        mc_sx_mm, mc_sy_mm, mc_sz_mm as with `monte_carlo_samples`."""
+        if list(mc.point_ids) != self.network.point_ids:
+            raise ValueError("the Monte Carlo study is of another network (its points differ)")
+        return NetworkResult(self.network, self._core.with_monte_carlo(mc.covariance))
 
     @property
     def station_position_covariance(self) -> np.ndarray:

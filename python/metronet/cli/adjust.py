@@ -12,17 +12,32 @@ SHOWN = 10
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import network
+    from .. import network, studies
     from ..documents import network as document
 
     path, out, step = paths(args)
+    study = args.monte_carlo is not None or args.scheduler is not None
+    if study:
+        studies.check_scheduler(args.scheduler)
     net = network.load_network(path)
     warn(net.warnings)
-    result = net.adjust(datum=args.datum, weighting=args.weighting, earth_model=args.earth_model,
-                        snooping=args.snooping, robust=args.robust)
+    options = {"datum": args.datum, "weighting": args.weighting, "earth_model": args.earth_model,
+               "snooping": args.snooping, "robust": args.robust}
+    if study:
+        # The Monte Carlo as a study (its chunks where --scheduler says); the
+        # adjustment without the core's own.
+        options["monte_carlo_samples"] = 0
+    result = net.adjust(**options)
     r = result.report
     if not r["usable"]:
         raise ConvergenceError(f"{path}: the adjustment did not converge: {r['brief']}", r)
+    if study:
+        given = net.doc.resolved("network")
+        samples = args.monte_carlo if args.monte_carlo is not None else given["monte_carlo_samples"]
+        if samples:
+            mc = studies.monte_carlo(net, samples, seed=given["monte_carlo_seed"], scheduler=args.scheduler,
+                                     **options)
+            result = result.with_monte_carlo(mc)
     res = result.results()
     save(args, path, out, step, res, document.sheets, document.charts)
     s = result.summary
@@ -62,4 +77,18 @@ def register(sub) -> None:
                    help="reject blunders one at a time by Baarda's w-test (settings: significance, max_rejections)")
     a.add_argument("--robust", choices=choices("network", "robust"),
                    help="robust estimation by reweighting (settings: robust_k)")
+    a.add_argument("--monte-carlo", type=positive, metavar="N",
+                   help="Monte Carlo point uncertainties from N samples (settings: monte_carlo_seed), run where "
+                        "--scheduler says")
+    a.add_argument("--scheduler", metavar="none|local|local:K|tcp://HOST:PORT",
+                   help="where the Monte Carlo's samples run: none (this process, the default), local (a "
+                        "dask LocalCluster, a worker per core), local:K (K workers), or a dask scheduler's "
+                        "address; needs the distributed extra (else this process)")
     cad_arguments(a)
+
+
+def positive(text: str) -> int:
+    """A whole number >= 1 (argparse's type)."""
+    if not text.strip().isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got '{text}'")
+    return int(text)

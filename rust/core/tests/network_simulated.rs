@@ -395,6 +395,50 @@ fn monte_carlo_agrees_with_the_linear_covariance() {
 }
 
 #[test]
+fn monte_carlo_is_the_same_for_any_number_of_threads_and_chunks_summed_in_order() {
+    // Samples are seeded each by its index and summed chunk by chunk in
+    // chunk order: one thread, three threads, the adjustment's own Monte
+    // Carlo and the chunks summed by hand (as a study does) agree bit for bit.
+    let sim = RocketSled {
+        markers: 30,
+        seed: 3,
+        ..Default::default()
+    }
+    .simulate();
+    let mut s = settings(&sim, sphere(), Weighting::Instrument);
+    let mc = MonteCarlo {
+        samples: 2 * metronet_core::network::monte_carlo::CHUNK + 7,
+        seed: 11,
+    };
+    for datum in [s.datum.clone(), Datum::Free] {
+        s.datum = datum;
+        let sampler = sampler(&sim.network, &s).unwrap();
+        let one = sampler.covariance(&sim.network, mc, 1);
+        assert_eq!(one, sampler.covariance(&sim.network, mc, 3));
+        s.monte_carlo = Some(mc);
+        let adj = adjust(&sim.network, &s).unwrap();
+        assert_eq!(&one, adj.monte_carlo_covariance.as_ref().unwrap());
+        s.monte_carlo = None;
+        let mut total = vec![nalgebra::Matrix3::zeros(); sampler.points()];
+        for (first, count) in metronet_core::network::monte_carlo::chunks(mc.samples) {
+            for (t, p) in total
+                .iter_mut()
+                .zip(sampler.sums(&sim.network, mc.seed, first, count))
+            {
+                *t += p;
+            }
+        }
+        let by_hand: Vec<_> = total.iter().map(|t| t / mc.samples as f64).collect();
+        assert_eq!(one, by_hand);
+        // Another seed, other samples.
+        assert_ne!(
+            one,
+            sampler.covariance(&sim.network, MonteCarlo { seed: 12, ..mc }, 2)
+        );
+    }
+}
+
+#[test]
 fn external_reliability_is_the_shift_a_bias_of_mdb_size_causes() {
     // Noise-free survey: bias one slope distance and one horizontal angle by
     // their MDBs, adjust again; the observed point moves by what

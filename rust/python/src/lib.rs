@@ -160,6 +160,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<table::PyTable>()?;
     m.add_class::<network::PyNetwork>()?;
     m.add_class::<network::PyNetworkAdjustment>()?;
+    m.add_class::<network::PyMonteCarloSampler>()?;
     for f in [
         wrap_pyfunction!(error_kinds, m)?,
         wrap_pyfunction!(helmert_conventions, m)?,
@@ -167,6 +168,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(options::network_tables, m)?,
         wrap_pyfunction!(options::check_settings, m)?,
         wrap_pyfunction!(network::simulate_rocket_sled, m)?,
+        wrap_pyfunction!(network::monte_carlo_chunks, m)?,
         wrap_pyfunction!(files::write_json, m)?,
         wrap_pyfunction!(files::write_json_file, m)?,
         wrap_pyfunction!(files::read_json, m)?,
@@ -174,6 +176,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     ] {
         m.add_function(f)?;
     }
+    // The version is the workspace's (Cargo.toml), as the wheel's metadata.
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("DEG", metronet_core::conventions::DEG)?;
     m.add("ARCSEC", metronet_core::conventions::ARCSEC)?;
     transform::register(m)?;

@@ -10,6 +10,7 @@ use metronet_core::network::schema::document;
 use metronet_core::network::simulate::RocketSled;
 use metronet_core::network::*;
 use metronet_core::table::{Shape, Table};
+use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Arc;
@@ -70,6 +71,21 @@ impl PyNetwork {
         self.run(py, given, adjust)
     }
 
+    /// What the samples of a Monte Carlo study start from: the
+    /// least-squares adjustment with the settings `given`.
+    fn sampler(
+        &self,
+        py: Python<'_>,
+        given: Vec<(String, Bound<'_, PyAny>)>,
+    ) -> PyResult<PyMonteCarloSampler> {
+        let values = crate::options::given(&given)?;
+        let settings =
+            Settings::from_values(Some(&self.net), &values).map_err(|e| core_error(py, e))?;
+        let net = self.net.clone();
+        let sampler = run(py, || sampler(&net, &settings))?;
+        Ok(PyMonteCarloSampler { net, sampler })
+    }
+
     /// The pre-analysis of a planned network (a-priori covariances).
     fn plan(
         &self,
@@ -96,6 +112,51 @@ impl PyNetwork {
     }
 }
 
+/// The start of a Monte Carlo study's samples, held in Rust
+/// (metronet-core's `network::monte_carlo`).
+#[pyclass(frozen, name = "MonteCarloSampler", module = "metronet._core")]
+pub struct PyMonteCarloSampler {
+    net: Arc<Network>,
+    sampler: Sampler,
+}
+
+#[pymethods]
+impl PyMonteCarloSampler {
+    /// Per point, the sum of d d^T over samples first .. first + count of
+    /// the Monte Carlo with root `seed`, as its six distinct entries (xx,
+    /// yy, zz, xy, xz, yz: the sum is symmetric exactly, d_i d_j being
+    /// d_j d_i): an (points, 6) array, two thirds of the full one to send.
+    fn sums<'py>(
+        &self,
+        py: Python<'py>,
+        seed: u64,
+        first: usize,
+        count: usize,
+    ) -> Bound<'py, numpy::PyArray2<f64>> {
+        let sums = py.detach(|| self.sampler.sums(&self.net, seed, first, count));
+        numpy::ndarray::Array2::from_shape_fn((sums.len(), 6), |(i, k)| {
+            let (r, c) = SYMMETRIC[k];
+            sums[i][(r, c)]
+        })
+        .into_pyarray(py)
+    }
+    #[getter]
+    fn point_ids(&self) -> Vec<String> {
+        self.net.point_names.clone()
+    }
+}
+
+/// The six distinct entries of a symmetric 3x3 matrix, in the order of
+/// `MonteCarloSampler.sums`.
+const SYMMETRIC: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
+
+/// The chunks of a Monte Carlo of `samples` samples, (first, count) in the
+/// order their sums are added.
+#[pyfunction]
+pub fn monte_carlo_chunks(samples: usize) -> Vec<(usize, usize)> {
+    metronet_core::network::monte_carlo::chunks(samples)
+}
+
 /// An adjusted network, held in Rust; tables and arrays are made when read.
 #[pyclass(frozen, name = "NetworkAdjustment", module = "metronet._core")]
 pub struct PyNetworkAdjustment {
@@ -119,6 +180,26 @@ impl PyNetworkAdjustment {
             .ok_or_else(|| {
                 pyo3::exceptions::PyKeyError::new_err(format!("no result table '{name}'"))
             })
+    }
+    /// This adjustment with the point covariances of a Monte Carlo study
+    /// (metronet.studies): an (points, 3, 3) array, which the points table
+    /// then gives as mc_sx_mm, mc_sy_mm, mc_sz_mm.
+    fn with_monte_carlo(&self, covariance: numpy::PyReadonlyArray3<'_, f64>) -> PyResult<Self> {
+        let mc = crate::transform::matrices(&covariance, "covariance")?;
+        if mc.len() != self.adj.points.len() {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "covariance: {} points, the network has {}",
+                mc.len(),
+                self.adj.points.len()
+            )));
+        }
+        let mut adj = self.adj.clone();
+        adj.monte_carlo_covariance = Some(mc);
+        Ok(PyNetworkAdjustment {
+            net: self.net.clone(),
+            settings: self.settings.clone(),
+            adj,
+        })
     }
     /// The solver's report: termination, iterations, usable, message, brief, cost_history.
     #[getter]

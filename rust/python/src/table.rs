@@ -271,6 +271,30 @@ impl PyTable {
         })?;
         column_to_python(py, &c.values)
     }
+    /// Pickling (a study sends a network's tables to its workers): the
+    /// constructor and its arguments, each column as `column` gives it.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let py = slf.py();
+        let me = slf.get();
+        let columns = PyDict::new(py);
+        let units = PyDict::new(py);
+        for c in &me.table.columns {
+            columns.set_item(&c.name, column_to_python(py, &c.values)?)?;
+            if !c.unit.is_empty() {
+                units.set_item(&c.name, c.unit)?;
+            }
+        }
+        let args = (
+            me.table.name.clone(),
+            columns,
+            units,
+            shape_name(me.table.shape),
+        );
+        Ok((
+            slf.get_type().into_any(),
+            args.into_pyobject(py)?.into_any(),
+        ))
+    }
     /// Every row as a dict (numbers NaN as None).
     fn rows<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
         (0..self.table.rows()).map(|r| self.row(py, r)).collect()

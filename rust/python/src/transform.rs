@@ -30,7 +30,7 @@ fn points(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<Vector3<f64
         .collect())
 }
 
-fn matrices(a: &PyReadonlyArray3<'_, f64>, what: &str) -> PyResult<Vec<Matrix3<f64>>> {
+pub(crate) fn matrices(a: &PyReadonlyArray3<'_, f64>, what: &str) -> PyResult<Vec<Matrix3<f64>>> {
     let v = a.as_array();
     if v.shape()[1..] != [3, 3] {
         return Err(PyValueError::new_err(format!(

@@ -117,7 +117,10 @@ impl Trig {
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
-        work()
+        {
+            debug_assert_eq!(self.isa, Isa::Baseline);
+            work()
+        }
     }
 
     pub fn sin(&self, x: &Lanes) -> Lanes {

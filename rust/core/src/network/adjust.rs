@@ -7,7 +7,7 @@
 
 use super::datum::{self, Coordinates, Projection};
 use super::initial;
-use super::monte_carlo;
+use super::monte_carlo::{self, Sampler};
 use super::quality;
 use super::result::{Adjustment, StationResult};
 use super::robust::robust_adjust;
@@ -36,12 +36,24 @@ pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
     }
 }
 
-/// One least-squares adjustment of these rows.
-pub(super) fn adjust_rows(
-    net: &Network,
+/// A least-squares solution: the solver (its normal matrix at the
+/// solution, checked for a datum defect), the state, the linearisation
+/// there, the weighted sum of squares, the solver's report and the datum.
+pub(super) struct Solved<'a> {
+    pub solver: Solver<'a>,
+    pub state: State,
+    pub lin: super::solver::Linearised,
+    pub cost: f64,
+    pub report: crate::solve::SolveReport,
+    pub held: datum::Held,
+}
+
+/// Solve these rows by least squares, from the readings alone.
+pub(super) fn solve<'a>(
+    net: &'a Network,
     settings: &Settings,
     rows: Vec<Row>,
-) -> Result<Adjustment> {
+) -> Result<Solved<'a>> {
     let earth = settings.earth;
     let start = initial::chain(net, &earth)?;
     let mut state = State {
@@ -70,12 +82,37 @@ pub(super) fn adjust_rows(
         values,
         report,
     } = solver.iterate(start, settings.max_iterations, settings.tolerance);
-    let mut state = state;
     solver.assembled();
 
     // Covariance: the undamped normal matrix at the solution.
     solver.check_defect(&values, &state)?;
-    drop(values);
+    Ok(Solved {
+        solver,
+        state,
+        lin,
+        cost,
+        report,
+        held,
+    })
+}
+
+/// One least-squares adjustment of these rows.
+pub(super) fn adjust_rows(
+    net: &Network,
+    settings: &Settings,
+    rows: Vec<Row>,
+) -> Result<Adjustment> {
+    let earth = settings.earth;
+    let Solved {
+        mut solver,
+        mut state,
+        lin,
+        cost,
+        report,
+        held,
+    } = solve(net, settings, rows)?;
+    let n = solver.layout.n;
+    let nrows = solver.rows.len();
     // A free datum's projection solves with the factor: before the
     // inversion spends it.
     let motion = held.free.as_ref().map(|free| free.motion(&state.points));
@@ -124,16 +161,15 @@ pub(super) fn adjust_rows(
         .collect();
 
     let monte_carlo_covariance = settings.monte_carlo.map(|mc| {
-        monte_carlo::covariance(
-            net,
-            settings,
+        let sampler = Sampler::new(
             &solver,
             &state,
             &lin,
             &held.fixed,
             held.free.as_ref(),
-            mc,
-        )
+            settings,
+        );
+        sampler.covariance(net, mc, monte_carlo::threads())
     });
     if let Some((motion, projection)) = &free {
         // In the minimal datum's frame, then every block and the network

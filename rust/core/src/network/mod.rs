@@ -11,7 +11,7 @@ mod defect;
 mod initial;
 pub mod input;
 pub mod model;
-mod monte_carlo;
+pub mod monte_carlo;
 pub mod plan;
 mod quality;
 pub mod report;
@@ -29,6 +29,7 @@ pub mod types;
 
 pub use adjust::adjust;
 pub use input::NetworkInput;
+pub use monte_carlo::{sampler, Sampler};
 pub use quality::CHECKED_REDUNDANCY;
 pub use result::{
     Adjustment, BarResult, Ellipsoid, GlobalTest, RejectedRow, RowKind, RowResult, StationResult,

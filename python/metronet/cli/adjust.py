@@ -88,7 +88,11 @@ def register(sub) -> None:
 
 
 def positive(text: str) -> int:
-    """A whole number >= 1 (argparse's type)."""
-    if not text.strip().isdigit() or int(text) < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got '{text}'")
+    """A number of samples: a whole number from 1 to the setting's most
+    (argparse's type)."""
+    from ..io.schema import NETWORK
+
+    most = NETWORK.setting("monte_carlo_samples").range.high
+    if not text.strip().isdigit() or not 1 <= int(text) <= most:
+        raise argparse.ArgumentTypeError(f"expected a whole number from 1 to {most:g}, got '{text}'")
     return int(text)

@@ -12,6 +12,8 @@ def run(args: argparse.Namespace) -> int:
     from ..documents import network as document
 
     path, out, step = paths(args)
+    if args.variants:
+        return variants(args, path, out)
     net = network.load_network(path, planned=True)
     warn(net.warnings)
     result = net.plan(datum=args.datum, earth_model=args.earth_model)
@@ -33,9 +35,45 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def variants(args: argparse.Namespace, path, out) -> int:
+    """One pre-analysis per layout of the variants document, compared."""
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from .. import network, studies
+    from ..io import files
+    from ..io.tables import table_from_rows
+    from ..studies.variants import COLUMNS, layouts
+
+    studies.check_scheduler(args.scheduler)
+    net = network.load_network(path, planned=True)
+    warn(net.warnings)
+    doc = files.load(Path(args.variants), "variants")
+    warn(doc.warnings)
+    rows = studies.plan_variants(net, layouts(doc), scheduler=args.scheduler, datum=args.datum,
+                                 earth_model=args.earth_model)
+    comparison = table_from_rows("variants", rows, list(COLUMNS))
+    files.save(out, {"variants": comparison}, lambda res: [("Variants", res["variants"])], [path, Path(args.variants)],
+               args.force)
+    table = Table(*COLUMNS, title=f"pre-analysis of {len(rows)} layouts of {path.name}")
+    for r in rows:
+        table.add_row(*("" if r[c] is None else f"{r[c]:.4f}" if isinstance(r[c], float) else str(r[c])
+                        for c in COLUMNS))
+    Console().print(table)
+    print(f"  results: {out}")
+    return 0
+
+
 def register(sub) -> None:
     p = document_command(sub, "plan", "pre-analysis: the expected precision of a planned network from its layout",
                          run)
     p.add_argument("--datum", choices=choices("network", "datum"), help="override the settings table")
     p.add_argument("--earth-model", choices=choices("network", "earth_model"))
+    p.add_argument("--variants", metavar="VARIANTS.(xlsx|json)",
+                   help="candidate layouts (table variants: variant, station, x_mm, y_mm, z_mm, heading_deg): one "
+                        "pre-analysis per layout, compared")
+    p.add_argument("--scheduler", metavar="none|local|local:K|tcp://HOST:PORT",
+                   help="where the layouts' pre-analyses run (as for adjust --scheduler)")
     cad_arguments(p)

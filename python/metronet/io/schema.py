@@ -199,7 +199,22 @@ POSE = DocumentSchema(
           "Attitude R = Rz(yaw) Rx(pitch) Ry(roll), target to instrument frame ([Yang2015] eq. 7)."),
 )
 
-DOCUMENTS = {TRANSFORM.kind: TRANSFORM, NETWORK.kind: NETWORK, POSE.kind: POSE}
+VARIANTS = DocumentSchema(
+    kind="variants",
+    tables=(
+        Table("variants", (
+            Column("variant", "text", True, "the candidate layout's name"),
+            Column("station", "text", True, "a station of the planned network this layout sets up"),
+            *[_number(f"{a}_mm", f"the station's position in this layout, {a}, mm (empty: the network's)")
+              for a in "xyz"],
+            _number("heading_deg", "the station's heading in this layout, degrees (empty: the network's)"),
+        ), "one row per layout and station it sets up", key=None),
+    ),
+    note=("Each layout is the planned network with only its stations (the observations planned from the "
+          "others left out), each where the row puts it. Units: millimetres, degrees."),
+)
+
+DOCUMENTS = {TRANSFORM.kind: TRANSFORM, NETWORK.kind: NETWORK, POSE.kind: POSE, VARIANTS.kind: VARIANTS}
 
 #: The unit a column's name ends in (its suffix), for the core's tables.
 UNIT_SUFFIXES = ("mm", "deg", "arcsec", "ppm", "px")

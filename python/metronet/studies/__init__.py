@@ -7,9 +7,13 @@ whatever the number of workers (docs/scale-out.md).
     net = load_network("sled.json")
     mc = studies.monte_carlo(net, 1000, seed=1, scheduler="local:2")
     result = net.adjust().with_monte_carlo(mc)   # points gain mc_sx_mm ...
+    outcomes = studies.batch(["a.xlsx", "b.json"], "results/", scheduler="local")
+    rows = studies.plan_variants(load_network("plan.xlsx", planned=True), layouts)
 """
 
+from .batch import Outcome, batch
 from .runner import check_scheduler
 from .sampling import MonteCarloResult, monte_carlo
+from .variants import plan_variants
 
-__all__ = ["MonteCarloResult", "check_scheduler", "monte_carlo"]
+__all__ = ["MonteCarloResult", "Outcome", "batch", "check_scheduler", "monte_carlo", "plan_variants"]

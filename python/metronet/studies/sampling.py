@@ -1,6 +1,6 @@
 """The Monte Carlo of a network's point covariances as a study: the chunks
 of samples (metronet-core's `network::monte_carlo`: sample k seeded by the
-root seed and k, chunks of 50 summed in chunk order) run as tasks wherever
+root seed and k, chunks of 20 summed in chunk order) run as tasks wherever
 the scheduler says, each worker building the network's sampler once. The
 result is bit for bit the adjustment's own `monte_carlo_samples`, whatever
 the number of workers."""
@@ -14,6 +14,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from .. import _core
+from ..io.schema import NETWORK
 from .runner import run
 
 
@@ -74,8 +75,9 @@ def monte_carlo(network, samples: int, *, seed: int = 0, scheduler: Optional[str
     adjusted with its settings and `settings` (keyword arguments as for
     Network.adjust): `samples` samples from root `seed`, spread as the
     `scheduler` says (runner.py)."""
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
-        raise ValueError(f"samples: expected a whole number >= 1, got {samples!r}")
+    most = NETWORK.setting("monte_carlo_samples").range.high
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 1 <= samples <= most:
+        raise ValueError(f"samples: expected a whole number from 1 to {most:g}, got {samples!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
         raise ValueError(f"seed: expected a whole number from 0 to 2^63 - 1, got {seed!r}")
     pairs = network.settings_for("monte_carlo", settings)

@@ -24,7 +24,7 @@ use rand::{rngs::StdRng, Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
 /// Samples per chunk: the unit of work of a thread or a study's task.
-pub const CHUNK: usize = 50;
+pub const CHUNK: usize = 20;
 
 /// The seed of sample `k` of a Monte Carlo with root `seed`: SplitMix64's
 /// finaliser of the two (Steele, Lea and Flood 2014), so that neighbouring

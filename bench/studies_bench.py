@@ -91,10 +91,14 @@ def main() -> None:
     tasks = len(_core.monte_carlo_chunks(samples))
     workers = 2
     serial_t, fresh_t, running_t = [], [], []
+    import dask
     import distributed
 
-    with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=logging.ERROR) as cluster:
+    from metronet.studies.runner import WORKER_ENVIRONMENT
+
+    with dask.config.set(WORKER_ENVIRONMENT), distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+            silence_logs=logging.ERROR) as cluster:
         for _ in range(repeats):
             t, serial = timed(lambda: studies.monte_carlo(net, samples, seed=1, progress=False))
             serial_t.append(t)

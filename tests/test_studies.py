@@ -33,8 +33,13 @@ def sled(tmp_path_factory):
 
 
 def cluster():
-    return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                    silence_logs=logging.ERROR)
+    import dask
+
+    from metronet.studies.runner import WORKER_ENVIRONMENT
+
+    with dask.config.set(WORKER_ENVIRONMENT):
+        return distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                        silence_logs=logging.ERROR)
 
 
 def test_the_monte_carlo_is_the_same_serially_on_two_workers_and_in_the_core(sled):
@@ -236,3 +241,17 @@ def test_without_the_distributed_extra_a_study_runs_here_and_says_so_once(sled, 
     err = capsys.readouterr().err
     assert err.count("dask.distributed is not installed (pip install metronet[distributed])") == 1
     assert np.array_equal(first.covariance, serial.covariance) and np.array_equal(again.covariance, serial.covariance)
+
+
+def test_a_local_cluster_s_workers_keep_glibc_s_own_malloc_thresholds():
+    # dask sets MALLOC_TRIM_THRESHOLD_ in its workers, which fixes glibc's
+    # mmap threshold: every large block the solver frees faults in again.
+    from contextlib import ExitStack
+
+    from metronet.studies import runner
+
+    with ExitStack() as stack:
+        client = runner._client(distributed, "local:1", stack)
+        env = list(client.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                                       os.environ.get("MALLOC_ARENA_MAX"))).values())
+    assert env == [(None, "1")]

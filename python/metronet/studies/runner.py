@@ -72,14 +72,26 @@ def run(task: Callable, shared: Any, args: Sequence[Tuple], *, scheduler: Option
             yield futures[f], f.result()
 
 
+#: The environment of the worker processes a LocalCluster starts: dask's
+#: MALLOC_TRIM_THRESHOLD_ unset (setting it fixes glibc's mmap threshold, so
+#: every large block the solver frees goes back to the system and faults in
+#: again: 4x the page faults, 13-17 % slower), one malloc arena (a worker
+#: runs its task on a thread, whose own arena faults as much again).
+WORKER_ENVIRONMENT = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                      "distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1}
+
+
 def _client(dist, scheduler: str, stack: ExitStack):
     """A dask client (closed with `stack`): of a new LocalCluster, or of
     the scheduler at an address."""
     if scheduler.startswith("local"):
+        import dask
+
         workers = int(scheduler.split(":")[1]) if ":" in scheduler else (os.cpu_count() or 1)
-        cluster = stack.enter_context(dist.LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-            silence_logs=logging.ERROR))
+        with dask.config.set(WORKER_ENVIRONMENT):
+            cluster = stack.enter_context(dist.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                silence_logs=logging.ERROR))
         return stack.enter_context(dist.Client(cluster, set_as_default=False))
     return stack.enter_context(dist.Client(scheduler, set_as_default=False))
 

@@ -220,6 +220,12 @@ def test_layouts_are_pre_analysed_and_compared(planned, tmp_path, capsys):
     assert cli.main(["plan", str(path), "--variants", str(variants), "-o", str(local), "--scheduler",
                      "local:2"]) == 0
     assert local.read_bytes() == out.read_bytes()
+    # A STEP file is of one pre-analysis: refused with --variants, before any work.
+    step = tmp_path / "cmp.step"
+    assert cli.main(["plan", str(path), "--variants", str(variants), "-o", str(tmp_path / "c2.json"), "--step",
+                     str(step)]) == 2
+    assert "--step goes with one pre-analysis" in capsys.readouterr().err
+    assert not step.exists() and not (tmp_path / "c2.json").exists()
 
 
 def test_a_batch_of_which_nothing_was_done_leaves_nothing(tmp_path, capsys):

@@ -43,10 +43,13 @@ def variants(args: argparse.Namespace, path, out) -> int:
     from rich.table import Table
 
     from .. import network, studies
+    from ..errors import InputError
     from ..io import files
     from ..io.tables import table_from_rows
     from ..studies.variants import COLUMNS, layouts
 
+    if args.step:
+        raise InputError("--step goes with one pre-analysis, not with --variants (export a layout's own plan)")
     studies.check_scheduler(args.scheduler)
     net = network.load_network(path, planned=True)
     warn(net.warnings)

@@ -78,9 +78,7 @@ impl PyNetwork {
         py: Python<'_>,
         given: Vec<(String, Bound<'_, PyAny>)>,
     ) -> PyResult<PyMonteCarloSampler> {
-        let values = crate::options::given(&given)?;
-        let settings =
-            Settings::from_values(Some(&self.net), &values).map_err(|e| core_error(py, e))?;
+        let settings = self.settings(py, &given)?;
         let net = self.net.clone();
         let sampler = run(py, || sampler(&net, &settings))?;
         Ok(PyMonteCarloSampler { net, sampler })
@@ -97,15 +95,19 @@ impl PyNetwork {
 }
 
 impl PyNetwork {
+    /// The settings `given` as (key, value) pairs over the declared defaults.
+    fn settings(&self, py: Python<'_>, given: &[(String, Bound<'_, PyAny>)]) -> PyResult<Settings> {
+        let values = crate::options::given(given)?;
+        Settings::from_values(Some(&self.net), &values).map_err(|e| core_error(py, e))
+    }
+
     fn run(
         &self,
         py: Python<'_>,
         given: Vec<(String, Bound<'_, PyAny>)>,
         how: fn(&Network, &Settings) -> metronet_core::Result<Adjustment>,
     ) -> PyResult<PyNetworkAdjustment> {
-        let values = crate::options::given(&given)?;
-        let settings =
-            Settings::from_values(Some(&self.net), &values).map_err(|e| core_error(py, e))?;
+        let settings = self.settings(py, &given)?;
         let net = self.net.clone();
         let adj = run(py, || how(&net, &settings))?;
         Ok(PyNetworkAdjustment { net, settings, adj })

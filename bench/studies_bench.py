@@ -3,9 +3,10 @@ markers, 1 000 samples) as a study: in this process one task after another
 (the baseline), on a new LocalCluster of two single-threaded worker
 processes (its start included) and on a running one, in the same run
 (medians of paired runs); the results must be equal bit for bit. Then the
-cost per task: tasks without samples through the running cluster. Finally
-the worker's set-up (the network built and solved once) and the time per
-sample at 100 000 markers, for docs/scale-out.md's estimate.
+cost per task: tasks without samples through the running cluster, and a
+study's start (one such task). Finally the worker's set-up (the network
+built and solved once) and the time per sample at 100 000 markers, for
+docs/scale-out.md's estimate.
 
     make bench   (or: python bench/studies_bench.py [--quick])   --quick: 1 000 markers, 200 samples
 """
@@ -117,9 +118,12 @@ def main() -> None:
         empty = 200
         list(run(sampling._chunk, shared, [(1, 0, 0)] * (4 * workers), scheduler=cluster.scheduler_address,
                  progress=False))
-        t_empty = float(np.median([timed(lambda: list(run(
-            sampling._chunk, shared, [(1, 0, 0)] * empty, scheduler=cluster.scheduler_address, progress=False)))[0]
-            for _ in range(repeats)]))
+        def empty_tasks(n):
+            return timed(lambda: list(run(sampling._chunk, shared, [(1, 0, 0)] * n,
+                                          scheduler=cluster.scheduler_address, progress=False)))[0]
+
+        t_empty = float(np.median([empty_tasks(empty) for _ in range(repeats)]))
+        t_start = float(np.median([empty_tasks(1) for _ in range(repeats)]))
     t_serial, t_fresh, t_running = (float(np.median(t)) for t in (serial_t, fresh_t, running_t))
     print(f"Monte Carlo of the rocket sled, {markers} markers, {samples} samples ({tasks} tasks of "
           f"{_core.monte_carlo_chunks(samples)[0][1]} samples); results equal bit for bit")
@@ -132,7 +136,8 @@ def main() -> None:
     print(f"  the machine's ceiling: two serial studies at once run {best:.2f}x as fast as one after the other "
           f"(metronet's cluster reaches {t_serial / t_running / best:.0%} of it)")
     print(f"  cost per task: {empty} tasks without samples through the running cluster, "
-          f"{t_empty / empty * 1e3:.2f} ms each (target <= 5 ms)")
+          f"{t_empty / empty * 1e3:.2f} ms each, the study's start included (target <= 5 ms); the start "
+          f"alone (a client, the network scattered, one task) {t_start * 1e3:.0f} ms")
     sizes = [per_sample(markers, 10)] + ([] if args.quick else [per_sample(100_000, 3)])
     for s in sizes:
         print(f"  {s['markers']:>7} markers: worker set-up {s['setup_s']:.2f} s, {s['per_sample_s'] * 1e3:.1f} ms "
@@ -141,7 +146,7 @@ def main() -> None:
     (OUT / "studies.json").write_text(json.dumps({
         "markers": markers, "samples": samples, "tasks": tasks, "serial_s": t_serial, "new_cluster_s": t_fresh,
         "running_cluster_s": t_running, "speedup_new": t_serial / t_fresh, "speedup_running": t_serial / t_running,
-        "task_cost_s": t_empty / empty, "machine_ceiling": best,
+        "task_cost_s": t_empty / empty, "study_start_s": t_start, "machine_ceiling": best,
         "sizes": sizes}, indent=1))
 
 

@@ -261,3 +261,21 @@ def test_a_local_cluster_s_workers_keep_glibc_s_own_malloc_thresholds():
         env = list(client.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
                                        os.environ.get("MALLOC_ARENA_MAX"))).values())
     assert env == [(None, "1")]
+
+
+def _third_fails(shared, i):
+    if i == 3:
+        raise ValueError(f"task {i} of {shared}")
+    return i * i
+
+
+def test_tasks_submitted_together_come_back_by_index_and_a_task_s_error_reaches_the_caller():
+    from metronet.studies.runner import run
+
+    with cluster() as c:
+        done = dict(run(_third_fails, "s", [(i,) for i in (0, 1, 2, 4, 5)], scheduler=c.scheduler_address,
+                        progress=False))
+        assert done == {0: 0, 1: 1, 2: 4, 3: 16, 4: 25}
+        with pytest.raises(ValueError, match="task 3 of s"):
+            list(run(_third_fails, "s", [(i,) for i in range(6)], scheduler=c.scheduler_address, progress=False))
+        assert list(run(_third_fails, "s", [], scheduler=c.scheduler_address, progress=False)) == []

@@ -66,10 +66,12 @@ def run(task: Callable, shared: Any, args: Sequence[Tuple], *, scheduler: Option
             return
         client = _client(dist, scheduler, stack)
         data = client.scatter(shared, broadcast=True, hash=False)
-        futures = {client.submit(task, data, *a, pure=False): i for i, a in enumerate(args)}
-        for f in dist.as_completed(list(futures), loop=client.loop):
+        # One message submits them all; results come back as they finish.
+        batch = client.map(task, [data] * len(args), *zip(*args), pure=False) if args else []
+        index = {f.key: i for i, f in enumerate(batch)}
+        for f, result in dist.as_completed(batch, with_results=True, loop=client.loop):
             bar.advance()
-            yield futures[f], f.result()
+            yield index[f.key], result
 
 
 #: The environment of the worker processes a LocalCluster starts: dask's

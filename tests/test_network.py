@@ -367,3 +367,123 @@ def test_pre_analysis_of_a_planned_layout(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "table 'stations'" in err and "column 'y_mm'" in err and "table 'points'" in err
     assert not (tmp_path / "bad-results.json").exists()
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _station_values(result, onto=None):
+    """Per station: position (mm), rx, ry, rz and the hz orientation (rad),
+    scale; what the stations table's standard deviations are of. `onto`:
+    the markers of a solution the network is first moved onto (a
+    translation and a turn about the vertical, least squares over the
+    markers: the free datum's inner constraints, about fixed coordinates)."""
+    turn, shift = np.eye(3), np.zeros(3)
+    if onto is not None:
+        x = result.points[[r["role"] == "marker" for r in result.points_table()]]
+        c = x.mean(axis=0)
+        # onto - x = T + delta e_z x (x - c), to first order.
+        g = np.zeros((len(x), 3, 4))
+        g[:, :, :3] = np.eye(3)
+        g[:, 0, 3], g[:, 1, 3] = -(x[:, 1] - c[1]), x[:, 0] - c[0]
+        t_and_delta = np.linalg.lstsq(g.reshape(-1, 4), (onto - x).ravel(), rcond=None)[0]
+        turn, shift = _rz(t_and_delta[3]), c + t_and_delta[:3] - _rz(t_and_delta[3]) @ c
+    out = []
+    for s in result.stations_table():
+        r = turn @ np.array(s["rotation"]).reshape(3, 3)
+        angles = [math.atan2(r[2, 1], r[2, 2]), math.asin(-r[2, 0]), math.atan2(r[1, 0], r[0, 0])]
+        hz = 0.0
+        if s["hz_orientation_deg"] is not None:
+            hz = math.radians(s["hz_orientation_deg"]) + math.atan2(turn[1, 0], turn[0, 0])
+        out.append([*(turn @ [s["x_mm"], s["y_mm"], s["z_mm"]] + shift), *angles, hz, s["scale"]])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("datum", ["track", "free"])
+def test_station_sigmas_are_those_of_the_adjusted_poses(tmp_path, datum):
+    # Independent of the covariance code: how each station's adjusted pose
+    # moves with every observation component (central differences of
+    # whole adjustments), propagated from the observations' sigmas
+    # (type_a: s / sqrt(n), a priori), against the stations table. A
+    # levelled total station and a free tracker with a free scale, on the
+    # sphere; the free datum's S-transformation carries orientations too.
+    doc = simulate_rocket_sled(markers=24, seed=3, tracker_range_m=40.0, temporary_offset_m=20.0)
+    doc["stations"][1]["free_scale"] = True
+    doc["settings"].update(datum=datum, weighting="type_a", covariance="a_priori", tolerance=1e-12,
+                           max_iterations=200)
+    if datum == "free":
+        for key in ("first_point", "last_point"):
+            doc["settings"].pop(key)
+    base = metronet.load_network(write(tmp_path, doc)).adjust()
+    rows = base.stations_table()
+    # The free datum's approximate coordinates come from the readings, so
+    # they move with them: each solution is moved onto this one's markers.
+    onto = base.points[[r["role"] == "marker" for r in base.points_table()]] if datum == "free" else None
+    assert np.allclose(_station_values(base, onto), _station_values(base), rtol=0, atol=1e-9)
+    assert [r["readings"] for r in rows] == [sum(o["station"] == s["id"] for o in doc["observations"])
+                                              for s in doc["stations"]]
+    jac = []
+    for i, o in enumerate(doc["observations"]):
+        for key, unit in (("hz_deg", ARCSEC * 180 / math.pi), ("v_deg", ARCSEC * 180 / math.pi), ("sd_mm", 1.0)):
+            sigma = o["s_" + key.split("_")[0] + ("_arcsec" if key != "sd_mm" else "_mm")] / math.sqrt(o["n"]) * unit
+            moved = []
+            for sign in (1, -1):
+                d = copy.deepcopy(doc)
+                d["observations"][i][key] += sign * 0.01 * sigma
+                moved.append(_station_values(metronet.load_network(write(tmp_path, d, "moved.json")).adjust(), onto))
+            diff = moved[0] - moved[1]
+            diff[:, 3:7] = (diff[:, 3:7] + math.pi) % (2 * math.pi) - math.pi
+            jac.append(diff / 0.02)  # per sigma of this component
+    jac = np.array(jac)  # (components, stations, values)
+    sd = np.sqrt((jac ** 2).sum(axis=0))
+    for s, r in enumerate(rows):
+        assert np.allclose([r["sx_mm"], r["sy_mm"], r["sz_mm"]], sd[s, :3], rtol=2e-4), (r["id"], sd[s, :3])
+        orientation = r["s_orientation_arcsec"]
+        if doc["stations"][s]["levelled"]:
+            assert len(orientation) == 1 and r["s_scale_ppm"] is None
+            assert np.allclose(orientation, sd[s, 6] / ARCSEC, rtol=2e-4), (r["id"], sd[s, 6] / ARCSEC)
+        else:
+            assert len(orientation) == 3 and r["hz_orientation_deg"] is None
+            assert np.allclose(orientation, sd[s, 3:6] / ARCSEC, rtol=2e-4), (r["id"], sd[s, 3:6] / ARCSEC)
+            assert np.isclose(r["s_scale_ppm"], sd[s, 7] * 1e6, rtol=2e-4)
+
+
+def test_face_two_readings_are_reduced_to_face_one(tmp_path, capsys):
+    # A face II reading of a point is the face I one through the telescope:
+    # hz + 180, zenith 360 - v. Every third reading given so adjusts as
+    # the face I document does, and the summary counts them.
+    doc = simulate_rocket_sled(markers=24, seed=3, tracker_range_m=40.0, temporary_offset_m=20.0)
+    face_two = copy.deepcopy(doc)
+    for o in face_two["observations"][::3]:
+        o["hz_deg"] = (o["hz_deg"] + 180.0) % 360.0
+        o["v_deg"] = 360.0 - o["v_deg"]
+    one = metronet.load_network(write(tmp_path, doc)).adjust()
+    two = metronet.load_network(write(tmp_path, face_two, "two.json")).adjust()
+    assert two.summary["face_two_reduced"] == len(doc["observations"][::3]) and one.summary["face_two_reduced"] == 0
+    assert np.allclose(two.points, one.points, rtol=0, atol=1e-9)
+    assert two.summary["sigma0"] == pytest.approx(one.summary["sigma0"], rel=1e-9)
+    bad = copy.deepcopy(doc)
+    bad["observations"][4]["v_deg"] = 361.0
+    assert run("adjust", write(tmp_path, bad, "bad.json"), "-o", tmp_path / "out.json") == 2
+    err = capsys.readouterr().err
+    assert "observations" in err and "record 5" in err and "v_deg" in err and "between 0 and 360" in err
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_the_console_names_the_culprit_when_the_global_test_fails(tmp_path, capsys, sled):
+    from metronet.simulate import inject_blunders
+
+    clean = metronet.load_network(write(tmp_path, sled)).adjust().observations_table()
+    bad, [(station, point, component)] = inject_blunders(sled, clean, [40.0])
+    assert run("adjust", write(tmp_path, bad, "bad.json"), "-o", tmp_path / "out.json") == 0
+    out = capsys.readouterr().out
+    assert f"metronet {metronet.__version__}, " in out and "bad.json" in out
+    assert "global test FAILED" in out and "redundancy" in out
+    lines = out.splitlines()
+    blame = lines.index("  the observations most likely to blame:")
+    assert lines[blame + 1].startswith(f"    {station} -> {point} {component}: w ")
+    assert lines[blame + 1].endswith("beyond the critical value")
+    assert re.search(r"largest point sigma: \d+\.\d{4} mm \(s[xyz] of \w+\)", out)
+    assert re.search(r"scale bars: 3, 0 beyond \|w\| 3\.29", out)

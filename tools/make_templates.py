@@ -6,11 +6,10 @@ changing a schema:  python tools/make_templates.py"""
 from pathlib import Path
 
 from metronet.io import templates
-from metronet.io.schema import DOCUMENTS
 
 if __name__ == "__main__":
     out = Path(__file__).resolve().parent.parent / "python" / "metronet" / "templates"
     out.mkdir(exist_ok=True)
-    for kind in DOCUMENTS:
+    for kind in templates.COMMANDS:  # the documents with a template
         templates.write(kind, out / f"{kind}.xlsx")
         print(out / f"{kind}.xlsx")

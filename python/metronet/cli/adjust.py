@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import datetime
+import math
+from typing import List, Optional, Tuple
+
+import numpy as np
 
 from ..errors import ConvergenceError
 from .common import cad_arguments, choices, document_command, paths, save, warn
 
-#: Scale bars listed on the console (the results have them all).
+#: Normalised residuals and scale bars listed on the console (the results have them all).
 SHOWN = 10
 
 
@@ -40,13 +45,38 @@ def run(args: argparse.Namespace) -> int:
             result = result.with_monte_carlo(mc)
     res = result.results()
     save(args, path, out, step, res, document.sheets, document.charts)
-    s = result.summary
-    test = "passed" if s["global_test_passed"] else "FAILED"
-    print(f"network: {len(net.station_ids)} stations, {len(net.point_ids)} points, {s['observations']} observations, "
-          f"{s['unknowns']} unknowns")
+    summarise(path, net, result)
+    print(f"  results: {out}")
+    return 0
+
+
+def summarise(path, net, result) -> None:
+    """The adjustment in a few lines: what was adjusted and how, sigma0 and
+    the global test, the largest normalised residuals (named as the likely
+    culprits when the test fails), rejections, the largest point sigma, the
+    scale bars against their sigmas."""
+    from .. import __version__
+
+    s, r = result.summary, result.report
+    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    print(f"metronet {__version__}, {when}: adjust {path}")
+    print(f"network: {len(net.station_ids)} stations, {len(net.point_ids)} points, "
+          f"{len(result.tables['observations'])} observations ({s['observations']} components), "
+          f"{s['unknowns']} unknowns, redundancy {s['dof']}")
     print(f"  datum {s['datum']}, weighting {s['weighting']}, earth {s['earth_model']}: {r['brief']}")
-    print(f"  sigma0 {s['sigma0']:.4f}, dof {s['dof']}, chi2 {s['chi2']:.1f} in [{s['chi2_lower']:.1f}, "
-          f"{s['chi2_upper']:.1f}]: global test {test}")
+    dof, critical = s["dof"], s["critical_w"]
+    test = "passed" if s["global_test_passed"] else "FAILED"
+    print(f"  sigma0 {s['sigma0']:.4f}, expected {math.sqrt(s['chi2_lower'] / dof):.4f} to "
+          f"{math.sqrt(s['chi2_upper'] / dof):.4f} at {s['confidence']:.0%} (chi2 {s['chi2']:.1f} in "
+          f"[{s['chi2_lower']:.1f}, {s['chi2_upper']:.1f}]): global test {test}")
+    worst = largest_w(result.tables["observations"], SHOWN)
+    if worst:
+        head = ("the observations most likely to blame" if not s["global_test_passed"]
+                else f"the largest normalised residuals (critical |w| {critical:.2f})")
+        print(f"  {head}:")
+        for w, station, point, component, residual, unit in worst:
+            flag = ", beyond the critical value" if abs(w) > critical else ""
+            print(f"    {station} -> {point} {component}: w {w:+.2f}, residual {residual:+.4g} {unit}{flag}")
     for row in result.rejected_table():
         where = (row.get("station") or "") + " -> " + (row.get("point") or row.get("scale_bar") or "")
         print(f"  rejected ({row['round']}): {where} {row['component']}: {row['reason']}")
@@ -55,17 +85,49 @@ def run(args: argparse.Namespace) -> int:
         down = result.tables["downweighted"].rows()
         print(f"  robust ({s['robust']}, k {s['robust_k']}): {s['robust_rounds']} adjustments{settled}, "
               f"{len(down)} observation components below half weight")
-        for row in sorted(down, key=lambda row: row["factor"])[:10]:
+        for row in sorted(down, key=lambda row: row["factor"])[:SHOWN]:
             print(f"    {row['station']} -> {row['point']} {row['component']}: weight x {row['factor']:.3g} "
                   f"(w {row['w']:.1f})")
+    largest = largest_sigma(result.tables["points"])
+    if largest:
+        sd, point, axis = largest
+        print(f"  largest point sigma: {sd:.4f} mm ({axis} of {point})")
     bars = result.scale_bars_table()
-    if len(bars) > SHOWN:
-        print(f"  {len(bars)} scale bars; the {SHOWN} with the largest error in sigmas (all in the results):")
-        bars = sorted(bars, key=lambda b: -abs(b["error_mm"] / b["sigma_mm"]) if b["sigma_mm"] else 0.0)[:SHOWN]
-    for bar in bars:
-        print(f"  scale bar {bar['id']}: error {bar['error_mm']:+.4f} mm (sigma {bar['sigma_mm']:.4f})")
-    print(f"  results: {out}")
-    return 0
+    if bars:
+        failed = sum(1 for b in bars if b["passed"] is False)
+        print(f"  scale bars: {len(bars)}, {failed} beyond |w| {critical:.2f}"
+              + (f"; the {SHOWN} with the largest |w| (all in the results):" if len(bars) > SHOWN else ":"))
+        for bar in sorted(bars, key=lambda b: -abs(b["w"]) if b["w"] is not None else 0.0)[:SHOWN]:
+            w = "" if bar["w"] is None else f", w {bar['w']:+.2f}" + ("" if bar["passed"] else " FAILED")
+            print(f"    {bar['id']} ({bar['use']}): error {bar['error_mm']:+.4f} mm, sigma {bar['sigma_mm']:.4f}{w}")
+
+
+def largest_w(observations, count: int) -> List[Tuple[float, str, str, str, float, str]]:
+    """The `count` largest |w| over every reading component, largest first:
+    (w, station, point, component, residual, the residual's unit)."""
+    found = []
+    for name in observations.columns:
+        if not name.startswith("w_"):
+            continue
+        component = name[2:]
+        w = np.asarray(observations.column(name), float)
+        magnitude = np.where(np.isnan(w), -1.0, np.abs(w))
+        residual = next(c for c in observations.columns if c.startswith(f"res_{component}_"))
+        res = observations.column(residual)
+        found += [(float(w[i]), int(i), component, float(res[i]), residual.rsplit("_", 1)[1])
+                  for i in np.argsort(-magnitude, kind="stable")[:count] if magnitude[i] >= 0]
+    found.sort(key=lambda f: -abs(f[0]))
+    stations, points = observations.column("station"), observations.column("point")
+    return [(w, stations[i], points[i], c, res, unit) for w, i, c, res, unit in found[:count]]
+
+
+def largest_sigma(points) -> Optional[Tuple[float, str, str]]:
+    """The largest of the points' sx, sy, sz: (mm, point, axis), or None."""
+    sd = np.column_stack([np.asarray(points.column(f"s{a}_mm"), float) for a in "xyz"])
+    if not sd.size or np.all(np.isnan(sd)):
+        return None
+    i, k = np.unravel_index(np.nanargmax(sd), sd.shape)
+    return float(sd[i, k]), points.column("id")[i], f"s{'xyz'[k]}"
 
 
 def register(sub) -> None:

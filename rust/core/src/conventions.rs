@@ -31,6 +31,12 @@
 //! `R <- exp([w]x) R`, `w` a rotation vector in the target frame, radians;
 //! parameter covariances of rotations are given for `w`.
 //!
+//! # Station orientation angles
+//! Results state a station's rotation also as three angles,
+//! `R = Rz(rz) Ry(ry) Rx(rx)`: about the fixed X axis first, then Y, then Z
+//! (SpatialAnalyzer's "Fixed XYZ"), `ry` within +-90 deg ([`fixed_xyz`]);
+//! their standard deviations follow from those of `w` ([`fixed_xyz_rates`]).
+//!
 //! # Helmert parameters
 //! Seven-parameter Helmert transformations come in two sign conventions, and
 //! both are common, so the choice is a required argument ([`HelmertConvention`]):
@@ -97,6 +103,32 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 /// The rotation `exp([w]x)` of a rotation vector `w` (axis times angle, radians).
 pub fn rotation_from_vector(w: &Vector3<f64>) -> Matrix3<f64> {
     *nalgebra::Rotation3::new(*w).matrix()
+}
+
+/// The angles `(rx, ry, rz)` of `R = Rz(rz) Ry(ry) Rx(rx)`, radians,
+/// `ry` in [-pi/2, pi/2] (module doc, station orientation angles).
+pub fn fixed_xyz(r: &Matrix3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        r[(2, 1)].atan2(r[(2, 2)]),
+        (-r[(2, 0)]).clamp(-1.0, 1.0).asin(),
+        r[(1, 0)].atan2(r[(0, 0)]),
+    )
+}
+
+/// `d(rx, ry, rz) = A w` for a small rotation `R <- exp([w]x) R` at the
+/// angles `a` of [`fixed_xyz`]: `A` the inverse of
+/// `E = [Rz Ry e_x | Rz e_y | e_z]`, None at `ry = +-90 deg` (gimbal lock).
+pub fn fixed_xyz_rates(a: &Vector3<f64>) -> Option<Matrix3<f64>> {
+    let rz = rot_z(a.z);
+    let e = Matrix3::from_columns(&[
+        rz * rot_y(a.y) * Vector3::x(),
+        rz * Vector3::y(),
+        Vector3::z(),
+    ]);
+    if a.y.cos().abs() < 1e-9 {
+        return None;
+    }
+    e.try_inverse()
 }
 
 /// The nearest rotation matrix (polar decomposition), to keep an iterated
@@ -192,6 +224,31 @@ mod tests {
             &rotation_from_vector(&Vector3::new(0.0, 0.0, a)),
             &rot_z(a)
         ));
+    }
+
+    #[test]
+    fn fixed_xyz_angles_rebuild_the_rotation_and_their_rates_match_finite_differences() {
+        let a = Vector3::new(0.4, -1.1, 2.7);
+        let r = rot_z(a.z) * rot_y(a.y) * rot_x(a.x);
+        assert!((fixed_xyz(&r) - a).norm() < 1e-14);
+        let rates = fixed_xyz_rates(&a).unwrap();
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut w = Vector3::zeros();
+            w[k] = h;
+            let up = fixed_xyz(&(rotation_from_vector(&w) * r));
+            let down = fixed_xyz(&(rotation_from_vector(&-w) * r));
+            let numeric = (up - down) / (2.0 * h);
+            assert!(
+                (numeric - rates.column(k)).norm() < 1e-8,
+                "{k}: {numeric} vs {}",
+                rates.column(k)
+            );
+        }
+        // Levelled (rx = ry = 0): a rotation about Z turns rz alone.
+        let flat = fixed_xyz_rates(&Vector3::new(0.0, 0.0, 0.3)).unwrap();
+        assert!((flat.column(2) - Vector3::z()).norm() < 1e-15);
+        assert!(fixed_xyz_rates(&Vector3::new(0.1, FRAC_PI_2, 0.2)).is_none());
     }
 
     #[test]

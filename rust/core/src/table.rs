@@ -36,6 +36,16 @@ impl Values {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+
+    /// How many spreadsheet columns the values take: a vector's width, the
+    /// longest list (at least one), one otherwise.
+    pub fn width(&self) -> usize {
+        match self {
+            Values::Vectors { width, .. } => *width,
+            Values::Lists(v) => v.iter().map(Vec::len).max().unwrap_or(0).max(1),
+            _ => 1,
+        }
+    }
 }
 
 /// A named column; `unit` is the unit of its numbers ("mm", "arcsec",
@@ -122,6 +132,11 @@ impl Table {
     ) -> &mut Self {
         self.push(name, unit, Values::Vectors { width, values: v })
     }
+
+    /// A list of numbers in `unit` a row, of any length.
+    pub fn lists(&mut self, name: &str, unit: &'static str, v: Vec<Vec<f64>>) -> &mut Self {
+        self.push(name, unit, Values::Lists(v))
+    }
 }
 
 /// A record: a table of one row, built field by field.
@@ -167,7 +182,7 @@ impl Record {
 
     /// A list of any length (a history).
     pub fn list(&mut self, name: &str, unit: &'static str, v: Vec<f64>) -> &mut Self {
-        self.0.push(name, unit, Values::Lists(vec![v]));
+        self.0.lists(name, unit, vec![v]);
         self
     }
 
@@ -344,14 +359,16 @@ impl<'a> Reader<'a> {
 }
 
 impl Table {
-    /// The column names as a spreadsheet shows them: a column of `width`
-    /// numbers a row becomes `name_1` .. `name_width`.
+    /// The column names as a spreadsheet shows them: a column of vectors,
+    /// or of lists whose longest has `width` > 1 numbers, becomes `name_1`
+    /// .. `name_width` ([`Values::width`]).
     pub fn header(&self) -> Vec<String> {
         self.columns
             .iter()
-            .flat_map(|c| match &c.values {
-                Values::Vectors { width, .. } => {
-                    (1..=*width).map(|k| format!("{}_{k}", c.name)).collect()
+            .flat_map(|c| match (&c.values, c.values.width()) {
+                (Values::Lists(_), 1) => vec![c.name.clone()],
+                (Values::Vectors { .. } | Values::Lists(_), w) => {
+                    (1..=w).map(|k| format!("{}_{k}", c.name)).collect()
                 }
                 _ => vec![c.name.clone()],
             })
@@ -362,10 +379,7 @@ impl Table {
     pub fn header_units(&self) -> Vec<&'static str> {
         self.columns
             .iter()
-            .flat_map(|c| match &c.values {
-                Values::Vectors { width, .. } => vec![c.unit; *width],
-                _ => vec![c.unit],
-            })
+            .flat_map(|c| vec![c.unit; c.values.width()])
             .collect()
     }
 }

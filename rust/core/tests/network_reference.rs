@@ -335,7 +335,7 @@ fn check_resection(rounded: bool, tol_mm: f64, tol_gon: f64) {
     );
     // A-priori standard deviations of the station (the case lists them, in
     // its x = north, y = east order): the cofactor matrix without sigma0^2.
-    let cov = adj.station_position_covariance[0]
+    let cov = adj.station_position_covariance(0)
         / if rounded {
             adj.sigma0 * adj.sigma0
         } else {
@@ -347,6 +347,14 @@ fn check_resection(rounded: bool, tol_mm: f64, tol_gon: f64) {
             let sd = cov[(axis, axis)].sqrt();
             assert!((sd - want).abs() < 1e-6 * want, "sd {axis}: {sd} vs {want}");
         }
+        // And of its orientation (the levelled station's kappa).
+        let q = adj.station_covariance[0][(3, 3)] / (adj.sigma0 * adj.sigma0);
+        let sd_mgon = q.sqrt() * 200e3 / std::f64::consts::PI;
+        let want = sol["sd_orientation_mgon_apriori"].as_f64().unwrap();
+        assert!(
+            (sd_mgon - want).abs() < 1e-6 * want,
+            "sd orientation: {sd_mgon} vs {want} mgon"
+        );
     }
     eprintln!(
         "resection rounded={rounded}: station {t:?}, orientation {orientation} gon, Omega {}",

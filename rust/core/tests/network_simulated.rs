@@ -226,7 +226,7 @@ fn data_snooping_finds_injected_blunders() {
         .rows
         .iter()
         .filter_map(|r| r.w)
-        .all(|w| w.abs() <= adj.critical_w.unwrap()));
+        .all(|w| w.abs() <= s.critical_w()));
     assert!(from_clean(&adj, &clean).0 < 0.5);
 }
 
@@ -313,6 +313,7 @@ fn data_snooping_false_rejections_follow_the_significance() {
         .simulate();
         let mut s = settings(&sim, sphere(), Weighting::Instrument);
         s.snooping = snooping(0.01);
+        s.significance = 0.01;
         let adj = adjust(&sim.network, &s).unwrap();
         rejected += adj.rejected.len();
         tested += adj.rows.len() + adj.rejected.len();

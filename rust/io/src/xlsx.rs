@@ -81,13 +81,15 @@ fn number(ws: &mut Worksheet, row: u32, col: u16, x: f64) -> Result<(), XlsxErro
     Ok(())
 }
 
-/// Row `row` of `values` from column `col` on; returns the next column.
+/// Row `row` of `values` from column `col` on, over `width` columns
+/// ([`Values::width`], found once per sheet); returns the next column.
 fn cells(
     ws: &mut Worksheet,
     at: u32,
     col: u16,
     values: &Values,
     row: usize,
+    width: usize,
 ) -> Result<u16, XlsxError> {
     match values {
         Values::Number(v) => {
@@ -120,9 +122,10 @@ fn cells(
             Ok(col + *width as u16)
         }
         Values::Lists(v) => {
-            let text: Vec<String> = v[row].iter().map(|x| x.to_string()).collect();
-            ws.write_string(at, col, text.join(", "))?;
-            Ok(col + 1)
+            for (k, x) in v[row].iter().enumerate() {
+                number(ws, at, col + k as u16, *x)?;
+            }
+            Ok(col + width as u16)
         }
     }
 }
@@ -156,17 +159,19 @@ fn sheet(wb: &mut Workbook, s: &Sheet<'_>, flag: f64) -> Result<(String, Vec<Str
             let at = i as u32 + 1;
             ws.write_string(at, 0, &c.name)
                 .map_err(|e| located(&s.name, at, 0, e))?;
-            cells(ws, at, 1, &c.values, 0).map_err(|e| located(&s.name, at, 1, e))?;
+            cells(ws, at, 1, &c.values, 0, c.values.width())
+                .map_err(|e| located(&s.name, at, 1, e))?;
         }
         s.table.columns.len() as u32
     } else {
         let n = s.table.rows();
+        let widths: Vec<usize> = s.table.columns.iter().map(|c| c.values.width()).collect();
         for row in 0..n {
             let at = row as u32 + 1;
             let mut col = 0u16;
-            for c in &s.table.columns {
-                col =
-                    cells(ws, at, col, &c.values, row).map_err(|e| located(&s.name, at, col, e))?;
+            for (c, &width) in s.table.columns.iter().zip(&widths) {
+                col = cells(ws, at, col, &c.values, row, width)
+                    .map_err(|e| located(&s.name, at, col, e))?;
             }
         }
         n as u32

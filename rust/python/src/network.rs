@@ -220,7 +220,10 @@ impl PyNetworkAdjustment {
     /// Every station position's 3x3 covariance (S, 3, 3), mm^2.
     #[getter]
     fn station_position_covariance<'py>(&self, py: Python<'py>) -> MatricesPy<'py> {
-        matrices_to_numpy(py, &self.adj.station_position_covariance)
+        let blocks: Vec<_> = (0..self.adj.stations.len())
+            .map(|s| self.adj.station_position_covariance(s))
+            .collect();
+        matrices_to_numpy(py, &blocks)
     }
     /// Monte Carlo point covariances (N, 3, 3), a priori, when asked for.
     #[getter]

@@ -5,7 +5,7 @@
 //! Monte Carlo if asked for, and the free datum's S-transformation. Data
 //! snooping (`snooping.rs`) and robust estimation (`robust.rs`) repeat it.
 
-use super::datum::{self, Coordinates, Projection};
+use super::datum::{self, Projection, Subject, Unknowns};
 use super::initial;
 use super::monte_carlo::{self, Sampler};
 use super::quality;
@@ -17,7 +17,7 @@ use super::snooping::snoop;
 use super::solver::{Iterated, Layout, Solver, State, NONE};
 use super::types::*;
 use crate::{Error, Result};
-use nalgebra::Matrix3;
+use nalgebra::{DMatrix, Matrix3};
 
 /// Adjust the network: least squares, or with `settings.snooping` data
 /// snooping, or with `settings.robust` robust estimation.
@@ -140,24 +140,38 @@ pub(super) fn adjust_rows(
     };
     let results = quality::row_results(net, &solver, &lin, &q, settings.reliability_delta0());
 
-    // The coordinates whose covariance blocks the results carry: points,
-    // station positions, and each scale bar's two ends.
-    let points: Vec<Coordinates> = (0..net.points.len())
-        .map(|p| (solver.layout.point[p], state.points[p]))
-        .collect();
-    let stations: Vec<Coordinates> = (0..net.stations.len())
-        .map(|s| {
-            let first = solver.layout.station[s];
-            ([first, first + 1, first + 2], state.poses[s].t)
+    // The unknowns whose covariance blocks the results carry: points,
+    // stations (all their parameters), and each scale bar's two ends.
+    let points: Vec<Unknowns> = (0..net.points.len())
+        .map(|p| Unknowns {
+            idx: solver.layout.point[p].to_vec(),
+            subject: Subject::Point(state.points[p]),
         })
         .collect();
-    let of = |c: &Coordinates| quality::block(&q, &c.0, &c.0);
-    let mut point_cofactor: Vec<Matrix3<f64>> = points.iter().map(of).collect();
-    let mut station_cofactor: Vec<Matrix3<f64>> = stations.iter().map(of).collect();
+    let stations: Vec<Unknowns> = state
+        .poses
+        .iter()
+        .enumerate()
+        .map(|(s, pose)| {
+            let first = solver.layout.station[s];
+            Unknowns {
+                idx: (first..first + pose.param_count()).collect(),
+                subject: Subject::Station(pose.clone()),
+            }
+        })
+        .collect();
+    let mut point_cofactor: Vec<Matrix3<f64>> = points
+        .iter()
+        .map(|u| quality::block(&q, &u.idx, &u.idx))
+        .collect();
+    let mut station_cofactor: Vec<DMatrix<f64>> = stations
+        .iter()
+        .map(|u| quality::dense_block(&q, &u.idx))
+        .collect();
     let mut bar_cofactor: Vec<Matrix3<f64>> = net
         .scale_bars
         .iter()
-        .map(|b| quality::block(&q, &points[b.point_a].0, &points[b.point_b].0))
+        .map(|b| quality::block(&q, &points[b.point_a].idx, &points[b.point_b].idx))
         .collect();
 
     let monte_carlo_covariance = settings.monte_carlo.map(|mc| {
@@ -174,17 +188,22 @@ pub(super) fn adjust_rows(
     if let Some((motion, projection)) = &free {
         // In the minimal datum's frame, then every block and the network
         // carried by the motion to the inner constraints.
-        let project = |q: &Matrix3<f64>, a: &Coordinates, b: &Coordinates| {
-            motion.carry(&projection.block(q, a, b))
+        let project = |q: &DMatrix<f64>, a: &Unknowns, b: &Unknowns| {
+            motion.carry(&projection.block(q, a, b), a, b)
         };
-        for (q, c) in point_cofactor.iter_mut().zip(&points) {
-            *q = project(q, c, c);
+        let project3 = |q: &Matrix3<f64>, a: &Unknowns, b: &Unknowns| {
+            Matrix3::from_column_slice(
+                project(&DMatrix::from_column_slice(3, 3, q.as_slice()), a, b).as_slice(),
+            )
+        };
+        for (q, u) in point_cofactor.iter_mut().zip(&points) {
+            *q = project3(q, u, u);
         }
-        for (q, c) in station_cofactor.iter_mut().zip(&stations) {
-            *q = project(q, c, c);
+        for (q, u) in station_cofactor.iter_mut().zip(&stations) {
+            *q = project(q, u, u);
         }
         for (q, b) in bar_cofactor.iter_mut().zip(&net.scale_bars) {
-            *q = project(q, &points[b.point_a], &points[b.point_b]);
+            *q = project3(q, &points[b.point_a], &points[b.point_b]);
         }
         motion.move_state(&mut state, &earth);
     }
@@ -208,6 +227,7 @@ pub(super) fn adjust_rows(
         .map(|p| StationResult {
             t: p.t,
             rotation: p.rotation(&earth),
+            kappa: p.levelled.then_some(p.kappa),
             scale: p.s,
         })
         .collect();
@@ -217,7 +237,7 @@ pub(super) fn adjust_rows(
         point_covariance,
         point_ellipsoids,
         heights,
-        station_position_covariance: station_cofactor.iter().map(|q| q * variance).collect(),
+        station_covariance: station_cofactor.into_iter().map(|q| q * variance).collect(),
         rows: results,
         bars,
         sigma0,
@@ -227,7 +247,6 @@ pub(super) fn adjust_rows(
         unknowns: n,
         normal_nonzeros: solver.normal.nnz(),
         rejected: Vec::new(),
-        critical_w: None,
         robust_rounds: None,
         robust_converged: false,
         monte_carlo_covariance,

@@ -4,6 +4,7 @@
 //! minimal datum to the inner constraints over the markers.
 
 use super::initial;
+use super::model::Pose;
 use super::settings::Datum;
 use super::solver::{Solver, State, NONE};
 use super::types::*;
@@ -268,6 +269,41 @@ impl FreeDatum {
         DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
     }
 
+    /// How the free motions change these unknowns, one row per unknown
+    /// (in the order of `Unknowns::idx`), one column per motion. A
+    /// station's position moves as a point; its rotation vector turns with
+    /// the network (`R <- exp([w]x) R`), its `kappa` with the rotation
+    /// about the vertical, its scale `s` by `s` times the change of scale.
+    fn motions(&self, centre: &Vector3<f64>, u: &Unknowns) -> DMatrix<f64> {
+        let pose = match &u.subject {
+            Subject::Point(x) => return self.columns(centre, x),
+            Subject::Station(pose) => pose,
+        };
+        let dims = self.columns(centre, &pose.t).ncols();
+        let mut g = DMatrix::<f64>::zeros(u.idx.len(), dims);
+        g.view_mut((0, 0), (3, dims))
+            .copy_from(&self.columns(centre, &pose.t));
+        // The rotation about axis k is column 3 + k (only z, column 3, when levelled).
+        let rotation_column = |k: usize| {
+            if self.levelled {
+                (k == 2).then_some(3)
+            } else {
+                Some(3 + k)
+            }
+        };
+        let mut row = 3;
+        for k in if pose.levelled { 2..3 } else { 0..3 } {
+            if let Some(c) = rotation_column(k) {
+                g[(row, c)] = 1.0;
+            }
+            row += 1;
+        }
+        if pose.free_scale && self.scale_free {
+            g[(row, dims - 1)] = pose.s;
+        }
+        g
+    }
+
     /// The motion, at a solution whose datum points span the free motions
     /// (checked when the datum is chosen, `hold`).
     pub fn motion(&self, points: &[Vector3<f64>]) -> Motion {
@@ -342,16 +378,46 @@ impl Motion {
         }
     }
 
-    /// A 3x3 covariance block carried into the moved frame: `dx' = s R dx`.
-    pub fn carry(&self, q: &Matrix3<f64>) -> Matrix3<f64> {
-        let m = self.scale * self.r;
-        m * q * m.transpose()
+    /// How the motion changes these unknowns to first order (the block
+    /// diagonal matrix `M` of `d' = M d`): positions `s R`, rotation vectors
+    /// `R` (in the global frame), `kappa` 1, a station's scale `s`.
+    fn jacobian(&self, u: &Unknowns) -> DMatrix<f64> {
+        let mut m = DMatrix::<f64>::identity(u.idx.len(), u.idx.len());
+        m.view_mut((0, 0), (3, 3)).copy_from(&(self.scale * self.r));
+        if let Subject::Station(pose) = &u.subject {
+            if !pose.levelled {
+                m.view_mut((3, 3), (3, 3)).copy_from(&self.r);
+            }
+            if pose.free_scale {
+                let last = u.idx.len() - 1;
+                m[(last, last)] = self.scale;
+            }
+        }
+        m
+    }
+
+    /// A cross-covariance block of `a` and `b` carried into the moved frame:
+    /// `M_a q M_b^T`.
+    pub fn carry(&self, q: &DMatrix<f64>, a: &Unknowns, b: &Unknowns) -> DMatrix<f64> {
+        self.jacobian(a) * q * self.jacobian(b).transpose()
     }
 }
 
-/// Three coordinates of the solution: their unknowns (NONE where the
-/// minimal datum holds one) and where they are.
-pub(super) type Coordinates = ([usize; 3], Vector3<f64>);
+/// What a set of unknowns belongs to: a point (where it is) or a station
+/// (its pose).
+pub(super) enum Subject {
+    Point(Vector3<f64>),
+    Station(Pose),
+}
+
+/// Unknowns of the solution whose covariance block the results carry:
+/// their indices (NONE where the minimal datum holds one) and what they
+/// belong to, at the solution in the minimal datum. A point's three
+/// coordinates; a station's parameters in the order of `model.rs`.
+pub(super) struct Unknowns {
+    pub idx: Vec<usize>,
+    pub subject: Subject,
+}
 
 /// The S-transformation from the minimal datum to the inner constraints
 /// over the datum points (minimum trace), `S = I - G (G^T W G)^-1 G^T W`
@@ -413,26 +479,24 @@ impl<'a> Projection<'a> {
         }
     }
 
-    fn y_of(&self, idx: &[usize; 3]) -> DMatrix<f64> {
-        DMatrix::from_fn(3, self.y.len(), |axis, m| {
-            if idx[axis] == NONE {
+    fn y_of(&self, idx: &[usize]) -> DMatrix<f64> {
+        DMatrix::from_fn(idx.len(), self.y.len(), |row, m| {
+            if idx[row] == NONE {
                 0.0
             } else {
-                self.y[m][idx[axis]]
+                self.y[m][idx[row]]
             }
         })
     }
 
     /// The block `(S Q S^T)_ab` from `q = Q_ab` (minimal datum's frame).
-    pub fn block(&self, q: &Matrix3<f64>, a: &Coordinates, b: &Coordinates) -> Matrix3<f64> {
+    pub fn block(&self, q: &DMatrix<f64>, a: &Unknowns, b: &Unknowns) -> DMatrix<f64> {
         let (ga, gb) = (
-            self.free.columns(&self.centre, &a.1),
-            self.free.columns(&self.centre, &b.1),
+            self.free.motions(&self.centre, a),
+            self.free.motions(&self.centre, b),
         );
-        let (ya, yb) = (self.y_of(&a.0), self.y_of(&b.0));
-        let q = DMatrix::from_column_slice(3, 3, q.as_slice());
-        let out = &q - &ga * self.a * yb.transpose() - &ya * self.a.transpose() * gb.transpose()
-            + &ga * &self.middle * gb.transpose();
-        Matrix3::from_column_slice(out.as_slice())
+        let (ya, yb) = (self.y_of(&a.idx), self.y_of(&b.idx));
+        q - &ga * self.a * yb.transpose() - &ya * self.a.transpose() * gb.transpose()
+            + &ga * &self.middle * gb.transpose()
     }
 }

@@ -226,6 +226,7 @@ impl NetworkInput {
             target: "stations",
         };
         let mut observations = Vec::with_capacity(t.rows());
+        let mut face_two = 0;
         for i in 0..t.rows() {
             let station =
                 station_refs.get("observations", i, "station", obs_station[i], &mut problems);
@@ -297,9 +298,16 @@ impl NetworkInput {
                     .get(station)
                     .is_some_and(|s| clockwise.get(s.instrument).copied().unwrap_or(false));
                 let s = s_spherical.each_ref().map(|c| c[i]);
+                let (hz, v) = match (sph[0], sph[1]) {
+                    (hz, Some(v)) if v > 180.0 => {
+                        face_two += 1;
+                        (hz.map(|hz| (hz + 180.0) % 360.0), Some(360.0 - v))
+                    }
+                    other => other,
+                };
                 Reading::Spherical {
-                    hz_rad: sph[0].map(|hz| if cw { -hz } else { hz } * DEG),
-                    v_rad: sph[1].map(|v| v * DEG),
+                    hz_rad: hz.map(|hz| if cw { -hz } else { hz } * DEG),
+                    v_rad: v.map(|v| v * DEG),
                     sd_mm: sph[2],
                     s_hz_rad: s[0].map(|s| s * ARCSEC),
                     s_v_rad: s[1].map(|s| s * ARCSEC),
@@ -399,6 +407,7 @@ impl NetworkInput {
             setups,
             planned: self.planned,
             warnings,
+            face_two,
         })
     }
 }

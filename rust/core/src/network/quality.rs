@@ -8,7 +8,7 @@ use super::result::{BarResult, Ellipsoid, RowResult};
 use super::rows::observed_points;
 use super::solver::{Linearised, Solver, NONE};
 use super::types::Network;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 /// The least redundancy at which something checks an observation (below
@@ -104,12 +104,14 @@ pub(super) fn ellipsoids(covariance: &[Matrix3<f64>], confidence: f64) -> Vec<El
     covariance.iter().map(|c| Ellipsoid::of(c, k3)).collect()
 }
 
+/// The cofactor block of the given unknowns (NONE: held, zero), all pairs
+/// on the pattern (a station's parameters).
+pub(super) fn dense_block(q: &impl Fn(usize, usize) -> f64, idx: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(idx.len(), idx.len(), |r, c| q(idx[r], idx[c]))
+}
+
 /// The 3x3 cofactor blocks of the given unknowns (NONE: held, zero).
-pub(super) fn block(
-    q: &impl Fn(usize, usize) -> f64,
-    a: &[usize; 3],
-    b: &[usize; 3],
-) -> Matrix3<f64> {
+pub(super) fn block(q: &impl Fn(usize, usize) -> f64, a: &[usize], b: &[usize]) -> Matrix3<f64> {
     Matrix3::from_fn(|r, c| {
         if a[r] == NONE || b[c] == NONE {
             0.0

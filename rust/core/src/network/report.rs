@@ -8,8 +8,9 @@ use super::model::Component;
 use super::result::{Adjustment, RowKind};
 use super::settings::Settings;
 use super::types::*;
+use crate::conventions::{fixed_xyz, fixed_xyz_rates, ARCSEC, DEG};
 use crate::table::{Record, Shape, Table};
-use nalgebra::Matrix3;
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// The components a network's readings have, in the order results list them.
 fn components(adj: &Adjustment) -> Vec<Component> {
@@ -60,7 +61,7 @@ pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -
         "points" => points(net, adj),
         "stations" => stations(net, adj),
         "observations" => observations(net, settings, adj),
-        "scale_bars" => scale_bars(net, adj),
+        "scale_bars" => scale_bars(net, settings, adj),
         "rejected" => rejected(net, adj),
         "downweighted" => downweighted(net, adj),
         "unchecked" => unchecked(net, adj),
@@ -109,16 +110,15 @@ fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usiz
     if adj.pre_analysis {
         s.bool("pre_analysis", true).text("covariance", "a_priori");
     }
-    if let Some(c) = adj.critical_w {
-        s.number("critical_w", "", c);
-    }
+    s.number("critical_w", "", settings.critical_w());
     if let Some(r) = settings.robust {
         s.text("robust", r.kind.as_str())
             .number("robust_k", "", r.k)
             .integer("robust_rounds", adj.robust_rounds.unwrap_or(0) as i64)
             .bool("robust_converged", adj.robust_converged);
     }
-    s.integer("unchecked_observations", unchecked as i64)
+    s.integer("face_two_reduced", net.face_two as i64)
+        .integer("unchecked_observations", unchecked as i64)
         .integer("warnings", net.warnings.len() as i64);
     s.table()
 }
@@ -177,12 +177,25 @@ fn points(net: &Network, adj: &Adjustment) -> Table {
     t
 }
 
+/// One row per station: position, rotation (the matrix and its angles,
+/// `conventions::fixed_xyz`), the hz orientation of a levelled station,
+/// scale, their standard deviations, the number of readings and (with
+/// residuals) the RMS of their normalised residuals.
 fn stations(net: &Network, adj: &Adjustment) -> Table {
     let s = &adj.stations;
     let mut t = Table::new("stations", Shape::Rows);
     t.text("id", net.station_names.iter().cloned().map(Some).collect());
     for (k, name) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
         t.number(name, "mm", s.iter().map(|s| s.t[k]).collect());
+    }
+    for (k, name) in ["sx_mm", "sy_mm", "sz_mm"].iter().enumerate() {
+        t.number(
+            name,
+            "mm",
+            (0..s.len())
+                .map(|i| sd(&adj.station_position_covariance(i), k))
+                .collect(),
+        );
     }
     t.vectors(
         "rotation",
@@ -191,9 +204,94 @@ fn stations(net: &Network, adj: &Adjustment) -> Table {
         s.iter()
             .flat_map(|s| (0..9).map(move |i| s.rotation[(i / 3, i % 3)]))
             .collect(),
-    )
-    .number("scale", "", s.iter().map(|s| s.scale).collect());
+    );
+    let angles: Vec<Vector3<f64>> = s.iter().map(|s| fixed_xyz(&s.rotation)).collect();
+    for (k, name) in ["rx_deg", "ry_deg", "rz_deg"].iter().enumerate() {
+        t.number(name, "deg", angles.iter().map(|a| a[k] / DEG).collect());
+    }
+    let levelled = |i: usize| net.stations[i].levelled;
+    t.number(
+        "hz_orientation_deg",
+        "deg",
+        s.iter()
+            .map(|s| s.kappa.map_or(f64::NAN, |k| (k / DEG).rem_euclid(360.0)))
+            .collect(),
+    );
+    t.lists(
+        "s_orientation_arcsec",
+        "arcsec",
+        (0..s.len())
+            .map(|i| orientation_sd(&adj.station_covariance[i], levelled(i), &angles[i]))
+            .collect(),
+    );
+    t.number("scale", "", s.iter().map(|s| s.scale).collect())
+        .number(
+            "s_scale_ppm",
+            "ppm",
+            (0..s.len())
+                .map(|i| {
+                    let c = &adj.station_covariance[i];
+                    if net.stations[i].free_scale {
+                        c[(c.nrows() - 1, c.ncols() - 1)].max(0.0).sqrt() * 1e6
+                    } else {
+                        f64::NAN
+                    }
+                })
+                .collect(),
+        );
+    let (readings, rms_w) = station_readings(net, adj);
+    t.integer("readings", readings);
+    if !adj.pre_analysis {
+        t.number("rms_w", "", rms_w);
+    }
     t
+}
+
+/// The standard deviations of a station's orientation, arc seconds: of
+/// `kappa` (levelled), or of the angles rx, ry, rz (not levelled; NaN at
+/// gimbal lock), from the covariance of its parameters.
+fn orientation_sd(c: &DMatrix<f64>, levelled: bool, angles: &Vector3<f64>) -> Vec<f64> {
+    if levelled {
+        return vec![c[(3, 3)].max(0.0).sqrt() / ARCSEC];
+    }
+    let w = c.fixed_view::<3, 3>(3, 3).into_owned();
+    match fixed_xyz_rates(angles) {
+        Some(a) => {
+            let q = a * w * a.transpose();
+            (0..3).map(|k| q[(k, k)].max(0.0).sqrt() / ARCSEC).collect()
+        }
+        None => vec![f64::NAN; 3],
+    }
+}
+
+/// Per station: the number of its observations, and the RMS of the
+/// normalised residuals of their components (NaN where none has one).
+fn station_readings(net: &Network, adj: &Adjustment) -> (Vec<i64>, Vec<f64>) {
+    let n = net.stations.len();
+    let mut readings = vec![0i64; n];
+    for o in &net.observations {
+        readings[o.station] += 1;
+    }
+    let (mut sum, mut count) = (vec![0.0; n], vec![0usize; n]);
+    for r in &adj.rows {
+        if let (RowKind::Reading { obs, .. }, Some(w)) = (r.kind, r.w) {
+            let s = net.observations[obs].station;
+            sum[s] += w * w;
+            count[s] += 1;
+        }
+    }
+    let rms = sum
+        .iter()
+        .zip(&count)
+        .map(|(s, &c)| {
+            if c == 0 {
+                f64::NAN
+            } else {
+                (s / c as f64).sqrt()
+            }
+        })
+        .collect();
+    (readings, rms)
 }
 
 /// One row per observation (input order): `w` the largest normalised
@@ -266,7 +364,7 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
     t
 }
 
-fn scale_bars(net: &Network, adj: &Adjustment) -> Table {
+fn scale_bars(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
     let bars = &net.scale_bars;
     let name = |p: usize| Some(net.point_names[p].clone());
     let mut t = Table::new("scale_bars", Shape::Rows);
@@ -301,7 +399,47 @@ fn scale_bars(net: &Network, adj: &Adjustment) -> Table {
         "mm",
         adj.bars.iter().map(|b| b.sigma_mm).collect(),
     );
+    if !adj.pre_analysis {
+        let w = bar_w(net, adj);
+        let critical = settings.critical_w();
+        t.number("w", "", w.clone()).bool(
+            "passed",
+            w.iter()
+                .map(|w| (!w.is_nan()).then_some(w.abs() <= critical))
+                .collect(),
+        );
+    }
     t
+}
+
+/// Each scale bar's error in its standard deviations: a check bar's error
+/// over sqrt(sigma_calibrated^2 + sigma_adjusted^2), a constraint bar's
+/// normalised residual (its w, signed as the error); NaN where nothing
+/// checks it.
+fn bar_w(net: &Network, adj: &Adjustment) -> Vec<f64> {
+    let mut w: Vec<f64> = net
+        .scale_bars
+        .iter()
+        .zip(&adj.bars)
+        .map(|(bar, r)| match bar.use_ {
+            BarUse::Check => {
+                let sd = bar.sigma_mm.hypot(r.sigma_mm);
+                if sd > 0.0 {
+                    r.error_mm / sd
+                } else {
+                    f64::NAN
+                }
+            }
+            BarUse::Constraint => f64::NAN,
+        })
+        .collect();
+    for row in &adj.rows {
+        if let (RowKind::Bar { bar }, Some(v)) = (row.kind, row.w) {
+            // The residual is calibrated minus adjusted: signed as the error.
+            w[bar] = -v;
+        }
+    }
+    w
 }
 
 /// The observations data snooping rejected, in the order rejected.

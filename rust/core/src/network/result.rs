@@ -6,7 +6,7 @@ use super::model::Component;
 use crate::snooping::Rejection;
 use crate::solve::SolveReport;
 pub use crate::statistics::GlobalTest;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// What a scalar observation row measures.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -52,6 +52,8 @@ pub struct RowResult {
 pub struct StationResult {
     pub t: Vector3<f64>,
     pub rotation: Matrix3<f64>,
+    /// A levelled station's hz orientation, `kappa` of `model.rs`.
+    pub kappa: Option<f64>,
     pub scale: f64,
 }
 
@@ -108,8 +110,11 @@ pub struct Adjustment {
     /// Earth model `sphere`: every point's height above the sphere through
     /// the origin, `|X - c| - R`.
     pub heights: Option<Vec<f64>>,
-    /// 3x3 covariance of every station's position, in the datum's frame.
-    pub station_position_covariance: Vec<Matrix3<f64>>,
+    /// The covariance of every station's parameters, in the datum's frame
+    /// and the order of `model.rs`: position (3), then `kappa` (levelled)
+    /// or the rotation vector `w` in the global frame (3), then the scale
+    /// where it is free.
+    pub station_covariance: Vec<DMatrix<f64>>,
     pub stations: Vec<StationResult>,
     pub rows: Vec<RowResult>,
     pub bars: Vec<BarResult>,
@@ -122,7 +127,6 @@ pub struct Adjustment {
     pub normal_nonzeros: usize,
     /// Observations rejected by data snooping, in order (statistic: w).
     pub rejected: Vec<Rejection<RejectedRow>>,
-    pub critical_w: Option<f64>,
     /// Robust estimation: the number of adjustments it took, and whether
     /// the weights settled before the limit.
     pub robust_rounds: Option<usize>,
@@ -132,4 +136,13 @@ pub struct Adjustment {
     pub monte_carlo_covariance: Option<Vec<Matrix3<f64>>>,
     /// A pre-analysis: nothing measured, so no sigma0, test or residuals.
     pub pre_analysis: bool,
+}
+
+impl Adjustment {
+    /// The 3x3 covariance of station `s`'s position.
+    pub fn station_position_covariance(&self, s: usize) -> Matrix3<f64> {
+        self.station_covariance[s]
+            .fixed_view::<3, 3>(0, 0)
+            .into_owned()
+    }
 }

@@ -134,7 +134,12 @@ pub fn tables() -> Vec<TableSpec> {
                     Any,
                     "horizontal angle, degrees (ccw from the instrument's x axis unless cw)",
                 ),
-                number("v_deg", Any, "zenith angle, degrees"),
+                number(
+                    "v_deg",
+                    Between(0.0, 360.0),
+                    "zenith angle, degrees; beyond 180 a face II reading, reduced to face I \
+                     (hz + 180, 360 - v)",
+                ),
                 number("sd_mm", Positive, "slope distance, mm"),
                 number("x_mm", Any, "Cartesian reading in the instrument frame, mm"),
                 number("y_mm", Any, "Cartesian reading, mm"),

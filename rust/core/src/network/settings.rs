@@ -133,6 +133,9 @@ pub struct Settings {
     /// many of its standard deviations (`solver.rs`).
     pub tolerance: f64,
     pub confidence: f64,
+    /// Significance of each w-test (alpha_0): the critical |w| results
+    /// state, the minimal detectable biases' and data snooping's.
+    pub significance: f64,
     /// Data snooping (Baarda's iterative w-test), if any.
     pub snooping: Option<Snooping>,
     /// Power of the w-test for the minimal detectable biases.
@@ -353,6 +356,7 @@ impl Settings {
             max_iterations: s.int("max_iterations") as usize,
             tolerance: s.number("tolerance").unwrap_or(1e-3),
             confidence: s.number("confidence").unwrap_or(0.95),
+            significance,
             snooping,
             power: POWER,
             monte_carlo: (samples > 0).then(|| MonteCarlo {
@@ -365,10 +369,14 @@ impl Settings {
     }
 
     /// Baarda's non-centrality delta0 for the minimal detectable biases, at
-    /// the snooping significance (0.001 without snooping) and `power`.
+    /// the significance and `power`.
     pub fn reliability_delta0(&self) -> f64 {
-        let alpha = self.snooping.map_or(0.001, |s| s.significance);
-        snooping::non_centrality(alpha, self.power)
+        snooping::non_centrality(self.significance, self.power)
+    }
+
+    /// The critical |w| of the w-test at the significance (3.29 for 0.001).
+    pub fn critical_w(&self) -> f64 {
+        snooping::normal_critical(self.significance)
     }
 
     /// The setting values as the results name them (the summary's).

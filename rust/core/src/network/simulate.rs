@@ -400,6 +400,7 @@ impl RocketSled {
             .map(|p| StationResult {
                 t: p.t,
                 rotation: p.rotation(&earth),
+                kappa: p.levelled.then_some(p.kappa),
                 scale: 1.0,
             })
             .collect();

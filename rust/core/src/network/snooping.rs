@@ -10,7 +10,7 @@ use super::result::{Adjustment, RejectedRow};
 use super::rows::Row;
 use super::settings::Settings;
 use super::types::Network;
-use crate::snooping::{normal_critical, Rejection, Snooping};
+use crate::snooping::{Rejection, Snooping};
 use crate::Result;
 
 pub(super) fn snoop(
@@ -19,7 +19,8 @@ pub(super) fn snoop(
     all: Vec<Row>,
     snooping: Snooping,
 ) -> Result<Adjustment> {
-    let critical = normal_critical(snooping.significance);
+    // The settings' significance (the summary's critical_w, the MDBs').
+    let critical = settings.critical_w();
     let mut rejected: Vec<Rejection<RejectedRow>> = Vec::new();
     loop {
         let active: Vec<Row> = all
@@ -51,7 +52,6 @@ pub(super) fn snoop(
             }
             _ => {
                 adj.rejected = rejected;
-                adj.critical_w = Some(critical);
                 return Ok(adj);
             }
         }

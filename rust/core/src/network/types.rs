@@ -190,6 +190,9 @@ pub struct Network {
     pub planned: bool,
     /// What was read but looks suspicious, located.
     pub warnings: Vec<InputProblem>,
+    /// How many readings were taken in face II (zenith angle beyond 180
+    /// deg) and reduced to face I when read: `hz + 180`, `v -> 360 - v`.
+    pub face_two: usize,
 }
 
 impl Network {

@@ -487,3 +487,30 @@ def test_the_console_names_the_culprit_when_the_global_test_fails(tmp_path, caps
     assert lines[blame + 1].endswith("beyond the critical value")
     assert re.search(r"largest point sigma: \d+\.\d{4} mm \(s[xyz] of \w+\)", out)
     assert re.search(r"scale bars: 3, 0 beyond \|w\| 3\.29", out)
+
+
+def test_variance_components_reweight_the_groups_to_sigma0_one(tmp_path, capsys, sled):
+    # Applied, the estimation's fixed point has v^T P v = r_g in every
+    # group, so sigma0 = 1 (to the settling rule); estimated, the results
+    # keep the stated weights. Both list one factor per instrument and
+    # component kind; with data snooping it is refused.
+    doc = copy.deepcopy(sled)
+    doc["settings"]["variance_components"] = "apply"
+    path = write(tmp_path, doc)
+    assert run("adjust", path, "-o", tmp_path / "out.json") == 0
+    out = capsys.readouterr().out
+    res = json.loads((tmp_path / "out.json").read_text())
+    groups = res["variance_components"]
+    assert {(g["instrument"], g["component"]) for g in groups} == {
+        (i["id"], c) for i in sled["instruments"] for c in ("hz", "v", "sd")}
+    assert all(set(g) == {"instrument", "component", "factor", "redundancy", "rows"} for g in groups)
+    assert res["summary"]["sigma0"] == pytest.approx(1.0, abs=2e-3)
+    assert sum(g["redundancy"] for g in groups) == pytest.approx(res["summary"]["dof"], rel=1e-6)
+    assert "variance components (apply, " in out and "TM50 hz: x " in out
+    plain = metronet.load_network(write(tmp_path, sled, "plain.json")).adjust()
+    estimated = metronet.load_network(path).adjust(variance_components="estimate")
+    assert np.array_equal(estimated.points, plain.points)
+    assert [g["factor"] for g in estimated.tables["variance_components"].rows()] == pytest.approx(
+        [g["factor"] for g in groups], rel=1e-9)
+    assert run("adjust", path, "--snooping", "-o", tmp_path / "no.json") == 2
+    assert "variance_components" in capsys.readouterr().err and not (tmp_path / "no.json").exists()

@@ -77,6 +77,14 @@ def summarise(path, net, result) -> None:
         for w, station, point, component, residual, unit in worst:
             flag = ", beyond the critical value" if abs(w) > critical else ""
             print(f"    {station} -> {point} {component}: w {w:+.2f}, residual {residual:+.4g} {unit}{flag}")
+    if "variance_components" in result.tables:
+        settled = "" if s["variance_components_converged"] else ", not settled: read with care"
+        print(f"  variance components ({s['variance_components']}, {s['variance_component_rounds']} adjustments"
+              f"{settled}): the factor on each group's stated sigmas")
+        for row in result.tables["variance_components"].rows():
+            factor = "not estimated" if row["factor"] is None else f"x {row['factor']:.3f}"
+            print(f"    {row['instrument']} {row['component']}: {factor} ({row['rows']} rows, redundancy "
+                  f"{row['redundancy']:.1f})")
     for row in result.rejected_table():
         where = (row.get("station") or "") + " -> " + (row.get("point") or row.get("scale_bar") or "")
         print(f"  rejected ({row['round']}): {where} {row['component']}: {row['reason']}")

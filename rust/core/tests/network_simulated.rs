@@ -537,3 +537,66 @@ fn pre_analysis_matches_the_adjustment_of_simulated_data() {
     }
     assert!(r_worst < 0.02, "redundancy {r_worst}");
 }
+
+#[test]
+fn variance_components_recover_mis_stated_sigmas() {
+    // 100 surveys of a 300 m track whose total station's angle sigmas are
+    // stated half what its noise is (factor 2) and its distance sigmas
+    // twice (factor 0.5); the trackers' as they are (1). Every group's mean
+    // factor must be its truth within three standard errors of the mean
+    // (from the factors' own spread), and the spread small.
+    use metronet_core::network::settings::VarianceComponents;
+    use std::collections::BTreeMap;
+    let mut found: BTreeMap<(bool, &str), Vec<f64>> = BTreeMap::new();
+    for seed in 0..100 {
+        let mut sim = RocketSled {
+            markers: 100,
+            seed: 700 + seed,
+            ..Default::default()
+        }
+        .simulate();
+        let ts = sim
+            .network
+            .instruments
+            .iter()
+            .position(|i| i.kind == InstrumentKind::TotalStation)
+            .unwrap();
+        let inst = &mut sim.network.instruments[ts];
+        inst.angle_rad *= 0.5;
+        inst.distance_a_mm *= 2.0;
+        inst.distance_b_ppm *= 2.0;
+        let mut s = settings(&sim, sphere(), Weighting::Instrument);
+        s.variance_components = VarianceComponents::Estimate;
+        let adj = adjust(&sim.network, &s).unwrap();
+        let v = adj.variance.expect("estimated");
+        assert!(v.converged && !v.applied, "{} rounds", v.rounds);
+        for c in &v.components {
+            // The trackers' distances have 2 to 10 of redundancy: too
+            // little to tell their factor.
+            if c.redundancy >= 10.0 {
+                found
+                    .entry((c.instrument == ts, c.component))
+                    .or_default()
+                    .push(c.factor);
+            }
+        }
+    }
+    found.retain(|_, f| f.len() >= 90);
+    assert_eq!(found.len(), 5, "{:?}", found.keys());
+    for (&(total_station, group), f) in &found {
+        let truth = match (total_station, group) {
+            (true, "sd") => 0.5,
+            (true, _) => 2.0,
+            _ => 1.0,
+        };
+        let n = f.len() as f64;
+        let mean = f.iter().sum::<f64>() / n;
+        let spread = (f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        eprintln!("{group}, total station {total_station}: {n} factors, mean {mean:.4}, spread {spread:.4}");
+        assert!(
+            (mean - truth).abs() < 3.0 * spread / n.sqrt(),
+            "{group}: mean {mean}, truth {truth}"
+        );
+        assert!(spread < 0.2 * truth, "{group}: spread {spread}");
+    }
+}

@@ -12,10 +12,11 @@ use super::quality;
 use super::result::{Adjustment, StationResult};
 use super::robust::robust_adjust;
 use super::rows::{rows, Row};
-use super::settings::Settings;
+use super::settings::{Settings, VarianceComponents};
 use super::snooping::snoop;
 use super::solver::{Iterated, Layout, Solver, State, NONE};
 use super::types::*;
+use super::variance;
 use crate::{Error, Result};
 use nalgebra::{DMatrix, Matrix3};
 
@@ -23,6 +24,24 @@ use nalgebra::{DMatrix, Matrix3};
 /// snooping, or with `settings.robust` robust estimation.
 pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
     let all = rows(net, settings)?;
+    if settings.variance_components != VarianceComponents::None {
+        if let Some(other) = [
+            settings.snooping.map(|_| "snooping"),
+            settings.robust.map(|_| "robust"),
+        ]
+        .into_iter()
+        .flatten()
+        .next()
+        {
+            return Err(Error::ConflictingOptions {
+                options: ["variance_components", other],
+                reason: "variance component estimation reweights groups of observations by least \
+                         squares; estimate the components first, then handle blunders with them applied"
+                    .into(),
+            });
+        }
+        return variance::estimate(net, settings, all);
+    }
     match (settings.snooping, settings.robust) {
         (Some(_), Some(_)) => Err(Error::ConflictingOptions {
             options: ["snooping", "robust"],
@@ -250,6 +269,7 @@ pub(super) fn adjust_rows(
         robust_rounds: None,
         robust_converged: false,
         monte_carlo_covariance,
+        variance: None,
         pre_analysis: false,
     })
 }

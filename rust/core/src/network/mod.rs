@@ -26,6 +26,7 @@ mod snooping;
 mod solver;
 mod sparse;
 pub mod types;
+pub mod variance;
 
 pub use adjust::adjust;
 pub use input::NetworkInput;

@@ -9,7 +9,7 @@
 use super::adjust::adjust;
 use super::model::{vertical, Pose};
 use super::result::Adjustment;
-use super::settings::Settings;
+use super::settings::{Settings, VarianceComponents};
 use super::types::{EarthModel, Network, Reading, SetUp};
 use crate::conventions::rot_z;
 use crate::{Error, InputProblem, Result};
@@ -98,6 +98,7 @@ pub fn pre_analysis(net: &Network, settings: &Settings) -> Result<Adjustment> {
         snooping: None,
         robust: None,
         monte_carlo: None,
+        variance_components: VarianceComponents::None,
         ..settings.clone()
     };
     let mut adj = adjust(&planned, &settings)?;

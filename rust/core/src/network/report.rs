@@ -8,6 +8,7 @@ use super::model::Component;
 use super::result::{Adjustment, RowKind};
 use super::settings::Settings;
 use super::types::*;
+use super::variance::VarianceEstimation;
 use crate::conventions::{fixed_xyz, fixed_xyz_rates, ARCSEC, DEG};
 use crate::table::{Record, Shape, Table};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -46,6 +47,9 @@ pub fn names(settings: &Settings, adj: &Adjustment) -> Vec<&'static str> {
     if settings.robust.is_some() {
         out.push("downweighted");
     }
+    if adj.variance.is_some() {
+        out.push("variance_components");
+    }
     out.push("unchecked");
     if !adj.pre_analysis {
         out.push("solver");
@@ -64,6 +68,7 @@ pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -
         "scale_bars" => scale_bars(net, settings, adj),
         "rejected" => rejected(net, adj),
         "downweighted" => downweighted(net, adj),
+        "variance_components" => variance_components(net, adj.variance.as_ref()?),
         "unchecked" => unchecked(net, adj),
         "solver" => {
             let mut solver = Record::new("solver");
@@ -116,6 +121,11 @@ fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usiz
             .number("robust_k", "", r.k)
             .integer("robust_rounds", adj.robust_rounds.unwrap_or(0) as i64)
             .bool("robust_converged", adj.robust_converged);
+    }
+    if let Some(v) = &adj.variance {
+        s.text("variance_components", settings.variance_components.as_str())
+            .integer("variance_component_rounds", v.rounds as i64)
+            .bool("variance_components_converged", v.converged);
     }
     s.integer("face_two_reduced", net.face_two as i64)
         .integer("unchecked_observations", unchecked as i64)
@@ -515,6 +525,28 @@ fn rejected(net: &Network, adj: &Adjustment) -> Table {
             })
             .collect(),
     );
+    t
+}
+
+/// One row per group of the variance component estimation: instrument,
+/// component kind, the factor on its stated sigmas, its redundancy share
+/// and rows.
+fn variance_components(net: &Network, v: &VarianceEstimation) -> Table {
+    let c = &v.components;
+    let mut t = Table::new("variance_components", Shape::Rows);
+    t.text(
+        "instrument",
+        c.iter()
+            .map(|c| Some(net.instrument_names[c.instrument].clone()))
+            .collect(),
+    )
+    .text(
+        "component",
+        c.iter().map(|c| Some(c.component.to_string())).collect(),
+    )
+    .number("factor", "", c.iter().map(|c| c.factor).collect())
+    .number("redundancy", "", c.iter().map(|c| c.redundancy).collect())
+    .integer("rows", c.iter().map(|c| c.rows as i64).collect());
     t
 }
 

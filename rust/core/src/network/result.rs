@@ -134,6 +134,8 @@ pub struct Adjustment {
     /// Monte Carlo 3x3 covariance of every point (a priori: the noise is
     /// drawn from the weights), when asked for.
     pub monte_carlo_covariance: Option<Vec<Matrix3<f64>>>,
+    /// Variance component estimation, when asked for (`variance.rs`).
+    pub variance: Option<super::variance::VarianceEstimation>,
     /// A pre-analysis: nothing measured, so no sigma0, test or residuals.
     pub pre_analysis: bool,
 }

@@ -63,6 +63,18 @@ choice! {
     }
 }
 
+choice! {
+    /// Variance component estimation (`variance.rs`).
+    pub enum VarianceComponents: "variance_components" {
+        /// None: the stated sigmas as they are.
+        None = "none",
+        /// Estimate a factor per group and report it; the results keep the stated weights.
+        Estimate = "estimate",
+        /// Estimate, reweight every group by its factor, and give the reweighted results.
+        Apply = "apply",
+    }
+}
+
 /// The datum, resolved against the network.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Datum {
@@ -146,6 +158,7 @@ pub struct Settings {
     pub robust: Option<Robust>,
     /// Covariances a priori (sigma0 = 1) instead of a posteriori (sigma0^2 Q).
     pub a_priori: bool,
+    pub variance_components: VarianceComponents,
 }
 
 fn robust_names() -> Vec<&'static str> {
@@ -264,6 +277,12 @@ fn declared() -> Vec<Spec> {
             CovarianceKind::APosteriori,
             "a_posteriori (sigma0^2 Q) or a_priori (Q: the stated uncertainties taken as right)",
         ),
+        Spec::choice(
+            "variance_components",
+            VarianceComponents::None,
+            "none, estimate (a factor per instrument and component kind, reported) or apply \
+             (the groups reweighted by their factors)",
+        ),
     ]
 }
 
@@ -365,6 +384,7 @@ impl Settings {
             }),
             robust,
             a_priori: s.choice::<CovarianceKind>("covariance") == CovarianceKind::APriori,
+            variance_components: s.choice("variance_components"),
         })
     }
 

@@ -6,6 +6,7 @@ import csv
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 
@@ -211,3 +212,32 @@ def test_without_the_extra_a_clear_message_and_nothing_written(tmp_path):
     assert run.returncode == 4, run.stderr
     assert "pip install metronet[cad]" in run.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+
+
+def test_names_are_unique_meaningful_and_read_back_exactly(tmp_path):
+    # Non-ASCII, an apostrophe, a backslash and an emoji in ids; spheres and
+    # ellipsoids. Open CASCADE's own reader gives every instance its
+    # point's id back exactly; the file holds one sphere part SMR_D38.1,
+    # an ellipsoid part <id>_ell95_x100 each, and every CARTESIAN_POINT
+    # named, all in ISO 10303-21 escapes.
+    from metronet.cad.step import step_string, write_step
+
+    ids = ["Punkt-ä", "Bohrung Ø12 #1", "O'Brien", "a\\b", "Ziel 😀", "M0001"]
+    s = scene.Scene("Prüfstand", "network", confidence=0.95)
+    for k, i in enumerate(ids):
+        s.points.append(scene.Point(i, "markers", np.array([k * 100.0, 1.0, 2.0]), np.array([0.3, 0.2, 0.1]),
+                                    np.eye(3)))
+    path = tmp_path / "names.step"
+    write_step(s, path, sphere_mm=38.1, ellipsoids=True, ellipsoid_scale=100)
+    parts = step_reader.read(path)
+    for group in ("markers", "spheres", "ellipsoids"):
+        assert {k[2] for k in parts if k[1] == group} == set(ids), group
+    assert {k[0] for k in parts} == {"Prüfstand"}
+    text = path.read_bytes().decode("ascii")  # escapes only: pure ASCII
+    products = re.findall(r"= PRODUCT\('((?:[^']|'')*)'", text)
+    assert products.count("SMR_D38.1") == 1
+    for i in ids:
+        assert f"PRODUCT('{step_string(i).replace(chr(39), chr(39) * 2)}_ell95_x100'" in text
+        assert f"CARTESIAN_POINT('{step_string(i).replace(chr(39), chr(39) * 2)}'" in text
+    assert "Punkt-\\X2\\00E4\\X0\\" in text and "\\X4\\0001F600\\X0\\" in text and "a\\X2\\005C\\X0\\b" in text
+    assert len(products) == len(set(products)), "duplicate part names"

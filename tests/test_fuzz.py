@@ -382,7 +382,7 @@ def harmful(doc: Dict[str, Any], kind: str, data) -> Tuple[str, str, Optional[st
         present = [c.name for c in schema.columns if len(c.name) > 3
                    and any(isinstance(r, dict) and c.name in r for r in rows)]
         col = data.pick(present)
-        new = col[:-3] + "_m" if col.endswith("_mm") else col[:-4] + "_gon" if col.endswith("_deg") else col + "s"
+        new = col[:-3] + "_m" if col.endswith("_mm") else col[:-4] + "_rad" if col.endswith("_deg") else col + "s"
         for r in rows:
             if col in r:
                 r[new] = r.pop(col)

@@ -514,3 +514,38 @@ def test_variance_components_reweight_the_groups_to_sigma0_one(tmp_path, capsys,
         [g["factor"] for g in groups], rel=1e-9)
     assert run("adjust", path, "--snooping", "-o", tmp_path / "no.json") == 2
     assert "variance_components" in capsys.readouterr().err and not (tmp_path / "no.json").exists()
+
+
+def _dms(deg):
+    """Degrees as d-m-s text, the seconds to 1e-7 (1e-11 deg)."""
+    d = int(deg)
+    m = int((deg - d) * 60)
+    s = (deg - d - m / 60) * 3600
+    return f"{d}-{m}-{s:.7f}"
+
+
+def test_angles_in_gon_and_d_m_s_read_as_degrees(tmp_path, capsys):
+    # The same survey with its angles in gon (hz_gon, v_gon) and as d-m-s
+    # text (hz_dms, v_dms) on alternate rows adjusts as in degrees.
+    doc = simulate_rocket_sled(markers=24, seed=3, tracker_range_m=40.0, temporary_offset_m=20.0)
+    mixed = copy.deepcopy(doc)
+    for k, o in enumerate(mixed["observations"]):
+        hz, v = o.pop("hz_deg"), o.pop("v_deg")
+        if k % 2:
+            o["hz_gon"], o["v_gon"] = hz / 0.9, v / 0.9
+        else:
+            o["hz_dms"], o["v_dms"] = _dms(hz), _dms(v)
+    one = metronet.load_network(write(tmp_path, doc)).adjust()
+    two = metronet.load_network(write(tmp_path, mixed, "mixed.json")).adjust()
+    assert np.allclose(two.points, one.points, rtol=0, atol=1e-6)
+    assert two.summary["sigma0"] == pytest.approx(one.summary["sigma0"], rel=1e-6)
+    bad = copy.deepcopy(mixed)
+    bad["observations"][0]["hz_deg"] = 12.0  # beside its hz_dms
+    bad["observations"][2]["v_dms"] = "93-61-00"
+    bad["observations"][4]["v_dms"] = "400-00-00"
+    assert run("adjust", write(tmp_path, bad, "bad.json"), "-o", tmp_path / "out.json") == 2
+    err = capsys.readouterr().err
+    assert "record 1" in err and "hz is given as hz_deg and hz_dms: give one" in err
+    assert "record 3" in err and "'93-61-00' is not a d-m-s angle (minutes must be below 60" in err
+    assert "record 5" in err and "'400-00-00': a zenith angle lies from 0 to 360 deg" in err
+    assert not (tmp_path / "out.json").exists()

@@ -1,4 +1,4 @@
-"""STEP (AP242 or AP214) of a scene through cadquery and its OCP binding of
+r"""STEP (AP242 or AP214) of a scene through cadquery and its OCP binding of
 Open CASCADE; millimetres. Needs the extra: `pip install metronet[cad]`.
 
 The file is one assembly, the scene's name at its root, with a child
@@ -6,11 +6,20 @@ assembly per group (markers, temporary, scale_bars, control, applied,
 stations, poses, and if asked spheres and ellipsoids). Every point is a
 part of its own, named by its id, holding a vertex at its coordinates; the
 vertex's CARTESIAN_POINT carries the name as well. Spheres (an SMR's
-diameter, say; one sphere instanced at every point) and confidence
-ellipsoids are parts named by the point's id in their own groups. Every
-frame is a part instance named by the frame, placed by the frame's origin
-and axes (its AXIS2_PLACEMENT_3D), holding a triad of three edges along its
-x, y and z axes. Scale bars are edges between their ends.
+diameter, say: one part `SMR_D38.1` instanced at every point) and
+confidence ellipsoids (a part `<id>_ell95_x100` each: confidence 95 %,
+semi-axes times 100) sit in their own groups, every instance named by its
+point's id. Every frame is a part instance named by the frame, placed by
+the frame's origin and axes (its AXIS2_PLACEMENT_3D), holding a triad of
+three edges along its x, y and z axes. Scale bars are edges between their
+ends.
+
+Names are written as ISO 10303-21 strings: printable ASCII as it is (the
+writer doubles apostrophes), everything else, and the backslash, in
+`\X2\..\X0\` (`\X4\` beyond the Basic Multilingual Plane) escapes, so
+that `Punkt-ä` reads back as `Punkt-ä`. Open CASCADE's own names pass
+through a narrow string and would come out double UTF-8: the assembly is
+built with ASCII keys and the names set on the STEP entities afterwards.
 
 Open CASCADE writes reals with 13 significant digits by default, 1e-6 mm
 at a kilometre; metronet writes the file with 17 (the STEP writer's float
@@ -20,7 +29,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Optional
+from typing import Dict, Optional, Set
 
 import numpy as np
 
@@ -55,12 +64,13 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
 
     if schema not in SCHEMAS:
         raise ValueError(f"schema must be one of {', '.join(SCHEMAS)}")
-    root = cq.Assembly(name=scene.name)
+    names = _Names()
+    root = cq.Assembly(name=names.key(scene.name))
     groups = {}
 
     def group(name: str):
         if name not in groups:
-            groups[name] = cq.Assembly(name=name)
+            groups[name] = cq.Assembly(name=names.key(name))
         return groups[name]
 
     for f in scene.frames:
@@ -68,24 +78,27 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         triad = cq.Compound.makeCompound([cq.Edge.makeLine(cq.Vector(0, 0, 0), cq.Vector(*e) * axis_mm)
                                           for e in ((1, 0, 0), (0, 1, 0), (0, 0, 1))])
         parent = root if f.group == "frames" else group(f.group)
-        parent.add(triad, name=f.name, loc=_location(cq, f.origin, f.rotation), color=cq.Color(*COLOURS[f.group]))
+        parent.add(triad, name=names.key(f.name), loc=_location(cq, f.origin, f.rotation),
+                   color=cq.Color(*COLOURS[f.group]))
     for p in scene.points:
-        group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]), name=p.id,
+        group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]), name=names.key(p.id, point=True),
                            color=cq.Color(*COLOURS.get(p.group, (0.2, 0.2, 0.2))))
     if sphere_mm:
         # One sphere, instanced at every point (apart from the vertex: Open CASCADE drops a free vertex written
         # beside a solid).
         sphere = cq.Solid.makeSphere(sphere_mm / 2, angleDegrees1=-90)
+        part = f"SMR_D{sphere_mm:g}"
         for p in scene.points:
-            group("spheres").add(sphere, name=p.id, loc=_location(cq, p.xyz, np.eye(3)),
+            group("spheres").add(sphere, name=names.key(part, p.id), loc=_location(cq, p.xyz, np.eye(3)),
                                  color=cq.Color(*COLOURS["spheres"]))
     if scene.bars:
-        bars = cq.Assembly(name="bars")
+        bars = cq.Assembly(name=names.key("bars"))
         for b in scene.bars:
-            bars.add(cq.Edge.makeLine(cq.Vector(*b.a), cq.Vector(*b.b)), name=b.id,
+            bars.add(cq.Edge.makeLine(cq.Vector(*b.a), cq.Vector(*b.b)), name=names.key(b.id),
                      color=cq.Color(*COLOURS["scale_bars"]))
         group("scale_bars").add(bars)
     if ellipsoids:
+        level = f"{100 * scene.confidence:g}" if scene.confidence else ""
         unit = cq.Solid.makeSphere(1.0, angleDegrees1=-90).wrapped
         for p in scene.points:
             if p.semi_axes is None or not p.semi_axes.any():
@@ -95,14 +108,60 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
             g.SetVectorialPart(gp_Mat(a, 0, 0, 0, b, 0, 0, 0, c))
             g.SetTranslationPart(gp_XYZ(0, 0, 0))
             shape = cq.Shape.cast(BRepBuilderAPI_GTransform(unit, g, True).Shape())
-            group("ellipsoids").add(shape, name=p.id, loc=_location(cq, p.xyz, p.axes.T),
-                                    color=cq.Color(*COLOURS["ellipsoids"]))
+            group("ellipsoids").add(shape, name=names.key(f"{p.id}_ell{level}_x{ellipsoid_scale:g}", p.id),
+                                    loc=_location(cq, p.xyz, p.axes.T), color=cq.Color(*COLOURS["ellipsoids"]))
     for g in groups.values():
         root.add(g)
-    Path(path).write_bytes(_step_bytes(root, {p.id for p in scene.points}, SCHEMAS[schema]))
+    Path(path).write_bytes(_step_bytes(root, names, SCHEMAS[schema]))
 
 
-def _step_bytes(assembly, names, schema: str) -> bytes:
+class _Names:
+    """ASCII keys for the assembly's parts and instances, and the names
+    they stand for: a part's (its PRODUCT's) and an instance's (its
+    NEXT_ASSEMBLY_USAGE_OCCURRENCE's), and which parts are points."""
+
+    def __init__(self):
+        self.part: Dict[str, str] = {}
+        self.instance: Dict[str, str] = {}
+        self.points: Set[str] = set()
+
+    def key(self, part: str, instance: Optional[str] = None, point: bool = False) -> str:
+        key = f"k{len(self.part)}"
+        self.part[key] = part
+        self.instance[key] = part if instance is None else instance
+        if point:
+            self.points.add(key)
+        return key
+
+
+def step_string(text: str) -> str:
+    """`text` as the content of an ISO 10303-21 string (10303-21:2016,
+    7.3.3): printable ASCII but the backslash as it is (apostrophes are
+    doubled by the writer), the rest in \\X2\\ (UCS-2) or \\X4\\ (beyond)
+    escapes closed by \\X0\\."""
+    out, run, wide = [], [], None
+
+    def close():
+        if run:
+            out.append(("\\X4\\" if wide else "\\X2\\") + "".join(run) + "\\X0\\")
+            run.clear()
+
+    for ch in text:
+        code = ord(ch)
+        if 0x20 <= code <= 0x7E and ch != "\\":
+            close()
+            out.append(ch)
+            continue
+        four = code > 0xFFFF
+        if run and four != wide:
+            close()
+        wide = four
+        run.append(f"{code:08X}" if four else f"{code:04X}")
+    close()
+    return "".join(out)
+
+
+def _step_bytes(assembly, names: _Names, schema: str) -> bytes:
     """The STEP text of an assembly: Open CASCADE's XCAF writer with names,
     colours and layers, the points' names on their CARTESIAN_POINTs, and
     reals written with 17 significant digits."""
@@ -126,7 +185,7 @@ def _step_bytes(assembly, names, schema: str) -> bytes:
     Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
     if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
         raise MetronetError("Open CASCADE could not translate the assembly to STEP")
-    _name_instances(writer.Writer().Model(), names)
+    _name_entities(writer.Writer().Model(), names)
     step = StepData_StepWriter(writer.Writer().Model())
     step.FloatWriter().SetFormat("%.16E")
     step.SendModel(session.Protocol())
@@ -135,26 +194,24 @@ def _step_bytes(assembly, names, schema: str) -> bytes:
     return out.getvalue()
 
 
-def _name_instances(model, points) -> None:
-    """Name what Open CASCADE leaves unnamed: the instances of the groups
-    (after their products), and every point's CARTESIAN_POINT (after its
-    part, so that the name survives a CAD system that flattens the
-    assembly)."""
+def _name_entities(model, names: _Names) -> None:
+    """Put the names the keys stand for on the STEP entities: every
+    point's CARTESIAN_POINT (after its part, so that the name survives a CAD
+    system that flattens the assembly), then each PRODUCT (id and name) and
+    each instance (NEXT_ASSEMBLY_USAGE_OCCURRENCE; a group's, which Open
+    CASCADE leaves unnamed, after its part)."""
+    from OCP.StepBasic import StepBasic_Product
     from OCP.StepRepr import StepRepr_NextAssemblyUsageOccurrence
     from OCP.StepShape import StepShape_GeometricCurveSet, StepShape_ShapeDefinitionRepresentation
     from OCP.TCollection import TCollection_HAsciiString
 
-    for i in range(1, model.NbEntities() + 1):
-        entity = model.Value(i)
-        if isinstance(entity, StepRepr_NextAssemblyUsageOccurrence):
-            if not entity.Name().ToCString():
-                entity.SetName(entity.RelatedProductDefinition().Formation().OfProduct().Name())
-            continue
+    entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
+    for entity in entities:
         if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
             continue
         product = entity.Definition().PropertyDefinition().Definition().ProductDefinition().Formation().OfProduct()
-        name = product.Name().ToCString()
-        if name not in points:
+        key = product.Name().ToCString()
+        if key not in names.points:
             continue
         rep = entity.UsedRepresentation()
         for k in range(1, rep.NbItems() + 1):
@@ -163,4 +220,18 @@ def _name_instances(model, points) -> None:
                 for j in range(1, item.NbElements() + 1):
                     element = item.ElementsValue(j)
                     if element.CaseNumber() == 1:
-                        element.Point().SetName(TCollection_HAsciiString(name))
+                        element.Point().SetName(TCollection_HAsciiString(step_string(names.part[key])))
+    for entity in entities:
+        if isinstance(entity, StepBasic_Product):
+            key = entity.Name().ToCString()
+            if key in names.part:
+                text = TCollection_HAsciiString(step_string(names.part[key]))
+                entity.SetId(text)
+                entity.SetName(text)
+    for entity in entities:
+        if isinstance(entity, StepRepr_NextAssemblyUsageOccurrence):
+            key = entity.Name().ToCString()
+            if key in names.instance:
+                entity.SetName(TCollection_HAsciiString(step_string(names.instance[key])))
+            elif not key:  # a group's instance: named after its part
+                entity.SetName(entity.RelatedProductDefinition().Formation().OfProduct().Name())

@@ -394,9 +394,9 @@ def _cells(cells: Any, col: Column, decimal: str, clean: bool) -> Tuple[Any, Lis
     with no space around it."""
     if col.kind in ("number", "int"):
         return _numbers(cells, col, decimal)
-    if col.kind == "text" and clean:
+    if col.kind == "text" and clean and not isinstance(cells, np.ndarray):
         return cells, []
-    if isinstance(cells, np.ndarray):
+    if isinstance(cells, np.ndarray):  # read as numbers (an empty column, say)
         cells = [None if math.isnan(x) else float(x) for x in cells]
     if col.kind == "text" and all(type(v) is str for v in cells):
         return [v.strip() or None for v in cells], []

@@ -6,6 +6,7 @@
 //! docs/bibliography.md.
 #![forbid(unsafe_code)]
 
+pub mod angles;
 pub mod conventions;
 pub mod error;
 pub mod helmert;

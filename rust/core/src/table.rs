@@ -296,6 +296,7 @@ impl<'a> Reader<'a> {
         let table = self.table;
         match table.column(name).map(|c| &c.values) {
             None => vec![None; n],
+            Some(v) if is_blank(v) => vec![None; n],
             Some(Values::Text(v)) => v
                 .iter()
                 .map(|t| t.as_deref().map(str::trim).filter(|t| !t.is_empty()))
@@ -318,6 +319,7 @@ impl<'a> Reader<'a> {
         let n = self.table.rows();
         match self.table.column(name).map(|c| &c.values) {
             None => vec![None; n],
+            Some(v) if is_blank(v) => vec![None; n],
             Some(Values::Bool(v)) => v.clone(),
             Some(_) => {
                 self.wrong_kind(name, "true or false");
@@ -356,6 +358,13 @@ impl<'a> Reader<'a> {
         self.require(name, texts);
         self.choices(name)
     }
+}
+
+/// A column with nothing in it (all NaN numbers: how an empty column of any
+/// kind arrives when nothing says its kind), which reads as empty whatever
+/// kind is asked for.
+fn is_blank(values: &Values) -> bool {
+    matches!(values, Values::Number(v) if v.iter().all(|x| x.is_nan()))
 }
 
 impl Table {

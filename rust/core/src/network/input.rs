@@ -87,6 +87,56 @@ impl Refs<'_> {
     }
 }
 
+/// An angle of the observations (`hz` or `v`), degrees: from whichever of
+/// `{c}_deg`, `{c}_gon` and `{c}_dms` a row gives (`crate::angles`); more
+/// than one, or a d-m-s text that is not one (or a zenith angle beyond 0 to
+/// 360 deg), is a problem of that row.
+fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<Option<f64>> {
+    let names = [format!("{c}_deg"), format!("{c}_gon"), format!("{c}_dms")];
+    let (deg, gon, dms) = (
+        r.numbers(&names[0]),
+        r.numbers(&names[1]),
+        r.texts(&names[2]),
+    );
+    (0..deg.len())
+        .map(|i| {
+            let given: Vec<&str> = [deg[i].is_some(), gon[i].is_some(), dms[i].is_some()]
+                .iter()
+                .zip(&names)
+                .filter_map(|(g, n)| g.then_some(n.as_str()))
+                .collect();
+            if given.len() > 1 {
+                problems.push(InputProblem::at(
+                    "observations",
+                    i,
+                    Some(given[1]),
+                    format!("{c} is given as {}: give one", given.join(" and ")),
+                ));
+                return None;
+            }
+            let text = dms[i]?;
+            match crate::angles::dms_to_deg(text) {
+                Ok(d) if c == "v" && !(0.0..=360.0).contains(&d) => {
+                    problems.push(InputProblem::at(
+                        "observations",
+                        i,
+                        Some(&names[2]),
+                        format!("'{text}': a zenith angle lies from 0 to 360 deg"),
+                    ));
+                    None
+                }
+                Ok(d) => Some(d),
+                Err(e) => {
+                    problems.push(InputProblem::at("observations", i, Some(&names[2]), e));
+                    None
+                }
+            }
+        })
+        .zip(deg.iter().zip(&gon))
+        .map(|(from_dms, (deg, gon))| deg.or(gon.map(crate::angles::gon_to_deg)).or(from_dms))
+        .collect()
+}
+
 fn xyz(c: [&Option<f64>; 3]) -> Option<Vector3<f64>> {
     Some(Vector3::new((*c[0])?, (*c[1])?, (*c[2])?))
 }
@@ -215,7 +265,11 @@ impl NetworkInput {
         let mut r = Reader::new(&t);
         let obs_station = r.required_texts("station");
         let obs_point = r.required_texts("point");
-        let spherical = ["hz_deg", "v_deg", "sd_mm"].map(|c| r.numbers(c));
+        let spherical = [
+            angle(&mut r, "hz", &mut problems),
+            angle(&mut r, "v", &mut problems),
+            r.numbers("sd_mm"),
+        ];
         let cartesian = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let repeats = r.numbers("n");
         let s_spherical = ["s_hz_arcsec", "s_v_arcsec", "s_sd_mm"].map(|c| r.numbers(c));

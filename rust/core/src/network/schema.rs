@@ -140,6 +140,15 @@ pub fn tables() -> Vec<TableSpec> {
                     "zenith angle, degrees; beyond 180 a face II reading, reduced to face I \
                      (hz + 180, 360 - v)",
                 ),
+                number("hz_gon", Any, "horizontal angle in gon (400 a turn), instead of hz_deg"),
+                number("v_gon", Between(0.0, 400.0), "zenith angle in gon, instead of v_deg"),
+                column(
+                    "hz_dms",
+                    Kind::Text,
+                    false,
+                    "horizontal angle as d-m-s text (59-59-59.628 or 59°59'59.628\"), instead of hz_deg",
+                ),
+                column("v_dms", Kind::Text, false, "zenith angle as d-m-s text, instead of v_deg"),
                 number("sd_mm", Positive, "slope distance, mm"),
                 number("x_mm", Any, "Cartesian reading in the instrument frame, mm"),
                 number("y_mm", Any, "Cartesian reading, mm"),

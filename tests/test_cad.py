@@ -150,10 +150,12 @@ def test_dxf_and_point_list_round_trip(sled, tmp_path):
     with open(tmp_path / "p.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [r["id"] for r in rows] == [p["id"] for p in res["points"]]
-    assert all(float(r[k]) == p[k] for r, p in zip(rows, res["points"]) for k in ("x_mm", "y_mm", "z_mm"))
+    assert [r["group"] for r in rows] == [GROUPS[p["role"]] for p in res["points"]]
+    keys = ("x_mm", "y_mm", "z_mm", "sx_mm", "sy_mm", "sz_mm")
+    assert all(float(r[k]) == p[k] for r, p in zip(rows, res["points"]) for k in keys)
 
 
-def test_transformation_and_pose_frames(tmp_path):
+def test_transformation_and_pose_frames(tmp_path, capsys):
     """The fit's source frame placed by its rotation and translation, the
     applied points in the target frame; the poses' frames at the target's
     position with the attitude R = Rz(yaw) Rx(pitch) Ry(roll)."""
@@ -184,6 +186,16 @@ def test_transformation_and_pose_frames(tmp_path):
         ry = np.array([[math.cos(g), 0, math.sin(g)], [0, 1, 0], [-math.sin(g), 0, math.cos(g)]])
         assert _close(m[:3, :3], rz @ rx @ ry, 1e-14)
         assert _close(m[:3, 3], [r["x_mm"], r["y_mm"], r["z_mm"]], 1e-9)
+    # A point list of the applied points carries their sigmas; pose results
+    # have no points to list: refused, nothing written.
+    assert cli.main(["export", "points", str(tmp_path / "t.json"), "-o", str(tmp_path / "a.csv")]) == 0
+    with open(tmp_path / "a.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["id"], r["group"], float(r["sx_mm"])) for r in rows] == [
+        (a["id"], "applied", a["sx_mm"]) for a in fit["applied"]]
+    assert cli.main(["export", "points", str(tmp_path / "p-res.json"), "-o", str(tmp_path / "none.csv")]) == 2
+    assert "no points to list (these pose results hold frames only" in capsys.readouterr().err
+    assert not (tmp_path / "none.csv").exists()
 
 
 def test_bad_export_input(tmp_path, capsys):

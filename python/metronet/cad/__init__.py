@@ -50,6 +50,9 @@ def writer(out: Path, results: Dict[str, Any], name: str, options: Optional[Opti
     """What writes `results` (any results object) to `out`'s kind of file."""
     kind = kind_of(out)
     scene = from_results(plain(results), name, source)
+    if kind == "point list" and not scene.points:
+        raise InputError(f"{source}: no points to list (these {scene.kind} results hold frames only; "
+                         "export them as step or dxf)")
     return lambda tmp: write(kind, scene, tmp, options or Options())
 
 

@@ -35,6 +35,8 @@ class Point:
     #: semi-axes of the confidence ellipsoid, mm, and their directions (rows)
     semi_axes: Optional[np.ndarray] = None
     axes: Optional[np.ndarray] = None
+    #: standard deviations sx, sy, sz, mm, where the results give them
+    sigma: Optional[np.ndarray] = None
 
 
 @dataclass
@@ -93,6 +95,12 @@ def _vector(row: Dict[str, Any], keys, where: str, problems: List[Problem], n: O
     return np.array(values, dtype=float)
 
 
+def _sigma(row: Dict[str, Any], where: str, problems: List[Problem]) -> Optional[np.ndarray]:
+    """A point's sx_mm, sy_mm, sz_mm, or None where the results give none."""
+    keys = ("sx_mm", "sy_mm", "sz_mm")
+    return _vector(row, keys, where, problems) if any(row.get(k) is not None for k in keys) else None
+
+
 def _frame(name: str, group: str, origin, rotation) -> Frame:
     return Frame(name, group, np.asarray(origin, float), np.asarray(rotation, float).reshape(3, 3))
 
@@ -126,7 +134,8 @@ def _network(res: Dict[str, Any], name: str, source: str) -> Scene:
             axes = _vector(p, "ellipsoid_axes", where, problems, 9)
             axes = None if axes is None else axes.reshape(3, 3)
         coords[str(p["id"])] = xyz
-        scene.points.append(Point(str(p["id"]), GROUPS.get(p.get("role"), "points"), xyz, semi, axes))
+        scene.points.append(Point(str(p["id"]), GROUPS.get(p.get("role"), "points"), xyz, semi, axes,
+                                  _sigma(p, where, problems)))
     for i, s in enumerate(res["stations"], start=1):
         frame = _placed(s, "stations", f"stations record {i} ({s.get('id')})", problems)
         if frame is not None:
@@ -151,9 +160,10 @@ def _transform(res: Dict[str, Any], name: str, source: str) -> Scene:
     scene = Scene(name, "transform")
     scene.frames += [_frame("target", "frames", np.zeros(3), np.eye(3)), _frame("source", "frames", t, rotation)]
     for i, a in enumerate(res.get("applied") or [], start=1):
-        xyz = _vector(a, ("x_mm", "y_mm", "z_mm"), f"applied record {i} ({a.get('id')})", problems)
+        where = f"applied record {i} ({a.get('id')})"
+        xyz = _vector(a, ("x_mm", "y_mm", "z_mm"), where, problems)
         if xyz is not None:
-            scene.points.append(Point(str(a["id"]), "applied", xyz))
+            scene.points.append(Point(str(a["id"]), "applied", xyz, sigma=_sigma(a, where, problems)))
     _check(problems, source)
     return scene
 

@@ -549,3 +549,85 @@ def test_angles_in_gon_and_d_m_s_read_as_degrees(tmp_path, capsys):
     assert "record 3" in err and "'93-61-00' is not a d-m-s angle (minutes must be below 60" in err
     assert "record 5" in err and "'400-00-00': a zenith angle lies from 0 to 360 deg" in err
     assert not (tmp_path / "out.json").exists()
+
+
+def test_the_zenith_angle_takes_its_own_sigma(tmp_path):
+    # An instrument whose zenith angles are three times worse than its
+    # directions (angle_v_arcsec) weighs as the same survey weighted by
+    # per-observation sigmas that say so (type_a with n = 1: s itself):
+    # the same points and sigma0.
+    doc = simulate_rocket_sled(markers=24, seed=3, tracker_range_m=40.0, temporary_offset_m=20.0)
+    for i in doc["instruments"]:
+        i["angle_v_arcsec"] = 3 * i["angle_arcsec"]
+    doc["settings"]["weighting"] = "instrument"
+    explicit = copy.deepcopy(doc)
+    explicit["settings"]["weighting"] = "type_a"
+    instruments = {i["id"]: i for i in doc["instruments"]}
+    station_instrument = {s["id"]: instruments[s["instrument"]] for s in doc["stations"]}
+    for o in explicit["observations"]:
+        inst = station_instrument[o["station"]]
+        k = inst.get("coverage_k", 2)
+        o["n"] = 1
+        o["s_hz_arcsec"] = inst["angle_arcsec"] / k
+        o["s_v_arcsec"] = inst["angle_v_arcsec"] / k
+        o["s_sd_mm"] = (inst["distance_a_mm"] + inst["distance_b_ppm"] * 1e-6 * o["sd_mm"]) / k
+    model = metronet.load_network(write(tmp_path, doc)).adjust()
+    stated = metronet.load_network(write(tmp_path, explicit, "explicit.json")).adjust()
+    assert np.allclose(model.points, stated.points, rtol=0, atol=1e-9)
+    assert model.summary["sigma0"] == pytest.approx(stated.summary["sigma0"], rel=1e-12)
+    same = copy.deepcopy(doc)
+    for i in same["instruments"]:
+        del i["angle_v_arcsec"]
+    assert metronet.load_network(write(tmp_path, same, "same.json")).adjust().summary["sigma0"] != pytest.approx(
+        model.summary["sigma0"], rel=1e-3)
+
+
+def test_the_workbook_highlights_w_beyond_the_critical_value(tmp_path, sled):
+    # Not beyond a fixed 3: beyond the w-test's critical value (3.29 at the
+    # default significance 0.001; 2.58 at 0.01).
+    import openpyxl
+
+    doc = copy.deepcopy(sled)
+    doc["settings"]["significance"] = 0.01
+    assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "r.xlsx") == 0
+    ws = openpyxl.load_workbook(tmp_path / "r.xlsx")["Observations"]
+    rules = [r for rng in ws.conditional_formatting for r in rng.rules]
+    assert rules and all(r.operator == "notBetween" for r in rules)
+    assert {tuple(round(float(f), 6) for f in r.formula) for r in rules} == {(-2.575829, 2.575829)}
+
+
+def test_control_known_in_plan_only_or_in_height_only(tmp_path, capsys):
+    # Two points held in plan only and one in height only, at the track
+    # datum's adjusted coordinates: the same datum's geometry (their plan
+    # distance is the track solution's), so the same coordinates. Only
+    # plan control leaves the height free (exit 3, named); a controlled
+    # axis without its coordinate is refused where it is (exit 2).
+    doc = simulate_rocket_sled(markers=24, seed=3, tracker_range_m=40.0, temporary_offset_m=20.0)
+    track = metronet.load_network(write(tmp_path, doc)).adjust()
+    xyz = dict(zip(track.network.point_ids, track.points))
+    ids = [p["id"] for p in doc["points"] if p["role"] == "marker"]
+    control = copy.deepcopy(doc)
+    control["settings"] = {"datum": "control", "weighting": "instrument", "earth_model": "sphere"}
+    rows = {p["id"]: p for p in control["points"]}
+    for pid, axes in ((ids[0], "xy"), (ids[-1], "xy"), (ids[10], "z")):
+        rows[pid].update(role="control", **{f"{a}_mm": float(xyz[pid]["xyz".index(a)]) for a in axes},
+                         **{f"sigma_{a}_mm": 0.0 for a in axes})
+    held = metronet.load_network(write(tmp_path, control, "control.json")).adjust()
+    assert np.allclose(held.points, track.points, rtol=0, atol=1e-6)
+    # The same sum of squares, with one more degree of freedom (five
+    # coordinates held where the track datum holds four).
+    assert held.summary["chi2"] == pytest.approx(track.summary["chi2"], rel=1e-9)
+    assert held.summary["dof"] == track.summary["dof"] + 1
+    sd = {r["id"]: r for r in held.points_table()}
+    assert sd[ids[0]]["sx_mm"] == 0 and sd[ids[0]]["sz_mm"] > 0 and sd[ids[10]]["sz_mm"] == 0
+    plan_only = copy.deepcopy(control)
+    plan_only["points"] = [p for p in plan_only["points"] if p["id"] != ids[10]] + [
+        {"id": ids[10], "role": "marker"}]
+    assert run("adjust", write(tmp_path, plan_only, "plan.json"), "-o", tmp_path / "o.json") == 3
+    assert "the height of the network" in capsys.readouterr().err
+    bad = copy.deepcopy(control)
+    next(p for p in bad["points"] if p["id"] == ids[10]).pop("z_mm")
+    assert run("adjust", write(tmp_path, bad, "bad.json"), "-o", tmp_path / "o.json") == 2
+    err = capsys.readouterr().err
+    assert "'z_mm'" in err and "a controlled coordinate needs its value (sigma_z_mm is given)" in err
+    assert not (tmp_path / "o.json").exists()

@@ -54,7 +54,18 @@ def results_writer(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[st
     """What writes the results to a file of `out`'s kind (JSON or workbook)."""
     if check_suffix(Path(out)) == ".json":
         return lambda tmp: _core.write_json_file(str(tmp), results)
-    return lambda tmp: excel.write(tmp, sheets(results), charts(results) if charts else None)
+    return lambda tmp: excel.write(tmp, sheets(results), charts(results) if charts else None, flag=_critical_w(results))
+
+
+def _critical_w(results: Dict[str, Any]) -> float:
+    """The |w| beyond which a workbook highlights a normalised residual: the
+    results' critical value of the w-test (a network's summary states it),
+    3 where they state none."""
+    summary = results.get("summary")
+    if isinstance(summary, _core.Table):
+        summary = summary.record()
+    value = (summary or {}).get("critical_w")
+    return float(value) if value is not None else 3.0
 
 
 def save_document(out: Path, doc: Dict[str, Any], force: bool = False) -> None:

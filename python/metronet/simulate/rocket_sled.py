@@ -59,5 +59,6 @@ def inject_blunders(doc: Dict[str, Any], observations: List[Dict[str, Any]], siz
         if comp == "sd":
             o["sd_mm"] += size * (inst["distance_a_mm"] + inst["distance_b_ppm"] * 1e-6 * o["sd_mm"]) / k
         else:
-            o[f"{comp}_deg"] += size * inst["angle_arcsec"] / k / 3600
+            angle = inst.get("angle_v_arcsec", inst["angle_arcsec"]) if comp == "v" else inst["angle_arcsec"]
+            o[f"{comp}_deg"] += size * angle / k / 3600
     return bad, [(observations[i]["station"], observations[i]["point"], c) for i, c in picks]

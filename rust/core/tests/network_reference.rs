@@ -121,7 +121,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
             .map(|_| Point {
                 role: Role::Marker,
                 approx: None,
-                control_sigma_mm: None,
+                control: [None; 3],
             })
             .collect(),
         observations,
@@ -173,8 +173,9 @@ fn every_datum_gives_the_same_distances_and_sigma0() {
     // A control datum from three of the free solution's own points.
     let mut controlled = net.clone();
     for p in [0, 2, 4] {
-        controlled.points[p].approx = Some(free.points[p] + Vector3::new(1000.0, -500.0, 20.0));
-        controlled.points[p].control_sigma_mm = Some(0.0);
+        let x = free.points[p] + Vector3::new(1000.0, -500.0, 20.0);
+        controlled.points[p].approx = Some(x);
+        controlled.points[p].control = Known::all(&x, 0.0);
     }
     let control = adjust(&controlled, &flat(Datum::Control)).unwrap();
     assert!(free.sigma0 > 0.0);
@@ -213,7 +214,7 @@ fn free_datum_covariance_has_minimum_trace() {
     let mut controlled = net.clone();
     for p in [0, 2, 4] {
         controlled.points[p].approx = Some(free.points[p]);
-        controlled.points[p].control_sigma_mm = Some(0.0);
+        controlled.points[p].control = Known::all(&free.points[p], 0.0);
     }
     let control = adjust(&controlled, &flat(Datum::Control)).unwrap();
     let trace = |a: &Adjustment| a.point_covariance.iter().map(|c| c.trace()).sum::<f64>();
@@ -272,7 +273,8 @@ fn resection(rounded: bool) -> (Network, Value) {
             kind: InstrumentKind::TotalStation,
             distance_a_mm: 0.6,
             distance_b_ppm: 1.0,
-            angle_rad: 0.15e-3 * gon,
+            sigma_hz_rad: 0.15e-3 * gon,
+            sigma_v_rad: 0.15e-3 * gon,
             point_a_mm: 0.0,
             point_b_ppm: 0.0,
         }],
@@ -286,7 +288,7 @@ fn resection(rounded: bool) -> (Network, Value) {
             .map(|n| Point {
                 role: Role::Control,
                 approx: Some(enu(&c["control_points"][n])),
-                control_sigma_mm: Some(0.0),
+                control: Known::all(&enu(&c["control_points"][n]), 0.0),
             })
             .collect(),
         observations,
@@ -434,7 +436,7 @@ fn weighted_control_and_constraint_bars_join_the_adjustment() {
     // of the true length: an exact network stays exact, in the control frame.
     for p in [0, 3, 5, 8] {
         net.points[p].approx = Some(truth[p]);
-        net.points[p].control_sigma_mm = Some(0.01);
+        net.points[p].control = Known::all(&truth[p], 0.01);
     }
     net.scale_bars.push(ScaleBar {
         point_a: 1,

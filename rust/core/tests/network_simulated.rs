@@ -156,8 +156,8 @@ fn with_blunders(sim: &Simulation, clean: &Adjustment) -> (Network, Vec<(usize, 
         } = &mut o.reading
         {
             match comp {
-                Component::Hz => *hz_rad = hz_rad.map(|v| v + size * inst.angle_rad),
-                Component::V => *v_rad = v_rad.map(|v| v + size * inst.angle_rad),
+                Component::Hz => *hz_rad = hz_rad.map(|v| v + size * inst.sigma_hz_rad),
+                Component::V => *v_rad = v_rad.map(|v| v + size * inst.sigma_v_rad),
                 _ => {
                     *sd_mm = sd_mm
                         .map(|v| v + size * (inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * v))
@@ -562,7 +562,8 @@ fn variance_components_recover_mis_stated_sigmas() {
             .position(|i| i.kind == InstrumentKind::TotalStation)
             .unwrap();
         let inst = &mut sim.network.instruments[ts];
-        inst.angle_rad *= 0.5;
+        inst.sigma_hz_rad *= 0.5;
+        inst.sigma_v_rad *= 0.5;
         inst.distance_a_mm *= 2.0;
         inst.distance_b_ppm *= 2.0;
         let mut s = settings(&sim, sphere(), Weighting::Instrument);

@@ -77,26 +77,46 @@ pub(super) fn hold(
             Ok(Held { fixed, free: None })
         }
         Datum::Control => {
-            let control: Vec<usize> = (0..net.points.len())
-                .filter(|p| {
-                    net.points[*p].control_sigma_mm.is_some() && net.points[*p].approx.is_some()
-                })
-                .collect();
-            let needed = if any_levelled { 2 } else { 3 };
-            if control.len() < needed {
+            let with = |axes: &[usize]| -> Vec<usize> {
+                (0..net.points.len())
+                    .filter(|p| axes.iter().all(|k| net.points[*p].controls(*k)))
+                    .collect()
+            };
+            let (plan, height, full) = (with(&[0, 1]), with(&[2]), with(&[0, 1, 2]));
+            let mut missing = Vec::new();
+            if any_levelled {
+                if plan.len() < 2 {
+                    missing.push(format!(
+                        "the position and azimuth of the network in plan: the control datum needs at least 2 \
+                         control points known in plan (x and y), {} given",
+                        plan.len()
+                    ));
+                }
+                if height.is_empty() {
+                    missing.push(
+                        "the height of the network: the control datum needs a control point known in height (z)"
+                            .to_string(),
+                    );
+                }
+            } else if full.len() < 3 {
+                missing.push(format!(
+                    "the position and orientation of the network: the control datum needs at least 3 control \
+                     points known in x, y and z (with no levelled station), {} given",
+                    full.len()
+                ));
+            }
+            if !missing.is_empty() {
                 return Err(Error::DatumDefect {
-                    free_motions: vec![format!(
-                        "the position and orientation of the network: the control datum needs at least {needed} \
-                         control points with coordinates, {} given",
-                        control.len()
-                    )],
+                    free_motions: missing,
                 });
             }
-            move_to_control(state, net, &control, any_levelled, earth)?;
-            for p in control {
-                if net.points[p].control_sigma_mm == Some(0.0) {
-                    fixed[p] = [true; 3];
-                    state.points[p] = net.points[p].approx.expect("control with coordinates");
+            move_to_control(state, net, [&plan, &height, &full], any_levelled, earth)?;
+            for (p, point) in net.points.iter().enumerate() {
+                for (k, known) in point.control.iter().enumerate() {
+                    if let Some(c) = known.filter(|c| c.sigma_mm == 0.0) {
+                        fixed[p][k] = true;
+                        state.points[p][k] = c.value_mm;
+                    }
                 }
             }
             Ok(Held { fixed, free: None })
@@ -184,26 +204,43 @@ fn minimal_fixing(
     fixed
 }
 
-/// Carry the initial chain into the frame of the control points: a
-/// rotation about the vertical and a translation with levelled stations
-/// (closed form), a rigid fit otherwise.
+/// Carry the initial chain into the frame of the control points: with
+/// levelled stations a rotation about the vertical and a translation in
+/// plan from the points known in plan (closed form) and the height from
+/// those known in height; a rigid fit over the points known in all three
+/// otherwise. `control`: the points known in plan, in height, in all three.
 fn move_to_control(
     state: &mut State,
     net: &Network,
-    control: &[usize],
+    control: [&[usize]; 3],
     levelled: bool,
     earth: &EarthModel,
 ) -> Result<()> {
-    let local: Vec<_> = control.iter().map(|p| state.points[*p]).collect();
-    let known: Vec<_> = control
-        .iter()
-        .map(|p| net.points[*p].approx.expect("control with coordinates"))
-        .collect();
+    let known = |p: usize, k: usize| net.points[p].control[k].expect("controlled").value_mm;
     let (r, t) = if levelled {
-        let (angle, t) = initial::levelled_fit(&local, &known);
+        let [plan, height, _] = control;
+        let local: Vec<_> = plan.iter().map(|p| state.points[*p]).collect();
+        let global: Vec<_> = plan
+            .iter()
+            .zip(&local)
+            .map(|(p, l)| Vector3::new(known(*p, 0), known(*p, 1), l.z))
+            .collect();
+        let (angle, mut t) = initial::levelled_fit(&local, &global);
+        // Rz leaves heights alone: the mean of known minus chained.
+        t.z = height
+            .iter()
+            .map(|p| known(*p, 2) - state.points[*p].z)
+            .sum::<f64>()
+            / height.len() as f64;
         (rot_z(angle), t)
     } else {
-        initial::rigid_fit(&local, &known)?
+        let full = control[2];
+        let local: Vec<_> = full.iter().map(|p| state.points[*p]).collect();
+        let global: Vec<_> = full
+            .iter()
+            .map(|p| Vector3::new(known(*p, 0), known(*p, 1), known(*p, 2)))
+            .collect();
+        initial::rigid_fit(&local, &global)?
     };
     for p in &mut state.points {
         *p = r * *p + t;

@@ -137,6 +137,9 @@ fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<O
         .collect()
 }
 
+/// A control point's standard deviations per axis (each overrides sigma_mm).
+const CONTROL_SIGMAS: [&str; 3] = ["sigma_x_mm", "sigma_y_mm", "sigma_z_mm"];
+
 fn xyz(c: [&Option<f64>; 3]) -> Option<Vector3<f64>> {
     Some(Vector3::new((*c[0])?, (*c[1])?, (*c[2])?))
 }
@@ -174,6 +177,7 @@ impl NetworkInput {
             "angle_arcsec",
             "point_a_mm",
             "point_b_ppm",
+            "angle_v_arcsec",
         ]
         .map(|c| r.numbers(c));
         let coverage = r.numbers("coverage_k");
@@ -187,7 +191,9 @@ impl NetworkInput {
                     kind: kinds[i].unwrap_or(InstrumentKind::Generic),
                     distance_a_mm: u(0),
                     distance_b_ppm: u(1),
-                    angle_rad: u(2) * ARCSEC,
+                    sigma_hz_rad: u(2) * ARCSEC,
+                    // The zenith angle's own U, or the angles' one.
+                    sigma_v_rad: if figures[5][i].is_some() { u(5) } else { u(2) } * ARCSEC,
                     point_a_mm: u(3),
                     point_b_ppm: u(4),
                 }
@@ -233,25 +239,63 @@ impl NetworkInput {
         let roles = r.required_choices::<Role>("role");
         let approx = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let sigma = r.numbers("sigma_mm");
+        let sigma_axis = CONTROL_SIGMAS.map(|c| r.numbers(c));
         problems.append(&mut r.problems);
         let points: Vec<Point> = (0..t.rows())
             .map(|i| {
                 let role = roles[i].unwrap_or(Role::Marker);
-                if sigma[i].is_some() && role != Role::Control {
-                    warnings.push(InputProblem::at(
-                        "points",
-                        i,
-                        Some("sigma_mm"),
-                        format!(
-                            "ignored: sigma_mm applies to control points, this one is a {}",
-                            role.as_str()
-                        ),
-                    ));
+                let given = std::iter::once(("sigma_mm", sigma[i])).chain(
+                    CONTROL_SIGMAS
+                        .iter()
+                        .zip(&sigma_axis)
+                        .map(|(c, s)| (*c, s[i])),
+                );
+                let mut control = [None; 3];
+                for (column, s) in given {
+                    if s.is_some() && role != Role::Control {
+                        warnings.push(InputProblem::at(
+                            "points",
+                            i,
+                            Some(column),
+                            format!(
+                                "ignored: {column} applies to control points, this one is a {}",
+                                role.as_str()
+                            ),
+                        ));
+                    }
+                }
+                if role == Role::Control {
+                    for (k, c) in control.iter_mut().enumerate() {
+                        let Some(s) = sigma_axis[k][i].or(sigma[i]) else {
+                            continue;
+                        };
+                        match approx[k][i] {
+                            Some(value_mm) => {
+                                *c = Some(Known {
+                                    value_mm,
+                                    sigma_mm: s,
+                                })
+                            }
+                            None => problems.push(InputProblem::at(
+                                "points",
+                                i,
+                                Some(["x_mm", "y_mm", "z_mm"][k]),
+                                format!(
+                                    "a controlled coordinate needs its value ({} is given)",
+                                    if sigma_axis[k][i].is_some() {
+                                        CONTROL_SIGMAS[k]
+                                    } else {
+                                        "sigma_mm"
+                                    }
+                                ),
+                            )),
+                        }
+                    }
                 }
                 Point {
                     role,
                     approx: xyz([&approx[0][i], &approx[1][i], &approx[2][i]]),
-                    control_sigma_mm: sigma[i].filter(|_| role == Role::Control),
+                    control,
                 }
             })
             .collect();

@@ -76,7 +76,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                     push(
                         Component::Hz,
                         *hz,
-                        inst.angle_rad,
+                        inst.sigma_hz_rad,
                         *s_hz_rad,
                         1.0 / (sd_for_units * sin_v),
                     );
@@ -89,7 +89,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                     push(
                         Component::V,
                         v + refraction,
-                        inst.angle_rad,
+                        inst.sigma_v_rad,
                         *s_v_rad,
                         1.0 / sd_for_units,
                     );
@@ -126,15 +126,13 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
     }
     if settings.datum == Datum::Control {
         for (p, point) in net.points.iter().enumerate() {
-            if let (Some(s), Some(xyz)) = (point.control_sigma_mm, point.approx) {
-                if s > 0.0 {
-                    for axis in 0..3 {
-                        out.push(Row {
-                            kind: RowKind::Control { point: p, axis },
-                            value: xyz[axis],
-                            sigma: s,
-                        });
-                    }
+            for (axis, known) in point.control.iter().enumerate() {
+                if let Some(k) = known.filter(|k| k.sigma_mm > 0.0) {
+                    out.push(Row {
+                        kind: RowKind::Control { point: p, axis },
+                        value: k.value_mm,
+                        sigma: k.sigma_mm,
+                    });
                 }
             }
         }

@@ -56,7 +56,12 @@ pub fn tables() -> Vec<TableSpec> {
                 number(
                     "angle_arcsec",
                     Between(0.0, 3600.0),
-                    "uncertainty U of hz and of v, arcsec",
+                    "uncertainty U of hz (and of v unless angle_v_arcsec), arcsec",
+                ),
+                number(
+                    "angle_v_arcsec",
+                    Between(0.0, 3600.0),
+                    "uncertainty U of the zenith angle v, arcsec; default angle_arcsec",
                 ),
                 number(
                     "point_a_mm",
@@ -118,6 +123,17 @@ pub fn tables() -> Vec<TableSpec> {
                     "sigma_mm",
                     NonNegative,
                     "control points: standard deviation of the known coordinates (0 = fixed)",
+                ),
+                number(
+                    "sigma_x_mm",
+                    NonNegative,
+                    "control points: standard deviation of x (overrides sigma_mm)",
+                ),
+                number("sigma_y_mm", NonNegative, "control points: of y (overrides sigma_mm)"),
+                number(
+                    "sigma_z_mm",
+                    NonNegative,
+                    "control points: of z (overrides sigma_mm); give only the axes known",
                 ),
             ],
         },
@@ -231,7 +247,12 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
         .number(
             "angle_arcsec",
             "arcsec",
-            inst.iter().map(|i| i.angle_rad / ARCSEC * k).collect(),
+            inst.iter().map(|i| i.sigma_hz_rad / ARCSEC * k).collect(),
+        )
+        .number(
+            "angle_v_arcsec",
+            "arcsec",
+            inst.iter().map(|i| i.sigma_v_rad / ARCSEC * k).collect(),
         )
         .number(
             "point_a_mm",
@@ -266,25 +287,40 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
         "role",
         pts.iter().map(|p| Some(p.role.as_str().into())).collect(),
     );
-    if pts.iter().any(|p| p.approx.is_some()) {
+    // A coordinate: the approximate one, or the known one of a point
+    // controlled on that axis alone.
+    let coordinate = |p: &Point, k: usize| {
+        p.approx
+            .map(|x| x[k])
+            .or(p.control[k].map(|c| c.value_mm))
+            .unwrap_or(f64::NAN)
+    };
+    if pts
+        .iter()
+        .any(|p| (0..3).any(|k| !coordinate(p, k).is_nan()))
+    {
         for (axis, c) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
-            points.number(
-                c,
-                "mm",
-                pts.iter()
-                    .map(|p| p.approx.map_or(f64::NAN, |x| x[axis]))
-                    .collect(),
-            );
+            points.number(c, "mm", pts.iter().map(|p| coordinate(p, axis)).collect());
         }
     }
-    if pts.iter().any(|p| p.control_sigma_mm.is_some()) {
-        points.number(
-            "sigma_mm",
-            "mm",
-            pts.iter()
-                .map(|p| p.control_sigma_mm.unwrap_or(f64::NAN))
-                .collect(),
-        );
+    let sigma = |p: &Point, k: usize| p.control[k].map_or(f64::NAN, |c| c.sigma_mm);
+    // One sigma_mm where every control point has one for all three axes,
+    // else one column per axis.
+    let isotropic = pts.iter().all(|p| {
+        let s = [0, 1, 2].map(|k| sigma(p, k));
+        s.iter().all(|v| v.is_nan()) || (s[0] == s[1] && s[1] == s[2])
+    });
+    if pts.iter().any(|p| p.control.iter().any(Option::is_some)) {
+        if isotropic {
+            points.number("sigma_mm", "mm", pts.iter().map(|p| sigma(p, 0)).collect());
+        } else {
+            for (k, c) in ["sigma_x_mm", "sigma_y_mm", "sigma_z_mm"]
+                .iter()
+                .enumerate()
+            {
+                points.number(c, "mm", pts.iter().map(|p| sigma(p, k)).collect());
+            }
+        }
     }
     let obs = &net.observations;
     // Per row: hz, v, sd (deg, deg, mm), their Type A (arcsec, arcsec, mm),
@@ -447,7 +483,8 @@ mod tests {
             assert_eq!(d1, d2);
         }
         for (a, b) in back.instruments.iter().zip(&net.instruments) {
-            assert!((a.angle_rad - b.angle_rad).abs() < 1e-18);
+            assert!((a.sigma_hz_rad - b.sigma_hz_rad).abs() < 1e-18);
+            assert!((a.sigma_v_rad - b.sigma_v_rad).abs() < 1e-18);
             assert!((a.distance_a_mm - b.distance_a_mm).abs() < 1e-15);
         }
     }

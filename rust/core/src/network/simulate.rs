@@ -90,7 +90,8 @@ pub fn total_station() -> Instrument {
         kind: InstrumentKind::TotalStation,
         distance_a_mm: 0.6,
         distance_b_ppm: 1.0,
-        angle_rad: 0.5 * crate::conventions::ARCSEC,
+        sigma_hz_rad: 0.5 * crate::conventions::ARCSEC,
+        sigma_v_rad: 0.5 * crate::conventions::ARCSEC,
         point_a_mm: 0.6,
         point_b_ppm: 2.5,
     }
@@ -105,7 +106,8 @@ pub fn laser_tracker() -> Instrument {
         kind: InstrumentKind::LaserTracker,
         distance_a_mm: 0.005,
         distance_b_ppm: 0.15,
-        angle_rad: 3e-6,
+        sigma_hz_rad: 3e-6,
+        sigma_v_rad: 3e-6,
         point_a_mm: 0.0075,
         point_b_ppm: 3.0,
     }
@@ -207,7 +209,7 @@ impl RocketSled {
             net.points.push(Point {
                 role,
                 approx: None,
-                control_sigma_mm: None,
+                control: [None; 3],
             });
             net.point_names.push(name);
             truth.push(x);
@@ -351,8 +353,8 @@ impl RocketSled {
                 }
                 let sd = local.norm();
                 let sigma = [
-                    inst.angle_rad,
-                    inst.angle_rad,
+                    inst.sigma_hz_rad,
+                    inst.sigma_v_rad,
                     inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * sd,
                 ]
                 .map(|s| s * self.noise * f64::from(n.min(32)).sqrt());

@@ -56,8 +56,10 @@ pub struct Instrument {
     /// `sigma_sd = distance_a_mm + distance_b_ppm 1e-6 sd`
     pub distance_a_mm: f64,
     pub distance_b_ppm: f64,
-    /// sigma of hz and of v
-    pub angle_rad: f64,
+    /// sigma of hz
+    pub sigma_hz_rad: f64,
+    /// sigma of v (the zenith angle)
+    pub sigma_v_rad: f64,
     /// Isotropic point model for Cartesian readings:
     /// `sigma = point_a_mm + point_b_ppm 1e-6 D` per axis.
     pub point_a_mm: f64,
@@ -77,10 +79,38 @@ pub struct Station {
 #[derive(Clone, Debug)]
 pub struct Point {
     pub role: Role,
-    /// Approximate coordinates (or known ones for control).
+    /// Approximate coordinates (or known ones for control), when all three are given.
     pub approx: Option<Vector3<f64>>,
-    /// Control points: standard deviation of the known coordinates; 0 = fixed.
-    pub control_sigma_mm: Option<f64>,
+    /// Control points, per axis x, y, z: the known coordinate and its
+    /// standard deviation (0 = held); None where the axis is not
+    /// controlled (a point known in plan only, or in height only).
+    pub control: [Option<Known>; 3],
+}
+
+/// A known coordinate of a control point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Known {
+    pub value_mm: f64,
+    pub sigma_mm: f64,
+}
+
+impl Known {
+    /// All three coordinates of `x` known with `sigma_mm`.
+    pub fn all(x: &Vector3<f64>, sigma_mm: f64) -> [Option<Known>; 3] {
+        [0, 1, 2].map(|k| {
+            Some(Known {
+                value_mm: x[k],
+                sigma_mm,
+            })
+        })
+    }
+}
+
+impl Point {
+    /// Whether the point controls axis `k` (0 x, 1 y, 2 z).
+    pub fn controls(&self, k: usize) -> bool {
+        self.control[k].is_some()
+    }
 }
 
 /// One reading of a station to a point: the mean of `n` repeats.

@@ -162,10 +162,7 @@ pub(super) fn adjust_rows(
     // The unknowns whose covariance blocks the results carry: points,
     // stations (all their parameters), and each scale bar's two ends.
     let points: Vec<Unknowns> = (0..net.points.len())
-        .map(|p| Unknowns {
-            idx: solver.layout.point[p].to_vec(),
-            subject: Subject::Point(state.points[p]),
-        })
+        .map(|p| Unknowns::new(&solver.layout.point[p], Subject::Point(state.points[p])))
         .collect();
     let stations: Vec<Unknowns> = state
         .poses
@@ -173,24 +170,22 @@ pub(super) fn adjust_rows(
         .enumerate()
         .map(|(s, pose)| {
             let first = solver.layout.station[s];
-            Unknowns {
-                idx: (first..first + pose.param_count()).collect(),
-                subject: Subject::Station(pose.clone()),
-            }
+            let idx: Vec<usize> = (first..first + pose.param_count()).collect();
+            Unknowns::new(&idx, Subject::Station(pose.clone()))
         })
         .collect();
     let mut point_cofactor: Vec<Matrix3<f64>> = points
         .iter()
-        .map(|u| quality::block(&q, &u.idx, &u.idx))
+        .map(|u| quality::block(&q, u.idx(), u.idx()))
         .collect();
     let mut station_cofactor: Vec<DMatrix<f64>> = stations
         .iter()
-        .map(|u| quality::dense_block(&q, &u.idx))
+        .map(|u| quality::dense_block(&q, u.idx()))
         .collect();
     let mut bar_cofactor: Vec<Matrix3<f64>> = net
         .scale_bars
         .iter()
-        .map(|b| quality::block(&q, &points[b.point_a].idx, &points[b.point_b].idx))
+        .map(|b| quality::block(&q, points[b.point_a].idx(), points[b.point_b].idx()))
         .collect();
 
     let monte_carlo_covariance = settings.monte_carlo.map(|mc| {

@@ -4,7 +4,7 @@
 //! minimal datum to the inner constraints over the markers.
 
 use super::initial;
-use super::model::Pose;
+use super::model::{Pose, MAX_STATION_PARAMS};
 use super::settings::Datum;
 use super::solver::{Solver, State, NONE};
 use super::types::*;
@@ -317,7 +317,7 @@ impl FreeDatum {
             Subject::Station(pose) => pose,
         };
         let dims = self.columns(centre, &pose.t).ncols();
-        let mut g = DMatrix::<f64>::zeros(u.idx.len(), dims);
+        let mut g = DMatrix::<f64>::zeros(u.len, dims);
         g.view_mut((0, 0), (3, dims))
             .copy_from(&self.columns(centre, &pose.t));
         // The rotation about axis k is column 3 + k (only z, column 3, when levelled).
@@ -419,14 +419,14 @@ impl Motion {
     /// diagonal matrix `M` of `d' = M d`): positions `s R`, rotation vectors
     /// `R` (in the global frame), `kappa` 1, a station's scale `s`.
     fn jacobian(&self, u: &Unknowns) -> DMatrix<f64> {
-        let mut m = DMatrix::<f64>::identity(u.idx.len(), u.idx.len());
+        let mut m = DMatrix::<f64>::identity(u.len, u.len);
         m.view_mut((0, 0), (3, 3)).copy_from(&(self.scale * self.r));
         if let Subject::Station(pose) = &u.subject {
             if !pose.levelled {
                 m.view_mut((3, 3), (3, 3)).copy_from(&self.r);
             }
             if pose.free_scale {
-                let last = u.idx.len() - 1;
+                let last = u.len - 1;
                 m[(last, last)] = self.scale;
             }
         }
@@ -452,8 +452,27 @@ pub(super) enum Subject {
 /// belong to, at the solution in the minimal datum. A point's three
 /// coordinates; a station's parameters in the order of `model.rs`.
 pub(super) struct Unknowns {
-    pub idx: Vec<usize>,
+    slots: [usize; MAX_STATION_PARAMS],
+    len: usize,
     pub subject: Subject,
+}
+
+impl Unknowns {
+    /// Unknowns `idx` (at most a station's) of `subject`; no allocation, as
+    /// there is one per point.
+    pub fn new(idx: &[usize], subject: Subject) -> Unknowns {
+        let mut slots = [NONE; MAX_STATION_PARAMS];
+        slots[..idx.len()].copy_from_slice(idx);
+        Unknowns {
+            slots,
+            len: idx.len(),
+            subject,
+        }
+    }
+
+    pub fn idx(&self) -> &[usize] {
+        &self.slots[..self.len]
+    }
 }
 
 /// The S-transformation from the minimal datum to the inner constraints
@@ -532,7 +551,7 @@ impl<'a> Projection<'a> {
             self.free.motions(&self.centre, a),
             self.free.motions(&self.centre, b),
         );
-        let (ya, yb) = (self.y_of(&a.idx), self.y_of(&b.idx));
+        let (ya, yb) = (self.y_of(a.idx()), self.y_of(b.idx()));
         q - &ga * self.a * yb.transpose() - &ya * self.a.transpose() * gb.transpose()
             + &ga * &self.middle * gb.transpose()
     }

@@ -112,21 +112,24 @@ def summarise(path, net, result) -> None:
 
 def largest_w(observations, count: int) -> List[Tuple[float, str, str, str, float, str]]:
     """The `count` largest |w| over every reading component, largest first:
-    (w, station, point, component, residual, the residual's unit)."""
+    (w, station, point, component, residual, the residual's unit). One
+    column at a time as an array, and only the rows shown as objects (a
+    million-row table stays in the core)."""
     found = []
     for name in observations.columns:
         if not name.startswith("w_"):
             continue
-        component = name[2:]
         w = np.asarray(observations.column(name), float)
         magnitude = np.where(np.isnan(w), -1.0, np.abs(w))
-        residual = next(c for c in observations.columns if c.startswith(f"res_{component}_"))
-        res = observations.column(residual)
-        found += [(float(w[i]), int(i), component, float(res[i]), residual.rsplit("_", 1)[1])
-                  for i in np.argsort(-magnitude, kind="stable")[:count] if magnitude[i] >= 0]
-    found.sort(key=lambda f: -abs(f[0]))
-    stations, points = observations.column("station"), observations.column("point")
-    return [(w, stations[i], points[i], c, res, unit) for w, i, c, res, unit in found[:count]]
+        top = np.argpartition(-magnitude, min(count, len(w) - 1))[:count] if len(w) else []
+        found += [(float(w[i]), int(i), name[2:]) for i in top if magnitude[i] >= 0]
+    found.sort(key=lambda f: (-abs(f[0]), f[1]))
+    out = []
+    for w, i, component in found[:count]:
+        row = observations.at(i)
+        residual = next(c for c in row if c.startswith(f"res_{component}_"))
+        out.append((w, row["station"], row["point"], component, row[residual], residual.rsplit("_", 1)[1]))
+    return out
 
 
 def largest_sigma(points) -> Optional[Tuple[float, str, str]]:
@@ -135,7 +138,7 @@ def largest_sigma(points) -> Optional[Tuple[float, str, str]]:
     if not sd.size or np.all(np.isnan(sd)):
         return None
     i, k = np.unravel_index(np.nanargmax(sd), sd.shape)
-    return float(sd[i, k]), points.column("id")[i], f"s{'xyz'[k]}"
+    return float(sd[i, k]), points.at(int(i))["id"], f"s{'xyz'[k]}"
 
 
 def register(sub) -> None:

@@ -299,6 +299,18 @@ impl PyTable {
     fn rows<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
         (0..self.table.rows()).map(|r| self.row(py, r)).collect()
     }
+    /// Row `index` as a dict (numbers NaN as None), without converting
+    /// the table's columns.
+    fn at<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        if index >= self.table.rows() {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "table '{}' has {} rows, not row {index}",
+                self.table.name,
+                self.table.rows()
+            )));
+        }
+        self.row(py, index)
+    }
     /// The first row as a dict (a record's fields).
     fn record<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         if self.table.rows() == 0 {

@@ -159,11 +159,11 @@ pub(super) fn adjust_rows(
     };
     let results = quality::row_results(net, &solver, &lin, &q, settings.reliability_delta0());
 
-    // The unknowns whose covariance blocks the results carry: points,
+    // The unknowns whose covariance blocks the results carry: points (made
+    // when needed: one each would be held through the projection),
     // stations (all their parameters), and each scale bar's two ends.
-    let points: Vec<Unknowns> = (0..net.points.len())
-        .map(|p| Unknowns::new(&solver.layout.point[p], Subject::Point(state.points[p])))
-        .collect();
+    let point_unknowns =
+        |p: usize| Unknowns::new(&solver.layout.point[p], Subject::Point(state.points[p]));
     let stations: Vec<Unknowns> = state
         .poses
         .iter()
@@ -174,9 +174,11 @@ pub(super) fn adjust_rows(
             Unknowns::new(&idx, Subject::Station(pose.clone()))
         })
         .collect();
-    let mut point_cofactor: Vec<Matrix3<f64>> = points
+    let mut point_cofactor: Vec<Matrix3<f64>> = solver
+        .layout
+        .point
         .iter()
-        .map(|u| quality::block(&q, u.idx(), u.idx()))
+        .map(|idx| quality::block(&q, idx, idx))
         .collect();
     let mut station_cofactor: Vec<DMatrix<f64>> = stations
         .iter()
@@ -185,7 +187,10 @@ pub(super) fn adjust_rows(
     let mut bar_cofactor: Vec<Matrix3<f64>> = net
         .scale_bars
         .iter()
-        .map(|b| quality::block(&q, points[b.point_a].idx(), points[b.point_b].idx()))
+        .map(|b| {
+            let layout = &solver.layout.point;
+            quality::block(&q, &layout[b.point_a], &layout[b.point_b])
+        })
         .collect();
 
     let monte_carlo_covariance = settings.monte_carlo.map(|mc| {
@@ -210,14 +215,15 @@ pub(super) fn adjust_rows(
                 project(&DMatrix::from_column_slice(3, 3, q.as_slice()), a, b).as_slice(),
             )
         };
-        for (q, u) in point_cofactor.iter_mut().zip(&points) {
-            *q = project3(q, u, u);
+        for (p, q) in point_cofactor.iter_mut().enumerate() {
+            let u = point_unknowns(p);
+            *q = project3(q, &u, &u);
         }
         for (q, u) in station_cofactor.iter_mut().zip(&stations) {
             *q = project(q, u, u);
         }
         for (q, b) in bar_cofactor.iter_mut().zip(&net.scale_bars) {
-            *q = project3(q, &points[b.point_a], &points[b.point_b]);
+            *q = project3(q, &point_unknowns(b.point_a), &point_unknowns(b.point_b));
         }
         motion.move_state(&mut state, &earth);
     }

@@ -11,7 +11,7 @@ use super::types::*;
 use super::variance::VarianceEstimation;
 use crate::conventions::{fixed_xyz, fixed_xyz_rates, ARCSEC, DEG};
 use crate::table::{Record, Shape, Table};
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Dim, Matrix, RawStorage, Vector3};
 
 /// The components a network's readings have, in the order results list them.
 fn components(adj: &Adjustment) -> Vec<Component> {
@@ -133,7 +133,9 @@ fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usiz
     s.table()
 }
 
-fn sd(c: &Matrix3<f64>, k: usize) -> f64 {
+/// The standard deviation of entry `k` of a covariance block (3x3 or a
+/// station's), 0 where rounding left its variance below 0.
+fn sd<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(c: &Matrix<f64, R, C, S>, k: usize) -> f64 {
     c[(k, k)].max(0.0).sqrt()
 }
 
@@ -242,7 +244,7 @@ fn stations(net: &Network, adj: &Adjustment) -> Table {
                 .map(|i| {
                     let c = &adj.station_covariance[i];
                     if net.stations[i].free_scale {
-                        c[(c.nrows() - 1, c.ncols() - 1)].max(0.0).sqrt() * 1e6
+                        sd(c, c.nrows() - 1) * 1e6
                     } else {
                         f64::NAN
                     }
@@ -262,13 +264,13 @@ fn stations(net: &Network, adj: &Adjustment) -> Table {
 /// gimbal lock), from the covariance of its parameters.
 fn orientation_sd(c: &DMatrix<f64>, levelled: bool, angles: &Vector3<f64>) -> Vec<f64> {
     if levelled {
-        return vec![c[(3, 3)].max(0.0).sqrt() / ARCSEC];
+        return vec![sd(c, 3) / ARCSEC];
     }
     let w = c.fixed_view::<3, 3>(3, 3).into_owned();
     match fixed_xyz_rates(angles) {
         Some(a) => {
             let q = a * w * a.transpose();
-            (0..3).map(|k| q[(k, k)].max(0.0).sqrt() / ARCSEC).collect()
+            (0..3).map(|k| sd(&q, k) / ARCSEC).collect()
         }
         None => vec![f64::NAN; 3],
     }

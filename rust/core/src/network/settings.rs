@@ -148,7 +148,9 @@ pub struct Settings {
     /// Significance of each w-test (alpha_0): the critical |w| results
     /// state, the minimal detectable biases' and data snooping's.
     pub significance: f64,
-    /// Data snooping (Baarda's iterative w-test), if any.
+    /// Data snooping (Baarda's iterative w-test), if any. Its
+    /// `significance` is not read by the network: `significance` above is
+    /// (the struct is the transformation's too).
     pub snooping: Option<Snooping>,
     /// Power of the w-test for the minimal detectable biases.
     pub power: f64,

@@ -71,6 +71,7 @@ bench: install
 	cargo run --release -q -p metronet-core --example fit_timing
 	$(PY) bench/transform_bench.py
 	$(PY) bench/network_bench.py
+	$(PY) bench/ceres_bench.py
 	$(PY) bench/pose_bench.py
 	$(PY) bench/excel_bench.py
 	$(PY) bench/quality_bench.py

@@ -555,7 +555,8 @@ def test_the_zenith_angle_takes_its_own_sigma(tmp_path):
     # An instrument whose zenith angles are three times worse than its
     # directions (angle_v_arcsec) weighs as the same survey weighted by
     # per-observation sigmas that say so (type_a with n = 1: s itself):
-    # the same points and sigma0.
+    # the same points and sigma0 (to what the stopping rule leaves: both
+    # stop within 1e-3 sigma of the one minimum).
     doc = simulate_rocket_sled(markers=24, seed=3, tracker_range_m=40.0, temporary_offset_m=20.0)
     for i in doc["instruments"]:
         i["angle_v_arcsec"] = 3 * i["angle_arcsec"]
@@ -574,7 +575,7 @@ def test_the_zenith_angle_takes_its_own_sigma(tmp_path):
     model = metronet.load_network(write(tmp_path, doc)).adjust()
     stated = metronet.load_network(write(tmp_path, explicit, "explicit.json")).adjust()
     assert np.allclose(model.points, stated.points, rtol=0, atol=1e-9)
-    assert model.summary["sigma0"] == pytest.approx(stated.summary["sigma0"], rel=1e-12)
+    assert model.summary["sigma0"] == pytest.approx(stated.summary["sigma0"], rel=1e-9)
     same = copy.deepcopy(doc)
     for i in same["instruments"]:
         del i["angle_v_arcsec"]

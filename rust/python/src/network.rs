@@ -84,6 +84,19 @@ impl PyNetwork {
         Ok(PyMonteCarloSampler { net, sampler })
     }
 
+    /// The least-squares problem the settings `given` pose, as the tables
+    /// points, stations and rows (metronet-core's `network::problem`).
+    fn problem(
+        &self,
+        py: Python<'_>,
+        given: Vec<(String, Bound<'_, PyAny>)>,
+    ) -> PyResult<Vec<PyTable>> {
+        let settings = self.settings(py, &given)?;
+        let net = self.net.clone();
+        let tables = run(py, || problem(&net, &settings))?;
+        Ok(tables.into_iter().map(PyTable::of).collect())
+    }
+
     /// The pre-analysis of a planned network (a-priori covariances).
     fn plan(
         &self,

@@ -67,12 +67,9 @@ pub(super) struct Solved<'a> {
     pub held: datum::Held,
 }
 
-/// Solve these rows by least squares, from the readings alone.
-pub(super) fn solve<'a>(
-    net: &'a Network,
-    settings: &Settings,
-    rows: Vec<Row>,
-) -> Result<Solved<'a>> {
+/// The start: initial values from the readings alone, carried into the
+/// datum's frame, and the coordinates the datum holds.
+pub(super) fn set_up(net: &Network, settings: &Settings) -> Result<(State, datum::Held)> {
     let earth = settings.earth;
     let start = initial::chain(net, &earth)?;
     let mut state = State {
@@ -80,8 +77,20 @@ pub(super) fn solve<'a>(
         poses: start.poses,
     };
     let held = datum::hold(net, &settings.datum, &earth, &mut state)?;
+    Ok((state, held))
+}
+
+/// Solve these rows by least squares, from the readings alone.
+pub(super) fn solve<'a>(
+    net: &'a Network,
+    settings: &Settings,
+    rows: Vec<Row>,
+) -> Result<Solved<'a>> {
+    let earth = settings.earth;
+    let (state, held) = set_up(net, settings)?;
     let layout = Layout::new(&held.fixed, &state.poses);
     let mut solver = Solver::new(net, earth, rows, layout, &state.poses);
+    solver.threads = super::monte_carlo::threads();
     let n = solver.layout.n;
     let nrows = solver.rows.len();
     if nrows <= n {
@@ -93,14 +102,13 @@ pub(super) fn solve<'a>(
     }
 
     let start = solver.start(state);
-    solver.check_defect(&start.values, &start.state)?;
     let Iterated {
         state,
         lin,
         cost,
         values,
         report,
-    } = solver.iterate(start, settings.max_iterations, settings.tolerance);
+    } = solver.iterate(start, settings.max_iterations, settings.tolerance, true)?;
     solver.assembled();
 
     // Covariance: the undamped normal matrix at the solution.

@@ -13,6 +13,7 @@ pub mod input;
 pub mod model;
 pub mod monte_carlo;
 pub mod plan;
+mod problem;
 mod quality;
 pub mod report;
 mod result;
@@ -31,6 +32,7 @@ pub mod variance;
 pub use adjust::adjust;
 pub use input::NetworkInput;
 pub use monte_carlo::{sampler, Sampler};
+pub use problem::problem;
 pub use quality::CHECKED_REDUNDANCY;
 pub use result::{
     Adjustment, BarResult, Ellipsoid, GlobalTest, RejectedRow, RowKind, RowResult, StationResult,

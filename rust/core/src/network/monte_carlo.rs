@@ -143,7 +143,10 @@ impl Sampler {
                 row.value = p + row.sigma * rng.sample::<f64, _>(StandardNormal);
             }
             let start = solver.start(self.state.clone());
-            let out = solver.iterate(start, self.max_iterations, self.tolerance);
+            // (the datum was checked on the solution these samples scatter about)
+            let Ok(out) = solver.iterate(start, self.max_iterations, self.tolerance, false) else {
+                unreachable!("iterate fails only in its datum check")
+            };
             let sample = self.in_datum(&out.state.points);
             for (sum, (x, x0)) in sums.iter_mut().zip(sample.iter().zip(&self.reference)) {
                 let d = x - x0;

@@ -6,7 +6,7 @@
 
 use super::result::{BarResult, Ellipsoid, RowResult};
 use super::rows::observed_points;
-use super::solver::{Linearised, Solver, NONE};
+use super::solver::{Linearised, Solver, MAX_BLOCK, NONE};
 use super::types::Network;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -26,27 +26,36 @@ pub(super) fn row_results(
 ) -> Vec<RowResult> {
     let mut results = Vec::with_capacity(solver.rows.len());
     for b in &solver.blocks {
+        // The block's cofactors, looked up once for all its rows.
+        let qb: [[f64; MAX_BLOCK]; MAX_BLOCK] = std::array::from_fn(|a| {
+            std::array::from_fn(|c| {
+                if a < b.k && c < b.k {
+                    q(b.idx[a], b.idx[c])
+                } else {
+                    0.0
+                }
+            })
+        });
         for r in b.rows.clone() {
             let j = &lin.jacobian[r];
-            let mut jqj = 0.0;
-            for a in 0..b.k {
-                for c in 0..b.k {
-                    jqj += j[a] * q(b.idx[a], b.idx[c]) * j[c];
-                }
-            }
+            // Q j^T, of which j Q j^T and the bias's move of the unknowns.
+            let qj: [f64; MAX_BLOCK] =
+                std::array::from_fn(|a| (0..b.k).map(|c| qb[a][c] * j[c]).sum());
+            let jqj: f64 = (0..b.k).map(|a| j[a] * qj[a]).sum();
             let row = &solver.rows[r];
             let sigma = row.sigma;
             let redundancy = 1.0 - jqj / (sigma * sigma);
             let residual = lin.residual[r];
             let mdb = (redundancy > CHECKED_REDUNDANCY).then(|| delta0 * sigma / redundancy.sqrt());
-            // The bias moves the unknowns by Q j^T mdb / sigma^2; its points' rows of Q are in the block.
+            // The bias moves the unknowns by Q j^T mdb / sigma^2; its points' unknowns are in the block.
             let mdb_effect_mm = mdb.map(|m| {
                 observed_points(net, row.kind)
                     .map(|p| {
                         let idx = solver.layout.point[p];
                         Vector3::from_fn(|axis, _| {
-                            (0..b.k).map(|a| q(idx[axis], b.idx[a]) * j[a]).sum::<f64>() * m
-                                / (sigma * sigma)
+                            (0..b.k)
+                                .find(|&a| idx[axis] != NONE && b.idx[a] == idx[axis])
+                                .map_or(0.0, |a| qj[a] * m / (sigma * sigma))
                         })
                         .norm()
                     })

@@ -14,6 +14,9 @@ use super::sparse::{ix, Ix, SparseSpd};
 use super::types::*;
 use crate::solve::{SolveReport, Termination};
 use crate::{Error, Result};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::amd;
+use faer::sparse::SymbolicSparseColMatRef;
 use nalgebra::Vector3;
 
 pub(super) const NONE: usize = usize::MAX;
@@ -112,6 +115,8 @@ pub(super) struct Solver<'a> {
     positions: Vec<u32>,
     pub normal: SparseSpd,
     diag: Vec<usize>,
+    /// The threads that linearise (1 unless set).
+    pub threads: usize,
 }
 
 #[derive(Clone)]
@@ -149,7 +154,10 @@ pub(super) struct Linearised {
 /// unknowns, group `points + s` station s's. Built group by group (unknowns
 /// are numbered points first, then stations, each group's in a run), so
 /// that no list of every (row, column) pair, with its repeats, is ever made.
-fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>, Vec<Ix>) {
+///
+/// With it, the fill-reducing order: AMD on the graph of the groups (a
+/// tenth of the unknowns' graph), each group's unknowns kept together.
+fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>, Vec<Ix>, Vec<Ix>) {
     let points = layout.point.len();
     let groups = points + poses.len();
     let unknowns = |g: usize| -> Vec<usize> {
@@ -189,7 +197,41 @@ fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>,
             col_ptr.push(ix(row_idx.len()));
         }
     }
-    (col_ptr, row_idx)
+    let order = group_order(groups, &both, &start)
+        .into_iter()
+        .flat_map(|g| unknowns(g as usize))
+        .map(ix)
+        .collect();
+    (col_ptr, row_idx, order)
+}
+
+/// AMD on the groups' graph (`both`: every joined pair both ways, sorted;
+/// group g's from `start[g]`): the groups in elimination order.
+fn group_order(groups: usize, both: &[(u32, u32)], start: &[usize]) -> Vec<Ix> {
+    let mut col_ptr = Vec::with_capacity(groups + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for g in 0..groups {
+        row_idx.extend(
+            both[start[g]..start[g + 1]]
+                .iter()
+                .map(|&(_, h)| h)
+                .filter(|&h| h as usize <= g),
+        );
+        col_ptr.push(ix(row_idx.len()));
+    }
+    let graph = SymbolicSparseColMatRef::new_checked(groups, groups, &col_ptr, None, &row_idx);
+    let (mut fwd, mut inv) = (vec![0; groups], vec![0; groups]);
+    let mut mem = MemBuffer::new(amd::order_scratch::<Ix>(groups, row_idx.len()));
+    amd::order(
+        &mut fwd,
+        &mut inv,
+        graph,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    )
+    .expect("AMD on the groups' graph");
+    fwd
 }
 
 impl<'a> Solver<'a> {
@@ -260,8 +302,8 @@ impl<'a> Solver<'a> {
             }
         }
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
-        let (col_ptr, row_idx) = pattern(&layout, poses, joins);
-        let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx);
+        let (col_ptr, row_idx, order) = pattern(&layout, poses, joins);
+        let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, Some(order));
         let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
         for b in &blocks {
             for a in 0..b.k {
@@ -285,18 +327,62 @@ impl<'a> Solver<'a> {
             positions,
             normal,
             diag,
+            threads: 1,
         }
     }
 
     pub fn linearise(&self, s: &State) -> Linearised {
-        self.evaluate(s, true)
+        let mut lin = Linearised {
+            residual: Vec::new(),
+            jacobian: Vec::new(),
+        };
+        self.linearise_into(s, &mut lin);
+        lin
     }
 
-    /// The residuals at `s`, and the Jacobian if `jacobian` (else empty).
-    fn evaluate(&self, s: &State, with_jacobian: bool) -> Linearised {
-        let mut residual = vec![0.0; self.rows.len()];
-        let mut jacobian = vec![[0.0; MAX_BLOCK]; if with_jacobian { self.rows.len() } else { 0 }];
-        for b in &self.blocks {
+    /// The residuals and Jacobian rows at `s`, into `lin`'s buffers; the
+    /// blocks in `threads` runs of about equal size, one per thread (every
+    /// row computed alone: the same values for any number of threads).
+    pub fn linearise_into(&self, s: &State, lin: &mut Linearised) {
+        let m = self.rows.len();
+        lin.residual.resize(m, 0.0);
+        lin.jacobian.resize(m, [0.0; MAX_BLOCK]);
+        let threads = self.threads.clamp(1, self.blocks.len().max(1));
+        if threads == 1 {
+            self.linearise_blocks(s, &self.blocks, &mut lin.residual, &mut lin.jacobian);
+            return;
+        }
+        std::thread::scope(|scope| {
+            let (mut residual, mut jacobian) = (&mut lin.residual[..], &mut lin.jacobian[..]);
+            let mut first = 0;
+            for t in 1..=threads {
+                let last = self.blocks.len() * t / threads;
+                let blocks = &self.blocks[first..last];
+                let rows = blocks.last().map_or(0, |b| b.rows.end)
+                    - blocks.first().map_or(0, |b| b.rows.start);
+                let (r, r_rest) = std::mem::take(&mut residual).split_at_mut(rows);
+                let (j, j_rest) = std::mem::take(&mut jacobian).split_at_mut(rows);
+                (residual, jacobian) = (r_rest, j_rest);
+                scope.spawn(move || self.linearise_blocks(s, blocks, r, j));
+                first = last;
+            }
+        });
+    }
+
+    /// The rows of a run of consecutive blocks, into slices that start at
+    /// the run's first row.
+    fn linearise_blocks(
+        &self,
+        s: &State,
+        blocks: &[Block],
+        residual: &mut [f64],
+        jacobian: &mut [[f64; MAX_BLOCK]],
+    ) {
+        let offset = blocks.first().map_or(0, |b| b.rows.start);
+        for b in blocks {
+            for r in b.rows.clone() {
+                jacobian[r - offset] = [0.0; MAX_BLOCK];
+            }
             match self.rows[b.rows.start].kind {
                 RowKind::Reading { obs, .. } => {
                     let o = &self.net.observations[obs];
@@ -308,11 +394,10 @@ impl<'a> Solver<'a> {
                             unreachable!()
                         };
                         let (value, g) = component.predict(&x);
-                        residual[r] = component.residual(self.rows[r].value, value);
-                        if let Some(j) = jacobian.get_mut(r) {
-                            j[..np].copy_from_slice(&(g * js).as_slice()[..np]);
-                            j[np..np + 3].copy_from_slice((g * jp).as_slice());
-                        }
+                        residual[r - offset] = component.residual(self.rows[r].value, value);
+                        let j = &mut jacobian[r - offset];
+                        j[..np].copy_from_slice(&(g * js).as_slice()[..np]);
+                        j[np..np + 3].copy_from_slice((g * jp).as_slice());
                     }
                 }
                 RowKind::Bar { bar } => {
@@ -321,26 +406,21 @@ impl<'a> Solver<'a> {
                     let len = d.norm();
                     let u = d / len;
                     let r = b.rows.start;
-                    residual[r] = self.rows[r].value - len;
-                    if let Some(j) = jacobian.get_mut(r) {
-                        j[0..3].copy_from_slice((-u).as_slice());
-                        j[3..6].copy_from_slice(u.as_slice());
-                    }
+                    residual[r - offset] = self.rows[r].value - len;
+                    jacobian[r - offset][0..3].copy_from_slice((-u).as_slice());
+                    jacobian[r - offset][3..6].copy_from_slice(u.as_slice());
                 }
                 RowKind::Control { point, .. } => {
                     for r in b.rows.clone() {
                         let RowKind::Control { axis, .. } = self.rows[r].kind else {
                             unreachable!()
                         };
-                        residual[r] = self.rows[r].value - s.points[point][axis];
-                        if let Some(j) = jacobian.get_mut(r) {
-                            j[axis] = 1.0;
-                        }
+                        residual[r - offset] = self.rows[r].value - s.points[point][axis];
+                        jacobian[r - offset][axis] = 1.0;
                     }
                 }
             }
         }
-        Linearised { residual, jacobian }
     }
 
     pub fn cost(&self, lin: &Linearised) -> f64 {
@@ -430,7 +510,23 @@ impl<'a> Solver<'a> {
     /// whose decrease of the cost the cost's own rounding (16 eps sqrt(m)
     /// cost for m rows) hides is converged too: in networks of millions of
     /// rows that floor lies above tolerance^2 sigma0^2.
-    pub fn iterate(&mut self, start: Start, max_iterations: usize, tolerance: f64) -> Iterated {
+    /// Such a step that does not lower the cost (its change lost in
+    /// rounding) is taken all the same: it is the linearised problem's
+    /// solution, a last correction in the weakly determined directions.
+    ///
+    /// Steps are undamped (Gauss-Newton) until one fails to lower the cost:
+    /// damping, however slight, holds back the weakly determined directions
+    /// (a long track's bending) and costs iterations. The first step's
+    /// factor of N at the start is, with `check_datum`, the check that the
+    /// data determine every unknown ([`Solver::check_defect`]), at no extra
+    /// factorisation.
+    pub fn iterate(
+        &mut self,
+        start: Start,
+        max_iterations: usize,
+        tolerance: f64,
+        check_datum: bool,
+    ) -> Result<Iterated> {
         let Start {
             mut state,
             mut lin,
@@ -438,8 +534,11 @@ impl<'a> Solver<'a> {
             mut g,
         } = start;
         let mut cost = self.cost(&lin);
-        let mut mu = 1e-8;
+        // Undamped (Gauss-Newton) while its steps lower the cost; damped
+        // from 1e-8 of the diagonal once one does not.
+        let mut mu = 0.0;
         let mut nu = 2.0;
+        let more = |mu: f64, nu: f64| if mu == 0.0 { 1e-8 } else { mu * nu };
         let mut history = vec![cost];
         let mut iterations = 0;
         let mut termination = Termination::MaxIterations;
@@ -448,20 +547,28 @@ impl<'a> Solver<'a> {
         let small = |step: f64, cost: f64| {
             step <= (tolerance * tolerance * (cost / dof).max(1e-6)).max(rounding * cost)
         };
+        // Whether `lin` is the linearisation at `state` (not at a trial
+        // that was turned down).
+        let mut at_state = true;
         while iterations < max_iterations {
+            let damping = mu;
+            let first = iterations == 0;
             iterations += 1;
             // Damped in place (the diagonal kept and put back: no copy of N).
             let diagonal: Vec<f64> = self.diag.iter().map(|&d| values[d]).collect();
             for (&d, &v) in self.diag.iter().zip(&diagonal) {
-                values[d] = v + mu * v.max(f64::MIN_POSITIVE);
+                values[d] = v + damping * v.max(f64::MIN_POSITIVE);
             }
-            let factorized = self.normal.factorize(&values);
+            let factorized = self.normal.factorize(&values).is_ok();
             for (&d, &v) in self.diag.iter().zip(&diagonal) {
                 values[d] = v;
             }
-            if factorized.is_err() {
+            if first && check_datum {
+                self.defect(factorized, &values, &state)?;
+            }
+            if !factorized {
                 // Not positive definite at this damping: more of it.
-                mu *= nu;
+                mu = more(mu, nu);
                 nu *= 2.0;
                 if mu > MAX_DAMPING {
                     termination = Termination::LineSearchFailed;
@@ -472,33 +579,36 @@ impl<'a> Solver<'a> {
             let mut delta = g.clone();
             self.normal.solve(&mut delta);
             let trial = self.step(&state, &delta);
-            // The trial's residuals only (its Jacobian if it is taken): one
-            // linearisation in memory, not two.
-            let trial_cost = self.cost(&self.evaluate(&trial, false));
+            // The trial linearised at once, into the buffers of the last
+            // linearisation (whose normal equations are assembled): a step
+            // is nearly always taken, and one linearisation is in memory.
+            self.linearise_into(&trial, &mut lin);
+            at_state = false;
+            let trial_cost = self.cost(&lin);
             let predicted: f64 = delta
                 .iter()
                 .zip(&g)
                 .enumerate()
-                .map(|(i, (d, gi))| d * (gi + mu * values[self.diag[i]] * d))
+                .map(|(i, (d, gi))| d * (gi + damping * values[self.diag[i]] * d))
                 .sum();
             let rho = (cost - trial_cost) / predicted.max(f64::MIN_POSITIVE);
             // delta^T N delta = delta^T g - mu delta^T D delta, N undamped.
-            let damping: f64 = (delta.iter().enumerate())
-                .map(|(i, d)| mu * values[self.diag[i]].max(f64::MIN_POSITIVE) * d * d)
+            let damped: f64 = (delta.iter().enumerate())
+                .map(|(i, d)| damping * values[self.diag[i]].max(f64::MIN_POSITIVE) * d * d)
                 .sum();
-            let step = delta.iter().zip(&g).map(|(d, gi)| d * gi).sum::<f64>() - damping;
+            let step = delta.iter().zip(&g).map(|(d, gi)| d * gi).sum::<f64>() - damped;
             if rho > 0.0 && trial_cost <= cost {
-                // (the old Jacobian let go first: one in memory at a time)
-                lin.jacobian = Vec::new();
-                lin = self.linearise(&trial);
                 state = trial;
+                at_state = true;
                 cost = trial_cost;
                 history.push(cost);
                 self.assemble(&lin, &mut values, &mut g);
                 // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
                 // weakly determined directions (heights on the sphere over tens of
                 // km) otherwise creep under a damping they no longer need.
-                mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
+                if mu > 0.0 {
+                    mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
+                }
                 nu = 2.0;
                 if small(step, cost) {
                     termination = Termination::Converged;
@@ -506,11 +616,16 @@ impl<'a> Solver<'a> {
                 }
             } else {
                 // A step that small, undamped, cannot lower the cost: rounding.
-                if mu < 1e-3 && small(step, cost) {
+                if damping < 1e-3 && small(step, cost) {
+                    state = trial;
+                    at_state = true;
+                    cost = trial_cost;
+                    history.push(cost);
+                    self.assemble(&lin, &mut values, &mut g);
                     termination = Termination::Converged;
                     break;
                 }
-                mu *= nu;
+                mu = more(mu, nu);
                 nu *= 2.0;
                 // Even a step along the gradient, damped this much, does not
                 // lower the cost: the limit of floating-point resolution.
@@ -520,7 +635,10 @@ impl<'a> Solver<'a> {
                 }
             }
         }
-        Iterated {
+        if !at_state {
+            self.linearise_into(&state, &mut lin);
+        }
+        Ok(Iterated {
             state,
             lin,
             cost,
@@ -530,7 +648,7 @@ impl<'a> Solver<'a> {
                 iterations,
                 cost_history: history,
             },
-        }
+        })
     }
 
     /// Let go of what only assembling the normal equations needs (the value
@@ -543,7 +661,14 @@ impl<'a> Solver<'a> {
     /// Factorise the undamped normal matrix and name every unknown whose
     /// pivot vanishes: the motions the data leave free.
     pub fn check_defect(&mut self, values: &[f64], s: &State) -> Result<()> {
-        if self.normal.factorize(values).is_err() {
+        let factorized = self.normal.factorize(values);
+        self.defect(factorized.is_ok(), values, s)
+    }
+
+    /// The datum check on the factor of the undamped `values` at hand
+    /// (`factorized`: whether that factorisation ran to the end).
+    fn defect(&mut self, factorized: bool, values: &[f64], s: &State) -> Result<()> {
+        if !factorized {
             // An exactly zero pivot: nudged by 1e-14 of the diagonal, it
             // shows among the vanishing pivots below.
             let mut nudged = values.to_vec();
@@ -585,5 +710,42 @@ impl<'a> Solver<'a> {
                 .collect();
         }
         Err(Error::DatumDefect { free_motions })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::adjust::set_up;
+    use super::super::rows::rows;
+    use super::super::settings::{Datum, Settings};
+    use super::super::simulate::RocketSled;
+    use super::*;
+
+    /// The rows linearised on several threads are those of one, bit for bit.
+    #[test]
+    fn threads_linearise_as_one() {
+        let sim = RocketSled {
+            markers: 60,
+            ..Default::default()
+        }
+        .simulate();
+        let settings = Settings {
+            datum: Datum::Track {
+                first: Some(0),
+                last: Some(59),
+            },
+            ..Default::default()
+        };
+        let (state, held) = set_up(&sim.network, &settings).unwrap();
+        let layout = Layout::new(&held.fixed, &state.poses);
+        let rows = rows(&sim.network, &settings).unwrap();
+        let mut solver = Solver::new(&sim.network, settings.earth, rows, layout, &state.poses);
+        let one = solver.linearise(&state);
+        for threads in [2, 3, 7] {
+            solver.threads = threads;
+            let many = solver.linearise(&state);
+            assert_eq!(one.residual, many.residual);
+            assert_eq!(one.jacobian, many.jacobian);
+        }
     }
 }

@@ -5,6 +5,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
@@ -67,20 +68,36 @@ impl SparseSpd {
             row_idx.extend(rows.into_iter().map(ix));
             col_ptr.push(ix(row_idx.len()));
         }
-        SparseSpd::from_pattern(n, col_ptr, row_idx)
+        SparseSpd::from_pattern(n, col_ptr, row_idx, None)
     }
 
     /// From the upper triangle's pattern (CSC, each column's rows sorted,
-    /// its diagonal included): the symbolic analysis, done once.
-    pub fn from_pattern(n: usize, col_ptr: Vec<Ix>, row_idx: Vec<Ix>) -> SparseSpd {
+    /// its diagonal included) and a fill-reducing order (the unknown in each
+    /// position; None: AMD on this pattern): the symbolic analysis, done once.
+    pub fn from_pattern(
+        n: usize,
+        col_ptr: Vec<Ix>,
+        row_idx: Vec<Ix>,
+        order: Option<Vec<Ix>>,
+    ) -> SparseSpd {
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
             ..Default::default()
         };
-        let symbolic =
-            factorize_symbolic_cholesky(pattern, Side::Upper, SymmetricOrdering::Amd, params)
-                .expect("symbolic analysis of the normal matrix");
+        let inverse = order.as_ref().map(|fwd| {
+            let mut inv = vec![0; n];
+            for (k, &i) in fwd.iter().enumerate() {
+                inv[i as usize] = ix(k);
+            }
+            inv
+        });
+        let ordering = match (&order, &inverse) {
+            (Some(fwd), Some(inv)) => SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, n)),
+            _ => SymmetricOrdering::Amd,
+        };
+        let symbolic = factorize_symbolic_cholesky(pattern, Side::Upper, ordering, params)
+            .expect("symbolic analysis of the normal matrix");
         let scratch = StackReq::any_of(&[
             symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),

@@ -1,0 +1,105 @@
+//! The least-squares problem an adjustment solves, as tables: the start
+//! (initial values from the readings alone, carried into the datum), the
+//! coordinates the datum holds, and every scalar row with its value and
+//! standard deviation. Another solver fed these tables solves the same
+//! problem from the same start (bench/ceres compares Ceres Solver so).
+
+use super::adjust::set_up;
+use super::result::RowKind;
+use super::rows::rows;
+use super::settings::Settings;
+use super::types::Network;
+use crate::table::{Record, Shape, Table};
+use crate::Result;
+
+/// The tables `points` (start, held axes: 1), `stations` (start pose: `t`,
+/// the rotation of `X = s R x + t` row by row, `kappa` of a levelled one) and
+/// `rows` (kind `reading`: station, point and component hz/v/sd/x/y/z;
+/// `bar`: its two points; `control`: point and axis x/y/z; value in rad or
+/// mm, refraction applied; sigma likewise), and the record `earth`
+/// (`radius_mm` of the sphere centred at (0, 0, -radius); 0: flat).
+pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
+    let rows = rows(net, settings)?;
+    let (state, held) = set_up(net, settings)?;
+    let earth = settings.earth;
+    let mut points = Table::new("points", Shape::Rows);
+    points
+        .text("id", net.point_names.iter().cloned().map(Some).collect())
+        .vectors(
+            "xyz",
+            "mm",
+            3,
+            state
+                .points
+                .iter()
+                .flat_map(|x| x.iter().copied())
+                .collect(),
+        )
+        .vectors(
+            "held",
+            "",
+            3,
+            held.fixed.iter().flat_map(|f| f.map(f64::from)).collect(),
+        );
+    let poses = &state.poses;
+    let mut stations = Table::new("stations", Shape::Rows);
+    stations
+        .text("id", net.station_names.iter().cloned().map(Some).collect())
+        .bool("levelled", poses.iter().map(|p| Some(p.levelled)).collect())
+        .bool(
+            "free_scale",
+            poses.iter().map(|p| Some(p.free_scale)).collect(),
+        )
+        .vectors(
+            "t",
+            "mm",
+            3,
+            poses.iter().flat_map(|p| p.t.iter().copied()).collect(),
+        )
+        .vectors(
+            "rotation",
+            "",
+            9,
+            poses
+                .iter()
+                .flat_map(|p| {
+                    p.rotation(&earth)
+                        .transpose()
+                        .iter()
+                        .copied()
+                        .collect::<Vec<_>>()
+                })
+                .collect(),
+        )
+        .number("kappa", "rad", poses.iter().map(|p| p.kappa).collect())
+        .number("scale", "", poses.iter().map(|p| p.s).collect());
+    let mut table = Table::new("rows", Shape::Rows);
+    let (mut kind, mut a, mut b, mut what) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for row in &rows {
+        let (k, i, j, w) = match row.kind {
+            RowKind::Reading { obs, component } => {
+                let o = &net.observations[obs];
+                ("reading", o.station, o.point, component.as_str())
+            }
+            RowKind::Bar { bar } => {
+                let bar = &net.scale_bars[bar];
+                ("bar", bar.point_a, bar.point_b, "length")
+            }
+            RowKind::Control { point, axis } => ("control", point, point, ["x", "y", "z"][axis]),
+        };
+        kind.push(Some(k.to_string()));
+        a.push(i as i64);
+        b.push(j as i64);
+        what.push(Some(w.to_string()));
+    }
+    table
+        .text("kind", kind)
+        .integer("a", a)
+        .integer("b", b)
+        .text("component", what)
+        .number("value", "", rows.iter().map(|r| r.value).collect())
+        .number("sigma", "", rows.iter().map(|r| r.sigma).collect());
+    let mut sphere = Record::new("earth");
+    sphere.number("radius_mm", "mm", earth.centre().map_or(0.0, |c| -c.z));
+    Ok(vec![points, stations, table, sphere.table()])
+}

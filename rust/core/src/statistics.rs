@@ -1,6 +1,7 @@
 //! The global test of an adjustment, as networks and transformations report
 //! it: the weighted sum of squares against the chi-square interval of its
-//! degrees of freedom at the confidence.
+//! degrees of freedom at the confidence; and the seeds of Monte Carlo
+//! samples.
 
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
@@ -24,6 +25,16 @@ pub fn global_test(chi2: f64, dof: usize, confidence: f64) -> GlobalTest {
         upper,
         passed: (lower..=upper).contains(&chi2),
     }
+}
+
+/// The seed of sample `k` of a Monte Carlo with root `seed`: SplitMix64's
+/// finaliser of the two (Steele, Lea and Flood 2014), so that neighbouring
+/// samples and neighbouring roots get unrelated generators.
+pub fn sample_seed(seed: u64, k: u64) -> u64 {
+    let mut z = seed ^ k.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 #[cfg(test)]

@@ -26,15 +26,7 @@ use rand_distr::StandardNormal;
 /// Samples per chunk: the unit of work of a thread or a study's task.
 pub const CHUNK: usize = 20;
 
-/// The seed of sample `k` of a Monte Carlo with root `seed`: SplitMix64's
-/// finaliser of the two (Steele, Lea and Flood 2014), so that neighbouring
-/// samples and neighbouring roots get unrelated generators.
-pub fn sample_seed(seed: u64, k: u64) -> u64 {
-    let mut z = seed ^ k.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+pub use crate::statistics::sample_seed;
 
 /// What every sample starts from: the observations with their sigmas and
 /// adjusted values, the solution, and the datum.

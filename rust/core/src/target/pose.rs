@@ -313,7 +313,11 @@ fn pose_rows(
 /// Eight poses: their [`POSE_OUTPUTS`], and which readings an attitude gives
 /// within the range (the others are computed as level, and not to be used).
 #[inline(always)]
-fn pose_lanes(c: &[Lanes; 11], range_rad: f64, trig: &Trig) -> ([Lanes; 4], [bool; LANES]) {
+pub(crate) fn pose_lanes(
+    c: &[Lanes; 11],
+    range_rad: f64,
+    trig: &Trig,
+) -> ([Lanes; 4], [bool; LANES]) {
     let [theta, mu, nu, incl_x, incl_y, delta_alpha, s_incl, s_mu, s_nu, s_da, s_theta] = c;
     let (sx, cx) = (trig.sin(incl_x), trig.cos(incl_x));
     let (sb, cb) = (trig.sin(incl_y), trig.cos(incl_y));

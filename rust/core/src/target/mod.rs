@@ -120,8 +120,10 @@ impl Nominal {
     /// attitude gives (the others are skipped).
     fn sums(&self, count: usize, seed: u64, trig: &Trig) -> [f64; 4] {
         let mut rng = StdRng::seed_from_u64(seed);
-        let [theta, mu, nu, incl_x, incl_y, delta_alpha] = self.readings;
         let [s_incl, s_mu, s_nu, s_da, s_theta] = self.sigmas;
+        // The readings' lanes (POSE_INPUTS) in the order they are drawn, and their sigmas.
+        const DRAWN: [usize; 6] = [3, 4, 0, 1, 2, 5];
+        let spread = [s_incl, s_incl, s_theta, s_mu, s_nu, s_da];
         let [a0, b0, g0] = self.attitude;
         let mut sums = [0.0; 4];
         trig.widened(
@@ -131,14 +133,13 @@ impl Nominal {
                     // The inputs of poses::POSE_INPUTS, the sigmas zero.
                     let mut lanes = [[0.0; LANES]; 11];
                     let m = LANES.min(count - first);
+                    // (k indexes each drawn reading's lanes, not `lanes`)
+                    #[allow(clippy::needless_range_loop)]
                     for k in 0..m {
-                        let mut e = || rng.sample::<f64, _>(StandardNormal);
-                        lanes[3][k] = incl_x + s_incl * e();
-                        lanes[4][k] = incl_y + s_incl * e();
-                        lanes[0][k] = theta + s_theta * e();
-                        lanes[1][k] = mu + s_mu * e();
-                        lanes[2][k] = nu + s_nu * e();
-                        lanes[5][k] = delta_alpha + s_da * e();
+                        for (&lane, s) in DRAWN.iter().zip(spread) {
+                            lanes[lane][k] =
+                                self.readings[lane] + s * rng.sample::<f64, _>(StandardNormal);
+                        }
                     }
                     // (no range: the nominal readings were checked against it)
                     let ([yaw, roll, _, _], ok) = pose::pose_lanes(&lanes, f64::INFINITY, trig);

@@ -148,36 +148,42 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             seen_by[*p].push(s);
         }
     }
+    // Every station's count of placed points it sees, and the stations
+    // that see some (the frontier: along a track, the few next to those
+    // placed; choosing among all stations would be quadratic in them).
     let mut placed_count = vec![0usize; ns];
-    let count_new = |new: &[usize], placed_count: &mut Vec<usize>| {
+    let mut frontier = Vec::new();
+    let count_new = |new: &[usize], placed_count: &mut Vec<usize>, frontier: &mut Vec<usize>| {
         for p in new {
             for s in &seen_by[*p] {
                 placed_count[*s] += 1;
+                if placed_count[*s] == 1 {
+                    frontier.push(*s);
+                }
             }
         }
     };
-    count_new(&first, &mut placed_count);
+    count_new(&first, &mut placed_count, &mut frontier);
     loop {
         // The unplaced station whose placed points fix it best: enough of
         // them, and spread off a line (a station that sees only markers on
         // the track would take a wrong rotation about it), most first.
-        let mut order: Vec<usize> = (0..ns).filter(|s| poses[*s].is_none()).collect();
-        if order.is_empty() {
-            break;
-        }
-        order.sort_by_key(|s| (std::cmp::Reverse(placed_count[*s]), &net.station_names[*s]));
-        let chosen = order
-            .iter()
-            .copied()
-            .take_while(|s| placed_count[*s] > 0)
-            .find(|s| {
-                let common: Vec<Vector3<f64>> = readings[*s]
-                    .iter()
-                    .filter_map(|(p, _)| points[*p])
-                    .collect();
-                well_spread(&common, net.stations[*s].levelled)
-            });
+        frontier.retain(|s| poses[*s].is_none());
+        let rank = |s: &usize| (std::cmp::Reverse(placed_count[*s]), &net.station_names[*s]);
+        frontier.sort_by_key(rank);
+        let chosen = frontier.iter().copied().find(|s| {
+            let common: Vec<Vector3<f64>> = readings[*s]
+                .iter()
+                .filter_map(|(p, _)| points[*p])
+                .collect();
+            well_spread(&common, net.stations[*s].levelled)
+        });
         let Some(s) = chosen else {
+            let mut order: Vec<usize> = (0..ns).filter(|s| poses[*s].is_none()).collect();
+            if order.is_empty() {
+                break;
+            }
+            order.sort_by_key(rank);
             let names: Vec<String> = order
                 .iter()
                 .map(|s| net.station_names[*s].clone())
@@ -248,7 +254,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             }
         };
         let new = place(s, pose, &mut points, &mut poses);
-        count_new(&new, &mut placed_count);
+        count_new(&new, &mut placed_count, &mut frontier);
     }
     // Approximate coordinates are in the global frame, the chain in the
     // first station's: carried across by a rigid fit over the points that

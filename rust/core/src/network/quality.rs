@@ -6,7 +6,7 @@
 
 use super::result::{BarResult, Ellipsoid, RowResult};
 use super::rows::observed_points;
-use super::solver::{Linearised, Solver, MAX_BLOCK, NONE};
+use super::solver::{Block, Linearised, Solver, MAX_BLOCK, NONE};
 use super::types::Network;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -16,16 +16,45 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 pub const CHECKED_REDUNDANCY: f64 = 1e-3;
 
 /// Every row's redundancy, w, MDB and its effect, from the cofactor
-/// `q(a, b)` of unknowns a and b (0 where either is held).
+/// `q(a, b)` of unknowns a and b (0 where either is held); the blocks in
+/// runs, one per thread (the solver's).
 pub(super) fn row_results(
+    net: &Network,
+    solver: &Solver<'_>,
+    lin: &Linearised,
+    q: &(impl Fn(usize, usize) -> f64 + Sync),
+    delta0: f64,
+) -> Vec<RowResult> {
+    let runs = solver.runs();
+    let parts: Vec<Vec<RowResult>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (runs.into_iter())
+            .map(|blocks| scope.spawn(move || block_results(net, solver, lin, q, delta0, blocks)))
+            .collect();
+        (handles.into_iter())
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
+    // Into the first part's buffer, grown once (not a second copy of all).
+    let mut parts = parts.into_iter();
+    let mut results = parts.next().unwrap_or_default();
+    results.reserve_exact(solver.rows.len() - results.len());
+    for part in parts {
+        results.extend(part);
+    }
+    results
+}
+
+/// The row results of a run of consecutive blocks.
+fn block_results(
     net: &Network,
     solver: &Solver<'_>,
     lin: &Linearised,
     q: &impl Fn(usize, usize) -> f64,
     delta0: f64,
+    blocks: &[Block],
 ) -> Vec<RowResult> {
-    let mut results = Vec::with_capacity(solver.rows.len());
-    for b in &solver.blocks {
+    let mut results = Vec::with_capacity(blocks.iter().map(|b| b.rows.len()).sum());
+    for b in blocks {
         // The block's cofactors, looked up once for all its rows.
         let qb: [[f64; MAX_BLOCK]; MAX_BLOCK] = std::array::from_fn(|a| {
             std::array::from_fn(|c| {

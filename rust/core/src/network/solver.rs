@@ -347,26 +347,33 @@ impl<'a> Solver<'a> {
         let m = self.rows.len();
         lin.residual.resize(m, 0.0);
         lin.jacobian.resize(m, [0.0; MAX_BLOCK]);
-        let threads = self.threads.clamp(1, self.blocks.len().max(1));
-        if threads == 1 {
+        let runs = self.runs();
+        if runs.len() == 1 {
             self.linearise_blocks(s, &self.blocks, &mut lin.residual, &mut lin.jacobian);
             return;
         }
         std::thread::scope(|scope| {
             let (mut residual, mut jacobian) = (&mut lin.residual[..], &mut lin.jacobian[..]);
-            let mut first = 0;
-            for t in 1..=threads {
-                let last = self.blocks.len() * t / threads;
-                let blocks = &self.blocks[first..last];
+            for blocks in runs {
                 let rows = blocks.last().map_or(0, |b| b.rows.end)
                     - blocks.first().map_or(0, |b| b.rows.start);
                 let (r, r_rest) = std::mem::take(&mut residual).split_at_mut(rows);
                 let (j, j_rest) = std::mem::take(&mut jacobian).split_at_mut(rows);
                 (residual, jacobian) = (r_rest, j_rest);
                 scope.spawn(move || self.linearise_blocks(s, blocks, r, j));
-                first = last;
             }
         });
+    }
+
+    /// The blocks in `threads` consecutive runs of about equal length.
+    pub fn runs(&self) -> Vec<&[Block]> {
+        let (n, threads) = (
+            self.blocks.len(),
+            self.threads.clamp(1, self.blocks.len().max(1)),
+        );
+        (0..threads)
+            .map(|t| &self.blocks[n * t / threads..n * (t + 1) / threads])
+            .collect()
     }
 
     /// The rows of a run of consecutive blocks, into slices that start at

@@ -6,10 +6,11 @@ Ceres solves the very problem metronet poses (metronet-core's
 coordinates, rows, values and standard deviations) with the same
 observation equations and analytic Jacobians (bench/ceres/network.cc, built
 against Debian's libceres-dev). Before any time is reported, Ceres's
-solution must agree with metronet's to 1e-4 mm in every coordinate, or to
-1e-6 of the coordinate's sigma beyond that (at 100 000 markers the track's
-weakest coordinates have sigmas near a metre, and the cost's own rounding
-leaves the two solvers 1e-4 mm apart there); how far
+solution must agree with metronet's to 1e-4 mm in every coordinate, plus
+1e-4 of the coordinate's sigma (at 100 000 markers the track's weakest
+coordinates have sigmas near a metre; there Ceres at its default tolerance
+stops 0.007 mm, 2e-5 sigma, from its own tightly converged solution, and
+metronet 1e-4 mm, 2e-7 sigma); how far
 metronet's default stopping rule leaves it from Ceres's tightly converged
 solution is printed in units of each coordinate's sigma (the rule promises
 1e-3).
@@ -88,7 +89,7 @@ def write_problem(net: _core.Network, settings: dict, path: Path) -> None:
             f.write(f"{kind} {a} {b} {comp} {float(value)!r} {float(sigma)!r}\n")
 
 
-TOLERANCES = (1e-6, 1e-8, 1e-10, 1e-12)
+TOLERANCES = (1e-6, 1e-8, 1e-10, 1e-12, 1e-14)
 # Levenberg-Marquardt's initial trust region: Ceres's default, and so wide
 # that the first steps are Gauss-Newton's (fastest here).
 RADII = (1e4, 1e16)
@@ -103,8 +104,8 @@ def ceres(problem: Path, config: tuple[str, float, float]) -> tuple[dict, np.nda
 
 
 def agree(a: np.ndarray, b: np.ndarray, sd: np.ndarray) -> bool:
-    """Every coordinate within 1e-4 mm + 1e-6 of its sigma."""
-    return bool((np.abs(a - b) <= 1e-4 + 1e-6 * sd).all())
+    """Every coordinate within 1e-4 mm + 1e-4 of its sigma."""
+    return bool((np.abs(a - b) <= 1e-4 + 1e-4 * sd).all())
 
 
 def label(config: tuple[str, float, float]) -> str:
@@ -145,7 +146,7 @@ def compare(markers: int, repeats: int) -> dict:
                 print(f"  Ceres {solver}, trust region {radius:.0e}: {info['termination']}, {diff:.2e} mm from "
                       "metronet: not timed")
     if not tried:
-        raise SystemExit(f"ceres_bench: no Ceres solver agreed with metronet (1e-4 mm + 1e-6 sigma) at {markers} "
+        raise SystemExit(f"ceres_bench: no Ceres solver agreed with metronet (1e-4 mm + 1e-4 sigma) at {markers} "
                          "markers")
     best = min(tried, key=lambda c: tried[c]["seconds"])
     info = tried[best]

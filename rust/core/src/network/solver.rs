@@ -234,6 +234,37 @@ fn group_order(groups: usize, both: &[(u32, u32)], start: &[usize]) -> Vec<Ix> {
     fwd
 }
 
+/// The value positions of a block's (a <= b) unknown pairs, in that
+/// order, into `out` (`NO_VALUE` where an unknown is held). Found column by
+/// column, rows ascending: a row one past the last found in its column
+/// sits next to it (a column's rows are sorted), so most need no search.
+fn block_positions(normal: &SparseSpd, b: &Block, out: &mut Vec<u32>) {
+    let mut table = [[NO_VALUE; MAX_BLOCK]; MAX_BLOCK];
+    let mut order: [usize; MAX_BLOCK] = std::array::from_fn(|i| i);
+    // (held unknowns, NONE, sort last)
+    order[..b.k].sort_unstable_by_key(|&i| b.idx[i]);
+    for (j, &c) in order[..b.k].iter().enumerate() {
+        let column = b.idx[c];
+        if column == NONE {
+            break;
+        }
+        let mut last: Option<(usize, usize)> = None;
+        for &a in &order[..=j] {
+            let row = b.idx[a];
+            let p = match last {
+                Some((r, p)) if r + 1 == row => p + 1,
+                _ => normal.position(row, column),
+            };
+            // (fewer than 2^32 - 1 non-zeros: 32 GB of values)
+            (table[a][c], table[c][a]) = (p as u32, p as u32);
+            last = Some((row, p));
+        }
+    }
+    for a in 0..b.k {
+        out.extend_from_slice(&table[a][a..b.k]);
+    }
+}
+
 impl<'a> Solver<'a> {
     pub fn new(
         net: &'a Network,
@@ -306,16 +337,7 @@ impl<'a> Solver<'a> {
         let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, Some(order));
         let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
         for b in &blocks {
-            for a in 0..b.k {
-                for c in a..b.k {
-                    positions.push(if b.idx[a] == NONE || b.idx[c] == NONE {
-                        NO_VALUE
-                    } else {
-                        // (fewer than 2^32 - 1 non-zeros: 32 GB of values)
-                        normal.position(b.idx[a], b.idx[c]) as u32
-                    });
-                }
-            }
+            block_positions(&normal, b, &mut positions);
         }
         let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
         Solver {

@@ -12,6 +12,7 @@ pub mod error;
 pub mod helmert;
 pub mod network;
 pub mod options;
+pub mod parallel;
 pub mod snooping;
 pub mod solve;
 pub mod statistics;

@@ -152,27 +152,11 @@ impl Sampler {
     /// over `threads` threads (the result is the same for any number).
     pub fn covariance(&self, net: &Network, mc: MonteCarlo, threads: usize) -> Vec<Matrix3<f64>> {
         let chunks = chunks(mc.samples);
-        let threads = threads.clamp(1, chunks.len().max(1));
-        let mut parts: Vec<(usize, Vec<Matrix3<f64>>)> = std::thread::scope(|scope| {
-            let handles: Vec<_> = (0..threads)
-                .map(|t| {
-                    let chunks = &chunks;
-                    scope.spawn(move || {
-                        (t..chunks.len())
-                            .step_by(threads)
-                            .map(|c| (c, self.sums(net, mc.seed, chunks[c].0, chunks[c].1)))
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().expect("Monte Carlo thread"))
-                .collect()
+        let parts = crate::parallel::indexed(chunks.len(), threads, |c| {
+            self.sums(net, mc.seed, chunks[c].0, chunks[c].1)
         });
-        parts.sort_by_key(|(c, _)| *c);
         let mut total = vec![Matrix3::zeros(); self.points()];
-        for (_, part) in parts {
+        for part in parts {
             for (t, p) in total.iter_mut().zip(part) {
                 *t += p;
             }

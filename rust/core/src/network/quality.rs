@@ -25,14 +25,8 @@ pub(super) fn row_results(
     q: &(impl Fn(usize, usize) -> f64 + Sync),
     delta0: f64,
 ) -> Vec<RowResult> {
-    let runs = solver.runs();
-    let parts: Vec<Vec<RowResult>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (runs.into_iter())
-            .map(|blocks| scope.spawn(move || block_results(net, solver, lin, q, delta0, blocks)))
-            .collect();
-        (handles.into_iter())
-            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
+    let parts = crate::parallel::each(solver.runs(), |blocks| {
+        block_results(net, solver, lin, q, delta0, blocks)
     });
     // Into the first part's buffer, grown once (not a second copy of all).
     let mut parts = parts.into_iter();

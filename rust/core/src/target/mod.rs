@@ -68,35 +68,16 @@ pub fn monte_carlo(
     // Chunks of samples, each from its own seed, spread over the cores and
     // summed in order: the same result on any number of threads.
     let chunks = samples.div_ceil(MC_CHUNK);
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |t| t.get())
-        .clamp(1, chunks);
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
     let count = |c: usize| MC_CHUNK.min(samples - c * MC_CHUNK);
     let trig = Trig::fastest();
-    let mut parts: Vec<(usize, [f64; 4])> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                let nominal = &nominal;
-                scope.spawn(move || {
-                    (t..chunks)
-                        .step_by(threads)
-                        .map(|c| {
-                            let seed = crate::statistics::sample_seed(seed, c as u64);
-                            (c, nominal.sums(count(c), seed, trig))
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
+    let parts = crate::parallel::indexed(chunks, threads, |c| {
+        let seed = crate::statistics::sample_seed(seed, c as u64);
+        nominal.sums(count(c), seed, trig)
     });
-    parts.sort_by_key(|(c, _)| *c);
-    let [sa, sb, sg, n] = parts.iter().fold([0.0; 4], |acc, (_, p)| {
-        std::array::from_fn(|i| acc[i] + p[i])
-    });
+    let [sa, sb, sg, n] = parts
+        .iter()
+        .fold([0.0; 4], |acc, p| std::array::from_fn(|i| acc[i] + p[i]));
     let n = n.max(1.0);
     Ok(((sa / n).sqrt(), (sb / n).sqrt(), (sg / n).sqrt()))
 }

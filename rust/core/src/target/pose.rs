@@ -199,22 +199,13 @@ pub fn poses(
             || pose_rows(columns, t * chunk, part, range_rad, trig),
         )
     };
-    let refused: Vec<usize> = if threads == 1 {
-        work.into_iter()
-            .enumerate()
-            .flat_map(|(t, part)| run(t, part))
-            .collect()
-    } else {
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = (work.into_iter().enumerate())
-                .map(|(t, part)| scope.spawn(move || run(t, part)))
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-                .collect()
+    let refused: Vec<usize> =
+        crate::parallel::each(work.into_iter().enumerate().collect(), |(t, part)| {
+            run(t, part)
         })
-    };
+        .into_iter()
+        .flatten()
+        .collect();
     // A reading at the edge of the attitudes (|sin gamma'| = cos beta to the
     // last bit) may fall either side in the vector kernels: std decides.
     let mut problems = Vec::new();

@@ -369,21 +369,18 @@ impl<'a> Solver<'a> {
         let m = self.rows.len();
         lin.residual.resize(m, 0.0);
         lin.jacobian.resize(m, [0.0; MAX_BLOCK]);
-        let runs = self.runs();
-        if runs.len() == 1 {
-            self.linearise_blocks(s, &self.blocks, &mut lin.residual, &mut lin.jacobian);
-            return;
+        let (mut residual, mut jacobian) = (&mut lin.residual[..], &mut lin.jacobian[..]);
+        let mut work = Vec::new();
+        for blocks in self.runs() {
+            let rows = blocks.last().map_or(0, |b| b.rows.end)
+                - blocks.first().map_or(0, |b| b.rows.start);
+            let (r, r_rest) = std::mem::take(&mut residual).split_at_mut(rows);
+            let (j, j_rest) = std::mem::take(&mut jacobian).split_at_mut(rows);
+            (residual, jacobian) = (r_rest, j_rest);
+            work.push((blocks, r, j));
         }
-        std::thread::scope(|scope| {
-            let (mut residual, mut jacobian) = (&mut lin.residual[..], &mut lin.jacobian[..]);
-            for blocks in runs {
-                let rows = blocks.last().map_or(0, |b| b.rows.end)
-                    - blocks.first().map_or(0, |b| b.rows.start);
-                let (r, r_rest) = std::mem::take(&mut residual).split_at_mut(rows);
-                let (j, j_rest) = std::mem::take(&mut jacobian).split_at_mut(rows);
-                (residual, jacobian) = (r_rest, j_rest);
-                scope.spawn(move || self.linearise_blocks(s, blocks, r, j));
-            }
+        crate::parallel::each(work, |(blocks, r, j)| {
+            self.linearise_blocks(s, blocks, r, j)
         });
     }
 

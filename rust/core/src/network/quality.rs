@@ -49,16 +49,16 @@ fn block_results(
 ) -> Vec<RowResult> {
     let mut results = Vec::with_capacity(blocks.iter().map(|b| b.rows.len()).sum());
     for b in blocks {
-        // The block's cofactors, looked up once for all its rows.
-        let qb: [[f64; MAX_BLOCK]; MAX_BLOCK] = std::array::from_fn(|a| {
-            std::array::from_fn(|c| {
-                if a < b.k && c < b.k {
-                    q(b.idx[a], b.idx[c])
-                } else {
-                    0.0
-                }
-            })
-        });
+        // The block's cofactors, looked up once for all its rows (each
+        // pair once: Q is symmetric).
+        let mut qb = [[0.0; MAX_BLOCK]; MAX_BLOCK];
+        let idx = &b.idx[..b.k];
+        for (a, &i) in idx.iter().enumerate() {
+            for (c, &j) in idx.iter().enumerate().skip(a) {
+                let v = q(i, j);
+                (qb[a][c], qb[c][a]) = (v, v);
+            }
+        }
         for r in b.rows.clone() {
             let j = &lin.jacobian[r];
             // Q j^T, of which j Q j^T and the bias's move of the unknowns.

@@ -580,15 +580,21 @@ impl<'a> Solver<'a> {
             let damping = mu;
             let first = iterations == 0;
             iterations += 1;
-            // Damped in place (the diagonal kept and put back: no copy of N).
-            let diagonal: Vec<f64> = self.diag.iter().map(|&d| values[d]).collect();
-            for (&d, &v) in self.diag.iter().zip(&diagonal) {
-                values[d] = v + damping * v.max(f64::MIN_POSITIVE);
-            }
-            let factorized = self.normal.factorize(&values).is_ok();
-            for (&d, &v) in self.diag.iter().zip(&diagonal) {
-                values[d] = v;
-            }
+            // Damped in place (the diagonal kept and put back: no copy of
+            // N); undamped steps, the usual ones, factorise N as it is.
+            let factorized = if damping == 0.0 {
+                self.normal.factorize(&values).is_ok()
+            } else {
+                let diagonal: Vec<f64> = self.diag.iter().map(|&d| values[d]).collect();
+                for (&d, &v) in self.diag.iter().zip(&diagonal) {
+                    values[d] = v + damping * v.max(f64::MIN_POSITIVE);
+                }
+                let factorized = self.normal.factorize(&values).is_ok();
+                for (&d, &v) in self.diag.iter().zip(&diagonal) {
+                    values[d] = v;
+                }
+                factorized
+            };
             if first && check_datum {
                 self.defect(factorized, &values, &state)?;
             }

@@ -108,11 +108,12 @@ pub(super) fn solve<'a>(
         cost,
         values,
         report,
+        converged_factor,
     } = solver.iterate(start, settings.max_iterations, settings.tolerance, true)?;
     solver.assembled();
 
     // Covariance: the undamped normal matrix at the solution.
-    solver.check_defect(&values, &state)?;
+    solver.check_defect(&values, &state, converged_factor)?;
     Ok(Solved {
         solver,
         state,

@@ -32,35 +32,36 @@ pub(crate) struct SelectedInverse<'a> {
 pub(crate) fn invert(col_ptr: &[Ix], row_idx: &[Ix], values: &mut [f64]) {
     let n = col_ptr.len() - 1;
     let at = |j: usize| col_ptr[j] as usize;
-    let find = |z: &[f64], r: usize, c: usize| -> f64 {
-        let start = at(c);
-        let rows = &row_idx[start..at(c + 1)];
-        // rows[0] is the diagonal itself.
-        z[start
-            + rows
-                .binary_search(&(r as Ix))
-                .expect("clique entry on the pattern")]
-    };
+    // Column j's sub-diagonal rows r_p (sorted) with L_pj, and the sums
+    // s_p = sum_q L_qj Z_(r_p, r_q). Each stored Z_(r_q, r_p), q > p (in
+    // column r_p, which holds every r_q: the clique), serves two sums; it
+    // is found by walking column r_p alongside the r_q, both ascending.
     let mut column: Vec<(usize, f64)> = Vec::new();
+    let mut sums: Vec<f64> = Vec::new();
     for j in (0..n).rev() {
         let (start, end) = (at(j), at(j + 1));
         column.clear();
         column.extend((start + 1..end).map(|p| (row_idx[p] as usize, values[p])));
-        let mut diag = 1.0 / values[start];
-        for (a, &(i, _)) in column.iter().enumerate() {
-            let mut sum = 0.0;
-            for (b, &(k, lkj)) in column.iter().enumerate() {
-                let zik = match a.cmp(&b) {
-                    std::cmp::Ordering::Equal => values[at(i)],
-                    std::cmp::Ordering::Less => find(values, k, i),
-                    std::cmp::Ordering::Greater => find(values, i, k),
-                };
-                sum += lkj * zik;
+        sums.clear();
+        sums.resize(column.len(), 0.0);
+        for (p, &(rp, lp)) in column.iter().enumerate() {
+            // (rows[at(rp)] is r_p's own diagonal)
+            sums[p] += lp * values[at(rp)];
+            let mut t = at(rp) + 1;
+            for (q, &(rq, lq)) in column.iter().enumerate().skip(p + 1) {
+                while (row_idx[t] as usize) < rq {
+                    t += 1;
+                }
+                debug_assert_eq!(row_idx[t] as usize, rq, "clique entry on the pattern");
+                let z = values[t];
+                sums[p] += lq * z;
+                sums[q] += lp * z;
             }
-            values[start + 1 + a] = -sum;
         }
-        for (a, &(_, lkj)) in column.iter().enumerate() {
-            diag -= lkj * values[start + 1 + a];
+        let mut diag = 1.0 / values[start];
+        for ((&(_, lp), s), v) in column.iter().zip(&sums).zip(&mut values[start + 1..end]) {
+            *v = -s;
+            diag += lp * s;
         }
         values[start] = diag;
     }

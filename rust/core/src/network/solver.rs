@@ -140,6 +140,10 @@ pub(super) struct Iterated {
     pub cost: f64,
     pub values: Vec<f64>,
     pub report: SolveReport,
+    /// Whether the normal matrix's factor at hand is that of the undamped
+    /// `N` one converged step (at most `tolerance` of a standard deviation)
+    /// before `state`: good for the covariance (see [`Solver::check_defect`]).
+    pub converged_factor: bool,
 }
 
 /// Residuals and Jacobian rows of every block at a state.
@@ -478,20 +482,30 @@ impl<'a> Solver<'a> {
         for b in &self.blocks {
             let pos = &self.positions[start..start + b.k * (b.k + 1) / 2];
             start += pos.len();
+            // The block's rows summed first, then added into N and g once.
+            let mut block = [0.0; MAX_BLOCK * (MAX_BLOCK + 1) / 2];
+            let mut gradient = [0.0; MAX_BLOCK];
             for r in b.rows.clone() {
                 let w = 1.0 / (self.rows[r].sigma * self.rows[r].sigma);
                 let j = &lin.jacobian[r];
                 let mut p = 0;
                 for a in 0..b.k {
-                    if b.idx[a] != NONE {
-                        g[b.idx[a]] += j[a] * w * lin.residual[r];
-                    }
+                    let wja = w * j[a];
+                    gradient[a] += wja * lin.residual[r];
                     for c in a..b.k {
-                        if pos[p] != NO_VALUE {
-                            values[pos[p] as usize] += j[a] * w * j[c];
-                        }
+                        block[p] += wja * j[c];
                         p += 1;
                     }
+                }
+            }
+            for (&i, v) in b.idx[..b.k].iter().zip(gradient) {
+                if i != NONE {
+                    g[i] += v;
+                }
+            }
+            for (&p, v) in pos.iter().zip(block) {
+                if p != NO_VALUE {
+                    values[p as usize] += v;
                 }
             }
         }
@@ -576,6 +590,7 @@ impl<'a> Solver<'a> {
         // Whether `lin` is the linearisation at `state` (not at a trial
         // that was turned down).
         let mut at_state = true;
+        let mut converged_factor = false;
         while iterations < max_iterations {
             let damping = mu;
             let first = iterations == 0;
@@ -644,6 +659,7 @@ impl<'a> Solver<'a> {
                 nu = 2.0;
                 if small(step, cost) {
                     termination = Termination::Converged;
+                    converged_factor = damping == 0.0;
                     break;
                 }
             } else {
@@ -655,6 +671,7 @@ impl<'a> Solver<'a> {
                     history.push(cost);
                     self.assemble(&lin, &mut values, &mut g);
                     termination = Termination::Converged;
+                    converged_factor = damping == 0.0;
                     break;
                 }
                 mu = more(mu, nu);
@@ -680,6 +697,7 @@ impl<'a> Solver<'a> {
                 iterations,
                 cost_history: history,
             },
+            converged_factor,
         })
     }
 
@@ -690,11 +708,35 @@ impl<'a> Solver<'a> {
         self.positions = Vec::new();
     }
 
-    /// Factorise the undamped normal matrix and name every unknown whose
-    /// pivot vanishes: the motions the data leave free.
-    pub fn check_defect(&mut self, values: &[f64], s: &State) -> Result<()> {
+    /// The datum check at the solution, where the covariance comes from:
+    /// on the factor at hand when it is that of the undamped N a converged
+    /// step before (`converged_factor`; N there and here differ by that
+    /// step, at most `tolerance` of a standard deviation, far below any
+    /// digit of a covariance), else on N factorised here. Names every
+    /// unknown whose pivot vanishes: the motions the data leave free.
+    pub fn check_defect(
+        &mut self,
+        values: &[f64],
+        s: &State,
+        converged_factor: bool,
+    ) -> Result<()> {
+        if converged_factor && self.vanishing(values).is_empty() {
+            return Ok(());
+        }
         let factorized = self.normal.factorize(values);
         self.defect(factorized.is_ok(), values, s)
+    }
+
+    /// The unknowns whose pivots, in the factor at hand, vanish against
+    /// N's diagonal (`values`): or are negative, or NaN.
+    fn vanishing(&self, values: &[f64]) -> Vec<usize> {
+        let pivots = self.normal.pivots();
+        (0..self.layout.n)
+            .filter(|i| {
+                pivots[*i].partial_cmp(&(1e-10 * values[self.diag[*i]]))
+                    != Some(std::cmp::Ordering::Greater)
+            })
+            .collect()
     }
 
     /// The datum check on the factor of the undamped `values` at hand
@@ -714,14 +756,7 @@ impl<'a> Solver<'a> {
                 });
             }
         }
-        let pivots = self.normal.pivots();
-        // A vanishing (or negative, or NaN) pivot: nothing determines it.
-        let zero: Vec<usize> = (0..self.layout.n)
-            .filter(|i| {
-                pivots[*i].partial_cmp(&(1e-10 * values[self.diag[*i]]))
-                    != Some(std::cmp::Ordering::Greater)
-            })
-            .collect();
+        let zero = self.vanishing(values);
         if zero.is_empty() {
             return Ok(());
         }

@@ -492,8 +492,8 @@ impl<'a> Solver<'a> {
                 for a in 0..b.k {
                     let wja = w * j[a];
                     gradient[a] += wja * lin.residual[r];
-                    for c in a..b.k {
-                        block[p] += wja * j[c];
+                    for jc in &j[a..b.k] {
+                        block[p] += wja * jc;
                         p += 1;
                     }
                 }

@@ -78,35 +78,71 @@ impl Pose {
         SMatrix<f64, 3, MAX_STATION_PARAMS>,
         Matrix3<f64>,
     ) {
-        let d = point - self.t;
-        let mut js = SMatrix::<f64, 3, MAX_STATION_PARAMS>::zeros();
-        let (x, rt, next) = if self.levelled {
+        self.frame(earth).local(self, point)
+    }
+
+    /// What every reading of the station shares at this pose: `R^T` and,
+    /// levelled, the turning of the vertical with the position.
+    pub fn frame(&self, earth: &EarthModel) -> Frame {
+        if self.levelled {
             let (v, dvt) = vertical(&self.t, earth);
             let rzt = rot_z(self.kappa).transpose();
-            let rt = rzt * v.transpose();
-            let x = rt * d / self.s;
+            Frame {
+                rt: rzt * v.transpose(),
+                turning: dvt.map(|dv| rzt * dv),
+            }
+        } else {
+            Frame {
+                rt: self.r.transpose(),
+                turning: [Matrix3::zeros(); 3],
+            }
+        }
+    }
+}
+
+/// A station's `R^T` at one pose and, levelled, `Rz(kappa)^T dV^T/dt_j`:
+/// computed once for all the station's readings ([`Pose::frame`]).
+pub struct Frame {
+    rt: Matrix3<f64>,
+    turning: [Matrix3<f64>; 3],
+}
+
+impl Frame {
+    /// [`Pose::local`] for the pose this frame is of.
+    pub fn local(
+        &self,
+        pose: &Pose,
+        point: &Vector3<f64>,
+    ) -> (
+        Vector3<f64>,
+        SMatrix<f64, 3, MAX_STATION_PARAMS>,
+        Matrix3<f64>,
+    ) {
+        let (rt, s) = (self.rt, pose.s);
+        let d = point - pose.t;
+        let x = rt * d / s;
+        let mut js = SMatrix::<f64, 3, MAX_STATION_PARAMS>::zeros();
+        let next = if pose.levelled {
             // dx/dt: the direct term, plus the turning of the vertical.
-            let mut jt = -rt / self.s;
-            for (j, dv) in dvt.iter().enumerate() {
-                jt.set_column(j, &(jt.column(j) + rzt * dv * d / self.s));
+            let mut jt = -rt / s;
+            for (j, turning) in self.turning.iter().enumerate() {
+                jt.set_column(j, &(jt.column(j) + turning * d / s));
             }
             js.fixed_view_mut::<3, 3>(0, 0).copy_from(&jt);
             // dx/dkappa = -[e_z]x x.
             js.set_column(3, &Vector3::new(x.y, -x.x, 0.0));
-            (x, rt, 4)
+            4
         } else {
-            let rt = self.r.transpose();
-            let x = rt * d / self.s;
-            js.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-rt / self.s));
+            js.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-rt / s));
             // x(w) = R^T exp(-[w]) d / s, so dx/dw = R^T [d]x / s.
             js.fixed_view_mut::<3, 3>(0, 3)
-                .copy_from(&(rt * skew(&d) / self.s));
-            (x, rt, 6)
+                .copy_from(&(rt * skew(&d) / s));
+            6
         };
-        if self.free_scale {
-            js.set_column(next, &(-x / self.s));
+        if pose.free_scale {
+            js.set_column(next, &(-x / s));
         }
-        (x, js, rt / self.s)
+        (x, js, rt / s)
     }
 }
 

@@ -409,6 +409,8 @@ impl<'a> Solver<'a> {
         jacobian: &mut [[f64; MAX_BLOCK]],
     ) {
         let offset = blocks.first().map_or(0, |b| b.rows.start);
+        // The frame of the station whose readings come (they come in runs).
+        let mut frame: Option<(usize, super::model::Frame)> = None;
         for b in blocks {
             for r in b.rows.clone() {
                 jacobian[r - offset] = [0.0; MAX_BLOCK];
@@ -418,7 +420,11 @@ impl<'a> Solver<'a> {
                     let o = &self.net.observations[obs];
                     let pose = &s.poses[o.station];
                     let np = pose.param_count();
-                    let (x, js, jp) = pose.local(&self.earth, &s.points[o.point]);
+                    if frame.as_ref().is_none_or(|(st, _)| *st != o.station) {
+                        frame = Some((o.station, pose.frame(&self.earth)));
+                    }
+                    let (_, f) = frame.as_ref().expect("just set");
+                    let (x, js, jp) = f.local(pose, &s.points[o.point]);
                     for r in b.rows.clone() {
                         let RowKind::Reading { component, .. } = self.rows[r].kind else {
                             unreachable!()

@@ -164,16 +164,17 @@ pub(super) struct Linearised {
 fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>, Vec<Ix>, Vec<Ix>) {
     let points = layout.point.len();
     let groups = points + poses.len();
-    let unknowns = |g: usize| -> Vec<usize> {
+    // A group's unknowns are a run (a point's free axes are numbered in turn).
+    let unknowns = |g: usize| -> std::ops::Range<usize> {
         if g < points {
-            layout.point[g]
-                .iter()
-                .copied()
-                .filter(|i| *i != NONE)
-                .collect()
+            let mut free = layout.point[g].iter().copied().filter(|i| *i != NONE);
+            match free.next() {
+                Some(first) => first..first + 1 + free.count(),
+                None => 0..0,
+            }
         } else {
             let first = layout.station[g - points];
-            (first..first + poses[g - points].param_count()).collect()
+            first..first + poses[g - points].param_count()
         }
     };
     // Each group's neighbours, both ways, sorted and once.
@@ -192,12 +193,12 @@ fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>,
     let mut row_idx = Vec::new();
     col_ptr.push(0);
     for g in 0..groups {
-        let near: Vec<Vec<usize>> = both[start[g]..start[g + 1]]
-            .iter()
-            .map(|&(_, h)| unknowns(h as usize))
-            .collect();
+        // (neighbours ascending, their unknowns too: each column's rows sorted)
+        let near = &both[start[g]..start[g + 1]];
         for c in unknowns(g) {
-            row_idx.extend(near.iter().flatten().filter(|r| **r <= c).map(|r| ix(*r)));
+            for &(_, h) in near {
+                row_idx.extend(unknowns(h as usize).take_while(|r| *r <= c).map(ix));
+            }
             col_ptr.push(ix(row_idx.len()));
         }
     }

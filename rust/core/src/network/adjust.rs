@@ -113,7 +113,7 @@ pub(super) fn solve<'a>(
     solver.assembled();
 
     // Covariance: the undamped normal matrix at the solution.
-    solver.check_defect(&values, &state, converged_factor)?;
+    solver.check_defect(&values, &state, &lin, converged_factor)?;
     Ok(Solved {
         solver,
         state,

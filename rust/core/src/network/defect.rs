@@ -20,11 +20,15 @@ const MOVES: f64 = 1e-6;
 const FITS: f64 = 1e-4;
 
 /// The null vectors of `values` (the normal matrix in the pattern of
-/// `normal`), one per unknown in `zero`. Refactorises `normal`.
+/// `normal`), one per unknown in `zero`, each refined twice against N
+/// applied through the Jacobian (`times_n`: v -> J^T W J v), so that what
+/// the observations see of a true null vector falls to rounding (eps^2 of
+/// it). Refactorises `normal`.
 pub(super) fn null_vectors(
     normal: &mut SparseSpd,
     values: &[f64],
     zero: &[usize],
+    times_n: &dyn Fn(&[f64]) -> Vec<f64>,
 ) -> Vec<Vec<f64>> {
     let n = normal.size();
     // Where each unknown is in `zero`, if it is.
@@ -64,6 +68,17 @@ pub(super) fn null_vectors(
                 .collect();
             normal.solve(&mut b);
             b[z] = 1.0;
+            // Iterative refinement: (N v)_B, solved with N_BB, taken off v_B.
+            for _ in 0..2 {
+                let mut r = times_n(&b);
+                for &i in zero {
+                    r[i] = 0.0;
+                }
+                normal.solve(&mut r);
+                for (v, d) in b.iter_mut().zip(r) {
+                    *v -= d;
+                }
+            }
             b
         })
         .collect()

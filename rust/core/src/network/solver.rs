@@ -10,7 +10,7 @@
 use super::model::{Pose, MAX_STATION_PARAMS};
 use super::result::RowKind;
 use super::rows::Row;
-use super::sparse::{ix, Ix, SparseSpd};
+use super::sparse::{ix, position, Ix, SparseSpd};
 use super::types::*;
 use crate::solve::{SolveReport, Termination};
 use crate::{Error, Result};
@@ -24,6 +24,18 @@ pub(super) const NONE: usize = usize::MAX;
 const MAX_DAMPING: f64 = 1e12;
 /// Most unknowns in one block: a station and a point.
 pub(super) const MAX_BLOCK: usize = MAX_STATION_PARAMS + 3;
+
+/// A pivot below this share of N's diagonal flags its unknown: below it
+/// the normal equations' rounding (some 1e-13 of the diagonal) is a tenth
+/// of a percent or more of the information left on it.
+const PIVOT: f64 = 1e-10;
+
+/// The information the observations give a flagged unknown, against its
+/// own ([`Solver::seen`]), below which nothing sees it: a free motion.
+/// Rounding leaves a refined null vector about eps^2 (5e-32) per unknown it
+/// moves (the free motions of the tests: 1e-28 and below); directions the
+/// data see keep far more.
+const UNSEEN: f64 = 1e-20;
 
 /// A block's unknown pair with no value in the normal matrix (a held unknown).
 const NO_VALUE: u32 = u32::MAX;
@@ -243,7 +255,7 @@ fn group_order(groups: usize, both: &[(u32, u32)], start: &[usize]) -> Vec<Ix> {
 /// order, into `out` (`NO_VALUE` where an unknown is held). Found column by
 /// column, rows ascending: a row one past the last found in its column
 /// sits next to it (a column's rows are sorted), so most need no search.
-fn block_positions(normal: &SparseSpd, b: &Block, out: &mut Vec<u32>) {
+fn block_positions(col_ptr: &[Ix], row_idx: &[Ix], b: &Block, out: &mut Vec<u32>) {
     let mut table = [[NO_VALUE; MAX_BLOCK]; MAX_BLOCK];
     let mut order: [usize; MAX_BLOCK] = std::array::from_fn(|i| i);
     // (held unknowns, NONE, sort last)
@@ -258,7 +270,7 @@ fn block_positions(normal: &SparseSpd, b: &Block, out: &mut Vec<u32>) {
             let row = b.idx[a];
             let p = match last {
                 Some((r, p)) if r + 1 == row => p + 1,
-                _ => normal.position(row, column),
+                _ => position(col_ptr, row_idx, row, column),
             };
             // (fewer than 2^32 - 1 non-zeros: 32 GB of values)
             (table[a][c], table[c][a]) = (p as u32, p as u32);
@@ -268,6 +280,23 @@ fn block_positions(normal: &SparseSpd, b: &Block, out: &mut Vec<u32>) {
     for a in 0..b.k {
         out.extend_from_slice(&table[a][a..b.k]);
     }
+}
+
+/// `J^T W J v`: the normal matrix applied through the Jacobian.
+fn times_n(blocks: &[Block], rows: &[Row], lin: &Linearised, v: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; v.len()];
+    for b in blocks {
+        for r in b.rows.clone() {
+            let j = lin.jacobian[r];
+            let terms = || (b.idx[..b.k].iter().zip(j)).filter(|(i, _)| **i != NONE);
+            let jv: f64 = terms().map(|(i, ji)| ji * v[*i]).sum();
+            let wjv = jv / (rows[r].sigma * rows[r].sigma);
+            for (i, ji) in terms() {
+                out[*i] += ji * wjv;
+            }
+        }
+    }
+    out
 }
 
 impl<'a> Solver<'a> {
@@ -339,12 +368,24 @@ impl<'a> Solver<'a> {
         }
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
         let (col_ptr, row_idx, order) = pattern(&layout, poses, joins);
-        let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, Some(order));
-        let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
-        for b in &blocks {
-            block_positions(&normal, b, &mut positions);
-        }
-        let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
+        // The blocks' value positions beside the symbolic analysis.
+        let (normal, (positions, diag)) = SparseSpd::from_pattern_with(
+            layout.n,
+            col_ptr,
+            row_idx,
+            Some(order),
+            |col_ptr, row_idx| {
+                let mut positions =
+                    Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
+                for b in &blocks {
+                    block_positions(col_ptr, row_idx, b, &mut positions);
+                }
+                let diag: Vec<usize> = (0..layout.n)
+                    .map(|i| position(col_ptr, row_idx, i, i))
+                    .collect();
+                (positions, diag)
+            },
+        );
         Solver {
             net,
             earth,
@@ -618,7 +659,7 @@ impl<'a> Solver<'a> {
                 factorized
             };
             if first && check_datum {
-                self.defect(factorized, &values, &state)?;
+                self.defect(factorized, &values, &state, &lin)?;
             }
             if !factorized {
                 // Not positive definite at this damping: more of it.
@@ -725,13 +766,26 @@ impl<'a> Solver<'a> {
         &mut self,
         values: &[f64],
         s: &State,
+        lin: &Linearised,
         converged_factor: bool,
     ) -> Result<()> {
         if converged_factor && self.vanishing(values).is_empty() {
             return Ok(());
         }
         let factorized = self.normal.factorize(values);
-        self.defect(factorized.is_ok(), values, s)
+        self.defect(factorized.is_ok(), values, s, lin)
+    }
+
+    /// How much the observations see the null vector `v` of unknown `z`
+    /// (v_z = 1): v^T J^T W J v, the information on z when every other
+    /// unknown adjusts to it, over N_zz, the information on z alone. Formed
+    /// through J from a refined v, rounding leaves a true null vector about
+    /// eps^2 of it per unknown it moves; see [`UNSEEN`].
+    fn seen(&self, lin: &Linearised, values: &[f64], z: usize, v: &[f64]) -> f64 {
+        let seen: f64 = (v.iter().zip(times_n(&self.blocks, &self.rows, lin, v)))
+            .map(|(a, b)| a * b)
+            .sum();
+        seen / values[self.diag[z]]
     }
 
     /// The unknowns whose pivots, in the factor at hand, vanish against
@@ -740,7 +794,7 @@ impl<'a> Solver<'a> {
         let pivots = self.normal.pivots();
         (0..self.layout.n)
             .filter(|i| {
-                pivots[*i].partial_cmp(&(1e-10 * values[self.diag[*i]]))
+                pivots[*i].partial_cmp(&(PIVOT * values[self.diag[*i]]))
                     != Some(std::cmp::Ordering::Greater)
             })
             .collect()
@@ -748,7 +802,13 @@ impl<'a> Solver<'a> {
 
     /// The datum check on the factor of the undamped `values` at hand
     /// (`factorized`: whether that factorisation ran to the end).
-    fn defect(&mut self, factorized: bool, values: &[f64], s: &State) -> Result<()> {
+    fn defect(
+        &mut self,
+        factorized: bool,
+        values: &[f64],
+        s: &State,
+        lin: &Linearised,
+    ) -> Result<()> {
         if !factorized {
             // An exactly zero pivot: nudged by 1e-14 of the diagonal, it
             // shows among the vanishing pivots below.
@@ -763,26 +823,57 @@ impl<'a> Solver<'a> {
                 });
             }
         }
-        let zero = self.vanishing(values);
+        let mut zero = self.vanishing(values);
         if zero.is_empty() {
             return Ok(());
         }
-        // Name the motions the null space holds; the unknowns whose pivots
-        // vanished, if that cannot be done.
+        // A vanishing pivot flags a direction; its null vector, through the
+        // observations, tells whether it is free or only weakly determined,
+        // beyond what the normal equations resolve (a 3 000 km track's
+        // bending): the flagged unknown the observations see most is set
+        // aside and the rest tried again, until none is left or none is
+        // seen (free: the motions the null space holds are named; the
+        // unknowns, if that cannot be done). Either way the data do not
+        // determine the answer to the precision it is given in.
         let finite = values.iter().all(|v| v.is_finite());
-        let mut free_motions = if finite {
-            let null = super::defect::null_vectors(&mut self.normal, values, &zero);
-            super::defect::describe(self.net, &self.layout, &s.points, &null)
-        } else {
-            Vec::new()
-        };
+        let mut free_motions = Vec::new();
+        let mut weak = Vec::new();
+        while finite && !zero.is_empty() {
+            let times_n = |v: &[f64]| times_n(&self.blocks, &self.rows, lin, v);
+            let null = super::defect::null_vectors(&mut self.normal, values, &zero, &times_n);
+            let seen = (zero.iter().zip(&null)).map(|(&z, v)| self.seen(lin, values, z, v));
+            let Some((most, largest)) = seen.enumerate().max_by(|a, b| a.1.total_cmp(&b.1)) else {
+                break;
+            };
+            if largest.partial_cmp(&UNSEEN) != Some(std::cmp::Ordering::Less) {
+                let what = self.layout.describe(self.net, &s.poses, zero.remove(most));
+                weak.push(if largest < PIVOT {
+                    format!(
+                        "{what}: the observations give it only {largest:.0e} of the information on it \
+                         alone, beyond what double precision resolves in the normal equations ({PIVOT:.0e}); \
+                         tie the network more firmly (control points along it)"
+                    )
+                } else {
+                    format!(
+                        "{what}: its pivot in the normal equations fell below {PIVOT:.0e} of their diagonal, \
+                         though the observations give it {largest:.0e} of the information on it alone: \
+                         rounding in a network this large or this weakly tied; tie it more firmly \
+                         (control points along it)"
+                    )
+                });
+            } else {
+                free_motions = super::defect::describe(self.net, &self.layout, &s.points, &null);
+                break;
+            }
+        }
         free_motions.dedup();
-        if free_motions.is_empty() {
+        if free_motions.is_empty() && weak.is_empty() {
             free_motions = zero
                 .iter()
                 .map(|i| self.layout.describe(self.net, &s.poses, *i))
                 .collect();
         }
+        free_motions.extend(weak);
         Err(Error::DatumDefect { free_motions })
     }
 }
@@ -790,10 +881,79 @@ impl<'a> Solver<'a> {
 #[cfg(test)]
 mod tests {
     use super::super::adjust::set_up;
+    use super::super::model::Component;
     use super::super::rows::rows;
     use super::super::settings::{Datum, Settings};
     use super::super::simulate::RocketSled;
     use super::*;
+
+    /// A temporary marker read from one station only, its distance given a
+    /// sigma of 1 or 10 km. At 1 km its pivot along the line of sight is
+    /// 5e-10 of N's diagonal: the adjustment goes on, and the marker's
+    /// standard deviation along the line of sight is the distance's (the
+    /// station and the angles add 1e-12 of it; the normal equations'
+    /// rounding 2e-4). At 10 km the pivot falls to 5e-12, below the datum
+    /// check's 1e-10, and the check tells this direction, seen but beyond
+    /// what the normal equations resolve, from a free one.
+    #[test]
+    fn a_weakly_determined_direction_is_told_from_a_free_one() {
+        let sim = RocketSled {
+            markers: 60,
+            ..Default::default()
+        }
+        .simulate();
+        let net = &sim.network;
+        let settings = Settings {
+            datum: Datum::Track {
+                first: Some(0),
+                last: Some(59),
+            },
+            a_priori: true,
+            ..Default::default()
+        };
+        let marker = (0..net.points.len())
+            .find(|&p| net.points[p].role == Role::Temporary)
+            .unwrap();
+        let seen_from = |o: usize| net.observations[o].station;
+        let obs = (0..net.observations.len())
+            .find(|&o| net.observations[o].point == marker)
+            .unwrap();
+        let rows_with = |sd_sigma: f64| {
+            let mut rows = rows(net, &settings).unwrap();
+            rows.retain(|r| match r.kind {
+                RowKind::Reading { obs: o, .. } => {
+                    net.observations[o].point != marker || seen_from(o) == seen_from(obs)
+                }
+                _ => true,
+            });
+            for r in &mut rows {
+                if matches!(r.kind, RowKind::Reading { obs: o, component: Component::Sd } if o == obs)
+                {
+                    r.sigma = sd_sigma;
+                }
+            }
+            rows
+        };
+        let adjusted = super::super::adjust::adjust_rows(net, &settings, rows_with(1e6)).unwrap();
+        let station = adjusted.stations[seen_from(obs)].t;
+        let sight = (adjusted.points[marker] - station).normalize();
+        let along = (sight.transpose() * adjusted.point_covariance[marker] * sight)[0].sqrt();
+        assert!((along / 1e6 - 1.0).abs() < 1e-3, "{along}");
+
+        let Err(Error::DatumDefect { free_motions }) =
+            super::super::adjust::adjust_rows(net, &settings, rows_with(1e7))
+        else {
+            panic!("a direction beyond the normal equations' resolution adjusted");
+        };
+        let name = &net.point_names[marker];
+        assert_eq!(free_motions.len(), 1, "{free_motions:?}");
+        assert!(
+            free_motions[0].contains(&format!(
+                "coordinate of point {name}: the observations give it only 5e-12"
+            )) && free_motions[0].contains("beyond what double precision resolves"),
+            "{free_motions:?}"
+        );
+    }
 
     /// The rows linearised on several threads are those of one, bit for bit.
     #[test]

@@ -125,6 +125,10 @@ pub(super) struct Solver<'a> {
     /// after block (k (k + 1) / 2 for a block of k unknowns; `NO_VALUE`
     /// where an unknown is held); u32 keeps them in half the memory.
     positions: Vec<u32>,
+    /// The readings' blocks station by station (station s's from
+    /// `station_first[s]`), each with where its positions start.
+    by_station: Vec<(u32, u32)>,
+    station_first: Vec<usize>,
     pub normal: SparseSpd,
     diag: Vec<usize>,
     /// The threads that linearise (1 unless set).
@@ -386,6 +390,31 @@ impl<'a> Solver<'a> {
                 (positions, diag)
             },
         );
+        let mut station_first = vec![0; poses.len() + 1];
+        let station_of = |b: &Block| match rows[b.rows.start].kind {
+            RowKind::Reading { obs, .. } => Some(net.observations[obs].station),
+            _ => None,
+        };
+        for b in &blocks {
+            if let Some(s) = station_of(b) {
+                station_first[s + 1] += 1;
+            }
+        }
+        for s in 0..poses.len() {
+            station_first[s + 1] += station_first[s];
+        }
+        let mut by_station = vec![(0, 0); station_first[poses.len()]];
+        let (mut next, mut offset) = (station_first.clone(), 0);
+        for (i, b) in blocks.iter().enumerate() {
+            if let Some(s) = station_of(b) {
+                by_station[next[s]] = (
+                    i as u32,
+                    u32::try_from(offset).expect("positions below 2^32"),
+                );
+                next[s] += 1;
+            }
+            offset += b.k * (b.k + 1) / 2;
+        }
         Solver {
             net,
             earth,
@@ -393,6 +422,8 @@ impl<'a> Solver<'a> {
             layout,
             blocks,
             positions,
+            by_station,
+            station_first,
             normal,
             diag,
             threads: 1,
@@ -516,7 +547,12 @@ impl<'a> Solver<'a> {
         (values, g)
     }
 
-    /// `normal_equations` into the buffers of the last ones (no second copy of N).
+    /// `normal_equations` into the buffers of the last ones (no second copy
+    /// of N): the pairs in the stations' columns (a station's with itself
+    /// and with the points it reads) station by station, in runs of about
+    /// equal size on the threads; then those in the points' columns (a
+    /// point's with itself, a bar's two ends), block after block on this
+    /// one. Every value is summed in the same order for any number of threads.
     fn assemble(&self, lin: &Linearised, values: &mut Vec<f64>, g: &mut Vec<f64>) {
         values.clear();
         values.resize(self.normal.nnz(), 0.0);
@@ -526,35 +562,97 @@ impl<'a> Solver<'a> {
             !self.positions.is_empty() || self.blocks.is_empty(),
             "assembled already"
         );
-        let mut start = 0;
+        let (col_ptr, _) = self.normal.pattern();
+        let stations = self.layout.station.len();
+        // (stations are numbered after the points)
+        let unknown = |s: usize| self.layout.station.get(s).copied().unwrap_or(self.layout.n);
+        let (split, first) = (col_ptr[unknown(0)] as usize, unknown(0));
+        let (mut station_values, mut station_g) = (&mut values[split..], &mut g[first..]);
+        let runs = self.threads.clamp(1, stations.max(1));
+        let mut work = Vec::with_capacity(runs);
+        let mut s0 = 0;
+        for t in 1..=runs {
+            let share = self.by_station.len() * t / runs;
+            let s1 = if t == runs {
+                stations
+            } else {
+                (self.station_first.partition_point(|&f| f < share)).clamp(s0, stations)
+            };
+            let (v0, v1) = (col_ptr[unknown(s0)] as usize, col_ptr[unknown(s1)] as usize);
+            let (v, rest) = std::mem::take(&mut station_values).split_at_mut(v1 - v0);
+            let (gs, g_rest) =
+                std::mem::take(&mut station_g).split_at_mut(unknown(s1) - unknown(s0));
+            (station_values, station_g) = (rest, g_rest);
+            work.push((s0..s1, v, v0, gs, unknown(s0)));
+            s0 = s1;
+        }
+        crate::parallel::each(work, |(run, v, v0, gs, g0)| {
+            let blocks =
+                &self.by_station[self.station_first[run.start]..self.station_first[run.end]];
+            for &(b, offset) in blocks {
+                let b = &self.blocks[b as usize];
+                let add = |p: usize, x: f64| v[p - v0] += x;
+                self.add_block(lin, b, offset as usize, 0..b.k - 3, add, |i, x| {
+                    gs[i - g0] += x
+                });
+            }
+        });
+        let mut offset = 0;
         for b in &self.blocks {
-            let pos = &self.positions[start..start + b.k * (b.k + 1) / 2];
-            start += pos.len();
-            // The block's rows summed first, then added into N and g once.
-            let mut block = [0.0; MAX_BLOCK * (MAX_BLOCK + 1) / 2];
-            let mut gradient = [0.0; MAX_BLOCK];
-            for r in b.rows.clone() {
-                let w = 1.0 / (self.rows[r].sigma * self.rows[r].sigma);
-                let j = &lin.jacobian[r];
-                let mut p = 0;
-                for a in 0..b.k {
-                    let wja = w * j[a];
-                    gradient[a] += wja * lin.residual[r];
-                    for jc in &j[a..b.k] {
-                        block[p] += wja * jc;
-                        p += 1;
-                    }
+            let from = match self.rows[b.rows.start].kind {
+                RowKind::Reading { .. } => b.k - 3,
+                _ => 0,
+            };
+            self.add_block(
+                lin,
+                b,
+                offset,
+                from..b.k,
+                |p, x| values[p] += x,
+                |i, x| g[i] += x,
+            );
+            offset += b.k * (b.k + 1) / 2;
+        }
+    }
+
+    /// Block `b`'s rows summed into the pairs (a, c >= a) of its unknowns
+    /// a in `from` (a run of whole rows of its upper triangle, whose value
+    /// positions start at `offset`), added once each through `value`
+    /// (position, amount); its gradient's through `gradient`.
+    fn add_block(
+        &self,
+        lin: &Linearised,
+        b: &Block,
+        offset: usize,
+        from: std::ops::Range<usize>,
+        mut value: impl FnMut(usize, f64),
+        mut gradient: impl FnMut(usize, f64),
+    ) {
+        let row_start = |a: usize| a * b.k - a * a.saturating_sub(1) / 2;
+        let pos = &self.positions[offset + row_start(from.start)..offset + row_start(from.end)];
+        let mut block = [0.0; MAX_BLOCK * (MAX_BLOCK + 1) / 2];
+        let mut grad = [0.0; MAX_BLOCK];
+        for r in b.rows.clone() {
+            let w = 1.0 / (self.rows[r].sigma * self.rows[r].sigma);
+            let j = &lin.jacobian[r];
+            let mut p = 0;
+            for a in from.clone() {
+                let wja = w * j[a];
+                grad[a] += wja * lin.residual[r];
+                for jc in &j[a..b.k] {
+                    block[p] += wja * jc;
+                    p += 1;
                 }
             }
-            for (&i, v) in b.idx[..b.k].iter().zip(gradient) {
-                if i != NONE {
-                    g[i] += v;
-                }
+        }
+        for a in from {
+            if b.idx[a] != NONE {
+                gradient(b.idx[a], grad[a]);
             }
-            for (&p, v) in pos.iter().zip(block) {
-                if p != NO_VALUE {
-                    values[p as usize] += v;
-                }
+        }
+        for (&p, x) in pos.iter().zip(block) {
+            if p != NO_VALUE {
+                value(p as usize, x);
             }
         }
     }
@@ -754,6 +852,7 @@ impl<'a> Solver<'a> {
     /// the last time: the covariances and row results need the memory.
     pub fn assembled(&mut self) {
         self.positions = Vec::new();
+        self.by_station = Vec::new();
     }
 
     /// The datum check at the solution, where the covariance comes from:
@@ -955,9 +1054,10 @@ mod tests {
         );
     }
 
-    /// The rows linearised on several threads are those of one, bit for bit.
+    /// The rows linearised and the normal equations assembled on several
+    /// threads are those of one, bit for bit, and those of J^T W J.
     #[test]
-    fn threads_linearise_as_one() {
+    fn threads_linearise_and_assemble_as_one() {
         let sim = RocketSled {
             markers: 60,
             ..Default::default()
@@ -975,11 +1075,45 @@ mod tests {
         let rows = rows(&sim.network, &settings).unwrap();
         let mut solver = Solver::new(&sim.network, settings.earth, rows, layout, &state.poses);
         let one = solver.linearise(&state);
+        let (values, g) = solver.normal_equations(&one);
         for threads in [2, 3, 7] {
             solver.threads = threads;
             let many = solver.linearise(&state);
             assert_eq!(one.residual, many.residual);
             assert_eq!(one.jacobian, many.jacobian);
+            assert_eq!(solver.normal_equations(&many), (values.clone(), g.clone()));
+        }
+        // N = J^T W J and g = J^T W r, summed row by row on their own.
+        let n = solver.layout.n;
+        let (mut dense, mut gradient) = (nalgebra::DMatrix::<f64>::zeros(n, n), vec![0.0; n]);
+        for b in &solver.blocks {
+            for r in b.rows.clone() {
+                let w = solver.rows[r].sigma.powi(-2);
+                for a in (0..b.k).filter(|&a| b.idx[a] != NONE) {
+                    gradient[b.idx[a]] += w * one.jacobian[r][a] * one.residual[r];
+                    for c in (0..b.k).filter(|&c| b.idx[c] != NONE) {
+                        dense[(b.idx[a], b.idx[c])] += w * one.jacobian[r][a] * one.jacobian[r][c];
+                    }
+                }
+            }
+        }
+        let (col_ptr, row_idx) = solver.normal.pattern();
+        for c in 0..n {
+            for e in col_ptr[c] as usize..col_ptr[c + 1] as usize {
+                let (r, want) = (row_idx[e] as usize, dense[(row_idx[e] as usize, c)]);
+                // (rounding against the entry's bound sqrt(N_rr N_cc))
+                let scale = (dense[(r, r)] * dense[(c, c)]).sqrt();
+                assert!((values[e] - want).abs() <= 1e-13 * scale, "({r}, {c})");
+            }
+        }
+        // (so nothing of J^T W J lies off the pattern)
+        let upper = (0..n).flat_map(|r| (r..n).map(move |c| (r, c)));
+        assert_eq!(
+            upper.filter(|&(r, c)| dense[(r, c)] != 0.0).count(),
+            values.iter().filter(|v| **v != 0.0).count()
+        );
+        for (a, b) in g.iter().zip(&gradient) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0));
         }
     }
 }

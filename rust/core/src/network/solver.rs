@@ -154,6 +154,8 @@ pub(super) struct Iterated {
     pub state: State,
     pub lin: Linearised,
     pub cost: f64,
+    /// N at `state`; where `converged_factor`, the N the factor at hand is
+    /// of (one converged step before: not assembled again).
     pub values: Vec<f64>,
     pub report: SolveReport,
     /// Whether the normal matrix's factor at hand is that of the undamped
@@ -790,11 +792,24 @@ impl<'a> Solver<'a> {
                 .map(|(i, d)| damping * values[self.diag[i]].max(f64::MIN_POSITIVE) * d * d)
                 .sum();
             let step = delta.iter().zip(&g).map(|(d, gi)| d * gi).sum::<f64>() - damped;
-            if rho > 0.0 && trial_cost <= cost {
+            let lowered = rho > 0.0 && trial_cost <= cost;
+            // A step that small, undamped, cannot lower the cost: rounding.
+            let rounding = !lowered && damping < 1e-3 && small(step, cost);
+            if lowered || rounding {
                 state = trial;
                 at_state = true;
                 cost = trial_cost;
                 history.push(cost);
+                if rounding || small(step, cost) {
+                    termination = Termination::Converged;
+                    // An undamped step's factor serves the covariance, with
+                    // the N it is of; after a damped one, N at the solution.
+                    converged_factor = damping == 0.0;
+                    if !converged_factor {
+                        self.assemble(&lin, &mut values, &mut g);
+                    }
+                    break;
+                }
                 self.assemble(&lin, &mut values, &mut g);
                 // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
                 // weakly determined directions (heights on the sphere over tens of
@@ -803,23 +818,7 @@ impl<'a> Solver<'a> {
                     mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
                 }
                 nu = 2.0;
-                if small(step, cost) {
-                    termination = Termination::Converged;
-                    converged_factor = damping == 0.0;
-                    break;
-                }
             } else {
-                // A step that small, undamped, cannot lower the cost: rounding.
-                if damping < 1e-3 && small(step, cost) {
-                    state = trial;
-                    at_state = true;
-                    cost = trial_cost;
-                    history.push(cost);
-                    self.assemble(&lin, &mut values, &mut g);
-                    termination = Termination::Converged;
-                    converged_factor = damping == 0.0;
-                    break;
-                }
                 mu = more(mu, nu);
                 nu *= 2.0;
                 // Even a step along the gradient, damped this much, does not

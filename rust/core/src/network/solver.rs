@@ -10,7 +10,7 @@
 use super::model::{Pose, MAX_STATION_PARAMS};
 use super::result::RowKind;
 use super::rows::Row;
-use super::sparse::{ix, position, Ix, SparseSpd};
+use super::sparse::{ix, Ix, SparseSpd};
 use super::types::*;
 use crate::solve::{SolveReport, Termination};
 use crate::{Error, Result};
@@ -261,7 +261,7 @@ fn group_order(groups: usize, both: &[(u32, u32)], start: &[usize]) -> Vec<Ix> {
 /// order, into `out` (`NO_VALUE` where an unknown is held). Found column by
 /// column, rows ascending: a row one past the last found in its column
 /// sits next to it (a column's rows are sorted), so most need no search.
-fn block_positions(col_ptr: &[Ix], row_idx: &[Ix], b: &Block, out: &mut Vec<u32>) {
+fn block_positions(normal: &SparseSpd, b: &Block, out: &mut Vec<u32>) {
     let mut table = [[NO_VALUE; MAX_BLOCK]; MAX_BLOCK];
     let mut order: [usize; MAX_BLOCK] = std::array::from_fn(|i| i);
     // (held unknowns, NONE, sort last)
@@ -276,7 +276,7 @@ fn block_positions(col_ptr: &[Ix], row_idx: &[Ix], b: &Block, out: &mut Vec<u32>
             let row = b.idx[a];
             let p = match last {
                 Some((r, p)) if r + 1 == row => p + 1,
-                _ => position(col_ptr, row_idx, row, column),
+                _ => normal.position(row, column),
             };
             // (fewer than 2^32 - 1 non-zeros: 32 GB of values)
             (table[a][c], table[c][a]) = (p as u32, p as u32);
@@ -374,24 +374,12 @@ impl<'a> Solver<'a> {
         }
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
         let (col_ptr, row_idx, order) = pattern(&layout, poses, joins);
-        // The blocks' value positions beside the symbolic analysis.
-        let (normal, (positions, diag)) = SparseSpd::from_pattern_with(
-            layout.n,
-            col_ptr,
-            row_idx,
-            Some(order),
-            |col_ptr, row_idx| {
-                let mut positions =
-                    Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
-                for b in &blocks {
-                    block_positions(col_ptr, row_idx, b, &mut positions);
-                }
-                let diag: Vec<usize> = (0..layout.n)
-                    .map(|i| position(col_ptr, row_idx, i, i))
-                    .collect();
-                (positions, diag)
-            },
-        );
+        let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, Some(order));
+        let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
+        for b in &blocks {
+            block_positions(&normal, b, &mut positions);
+        }
+        let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
         let mut station_first = vec![0; poses.len() + 1];
         let station_of = |b: &Block| match rows[b.rows.start].kind {
             RowKind::Reading { obs, .. } => Some(net.observations[obs].station),

@@ -25,17 +25,6 @@ pub(crate) fn ix(i: usize) -> Ix {
     Ix::try_from(i).expect("a sparse pattern of fewer than 2^32 entries")
 }
 
-/// Position of entry (i, j) in the value array of the upper triangle's
-/// pattern `col_ptr`, `row_idx`.
-pub(crate) fn position(col_ptr: &[Ix], row_idx: &[Ix], i: usize, j: usize) -> usize {
-    let (r, c) = if i <= j { (i, j) } else { (j, i) };
-    let (start, end) = (col_ptr[c] as usize, col_ptr[c + 1] as usize);
-    start
-        + row_idx[start..end]
-            .binary_search(&ix(r))
-            .expect("entry in the pattern")
-}
-
 /// A factorisation stopped by a pivot that is exactly zero.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct ZeroPivot;
@@ -85,58 +74,36 @@ impl SparseSpd {
     /// From the upper triangle's pattern (CSC, each column's rows sorted,
     /// its diagonal included) and a fill-reducing order (the unknown in each
     /// position; None: AMD on this pattern): the symbolic analysis, done once.
-    #[cfg(test)]
     pub fn from_pattern(
         n: usize,
         col_ptr: Vec<Ix>,
         row_idx: Vec<Ix>,
         order: Option<Vec<Ix>>,
     ) -> SparseSpd {
-        SparseSpd::from_pattern_with(n, col_ptr, row_idx, order, |_, _| ()).0
-    }
-
-    /// [`SparseSpd::from_pattern`], with the symbolic analysis on a thread
-    /// of its own while `beside` works on the pattern on this one.
-    pub fn from_pattern_with<T>(
-        n: usize,
-        col_ptr: Vec<Ix>,
-        row_idx: Vec<Ix>,
-        order: Option<Vec<Ix>>,
-        beside: impl FnOnce(&[Ix], &[Ix]) -> T,
-    ) -> (SparseSpd, T) {
-        let analyse = || {
-            let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-            let params = CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
-                ..Default::default()
-            };
-            let inverse = order.as_ref().map(|fwd| {
-                let mut inv = vec![0; n];
-                for (k, &i) in fwd.iter().enumerate() {
-                    inv[i as usize] = ix(k);
-                }
-                inv
-            });
-            let ordering = match (&order, &inverse) {
-                (Some(fwd), Some(inv)) => {
-                    SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, n))
-                }
-                _ => SymmetricOrdering::Amd,
-            };
-            factorize_symbolic_cholesky(pattern, Side::Upper, ordering, params)
-                .expect("symbolic analysis of the normal matrix")
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
         };
-        let (symbolic, beside) = std::thread::scope(|s| {
-            let symbolic = s.spawn(analyse);
-            let beside = beside(&col_ptr, &row_idx);
-            (symbolic.join().expect("symbolic analysis"), beside)
+        let inverse = order.as_ref().map(|fwd| {
+            let mut inv = vec![0; n];
+            for (k, &i) in fwd.iter().enumerate() {
+                inv[i as usize] = ix(k);
+            }
+            inv
         });
+        let ordering = match (&order, &inverse) {
+            (Some(fwd), Some(inv)) => SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, n)),
+            _ => SymmetricOrdering::Amd,
+        };
+        let symbolic = factorize_symbolic_cholesky(pattern, Side::Upper, ordering, params)
+            .expect("symbolic analysis of the normal matrix");
         let scratch = StackReq::any_of(&[
             symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
         ]);
         let l_values = vec![0.0; symbolic.len_val()];
-        let spd = SparseSpd {
+        SparseSpd {
             n,
             col_ptr,
             row_idx,
@@ -144,8 +111,7 @@ impl SparseSpd {
             l_values,
             mem: MemBuffer::new(scratch),
             factored: false,
-        };
-        (spd, beside)
+        }
     }
 
     pub fn size(&self) -> usize {
@@ -162,9 +128,13 @@ impl SparseSpd {
     }
 
     /// Position of entry (i, j) in the value array (the upper triangle).
-    #[cfg(test)]
     pub fn position(&self, i: usize, j: usize) -> usize {
-        position(&self.col_ptr, &self.row_idx, i, j)
+        let (r, c) = if i <= j { (i, j) } else { (j, i) };
+        let (start, end) = (self.col_ptr[c] as usize, self.col_ptr[c + 1] as usize);
+        start
+            + self.row_idx[start..end]
+                .binary_search(&ix(r))
+                .expect("entry in the pattern")
     }
 
     /// Factorise the matrix with these values (in pattern order). A pivot

@@ -23,6 +23,14 @@ use nalgebra::{Matrix3, RowVector3, SMatrix, Vector3};
 /// Most unknowns a station can have: position 3, rotation 3, scale 1.
 pub const MAX_STATION_PARAMS: usize = 7;
 
+/// A predicted instrument-frame point `x` with `dx/d(station params)` (3 x
+/// param_count, padded with zeros) and `dx/dX`.
+pub type Local = (
+    Vector3<f64>,
+    SMatrix<f64, 3, MAX_STATION_PARAMS>,
+    Matrix3<f64>,
+);
+
 /// The current pose of a station.
 #[derive(Clone, Debug)]
 pub struct Pose {
@@ -69,15 +77,7 @@ impl Pose {
     /// The predicted instrument-frame point `x` for the global point `X`, with
     /// `dx/d(station params)` (3 x param_count, padded with zeros) and
     /// `dx/dX`.
-    pub fn local(
-        &self,
-        earth: &EarthModel,
-        point: &Vector3<f64>,
-    ) -> (
-        Vector3<f64>,
-        SMatrix<f64, 3, MAX_STATION_PARAMS>,
-        Matrix3<f64>,
-    ) {
+    pub fn local(&self, earth: &EarthModel, point: &Vector3<f64>) -> Local {
         self.frame(earth).local(self, point)
     }
 
@@ -109,15 +109,7 @@ pub struct Frame {
 
 impl Frame {
     /// [`Pose::local`] for the pose this frame is of.
-    pub fn local(
-        &self,
-        pose: &Pose,
-        point: &Vector3<f64>,
-    ) -> (
-        Vector3<f64>,
-        SMatrix<f64, 3, MAX_STATION_PARAMS>,
-        Matrix3<f64>,
-    ) {
+    pub fn local(&self, pose: &Pose, point: &Vector3<f64>) -> Local {
         let (rt, s) = (self.rt, pose.s);
         let d = point - pose.t;
         let x = rt * d / s;

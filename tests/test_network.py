@@ -583,6 +583,127 @@ def test_the_zenith_angle_takes_its_own_sigma(tmp_path):
         model.summary["sigma0"], rel=1e-3)
 
 
+def _model_sigmas(inst, o, centring=0.0):
+    """The instrument model's one-sigma figures of a spherical reading (hz,
+    v in arcsec, sd in mm), with the target centring c (U, mm): c on the
+    distance, c over the horizontal distance on hz, over the distance on v
+    (docs/datamodel.md), written out here from the document's figures."""
+    k = inst.get("coverage_k", 2)
+    c = centring / k
+    sd, sin_v = o["sd_mm"], abs(math.sin(math.radians(o["v_deg"])))
+    return (math.hypot(inst["angle_arcsec"] / k, c / (sd * sin_v) / ARCSEC),
+            math.hypot(inst["angle_v_arcsec"] / k, c / sd / ARCSEC),
+            math.hypot((inst["distance_a_mm"] + inst["distance_b_ppm"] * 1e-6 * sd) / k, c))
+
+
+@pytest.mark.parametrize("weighting", ["instrument", "type_a"])
+def test_stated_sigmas_take_the_place_of_the_weighting_rule(tmp_path, weighting):
+    # Every reading given sigma_* equal to what the instrument model gives:
+    # the same adjustment as the model itself under any rule the stated
+    # figures replace; one reading's sd stated ten times worse carries that
+    # sigma into its weight (the results' sigma_sd_mm, its redundancy).
+    doc = simulate_rocket_sled(markers=24, seed=3, tracker_range_m=40.0, temporary_offset_m=20.0)
+    for i in doc["instruments"]:
+        i["angle_v_arcsec"] = 3 * i["angle_arcsec"]
+    stated = copy.deepcopy(doc)
+    stated["settings"]["weighting"] = weighting
+    instruments = {i["id"]: i for i in doc["instruments"]}
+    station_instrument = {s["id"]: instruments[s["instrument"]] for s in doc["stations"]}
+    for o in stated["observations"]:
+        o["sigma_hz_arcsec"], o["sigma_v_arcsec"], o["sigma_sd_mm"] = _model_sigmas(
+            station_instrument[o["station"]], o)
+    model = metronet.load_network(write(tmp_path, doc)).adjust()
+    same = metronet.load_network(write(tmp_path, stated, "stated.json")).adjust()
+    assert np.allclose(model.points, same.points, rtol=0, atol=1e-9)
+    assert model.summary["sigma0"] == pytest.approx(same.summary["sigma0"], rel=1e-9)
+    before = model.to_dict()["observations"]
+    i = min(range(len(before)), key=lambda i: abs(before[i]["r_sd"] - 0.5))  # a distance the others check
+    worse = copy.deepcopy(stated)
+    worse["observations"][i]["sigma_sd_mm"] *= 10
+    result = metronet.load_network(write(tmp_path, worse, "worse.json")).adjust()
+    rows = result.to_dict()["observations"]
+    for j in (i, i + 1):
+        assert rows[j]["sigma_sd_mm"] == pytest.approx(worse["observations"][j]["sigma_sd_mm"], rel=1e-12)
+    # Weighed 100 times less, the distance is checked more by the others
+    # (1 - r, its own share, shrinks by about as much).
+    assert 0.05 < before[i]["r_sd"] < 0.99
+    assert 1 - rows[i]["r_sd"] < 0.1 * (1 - before[i]["r_sd"])
+    assert result.summary["sigma0"] != pytest.approx(model.summary["sigma0"], rel=1e-6)
+
+
+def test_target_centring_weighs_every_component(tmp_path):
+    # target_centring_mm (U, k = 2): the sigma each component is weighted
+    # with, as the results state it, is the model's with c in every
+    # direction, written out independently above; spherical and Cartesian
+    # readings alike.
+    doc = simulate_rocket_sled(markers=24, seed=3)
+    for i in doc["instruments"]:
+        i["target_centring_mm"] = 0.05 if i["kind"] == "laser_tracker" else 1.0
+    instruments = {i["id"]: i for i in doc["instruments"]}
+    station_instrument = {s["id"]: instruments[s["instrument"]] for s in doc["stations"]}
+    # One tracker's readings as the Cartesian points it also reports.
+    tracker = next(s["id"] for s in doc["stations"] if station_instrument[s["id"]]["kind"] == "laser_tracker")
+    for o in doc["observations"]:
+        if o["station"] == tracker:
+            hz, v, sd = math.radians(o.pop("hz_deg")), math.radians(o.pop("v_deg")), o.pop("sd_mm")
+            o["x_mm"], o["y_mm"], o["z_mm"] = (sd * math.sin(v) * math.cos(hz), sd * math.sin(v) * math.sin(hz),
+                                               sd * math.cos(v))
+            for c in ("s_hz_arcsec", "s_v_arcsec", "s_sd_mm"):
+                o.pop(c)
+    rows = metronet.load_network(write(tmp_path, doc)).adjust().to_dict()["observations"]
+    seen = {"spherical": 0, "cartesian": 0}
+    for o, r in zip(doc["observations"], rows):
+        inst = station_instrument[o["station"]]
+        if "x_mm" in o:
+            k, d = inst["coverage_k"], math.dist((0, 0, 0), (o["x_mm"], o["y_mm"], o["z_mm"]))
+            want = math.hypot((inst["point_a_mm"] + inst["point_b_ppm"] * 1e-6 * d) / k, inst["target_centring_mm"] / k)
+            assert [r[f"sigma_{a}_mm"] for a in "xyz"] == pytest.approx([want] * 3, rel=1e-12)
+            seen["cartesian"] += 1
+        else:
+            want = _model_sigmas(inst, o, inst["target_centring_mm"])
+            # v_deg as the document gives it (reduced to face I when read:
+            # sin v is the same).
+            assert (r["sigma_hz_arcsec"], r["sigma_v_arcsec"], r["sigma_sd_mm"]) == pytest.approx(want, rel=1e-9)
+            seen["spherical"] += 1
+    assert seen["cartesian"] > 10 and seen["spherical"] > 10
+
+
+def test_stated_sigmas_that_cannot_apply_are_refused_in_one_pass(tmp_path, capsys):
+    doc = simulate_rocket_sled(markers=24, seed=3)
+    doc["observations"][2]["sigma_x_mm"] = 0.1  # a spherical reading
+    del doc["observations"][4]["sd_mm"]
+    doc["observations"][4]["sigma_sd_mm"] = 0.5  # no distance read
+    del doc["observations"][7]["sd_mm"]  # direction only, with centring
+    doc["instruments"][0]["target_centring_mm"] = 1.0
+    doc["instruments"][1]["target_centring_mm"] = 0.02
+    out = tmp_path / "out.json"
+    assert run("adjust", write(tmp_path, doc), "-o", out) == 2
+    err = capsys.readouterr().err
+    assert "record 3, column 'sigma_x_mm': a standard deviation of x for a reading without it" in err
+    assert "record 5, column 'sigma_sd_mm': a standard deviation of sd for a reading without it" in err
+    assert not out.exists()
+    zero = copy.deepcopy(doc)
+    zero["observations"][9]["sigma_v_arcsec"] = 0.0
+    assert run("adjust", write(tmp_path, zero, "zero.json"), "-o", out) == 2
+    assert "record 10, column 'sigma_v_arcsec': expected a number greater than 0, got 0" in capsys.readouterr().err
+    fixed = copy.deepcopy(doc)
+    for i in (2, 4):
+        for c in ("sigma_x_mm", "sigma_sd_mm"):
+            fixed["observations"][i].pop(c, None)
+    assert run("adjust", write(tmp_path, fixed, "fixed.json"), "-o", out) == 2
+    err = capsys.readouterr().err
+    assert "record 8, column 'sd_mm': the instrument's target_centring_mm needs the distance" in err
+    assert "record 5, column 'sd_mm'" in err and "give sd_mm, or sigma_hz_arcsec and sigma_v_arcsec" in err
+    assert err.count("target_centring_mm needs the distance") == 2
+    lagrange = copy.deepcopy(simulate_rocket_sled(markers=24, seed=3))
+    lagrange["settings"]["weighting"] = "lagrange"
+    lagrange["observations"][1]["sigma_hz_arcsec"] = 0.5
+    assert run("adjust", write(tmp_path, lagrange, "lagrange.json"), "-o", out) == 2
+    assert "record 2, column 'sigma_hz_arcsec': a stated standard deviation under lagrange weighting" in \
+        capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_the_workbook_highlights_w_beyond_the_critical_value(tmp_path, sled):
     # Not beyond a fixed 3: beyond the w-test's critical value (3.29 at the
     # default significance 0.001; 2.58 at 0.01).

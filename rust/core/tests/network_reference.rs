@@ -103,6 +103,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
                 s_sd_mm: None,
             },
             n: 1,
+            sigma: [None; 3],
         })
         .collect();
     let net = Network {
@@ -266,6 +267,7 @@ fn resection(rounded: bool) -> (Network, Value) {
                 s_sd_mm: None,
             },
             n: 1,
+            sigma: [None; 3],
         })
         .collect();
     let net = Network {
@@ -277,6 +279,7 @@ fn resection(rounded: bool) -> (Network, Value) {
             sigma_v_rad: 0.15e-3 * gon,
             point_a_mm: 0.0,
             point_b_ppm: 0.0,
+            target_centring_mm: 0.0,
         }],
         stations: vec![Station {
             instrument: 0,

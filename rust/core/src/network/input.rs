@@ -6,6 +6,7 @@
 //! problem located by table, row (0-based, in the order given) and column,
 //! and converts once into the core's units and indices ([`Network`]).
 
+use super::model::Component;
 use super::schema::tables;
 use super::types::*;
 use crate::conventions::{ARCSEC, DEG};
@@ -178,6 +179,7 @@ impl NetworkInput {
             "point_a_mm",
             "point_b_ppm",
             "angle_v_arcsec",
+            "target_centring_mm",
         ]
         .map(|c| r.numbers(c));
         let coverage = r.numbers("coverage_k");
@@ -196,6 +198,7 @@ impl NetworkInput {
                     sigma_v_rad: if figures[5][i].is_some() { u(5) } else { u(2) } * ARCSEC,
                     point_a_mm: u(3),
                     point_b_ppm: u(4),
+                    target_centring_mm: u(6),
                 }
             })
             .collect();
@@ -318,6 +321,7 @@ impl NetworkInput {
         let repeats = r.numbers("n");
         let s_spherical = ["s_hz_arcsec", "s_v_arcsec", "s_sd_mm"].map(|c| r.numbers(c));
         let s_cartesian = ["s_x_mm", "s_y_mm", "s_z_mm"].map(|c| r.numbers(c));
+        let stated = Component::ALL.map(|c| r.numbers(c.sigma_column()));
         problems.append(&mut r.problems);
         let station_refs = Refs {
             index: &station_index,
@@ -412,11 +416,28 @@ impl NetworkInput {
                     s_sd_mm: s[2],
                 }
             };
+            let mut sigma = [None; 3];
+            for (c, column) in Component::ALL.iter().zip(&stated) {
+                let Some(s) = column[i] else { continue };
+                if reading.value(*c).is_none() {
+                    problems.push(InputProblem::at(
+                        "observations",
+                        i,
+                        Some(c.sigma_column()),
+                        format!(
+                            "a standard deviation of {} for a reading without it",
+                            c.as_str()
+                        ),
+                    ));
+                }
+                sigma[c.slot()] = Some(s / c.unit().1);
+            }
             observations.push(Observation {
                 station,
                 point,
                 reading,
                 n: repeats[i].map_or(1, |n| n as u32),
+                sigma,
             });
         }
 

@@ -16,7 +16,7 @@
 //!   `beta = atan2(p_x, p_z)`, `alpha = asin(-p_y / |p|)`, so that
 //!   `V e_z = p / |p|`.
 
-use super::types::EarthModel;
+use super::types::{EarthModel, Reading};
 use crate::conventions::{rot_x, rot_y, rot_z, rotation_from_vector, skew};
 use nalgebra::{Matrix3, RowVector3, SMatrix, Vector3};
 
@@ -171,6 +171,19 @@ pub enum Component {
     Z,
 }
 
+impl Reading {
+    /// The value of component `c`, where the reading has it (rad, mm).
+    pub fn value(&self, c: Component) -> Option<f64> {
+        match (self, c) {
+            (Reading::Spherical { hz_rad, .. }, Component::Hz) => *hz_rad,
+            (Reading::Spherical { v_rad, .. }, Component::V) => *v_rad,
+            (Reading::Spherical { sd_mm, .. }, Component::Sd) => *sd_mm,
+            (Reading::Cartesian { xyz_mm, .. }, c) if !c.spherical() => Some(xyz_mm[c.slot()]),
+            _ => None,
+        }
+    }
+}
+
 impl Component {
     /// Every component, in the order results list them.
     pub const ALL: [Component; 6] = [
@@ -188,6 +201,33 @@ impl Component {
         match self {
             Component::Hz | Component::V => ("arcsec", 1.0 / crate::conventions::ARCSEC),
             _ => ("mm", 1.0),
+        }
+    }
+
+    /// Whether a spherical reading has it (hz, v, sd), not a Cartesian one.
+    pub fn spherical(&self) -> bool {
+        matches!(self, Component::Hz | Component::V | Component::Sd)
+    }
+
+    /// Its place in its reading: hz, v, sd (spherical) or x, y, z (Cartesian).
+    pub fn slot(&self) -> usize {
+        match self {
+            Component::Hz | Component::X => 0,
+            Component::V | Component::Y => 1,
+            Component::Sd | Component::Z => 2,
+        }
+    }
+
+    /// The column that states its standard deviation, in the unit of
+    /// [`Component::unit`] (the observations' input and results alike).
+    pub fn sigma_column(&self) -> &'static str {
+        match self {
+            Component::Hz => "sigma_hz_arcsec",
+            Component::V => "sigma_v_arcsec",
+            Component::Sd => "sigma_sd_mm",
+            Component::X => "sigma_x_mm",
+            Component::Y => "sigma_y_mm",
+            Component::Z => "sigma_z_mm",
         }
     }
 

@@ -308,15 +308,15 @@ fn station_readings(net: &Network, adj: &Adjustment) -> (Vec<i64>, Vec<f64>) {
 
 /// One row per observation (input order): `w` the largest normalised
 /// residual in magnitude and `ext_mm` the largest external reliability of
-/// its components, then per component the residual, w, redundancy, MDB and
-/// (robust estimation) the weight factor. A pre-analysis has no residuals.
+/// its components, then per component the standard deviation it was
+/// weighted with, the residual, w, redundancy, MDB and (robust estimation)
+/// the weight factor. A pre-analysis has no residuals.
 fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
     let m = net.observations.len();
     let comps = components(adj);
     let slot = |c: Component| comps.iter().position(|x| *x == c).expect("listed");
-    let nan = vec![f64::NAN; m * comps.len()];
-    let (mut res, mut w, mut r, mut mdb, mut f) =
-        (nan.clone(), nan.clone(), nan.clone(), nan.clone(), nan);
+    let [mut sigma, mut res, mut w, mut r, mut mdb, mut f]: [Vec<f64>; 6] =
+        std::array::from_fn(|_| vec![f64::NAN; m * comps.len()]);
     let mut w_max = vec![f64::NAN; m];
     let mut ext = vec![f64::NAN; m];
     for row in &adj.rows {
@@ -325,6 +325,7 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
         };
         let (_, factor) = component.unit();
         let at = obs * comps.len() + slot(component);
+        sigma[at] = row.sigma * factor;
         res[at] = row.residual * factor;
         r[at] = row.redundancy;
         f[at] = row.weight_factor;
@@ -360,6 +361,7 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
     for (k, c) in comps.iter().enumerate() {
         let (unit, _) = c.unit();
         let name = c.as_str();
+        t.number(c.sigma_column(), unit, column(&sigma, k));
         if measured {
             t.number(&format!("res_{name}_{unit}"), unit, column(&res, k))
                 .number(&format!("w_{name}"), "", column(&w, k));

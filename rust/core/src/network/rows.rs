@@ -29,18 +29,64 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
         let inst = &net.instruments[net.stations[o.station].instrument];
         let n = f64::from(o.n.max(1)).sqrt();
         let full = local_point(&o.reading);
+        // The target's centring, c in every direction, as the instrument
+        // model's part of each component: c on a length, c over the
+        // distance (horizontal for hz) on an angle; an angle read without
+        // a distance cannot take it.
+        let c = inst.target_centring_mm;
+        if let Reading::Spherical {
+            hz_rad,
+            v_rad,
+            sd_mm: None,
+            ..
+        } = &o.reading
+        {
+            let model = matches!(
+                settings.weighting,
+                Weighting::Instrument | Weighting::Combined
+            );
+            let unstated: Vec<&str> = [(hz_rad, Component::Hz), (v_rad, Component::V)]
+                .iter()
+                .filter(|(x, a)| x.is_some() && o.sigma[a.slot()].is_none())
+                .map(|(_, a)| a.sigma_column())
+                .collect();
+            if c > 0.0 && model && !unstated.is_empty() {
+                problems.push(InputProblem::at(
+                    "observations",
+                    i,
+                    Some("sd_mm"),
+                    format!(
+                        "the instrument's target_centring_mm needs the distance to turn it into an \
+                         angle: give sd_mm, or {}",
+                        unstated.join(" and ")
+                    ),
+                ));
+            }
+        }
         let mut push = |component: Component,
                         value: f64,
                         instrument: f64,
                         type_a: Option<f64>,
                         unit: f64| {
-            let sigma = match settings.weighting {
+            let stated = o.sigma[component.slot()];
+            if stated.is_some() && settings.weighting == Weighting::Lagrange {
+                problems.push(InputProblem::at(
+                    "observations",
+                    i,
+                    Some(component.sigma_column()),
+                    "a stated standard deviation under lagrange weighting, which derives every \
+                     weight from the repeats' Type A figures: leave it out or choose another \
+                     weighting",
+                ));
+                return;
+            }
+            let sigma = stated.or(match settings.weighting {
                 Weighting::Instrument => Some(instrument),
                 Weighting::TypeA => type_a.map(|s| s / n),
                 Weighting::Combined => Some(type_a.map_or(instrument, |s| instrument.hypot(s / n))),
                 // [LiQuLi2020] eq. (12): the weight multiplies the residual, in mm.
                 Weighting::Lagrange => lagrange.as_ref().and_then(|w| w[i]).map(|w| unit / w),
-            };
+            });
             match sigma {
                 // Beyond 1e-12 to 1e12 (mm or rad) a weight is no longer a number to trust.
                 Some(s) if (1e-12..=1e12).contains(&s) => out.push(Row {
@@ -72,11 +118,13 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
             } => {
                 let sd_for_units = sd_mm.or_else(|| full.map(|x| x.norm())).unwrap_or(1.0);
                 let sin_v = v_rad.map_or(1.0, |v| v.sin().abs().max(1e-3));
+                // Without a distance the angles' part is refused above.
+                let centring = |over: f64| sd_mm.map_or(0.0, |sd| c / (sd * over));
                 if let Some(hz) = hz_rad {
                     push(
                         Component::Hz,
                         *hz,
-                        inst.sigma_hz_rad,
+                        inst.sigma_hz_rad.hypot(centring(sin_v)),
                         *s_hz_rad,
                         1.0 / (sd_for_units * sin_v),
                     );
@@ -89,7 +137,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                     push(
                         Component::V,
                         v + refraction,
-                        inst.sigma_v_rad,
+                        inst.sigma_v_rad.hypot(centring(1.0)),
                         *s_v_rad,
                         1.0 / sd_for_units,
                     );
@@ -98,14 +146,14 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                     push(
                         Component::Sd,
                         *sd,
-                        inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * sd,
+                        (inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * sd).hypot(c),
                         *s_sd_mm,
                         1.0,
                     );
                 }
             }
             Reading::Cartesian { xyz_mm, s_xyz_mm } => {
-                let sigma = inst.point_a_mm + inst.point_b_ppm * 1e-6 * xyz_mm.norm();
+                let sigma = (inst.point_a_mm + inst.point_b_ppm * 1e-6 * xyz_mm.norm()).hypot(c);
                 for (k, c) in [Component::X, Component::Y, Component::Z]
                     .into_iter()
                     .enumerate()

@@ -4,6 +4,7 @@
 //! ([`document`]: what [`super::input::NetworkInput::validate`] reads back to
 //! the same network).
 
+use super::model::Component;
 use super::types::*;
 use crate::conventions::{ARCSEC, DEG};
 use crate::options::{Choice, Kind, Range};
@@ -69,6 +70,12 @@ pub fn tables() -> Vec<TableSpec> {
                     "point model U = a + b 1e-6 D for Cartesian readings: a, mm",
                 ),
                 number("point_b_ppm", Between(0.0, 1.0e5), "point model: b, ppm"),
+                number(
+                    "target_centring_mm",
+                    Between(0.0, 1.0e3),
+                    "centring U of the targets it sights (SMR in its nest, prism over the mark), \
+                     mm, in every direction; default 0",
+                ),
                 number(
                     "coverage_k",
                     Between(0.5, 10.0),
@@ -188,6 +195,17 @@ pub fn tables() -> Vec<TableSpec> {
                 number("s_x_mm", NonNegative, "Type A, mm"),
                 number("s_y_mm", NonNegative, "Type A, mm"),
                 number("s_z_mm", NonNegative, "Type A, mm"),
+                number(
+                    "sigma_hz_arcsec",
+                    Positive,
+                    "stated standard deviation of hz (of the mean), arcsec: in place of the \
+                     weighting rule's",
+                ),
+                number("sigma_v_arcsec", Positive, "stated standard deviation of v, arcsec"),
+                number("sigma_sd_mm", Positive, "stated standard deviation of sd, mm"),
+                number("sigma_x_mm", Positive, "stated standard deviation of x, mm"),
+                number("sigma_y_mm", Positive, "stated standard deviation of y, mm"),
+                number("sigma_z_mm", Positive, "stated standard deviation of z, mm"),
             ],
         },
         TableSpec {
@@ -263,6 +281,11 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
             "point_b_ppm",
             "ppm",
             inst.iter().map(|i| i.point_b_ppm * k).collect(),
+        )
+        .number(
+            "target_centring_mm",
+            "mm",
+            inst.iter().map(|i| i.target_centring_mm * k).collect(),
         )
         .number("coverage_k", "", vec![k; inst.len()])
         .text("hz_direction", vec![Some("ccw".into()); inst.len()]);
@@ -402,6 +425,19 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
     for k in 3..12 {
         add(&mut observations, k);
     }
+    for c in Component::ALL {
+        let (unit, factor) = c.unit();
+        let stated: Vec<f64> = obs
+            .iter()
+            .map(|o| match o.sigma[c.slot()] {
+                Some(s) if o.reading.value(c).is_some() => s * factor,
+                _ => f64::NAN,
+            })
+            .collect();
+        if stated.iter().any(|s| !s.is_nan()) {
+            observations.number(c.sigma_column(), unit, stated);
+        }
+    }
     let bars = &net.scale_bars;
     let mut scale_bars = Table::new("scale_bars", Rows);
     scale_bars
@@ -446,7 +482,12 @@ mod tests {
             ..Default::default()
         }
         .simulate();
-        let net = &sim.network;
+        let mut net = sim.network;
+        // Stated sigmas on some readings, and a target centring.
+        net.observations[3].sigma = [Some(2e-6), None, Some(0.3)];
+        net.observations[7].sigma = [None, Some(4e-6), None];
+        net.instruments[0].target_centring_mm = 0.4;
+        let net = &net;
         let back = NetworkInput {
             tables: document(net, 2.0)
                 .into_iter()
@@ -461,6 +502,10 @@ mod tests {
         assert_eq!(back.observations.len(), net.observations.len());
         for (a, b) in back.observations.iter().zip(&net.observations) {
             assert_eq!((a.station, a.point, a.n), (b.station, b.point, b.n));
+            for (x, y) in a.sigma.iter().zip(&b.sigma) {
+                assert_eq!(x.is_some(), y.is_some());
+                assert!((x.unwrap_or(0.0) - y.unwrap_or(0.0)).abs() < 1e-15 * y.unwrap_or(1.0));
+            }
             let (
                 Reading::Spherical {
                     hz_rad: h1,
@@ -486,6 +531,7 @@ mod tests {
             assert!((a.sigma_hz_rad - b.sigma_hz_rad).abs() < 1e-18);
             assert!((a.sigma_v_rad - b.sigma_v_rad).abs() < 1e-18);
             assert!((a.distance_a_mm - b.distance_a_mm).abs() < 1e-15);
+            assert!((a.target_centring_mm - b.target_centring_mm).abs() < 1e-15);
         }
     }
 }

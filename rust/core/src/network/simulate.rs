@@ -94,6 +94,7 @@ pub fn total_station() -> Instrument {
         sigma_v_rad: 0.5 * crate::conventions::ARCSEC,
         point_a_mm: 0.6,
         point_b_ppm: 2.5,
+        target_centring_mm: 0.0,
     }
 }
 
@@ -110,6 +111,7 @@ pub fn laser_tracker() -> Instrument {
         sigma_v_rad: 3e-6,
         point_a_mm: 0.0075,
         point_b_ppm: 3.0,
+        target_centring_mm: 0.0,
     }
 }
 
@@ -394,6 +396,7 @@ impl RocketSled {
                         s_sd_mm: sdev(2, ms),
                     },
                     n: reads as u32,
+                    sigma: [None; 3],
                 });
             }
         }

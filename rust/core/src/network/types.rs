@@ -64,6 +64,10 @@ pub struct Instrument {
     /// `sigma = point_a_mm + point_b_ppm 1e-6 D` per axis.
     pub point_a_mm: f64,
     pub point_b_ppm: f64,
+    /// Centring of the targets the instrument sights (an SMR in its nest,
+    /// a prism over its mark): one sigma per axis, isotropic, mm; part of
+    /// the instrument model (`rows.rs`).
+    pub target_centring_mm: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -140,6 +144,11 @@ pub struct Observation {
     pub reading: Reading,
     /// Number of repeats averaged.
     pub n: u32,
+    /// Standard deviations stated for this observation, per component in
+    /// the reading's order (hz, v, sd in rad, rad, mm; or x, y, z in mm;
+    /// [`super::model::Component::slot`]): the whole standard deviation of
+    /// that component of the mean, in place of the weighting rule's.
+    pub sigma: [Option<f64>; 3],
 }
 
 #[derive(Clone, Debug)]

@@ -704,6 +704,140 @@ def test_stated_sigmas_that_cannot_apply_are_refused_in_one_pass(tmp_path, capsy
     assert not out.exists()
 
 
+R_MM = 6_371_000_000.0  # the default earth_radius_m, in mm
+
+
+def _up(x):
+    """The sphere's normal at x (centre (0, 0, -R), docs/datamodel.md)."""
+    p = np.asarray(x, float) - (0.0, 0.0, -R_MM)
+    return p / np.linalg.norm(p)
+
+
+def _surveyed_with_set_ups():
+    """A 300 m track surveyed by three levelled total stations, each set up
+    over a mark of its own (instrument heights 1.45-1.62 m), reading the
+    markers through prisms on poles (target heights 0 to 2 m) and the other
+    stations' marks, and a fourth set up again over the third's mark that
+    reads one marker to orient it and a new point N1 that nothing else sees
+    (a side shot): the readings computed here, noise-free, from the geometry
+    (the instrument's frame any one with z along the sphere's normal: its
+    turn about the vertical is the station's azimuth unknown). Returns the
+    document, the true points and the true instrument centres."""
+    rng = np.random.default_rng(5)
+    truth = {f"M{i:02d}": np.array([15_000.0 * i, 300.0 * math.sin(i), -20.0 * i]) for i in range(21)}
+    truth.update({f"T{i}": np.array([75_000.0 * i + 5_000.0, (-1) ** i * 12_000.0, 1_500.0]) for i in range(4)})
+    marks = {"S1": np.array([40_000.0, 6_000.0, -400.0]), "S2": np.array([150_000.0, -7_000.0, -1_900.0]),
+             "S3": np.array([260_000.0, 5_000.0, -5_600.0])}
+    truth.update(marks)
+    truth["N1"] = np.array([300_000.0, 30_000.0, -3_000.0])
+    # (station, mark, instrument height, the points it reads)
+    near = lambda m: [p for p in truth if p not in (m, "N1") and abs(truth[p][0] - marks[m][0]) <= 120_000.0]  # noqa: E731
+    set_ups = [("TS1", "S1", 1_450.0, near("S1")), ("TS2", "S2", 1_618.0, near("S2")),
+               ("TS3", "S3", 1_532.0, near("S3")), ("TS4", "S3", 1_390.0, ["M20", "N1"])]
+    centre = {s: marks[m] + h * _up(marks[m]) for s, m, h, _ in set_ups}
+    observations = []
+    for s, _, _, seen in set_ups:
+        t = centre[s]
+        up = _up(t)
+        east = np.cross((0.0, 0.0, 1.0), up)
+        east /= np.linalg.norm(east)
+        frame = np.column_stack([east, np.cross(up, east), up])  # instrument x, y, z in the global frame
+        turn = rng.uniform(0, 2 * math.pi)
+        c, si = math.cos(turn), math.sin(turn)
+        frame = frame @ np.array([[c, -si, 0.0], [si, c, 0.0], [0.0, 0.0, 1.0]])
+        for pid in seen:
+            x = truth[pid]
+            height = float(rng.choice([0.0, 1_300.0, 2_000.0]))
+            local = frame.T @ (x + height * _up(x) - t)
+            observations.append({"station": s, "point": pid,
+                                 "hz_deg": math.degrees(math.atan2(local[1], local[0])) % 360.0,
+                                 "v_deg": math.degrees(math.atan2(math.hypot(local[0], local[1]), local[2])),
+                                 "sd_mm": float(np.linalg.norm(local)), "target_height_mm": height})
+    doc = {
+        "instruments": [{"id": "TS60", "kind": "total_station", "distance_a_mm": 1.2, "distance_b_ppm": 2.0,
+                         "angle_arcsec": 1.0, "station_centring_mm": 0.6, "target_centring_mm": 1.0}],
+        "stations": [{"id": s, "instrument": "TS60", "levelled": True, "point": m, "instrument_height_mm": h}
+                     for s, m, h, _ in set_ups],
+        "points": [{"id": pid, "role": "control" if pid in ("S1", "S3") else
+                    ("marker" if pid.startswith("M") else "temporary"),
+                    **({"x_mm": x[0], "y_mm": x[1], "z_mm": x[2], "sigma_mm": 0.0} if pid in ("S1", "S3") else {})}
+                   for pid, x in truth.items()],
+        "observations": observations,
+        "settings": {"datum": "control", "refraction_k": 0.0},
+    }
+    return doc, truth, centre
+
+
+def test_stations_set_up_over_points_with_instrument_and_target_heights(tmp_path):
+    # Noise-free readings computed independently above: the adjustment
+    # returns the true points and instrument centres (1e-6 mm), with the
+    # two held marks as the datum; each station's centring adds three
+    # observations. TS4 stands on its mark and turns on one marker: without
+    # its set-up nothing places it (exit 3).
+    doc, truth, centre = _surveyed_with_set_ups()
+    result = metronet.load_network(write(tmp_path, doc)).adjust()
+    got = dict(zip(result.network.point_ids, result.points))
+    assert max(np.linalg.norm(got[p] - x) for p, x in truth.items()) < 1e-6
+    stations = {s["id"]: s for s in result.to_dict()["stations"]}
+    for s, t in centre.items():
+        assert np.linalg.norm(np.array([stations[s][f"{a}_mm"] for a in "xyz"]) - t) < 1e-6
+    readings = 3 * len(doc["observations"])
+    unknowns = 3 * (len(truth) - 2) + 4 * len(centre)
+    assert result.summary["dof"] == readings + 3 * len(centre) - unknowns
+    loose = copy.deepcopy(doc)
+    next(s for s in loose["stations"] if s["id"] == "TS4").pop("point")
+    next(s for s in loose["stations"] if s["id"] == "TS4").pop("instrument_height_mm")
+    assert run("adjust", write(tmp_path, loose, "loose.json"), "-o", tmp_path / "o.json") == 3
+    # Without the heights the same readings no longer close: the marks and
+    # targets are metres off (the residuals say so).
+    flat = copy.deepcopy(doc)
+    for o in flat["observations"]:
+        o.pop("target_height_mm")
+    off = metronet.load_network(write(tmp_path, flat, "flat.json")).adjust()
+    assert off.summary["sigma0"] > 100
+
+
+def test_a_planned_station_stands_over_its_point(tmp_path, capsys):
+    # The survey above as a plan: the points' true coordinates, the
+    # stations only over their marks (no position), the readings taken
+    # away. The planned sigmas are the a-priori sigmas of the adjustment of
+    # the exact readings (the same geometry and weights). A planned station
+    # with both a position and a point is refused.
+    doc, truth, _ = _surveyed_with_set_ups()
+    doc["settings"]["covariance"] = "a_priori"
+    res = metronet.load_network(write(tmp_path, doc)).adjust().to_dict()
+    plan = copy.deepcopy(doc)
+    for p in plan["points"]:
+        p.update(x_mm=truth[p["id"]][0], y_mm=truth[p["id"]][1], z_mm=truth[p["id"]][2])
+    for o in plan["observations"]:
+        for k in ("hz_deg", "v_deg", "sd_mm"):
+            o.pop(k)
+    assert run("plan", write(tmp_path, plan, "plan.json"), "-o", tmp_path / "plan-results.json") == 0
+    got = json.loads((tmp_path / "plan-results.json").read_text())
+    pairs = [(p[k], a[k]) for p, a in zip(got["points"], res["points"]) for k in ("sx_mm", "sy_mm", "sz_mm")]
+    assert max(abs(p - a) for p, a in pairs) < 1e-9 and max(a for _, a in pairs) > 0.5
+    plan["stations"][2]["x_mm"] = 1.0
+    assert run("plan", write(tmp_path, plan, "bad.json"), "-o", tmp_path / "bad-results.json") == 2
+    assert "table 'stations', record 3, column 'x_mm': a station set up over a point stands there: give its " \
+        "position or its point, not both" in capsys.readouterr().err
+
+
+def test_set_ups_that_cannot_be_read_are_refused_in_one_pass(tmp_path, capsys):
+    doc, _, _ = _surveyed_with_set_ups()
+    doc["instruments"][0]["station_centring_mm"] = 0.0
+    doc["stations"][1]["point"] = "NOPE"
+    doc["stations"].append({"id": "TS9", "instrument": "TS60", "levelled": True, "instrument_height_mm": 1500.0})
+    out = tmp_path / "out.json"
+    assert run("adjust", write(tmp_path, doc), "-o", out) == 2
+    err = capsys.readouterr().err
+    assert "table 'stations', record 1, column 'point': a station set up over a point needs its instrument's " \
+        "station_centring_mm (instrument 'TS60')" in err
+    assert "record 2, column 'point': 'NOPE' is not an id of table 'points'" in err
+    assert "record 5, column 'instrument_height_mm': an instrument height needs the point the station is set " \
+        "up over" in err
+    assert not out.exists()
+
+
 def test_the_workbook_highlights_w_beyond_the_critical_value(tmp_path, sled):
     # Not beyond a fixed 3: beyond the w-test's critical value (3.29 at the
     # default significance 0.001; 2.58 at 0.01).

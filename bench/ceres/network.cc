@@ -274,10 +274,13 @@ int main(int argc, char** argv) {
     } else if (kind == "bar") {
       problem.AddResidualBlock(new Bar(value, sigma), nullptr, &points[3 * a], &points[3 * b]);
       last_a = last_b = -1;
-    } else {
+    } else if (kind == "control") {
       problem.AddResidualBlock(new Control(int(component(comp)) - X, value, sigma), nullptr,
                                &points[3 * a]);
       last_a = last_b = -1;
+    } else {
+      std::cerr << "network: row kind " << kind << " is not modelled here\n";
+      return 2;
     }
   }
   flush();

@@ -104,6 +104,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
             },
             n: 1,
             sigma: [None; 3],
+            target_height_mm: 0.0,
         })
         .collect();
     let net = Network {
@@ -115,6 +116,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
                 instrument: 0,
                 levelled: false,
                 free_scale: false,
+                over: None,
             })
             .collect(),
         points: names
@@ -268,6 +270,7 @@ fn resection(rounded: bool) -> (Network, Value) {
             },
             n: 1,
             sigma: [None; 3],
+            target_height_mm: 0.0,
         })
         .collect();
     let net = Network {
@@ -280,11 +283,13 @@ fn resection(rounded: bool) -> (Network, Value) {
             point_a_mm: 0.0,
             point_b_ppm: 0.0,
             target_centring_mm: 0.0,
+            station_centring_mm: 0.0,
         }],
         stations: vec![Station {
             instrument: 0,
             levelled: true,
             free_scale: false,
+            over: None,
         }],
         points: names
             .iter()

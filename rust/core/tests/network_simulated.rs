@@ -502,7 +502,7 @@ fn pre_analysis_matches_the_adjustment_of_simulated_data() {
         .map(|st| {
             let local = vertical(&st.t, &sphere()).0.transpose() * st.rotation;
             SetUp {
-                position_mm: st.t,
+                position_mm: Some(st.t),
                 heading_rad: local[(1, 0)].atan2(local[(0, 0)]),
             }
         })

@@ -7,9 +7,10 @@
 //! sharing the most points with those already placed is fitted to them: rigid
 //! (or similarity, with a free scale) by the transformation estimators, a
 //! levelled station in closed form (rotation about the vertical and a
-//! translation), and its other points are placed.
+//! translation), and its other points are placed. A levelled station set up
+//! over a placed point stands on it, and one placed point turns it.
 
-use super::model::{vertical, Pose};
+use super::model::{raised, vertical, Pose};
 use super::types::{EarthModel, Network, Reading};
 use crate::conventions::rot_z;
 use crate::transform::{self, Method, Model, Options};
@@ -36,14 +37,18 @@ pub(crate) fn levelled_fit(local: &[Vector3<f64>], global: &[Vector3<f64>]) -> (
     let n = local.len() as f64;
     let ml = local.iter().sum::<Vector3<f64>>() / n;
     let mg = global.iter().sum::<Vector3<f64>>() / n;
+    let kappa = turn(local.iter().map(|l| l - ml), global.iter().map(|g| g - mg));
+    (kappa, mg - rot_z(kappa) * ml)
+}
+
+/// The rotation about z that best turns the vectors `a` onto `b` in plan.
+fn turn(a: impl Iterator<Item = Vector3<f64>>, b: impl Iterator<Item = Vector3<f64>>) -> f64 {
     let (mut sxx, mut sxy) = (0.0, 0.0);
-    for (l, g) in local.iter().zip(global) {
-        let (a, b) = (l - ml, g - mg);
+    for (a, b) in a.zip(b) {
         sxx += a.x * b.x + a.y * b.y;
         sxy += a.x * b.y - a.y * b.x;
     }
-    let kappa = sxy.atan2(sxx);
-    (kappa, mg - rot_z(kappa) * ml)
+    sxy.atan2(sxx)
 }
 
 /// Whether points determine a station: for a free set-up, three or more off
@@ -94,7 +99,21 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     let mut readings: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
     for o in &net.observations {
         if let Some(x) = local_point(&o.reading) {
-            readings[o.station].push((o.point, x));
+            // A levelled instrument's z is the vertical: the point is the
+            // target's height below it (others: near enough to start from).
+            let down = if net.stations[o.station].levelled {
+                o.target_height_mm
+            } else {
+                0.0
+            };
+            readings[o.station].push((o.point, x - Vector3::z() * down));
+        }
+    }
+    // The stations set up over each point.
+    let mut over_by: Vec<Vec<usize>> = vec![Vec::new(); net.points.len()];
+    for (s, st) in net.stations.iter().enumerate() {
+        if let Some(over) = st.over {
+            over_by[over.point].push(s);
         }
     }
     let mut points: Vec<Option<Vector3<f64>>> = vec![None; net.points.len()];
@@ -122,6 +141,14 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             if points[*p].is_none() {
                 points[*p] = Some(pose.s * r * x + pose.t);
                 new.push(*p);
+            }
+        }
+        // The mark it stands over, the instrument height below it.
+        if let Some(over) = net.stations[s].over {
+            if points[over.point].is_none() {
+                let up = vertical(&pose.t, earth).0 * Vector3::z();
+                points[over.point] = Some(pose.t - up * over.height_mm);
+                new.push(over.point);
             }
         }
         poses[s] = Some(pose);
@@ -161,7 +188,14 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                     frontier.push(*s);
                 }
             }
+            frontier.extend(&over_by[*p]);
         }
+    };
+    // A levelled station over a placed mark: it stands there, and one
+    // placed point it reads turns it.
+    let on_mark = |s: usize, points: &[Option<Vector3<f64>>]| -> Option<Vector3<f64>> {
+        let over = net.stations[s].over.filter(|_| net.stations[s].levelled)?;
+        Some(raised(earth, &points[over.point]?, over.height_mm).0)
     };
     count_new(&first, &mut placed_count, &mut frontier);
     loop {
@@ -171,12 +205,14 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         frontier.retain(|s| poses[*s].is_none());
         let rank = |s: &usize| (std::cmp::Reverse(placed_count[*s]), &net.station_names[*s]);
         frontier.sort_by_key(rank);
+        frontier.dedup();
         let chosen = frontier.iter().copied().find(|s| {
             let common: Vec<Vector3<f64>> = readings[*s]
                 .iter()
                 .filter_map(|(p, _)| points[*p])
                 .collect();
             well_spread(&common, net.stations[*s].levelled)
+                || (on_mark(*s, &points).is_some() && !common.is_empty())
         });
         let Some(s) = chosen else {
             let mut order: Vec<usize> = (0..ns).filter(|s| poses[*s].is_none()).collect();
@@ -212,7 +248,20 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             .iter()
             .filter_map(|(p, x)| points[*p].map(|g| (*x, g)))
             .unzip();
-        let pose = if st.levelled {
+        let pose = if let Some(t) = on_mark(s, &points) {
+            let v = vertical(&t, earth).0;
+            Pose {
+                t,
+                r: Matrix3::identity(),
+                kappa: turn(
+                    local.iter().copied(),
+                    global.iter().map(|g| v.transpose() * (g - t)),
+                ),
+                s: 1.0,
+                levelled: true,
+                free_scale: st.free_scale,
+            }
+        } else if st.levelled {
             // Flat first, then once more in the vertical frame at that place.
             let (_, t) = levelled_fit(&local, &global);
             let v = vertical(&t, earth).0;

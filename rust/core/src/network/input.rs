@@ -180,6 +180,7 @@ impl NetworkInput {
             "point_b_ppm",
             "angle_v_arcsec",
             "target_centring_mm",
+            "station_centring_mm",
         ]
         .map(|c| r.numbers(c));
         let coverage = r.numbers("coverage_k");
@@ -199,6 +200,7 @@ impl NetworkInput {
                     point_a_mm: u(3),
                     point_b_ppm: u(4),
                     target_centring_mm: u(6),
+                    station_centring_mm: u(7),
                 }
             })
             .collect();
@@ -214,6 +216,8 @@ impl NetworkInput {
         let station_instruments = r.required_texts("instrument");
         let levelled = r.bools("levelled");
         let free_scale = r.bools("free_scale");
+        let over = r.texts("point");
+        let instrument_height = r.numbers("instrument_height_mm");
         let position = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let heading = r.numbers("heading_deg");
         problems.append(&mut r.problems);
@@ -221,7 +225,7 @@ impl NetworkInput {
             index: &instrument_index,
             target: "instruments",
         };
-        let stations: Vec<Station> = (0..t.rows())
+        let mut stations: Vec<Station> = (0..t.rows())
             .map(|i| Station {
                 instrument: refs.get(
                     "stations",
@@ -232,6 +236,7 @@ impl NetworkInput {
                 ),
                 levelled: levelled[i].unwrap_or(false),
                 free_scale: free_scale[i].unwrap_or(false),
+                over: None,
             })
             .collect();
         let station_index = index("stations", &station_names, &mut problems);
@@ -307,6 +312,41 @@ impl NetworkInput {
             index: &point_index,
             target: "points",
         };
+        for (i, st) in stations.iter_mut().enumerate() {
+            let height_mm = instrument_height[i];
+            let Some(id) = over[i] else {
+                if height_mm.is_some() {
+                    problems.push(InputProblem::at(
+                        "stations",
+                        i,
+                        Some("instrument_height_mm"),
+                        "an instrument height needs the point the station is set up over (column point)",
+                    ));
+                }
+                continue;
+            };
+            let point = point_refs.get("stations", i, "point", id, &mut problems);
+            let centring = instruments
+                .get(st.instrument)
+                .map(|i| i.station_centring_mm);
+            if centring == Some(0.0) {
+                problems.push(InputProblem::at(
+                    "stations",
+                    i,
+                    Some("point"),
+                    format!(
+                        "a station set up over a point needs its instrument's station_centring_mm \
+                         (instrument '{}'): how well it is centred over the mark (forced centring \
+                         about 0.1 mm, an optical or laser plummet 0.5 to 1 mm)",
+                        station_instruments[i]
+                    ),
+                ));
+            }
+            st.over = (point != usize::MAX).then_some(SetUpOver {
+                point,
+                height_mm: height_mm.unwrap_or(0.0),
+            });
+        }
 
         let t = self.table("observations");
         let mut r = Reader::new(&t);
@@ -319,6 +359,7 @@ impl NetworkInput {
         ];
         let cartesian = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let repeats = r.numbers("n");
+        let target_height = r.numbers("target_height_mm");
         let s_spherical = ["s_hz_arcsec", "s_v_arcsec", "s_sd_mm"].map(|c| r.numbers(c));
         let s_cartesian = ["s_x_mm", "s_y_mm", "s_z_mm"].map(|c| r.numbers(c));
         let stated = Component::ALL.map(|c| r.numbers(c.sigma_column()));
@@ -438,6 +479,7 @@ impl NetworkInput {
                 reading,
                 n: repeats[i].map_or(1, |n| n as u32),
                 sigma,
+                target_height_mm: target_height[i].unwrap_or(0.0),
             });
         }
 
@@ -494,21 +536,33 @@ impl NetworkInput {
             }
             let mut planned = Vec::with_capacity(stations.len());
             for i in 0..stations.len() {
-                match xyz([&position[0][i], &position[1][i], &position[2][i]]) {
-                    Some(t) => planned.push(SetUp {
-                        position_mm: t,
-                        heading_rad: heading[i].unwrap_or(0.0) * DEG,
-                    }),
-                    None => {
-                        let k = (0..3).find(|k| position[*k][i].is_none()).unwrap_or(0);
+                let given = xyz([&position[0][i], &position[1][i], &position[2][i]]);
+                let heading_rad = heading[i].unwrap_or(0.0) * DEG;
+                if over[i].is_some() {
+                    // It stands over its point (plan.rs raises it there).
+                    if let Some(k) = (0..3).find(|k| position[*k][i].is_some()) {
                         problems.push(InputProblem::at(
                             "stations",
                             i,
                             Some(["x_mm", "y_mm", "z_mm"][k]),
-                            "a planned station needs its position (x_mm, y_mm, z_mm)",
+                            "a station set up over a point stands there: give its position or its \
+                             point, not both",
                         ));
                     }
+                } else if given.is_none() {
+                    let k = (0..3).find(|k| position[*k][i].is_none()).unwrap_or(0);
+                    problems.push(InputProblem::at(
+                        "stations",
+                        i,
+                        Some(["x_mm", "y_mm", "z_mm"][k]),
+                        "a planned station needs its position (x_mm, y_mm, z_mm) or the point it \
+                         is set up over",
+                    ));
                 }
+                planned.push(SetUp {
+                    position_mm: given,
+                    heading_rad,
+                });
             }
             setups = Some(planned);
         }

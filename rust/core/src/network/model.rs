@@ -138,6 +138,26 @@ impl Frame {
     }
 }
 
+/// `x` raised by `h` along the local vertical there (a target above its
+/// point, an instrument above its mark): `x + h u(x)` with `u` the sphere's
+/// normal `(x - c) / |x - c|` (+Z in the flat model), and its derivative
+/// `I + h (I - u u^T) / |x - c|`.
+pub fn raised(earth: &EarthModel, x: &Vector3<f64>, h: f64) -> (Vector3<f64>, Matrix3<f64>) {
+    match earth.centre() {
+        _ if h == 0.0 => (*x, Matrix3::identity()),
+        None => (x + Vector3::z() * h, Matrix3::identity()),
+        Some(c) => {
+            let p = x - c;
+            let rho = p.norm();
+            let u = p / rho;
+            (
+                x + u * h,
+                Matrix3::identity() + (Matrix3::identity() - u * u.transpose()) * (h / rho),
+            )
+        }
+    }
+}
+
 /// The local vertical frame `V(t)` and `dV^T/dt_j` for j = x, y, z.
 pub fn vertical(t: &Vector3<f64>, earth: &EarthModel) -> (Matrix3<f64>, [Matrix3<f64>; 3]) {
     let Some(c) = earth.centre() else {
@@ -385,6 +405,34 @@ mod tests {
         // About 97 arcsec over 3 km (DATAMODEL).
         let tilt = n.z.acos().to_degrees() * 3600.0;
         assert!((tilt - 97.1).abs() < 0.5, "{tilt}");
+    }
+
+    #[test]
+    fn raised_points_follow_the_vertical_and_their_derivative_the_differences() {
+        // A target 1.8 m above a point 3 km out on the sphere: along the
+        // sphere's normal there, and dx/dX against central differences.
+        let earth = EarthModel::Sphere {
+            radius_mm: 6.371e9,
+            refraction_k: 0.0,
+        };
+        let x = Vector3::new(3.0e6, -2.0e5, 1.0e3);
+        let (r, d) = raised(&earth, &x, 1800.0);
+        let n = (x - earth.centre().unwrap()).normalize();
+        assert!((r - x - n * 1800.0).norm() < 1e-9);
+        for k in 0..3 {
+            let mut e = Vector3::zeros();
+            e[k] = 1.0;
+            let numeric =
+                (raised(&earth, &(x + e), 1800.0).0 - raised(&earth, &(x - e), 1800.0).0) / 2.0;
+            assert!((numeric - d.column(k)).norm() < 1e-9, "{k}");
+        }
+        // The off-identity part is h / R, some 3e-7.
+        assert!((d - Matrix3::identity()).abs().max() > 1e-7);
+        let (flat, d) = raised(&EarthModel::Flat, &x, 1800.0);
+        assert_eq!(
+            (flat - x, d),
+            (Vector3::new(0.0, 0.0, 1800.0), Matrix3::identity())
+        );
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! too, and come out as in any adjustment.
 
 use super::adjust::adjust;
-use super::model::{vertical, Pose};
+use super::model::{raised, vertical, Pose};
 use super::result::Adjustment;
 use super::settings::{Settings, VarianceComponents};
 use super::types::{EarthModel, Network, Reading, SetUp};
@@ -39,23 +39,33 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
         })
         .collect();
     Error::check(problems)?;
+    let approx = |p: usize| net.points[p].approx.expect("checked");
     let poses: Vec<Pose> = net
         .stations
         .iter()
         .zip(setups)
-        .map(|(st, s): (_, &SetUp)| Pose {
-            t: s.position_mm,
-            r: vertical(&s.position_mm, earth).0 * rot_z(s.heading_rad),
-            kappa: s.heading_rad,
-            s: 1.0,
-            levelled: st.levelled,
-            free_scale: st.free_scale,
+        .map(|(st, s): (_, &SetUp)| {
+            // A station over a point stands there, raised by its height.
+            let t = s.position_mm.unwrap_or_else(|| {
+                let over = st
+                    .over
+                    .expect("a set-up without a position is over a point");
+                raised(earth, &approx(over.point), over.height_mm).0
+            });
+            Pose {
+                t,
+                r: vertical(&t, earth).0 * rot_z(s.heading_rad),
+                kappa: s.heading_rad,
+                s: 1.0,
+                levelled: st.levelled,
+                free_scale: st.free_scale,
+            }
         })
         .collect();
     let mut planned = net.clone();
     for o in planned.observations.iter_mut() {
-        let point = net.points[o.point].approx.expect("checked");
-        let (x, _, _) = poses[o.station].local(earth, &point);
+        let target = raised(earth, &approx(o.point), o.target_height_mm).0;
+        let (x, _, _) = poses[o.station].local(earth, &target);
         o.reading = match &o.reading {
             Reading::Spherical {
                 hz_rad,

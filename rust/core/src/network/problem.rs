@@ -10,7 +10,7 @@ use super::rows::rows;
 use super::settings::Settings;
 use super::types::Network;
 use crate::table::{Record, Shape, Table};
-use crate::Result;
+use crate::{InputProblem, Result};
 
 /// The tables `points` (start, held axes: 1), `stations` (start pose: `t`,
 /// the rotation of `X = s R x + t` row by row, `kappa` of a levelled one) and
@@ -18,7 +18,31 @@ use crate::Result;
 /// `bar`: its two points; `control`: point and axis x/y/z; value in rad or
 /// mm, refraction applied; sigma likewise), and the record `earth`
 /// (`radius_mm` of the sphere centred at (0, 0, -radius); 0: flat).
+///
+/// The tables carry readings of the points themselves: a network with
+/// target heights or stations set up over points is refused (located).
 pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
+    let raised = net
+        .observations
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.target_height_mm != 0.0)
+        .map(|(i, _)| ("observations", i, "target_height_mm"));
+    let over = (net.stations.iter().enumerate())
+        .filter(|(_, s)| s.over.is_some())
+        .map(|(i, _)| ("stations", i, "point"));
+    let unmodelled: Vec<InputProblem> = raised
+        .chain(over)
+        .map(|(table, i, column)| {
+            InputProblem::at(
+                table,
+                i,
+                Some(column),
+                "the problem tables (bench/ceres) do not model it",
+            )
+        })
+        .collect();
+    crate::Error::check(unmodelled)?;
     let rows = rows(net, settings)?;
     let (state, held) = set_up(net, settings)?;
     let earth = settings.earth;
@@ -86,6 +110,10 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
                 ("bar", bar.point_a, bar.point_b, "length")
             }
             RowKind::Control { point, axis } => ("control", point, point, ["x", "y", "z"][axis]),
+            RowKind::Centring { station, axis } => {
+                let over = net.stations[station].over.expect("set up over a point");
+                ("centring", station, over.point, ["x", "y", "z"][axis])
+            }
         };
         kind.push(Some(k.to_string()));
         a.push(i as i64);

@@ -494,6 +494,13 @@ fn rejected(net: &Network, adj: &Adjustment) -> Table {
                 None,
                 Some(r.subject.residual),
             ),
+            RowKind::Centring { station, axis } => (
+                ["centring_x", "centring_y", "centring_z"][axis],
+                Some(net.station_names[station].clone()),
+                Some(net.point_names[net.stations[station].over.expect("set up").point].clone()),
+                None,
+                Some(r.subject.residual),
+            ),
         };
         if let Some(v) = residual {
             mm[i] = v;

@@ -17,6 +17,9 @@ pub enum RowKind {
     Bar { bar: usize },
     /// Coordinate `axis` of weighted control point `point`.
     Control { point: usize, axis: usize },
+    /// Station `station`'s centre less its mark raised by the instrument
+    /// height, along global `axis`: 0 to within the centring.
+    Centring { station: usize, axis: usize },
 }
 
 /// The result of one scalar observation.

@@ -1,7 +1,8 @@
 //! The observations as scalar rows with their standard deviations: the
 //! readings' components weighted by the chosen rule ([LiQuLi2020] eqs.
 //! 7-12 for the Lagrange rule), zenith angles of levelled stations corrected
-//! for refraction, constraint scale bars and weighted control coordinates.
+//! for refraction, the centring of stations set up over points, constraint
+//! scale bars and weighted control coordinates.
 
 use super::initial::local_point;
 use super::model::Component;
@@ -172,6 +173,18 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
             });
         }
     }
+    for (st, station) in net.stations.iter().enumerate() {
+        if station.over.is_some() {
+            let sigma = net.instruments[station.instrument].station_centring_mm;
+            for axis in 0..3 {
+                out.push(Row {
+                    kind: RowKind::Centring { station: st, axis },
+                    value: 0.0,
+                    sigma,
+                });
+            }
+        }
+    }
     if settings.datum == Datum::Control {
         for (p, point) in net.points.iter().enumerate() {
             for (axis, known) in point.control.iter().enumerate() {
@@ -238,10 +251,31 @@ fn lagrange_weights(net: &Network) -> Vec<Option<f64>> {
         .collect()
 }
 
+/// The station and point a row joins: a reading's, or a set-up's station
+/// and the point it stands over.
+pub(super) fn station_point(net: &Network, kind: RowKind) -> Option<(usize, usize)> {
+    match kind {
+        RowKind::Reading { obs, .. } => {
+            let o = &net.observations[obs];
+            Some((o.station, o.point))
+        }
+        RowKind::Centring { station, .. } => Some((
+            station,
+            net.stations[station]
+                .over
+                .expect("set up over a point")
+                .point,
+        )),
+        _ => None,
+    }
+}
+
 /// The points a row measures.
 pub(super) fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Item = usize> {
     let (a, b) = match kind {
-        RowKind::Reading { obs, .. } => (net.observations[obs].point, None),
+        RowKind::Reading { .. } | RowKind::Centring { .. } => {
+            (station_point(net, kind).expect("a station's row").1, None)
+        }
         RowKind::Bar { bar } => (
             net.scale_bars[bar].point_a,
             Some(net.scale_bars[bar].point_b),

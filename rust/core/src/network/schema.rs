@@ -77,6 +77,12 @@ pub fn tables() -> Vec<TableSpec> {
                      mm, in every direction; default 0",
                 ),
                 number(
+                    "station_centring_mm",
+                    Between(0.0, 1.0e3),
+                    "centring U of the instrument over the mark of a station set up over a point, \
+                     mm, in every direction",
+                ),
+                number(
                     "coverage_k",
                     Between(0.5, 10.0),
                     "coverage factor of the U above; default 2",
@@ -103,6 +109,17 @@ pub fn tables() -> Vec<TableSpec> {
                     Kind::Bool,
                     false,
                     "true: one more unknown, the station's scale; default false",
+                ),
+                column(
+                    "point",
+                    Kind::Text,
+                    false,
+                    "set up over this points id: the instrument stands over its mark",
+                ),
+                number(
+                    "instrument_height_mm",
+                    Between(-1.0e5, 1.0e5),
+                    "the instrument's centre above the mark of its point, mm; default 0",
                 ),
                 number("x_mm", Any, "planned position x, mm (metronet plan only)"),
                 number("y_mm", Any, "planned position y, mm (metronet plan only)"),
@@ -173,6 +190,11 @@ pub fn tables() -> Vec<TableSpec> {
                 ),
                 column("v_dms", Kind::Text, false, "zenith angle as d-m-s text, instead of v_deg"),
                 number("sd_mm", Positive, "slope distance, mm"),
+                number(
+                    "target_height_mm",
+                    Between(-1.0e5, 1.0e5),
+                    "the target's centre above the point, along the local vertical, mm; default 0",
+                ),
                 number("x_mm", Any, "Cartesian reading in the instrument frame, mm"),
                 number("y_mm", Any, "Cartesian reading, mm"),
                 number("z_mm", Any, "Cartesian reading, mm"),
@@ -287,6 +309,11 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
             "mm",
             inst.iter().map(|i| i.target_centring_mm * k).collect(),
         )
+        .number(
+            "station_centring_mm",
+            "mm",
+            inst.iter().map(|i| i.station_centring_mm * k).collect(),
+        )
         .number("coverage_k", "", vec![k; inst.len()])
         .text("hz_direction", vec![Some("ccw".into()); inst.len()]);
     let st = &net.stations;
@@ -304,6 +331,22 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
             "free_scale",
             st.iter().map(|s| Some(s.free_scale)).collect(),
         );
+    if st.iter().any(|s| s.over.is_some()) {
+        stations
+            .text(
+                "point",
+                st.iter()
+                    .map(|s| s.over.map(|o| net.point_names[o.point].clone()))
+                    .collect(),
+            )
+            .number(
+                "instrument_height_mm",
+                "mm",
+                st.iter()
+                    .map(|s| s.over.map_or(f64::NAN, |o| o.height_mm))
+                    .collect(),
+            );
+    }
     let pts = &net.points;
     let mut points = Table::new("points", Rows);
     points.text("id", text(&net.point_names)).text(
@@ -420,6 +463,13 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
     };
     for k in 0..3 {
         add(&mut observations, k);
+    }
+    if obs.iter().any(|o| o.target_height_mm != 0.0) {
+        observations.number(
+            "target_height_mm",
+            "mm",
+            obs.iter().map(|o| o.target_height_mm).collect(),
+        );
     }
     observations.integer("n", obs.iter().map(|o| i64::from(o.n)).collect());
     for k in 3..12 {

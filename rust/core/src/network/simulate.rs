@@ -95,6 +95,7 @@ pub fn total_station() -> Instrument {
         point_a_mm: 0.6,
         point_b_ppm: 2.5,
         target_centring_mm: 0.0,
+        station_centring_mm: 0.0,
     }
 }
 
@@ -112,6 +113,7 @@ pub fn laser_tracker() -> Instrument {
         point_a_mm: 0.0075,
         point_b_ppm: 3.0,
         target_centring_mm: 0.0,
+        station_centring_mm: 0.0,
     }
 }
 
@@ -307,6 +309,7 @@ impl RocketSled {
                 instrument: 0,
                 levelled: true,
                 free_scale: false,
+                over: None,
             });
             net.station_names.push(format!("TS{j}"));
             ranges.push(self.total_station_range_m * 1000.0);
@@ -333,6 +336,7 @@ impl RocketSled {
                 instrument: 1,
                 levelled: false,
                 free_scale: false,
+                over: None,
             });
             net.station_names.push(format!("LT{j:02}"));
             ranges.push(self.tracker_range_m * 1000.0);
@@ -397,6 +401,7 @@ impl RocketSled {
                     },
                     n: reads as u32,
                     sigma: [None; 3],
+                    target_height_mm: 0.0,
                 });
             }
         }

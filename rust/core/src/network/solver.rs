@@ -7,9 +7,9 @@
 //! The unknowns are the free coordinates of every point and the pose
 //! parameters of every station (`model.rs`); [`Layout`] says where each lives.
 
-use super::model::{Pose, MAX_STATION_PARAMS};
+use super::model::{raised, Pose, MAX_STATION_PARAMS};
 use super::result::RowKind;
-use super::rows::Row;
+use super::rows::{station_point, Row};
 use super::sparse::{ix, Ix, SparseSpd};
 use super::types::*;
 use crate::solve::{SolveReport, Termination};
@@ -319,34 +319,39 @@ impl<'a> Solver<'a> {
             let start = r;
             let mut idx = [NONE; MAX_BLOCK];
             let k;
-            match rows[r].kind {
-                RowKind::Reading { obs, .. } => {
-                    while r < rows.len()
-                        && matches!(rows[r].kind, RowKind::Reading { obs: o, .. } if o == obs)
-                    {
-                        r += 1;
-                    }
-                    let o = &net.observations[obs];
-                    let np = poses[o.station].param_count();
+            // A block: the rows of one observation, one set-up, one bar or
+            // one control point.
+            let same = |a: RowKind, b: RowKind| match (a, b) {
+                (RowKind::Reading { obs: x, .. }, RowKind::Reading { obs: y, .. }) => x == y,
+                (RowKind::Centring { station: x, .. }, RowKind::Centring { station: y, .. }) => {
+                    x == y
+                }
+                (RowKind::Control { point: x, .. }, RowKind::Control { point: y, .. }) => x == y,
+                _ => false,
+            };
+            let kind = rows[r].kind;
+            r += 1;
+            while r < rows.len() && !matches!(kind, RowKind::Bar { .. }) && same(kind, rows[r].kind)
+            {
+                r += 1;
+            }
+            match kind {
+                RowKind::Reading { .. } | RowKind::Centring { .. } => {
+                    let (station, point) = station_point(net, kind).expect("a station's row");
+                    let np = poses[station].param_count();
                     for (j, slot) in idx.iter_mut().take(np).enumerate() {
-                        *slot = layout.station[o.station] + j;
+                        *slot = layout.station[station] + j;
                     }
-                    idx[np..np + 3].copy_from_slice(&layout.point[o.point]);
+                    idx[np..np + 3].copy_from_slice(&layout.point[point]);
                     k = np + 3;
                 }
                 RowKind::Bar { bar } => {
-                    r += 1;
                     let b = &net.scale_bars[bar];
                     idx[0..3].copy_from_slice(&layout.point[b.point_a]);
                     idx[3..6].copy_from_slice(&layout.point[b.point_b]);
                     k = 6;
                 }
                 RowKind::Control { point, .. } => {
-                    while r < rows.len()
-                        && matches!(rows[r].kind, RowKind::Control { point: p, .. } if p == point)
-                    {
-                        r += 1;
-                    }
                     idx[0..3].copy_from_slice(&layout.point[point]);
                     k = 3;
                 }
@@ -367,9 +372,8 @@ impl<'a> Solver<'a> {
             .map(|g| (g as u32, g as u32))
             .collect();
         for b in &blocks {
-            if let RowKind::Reading { obs, .. } = rows[b.rows.start].kind {
-                let o = &net.observations[obs];
-                joins.push((o.point as u32, (points + o.station) as u32));
+            if let Some((station, point)) = station_point(net, rows[b.rows.start].kind) {
+                joins.push((point as u32, (points + station) as u32));
             }
         }
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
@@ -381,10 +385,7 @@ impl<'a> Solver<'a> {
         }
         let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
         let mut station_first = vec![0; poses.len() + 1];
-        let station_of = |b: &Block| match rows[b.rows.start].kind {
-            RowKind::Reading { obs, .. } => Some(net.observations[obs].station),
-            _ => None,
-        };
+        let station_of = |b: &Block| station_point(net, rows[b.rows.start].kind).map(|sp| sp.0);
         for b in &blocks {
             if let Some(s) = station_of(b) {
                 station_first[s + 1] += 1;
@@ -487,7 +488,10 @@ impl<'a> Solver<'a> {
                         frame = Some((o.station, pose.frame(&self.earth)));
                     }
                     let (_, f) = frame.as_ref().expect("just set");
-                    let (x, js, jp) = f.local(pose, &s.points[o.point]);
+                    let (target, raise) =
+                        raised(&self.earth, &s.points[o.point], o.target_height_mm);
+                    let (x, js, jp) = f.local(pose, &target);
+                    let jp = jp * raise;
                     for r in b.rows.clone() {
                         let RowKind::Reading { component, .. } = self.rows[r].kind else {
                             unreachable!()
@@ -516,6 +520,27 @@ impl<'a> Solver<'a> {
                         };
                         residual[r - offset] = self.rows[r].value - s.points[point][axis];
                         jacobian[r - offset][axis] = 1.0;
+                    }
+                }
+                RowKind::Centring { station, .. } => {
+                    // t - raised(X_p, h): d/dt the identity, d/dX_p minus
+                    // the raising's derivative.
+                    let over = self.net.stations[station]
+                        .over
+                        .expect("set up over a point");
+                    let np = s.poses[station].param_count();
+                    let (mark, d) = raised(&self.earth, &s.points[over.point], over.height_mm);
+                    let gap = s.poses[station].t - mark;
+                    for r in b.rows.clone() {
+                        let RowKind::Centring { axis, .. } = self.rows[r].kind else {
+                            unreachable!()
+                        };
+                        residual[r - offset] = self.rows[r].value - gap[axis];
+                        let j = &mut jacobian[r - offset];
+                        j[axis] = 1.0;
+                        for (c, x) in j[np..np + 3].iter_mut().enumerate() {
+                            *x = -d[(axis, c)];
+                        }
                     }
                 }
             }
@@ -589,9 +614,9 @@ impl<'a> Solver<'a> {
         });
         let mut offset = 0;
         for b in &self.blocks {
-            let from = match self.rows[b.rows.start].kind {
-                RowKind::Reading { .. } => b.k - 3,
-                _ => 0,
+            let from = match station_point(self.net, self.rows[b.rows.start].kind) {
+                Some(_) => b.k - 3,
+                None => 0,
             };
             self.add_block(
                 lin,
@@ -1041,15 +1066,17 @@ mod tests {
         );
     }
 
-    /// The rows linearised and the normal equations assembled on several
-    /// threads are those of one, bit for bit, and those of J^T W J.
-    #[test]
-    fn threads_linearise_and_assemble_as_one() {
+    /// The simulated sled with its levelled stations set up over marks of
+    /// their own, 1.5 m below the instrument, and every third reading of
+    /// theirs to a target 1.8 m above its point; the settings of its track
+    /// datum.
+    fn sled_with_set_ups() -> (Network, Settings) {
         let sim = RocketSled {
             markers: 60,
             ..Default::default()
         }
         .simulate();
+        let mut net = sim.network;
         let settings = Settings {
             datum: Datum::Track {
                 first: Some(0),
@@ -1057,10 +1084,96 @@ mod tests {
             },
             ..Default::default()
         };
-        let (state, held) = set_up(&sim.network, &settings).unwrap();
+        for (s, truth) in sim.truth_stations.iter().enumerate() {
+            if !net.stations[s].levelled {
+                continue;
+            }
+            let up = super::super::model::vertical(&truth.t, &settings.earth).0 * Vector3::z();
+            net.point_names
+                .push(format!("MARK-{}", net.station_names[s]));
+            net.points.push(Point {
+                role: Role::Temporary,
+                approx: Some(truth.t - up * 1500.0),
+                control: [None; 3],
+            });
+            net.stations[s].over = Some(SetUpOver {
+                point: net.points.len() - 1,
+                height_mm: 1500.0,
+            });
+            net.instruments[net.stations[s].instrument].station_centring_mm = 0.3;
+        }
+        for (i, o) in net.observations.iter_mut().enumerate() {
+            if net.stations[o.station].levelled && i % 3 == 0 {
+                o.target_height_mm = 1800.0;
+            }
+        }
+        (net, settings)
+    }
+
+    /// Every row's Jacobian, set-ups' centring and raised targets included,
+    /// against central differences of its residual in each unknown.
+    #[test]
+    fn jacobians_of_set_ups_and_target_heights_match_finite_differences() {
+        let (net, settings) = sled_with_set_ups();
+        let (state, held) = set_up(&net, &settings).unwrap();
         let layout = Layout::new(&held.fixed, &state.poses);
-        let rows = rows(&sim.network, &settings).unwrap();
-        let mut solver = Solver::new(&sim.network, settings.earth, rows, layout, &state.poses);
+        let rows = rows(&net, &settings).unwrap();
+        assert!(rows
+            .iter()
+            .any(|r| matches!(r.kind, RowKind::Centring { .. })));
+        let solver = Solver::new(&net, settings.earth, rows, layout, &state.poses);
+        let lin = solver.linearise(&state);
+        let n = solver.layout.n;
+        // Angles and scales (a station's unknowns after its position) in
+        // smaller steps than coordinates (mm).
+        let mut step = vec![1e-2; n];
+        for (s, first) in solver.layout.station.iter().enumerate() {
+            for h in &mut step[first + 3..first + state.poses[s].param_count()] {
+                *h = 1e-8;
+            }
+        }
+        let mut checked = 0;
+        for i in 0..n {
+            let mut delta = vec![0.0; n];
+            delta[i] = step[i];
+            let plus = solver.linearise(&solver.step(&state, &delta)).residual;
+            delta[i] = -step[i];
+            let minus = solver.linearise(&solver.step(&state, &delta)).residual;
+            for b in &solver.blocks {
+                let Some(a) = (0..b.k).find(|&a| b.idx[a] == i) else {
+                    continue;
+                };
+                for r in b.rows.clone() {
+                    let numeric = -(plus[r] - minus[r]) / (2.0 * step[i]);
+                    let scale = lin.jacobian[r][..b.k]
+                        .iter()
+                        .fold(0.0f64, |m, x| m.max(x.abs()));
+                    // (and the rounding of the value differenced)
+                    let rounding = 1e-15 * solver.rows[r].value.abs().max(1.0) / step[i];
+                    assert!(
+                        (numeric - lin.jacobian[r][a]).abs() <= 1e-6 * scale + rounding,
+                        "{:?}: d/d{} {numeric} against {}",
+                        solver.rows[r].kind,
+                        solver.layout.describe(&net, &state.poses, i),
+                        lin.jacobian[r][a]
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+
+    /// The rows linearised and the normal equations assembled on several
+    /// threads are those of one, bit for bit, and those of J^T W J (set-ups
+    /// and raised targets included).
+    #[test]
+    fn threads_linearise_and_assemble_as_one() {
+        let (net, settings) = sled_with_set_ups();
+        let (state, held) = set_up(&net, &settings).unwrap();
+        let layout = Layout::new(&held.fixed, &state.poses);
+        let rows = rows(&net, &settings).unwrap();
+        let mut solver = Solver::new(&net, settings.earth, rows, layout, &state.poses);
         let one = solver.linearise(&state);
         let (values, g) = solver.normal_equations(&one);
         for threads in [2, 3, 7] {

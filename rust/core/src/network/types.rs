@@ -68,6 +68,9 @@ pub struct Instrument {
     /// a prism over its mark): one sigma per axis, isotropic, mm; part of
     /// the instrument model (`rows.rs`).
     pub target_centring_mm: f64,
+    /// Centring of the instrument over the mark of a station set up over a
+    /// point: one sigma per axis, isotropic, mm (`rows.rs`).
+    pub station_centring_mm: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -78,6 +81,18 @@ pub struct Station {
     pub levelled: bool,
     /// One more unknown: the station's scale `s` of `X = s R x + t`.
     pub free_scale: bool,
+    /// Set up over a point: the instrument's centre is that point raised by
+    /// the instrument height along the local vertical, to within the
+    /// instrument's `station_centring_mm`.
+    pub over: Option<SetUpOver>,
+}
+
+/// The mark a station is set up over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SetUpOver {
+    pub point: usize,
+    /// The instrument's centre above the mark, mm.
+    pub height_mm: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -149,6 +164,8 @@ pub struct Observation {
     /// [`super::model::Component::slot`]): the whole standard deviation of
     /// that component of the mean, in place of the weighting rule's.
     pub sigma: [Option<f64>; 3],
+    /// The target's centre above the point, along the local vertical, mm.
+    pub target_height_mm: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -164,7 +181,9 @@ pub struct ScaleBar {
 /// way its x axis points (the azimuth about the local vertical).
 #[derive(Clone, Copy, Debug)]
 pub struct SetUp {
-    pub position_mm: Vector3<f64>,
+    /// Where the instrument stands; `None` for a station set up over a
+    /// point (it stands at that point, raised by its height).
+    pub position_mm: Option<Vector3<f64>>,
     pub heading_rad: f64,
 }
 

@@ -693,7 +693,7 @@ def test_stated_sigmas_that_cannot_apply_are_refused_in_one_pass(tmp_path, capsy
     assert run("adjust", write(tmp_path, fixed, "fixed.json"), "-o", out) == 2
     err = capsys.readouterr().err
     assert "record 8, column 'sd_mm': the instrument's target_centring_mm needs the distance" in err
-    assert "record 5, column 'sd_mm'" in err and "give sd_mm, or sigma_hz_arcsec and sigma_v_arcsec" in err
+    assert "record 5, column 'sd_mm'" in err and "give sd_mm or hd_mm, or sigma_hz_arcsec and sigma_v_arcsec" in err
     assert err.count("target_centring_mm needs the distance") == 2
     lagrange = copy.deepcopy(simulate_rocket_sled(markers=24, seed=3))
     lagrange["settings"]["weighting"] = "lagrange"
@@ -795,6 +795,85 @@ def test_stations_set_up_over_points_with_instrument_and_target_heights(tmp_path
         o.pop("target_height_mm")
     off = metronet.load_network(write(tmp_path, flat, "flat.json")).adjust()
     assert off.summary["sigma0"] > 100
+
+
+def test_horizontal_distances_weigh_as_the_instrument_reads_them(tmp_path, capsys):
+    # Every third reading of the survey above with its horizontal distance
+    # (sd sin v) in place of the slope distance: the true points again, and
+    # hd weighed by the distance model and the target centring (U, k = 2):
+    # sqrt(((a + b 1e-6 hd) / 2)^2 + (c / 2)^2). A reading with both is
+    # refused.
+    doc, truth, _ = _surveyed_with_set_ups()
+    changed = doc["observations"][::3]
+    for o in changed:
+        o["hd_mm"] = o.pop("sd_mm") * math.sin(math.radians(o["v_deg"]))
+    result = metronet.load_network(write(tmp_path, doc)).adjust()
+    got = dict(zip(result.network.point_ids, result.points))
+    assert max(np.linalg.norm(got[p] - x) for p, x in truth.items()) < 1e-6
+    rows = result.to_dict()["observations"][::3]
+    inst = doc["instruments"][0]
+    for o, r in zip(changed, rows):
+        want = math.hypot((inst["distance_a_mm"] + inst["distance_b_ppm"] * 1e-6 * o["hd_mm"]) / 2,
+                          inst["target_centring_mm"] / 2)
+        assert r["sigma_hd_mm"] == pytest.approx(want, rel=1e-12) and r["sigma_sd_mm"] is None
+        assert abs(r["res_hd_mm"]) < 1e-6
+    both = copy.deepcopy(doc)
+    both["observations"][0]["sd_mm"] = 1000.0
+    assert run("adjust", write(tmp_path, both, "both.json"), "-o", tmp_path / "o.json") == 2
+    assert "record 1, column 'hd_mm': give the slope distance sd_mm or the horizontal distance hd_mm, not both" \
+        in capsys.readouterr().err
+
+
+def _height(x):
+    """Height above the sphere through the origin, |X - c| - R, written as
+    (|X - c|^2 - R^2) / (|X - c| + R) to keep its micrometres."""
+    x = np.asarray(x, float)
+    return (x @ x + 2 * x[2] * R_MM) / (np.linalg.norm(x - (0.0, 0.0, -R_MM)) + R_MM)
+
+
+def test_levelled_height_differences_join_the_adjustment(tmp_path, capsys):
+    # The rails levelled marker to marker (sigma 0.3 mm) beside the survey
+    # above: exact differences keep the true points; one off by 3 mm is
+    # named by data snooping; each joins as one observation with its own
+    # results (residual, w, redundancy, MDB). A difference of a point with
+    # itself, or of an unknown point, is refused, located.
+    doc, truth, _ = _surveyed_with_set_ups()
+    doc["settings"]["covariance"] = "a_priori"  # (noise-free: sigma0 near 0)
+    markers = [p for p in truth if p.startswith("M")]
+    doc["height_differences"] = [{"from": a, "to": b, "dh_mm": _height(truth[b]) - _height(truth[a]), "sigma_mm": 0.3}
+                                 for a, b in zip(markers, markers[1:])]
+    alone = metronet.load_network(write(tmp_path, {k: v for k, v in doc.items() if k != "height_differences"},
+                                        "alone.json")).adjust()
+    result = metronet.load_network(write(tmp_path, doc)).adjust()
+    got = dict(zip(result.network.point_ids, result.points))
+    assert max(np.linalg.norm(got[p] - x) for p, x in truth.items()) < 1e-6
+    assert result.summary["dof"] == alone.summary["dof"] + len(markers) - 1
+    rows = result.to_dict()["height_differences"]
+    assert [(r["from"], r["to"]) for r in rows] == list(zip(markers, markers[1:]))
+    import openpyxl
+
+    assert run("adjust", write(tmp_path, doc), "-o", tmp_path / "r.xlsx") == 0
+    sheet = openpyxl.load_workbook(tmp_path / "r.xlsx")["HeightDifferences"]
+    assert [c.value for c in sheet[1]][:4] == ["from", "to", "dh_mm", "sigma_mm"] and sheet.max_row == len(rows) + 1
+    assert max(abs(r["res_mm"]) for r in rows) < 1e-6 and all(0 < r["r"] < 1 and r["mdb_mm"] > 0 for r in rows)
+    # The levelling makes every marker's height better than the survey
+    # alone does.
+    sz = {r["id"]: r["sz_mm"] for r in result.points_table()}
+    sz_alone = {r["id"]: r["sz_mm"] for r in alone.points_table()}
+    assert all(sz[m] < 0.9 * sz_alone[m] for m in markers)
+    blunder = copy.deepcopy(doc)
+    blunder["height_differences"][7]["dh_mm"] += 3.0
+    blunder["settings"]["snooping"] = True
+    snooped = metronet.load_network(write(tmp_path, blunder, "blunder.json")).adjust().to_dict()
+    assert [(r["component"], r["point"]) for r in snooped["rejected"]] == [("dh", f"{markers[7]} to {markers[8]}")]
+    bad = copy.deepcopy(doc)
+    bad["height_differences"][2]["to"] = bad["height_differences"][2]["from"]
+    bad["height_differences"][4]["from"] = "NOPE"
+    assert run("adjust", write(tmp_path, bad, "bad.json"), "-o", tmp_path / "o.json") == 2
+    err = capsys.readouterr().err
+    assert "table 'height_differences', record 3, column 'to': a height difference needs two different points" in err
+    assert "table 'height_differences', record 5, column 'from': 'NOPE' is not an id of table 'points'" in err
+    assert not (tmp_path / "o.json").exists()
 
 
 def test_a_planned_station_stands_over_its_point(tmp_path, capsys):

@@ -13,7 +13,8 @@ from .. import _core
 
 #: The sheets of a results workbook: (sheet, the results' table), in order.
 SHEETS = (("Summary", "summary"), ("Points", "points"), ("Stations", "stations"), ("Observations", "observations"),
-          ("ScaleBars", "scale_bars"), ("Rejected", "rejected"), ("Downweighted", "downweighted"))
+          ("ScaleBars", "scale_bars"), ("HeightDifferences", "height_differences"), ("Rejected", "rejected"),
+          ("Downweighted", "downweighted"))
 
 
 def sheets(res: Dict[str, Any]) -> list:

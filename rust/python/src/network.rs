@@ -183,10 +183,11 @@ pub struct PyNetworkAdjustment {
 #[pymethods]
 impl PyNetworkAdjustment {
     /// The names of the result tables (summary, points, stations,
-    /// observations, scale_bars, and as the run asks rejected, downweighted,
-    /// unchecked, solver), in order.
+    /// observations, scale_bars, and as the network and the run ask
+    /// height_differences, rejected, downweighted, unchecked, solver), in
+    /// order.
     fn table_names(&self) -> Vec<&'static str> {
-        report::names(&self.settings, &self.adj)
+        report::names(&self.net, &self.settings, &self.adj)
     }
     /// The result table `name`, in the data model's units.
     fn table(&self, py: Python<'_>, name: &str) -> PyResult<PyTable> {

@@ -26,6 +26,17 @@ pub(crate) fn local_point(reading: &Reading) -> Option<Vector3<f64>> {
             sd_mm: Some(sd),
             ..
         } => Some(crate::conventions::spherical_to_cartesian(*hz, *v, *sd)),
+        // The slope distance from the horizontal one.
+        Reading::Spherical {
+            hz_rad: Some(hz),
+            v_rad: Some(v),
+            hd_mm: Some(hd),
+            ..
+        } => Some(crate::conventions::spherical_to_cartesian(
+            *hz,
+            *v,
+            hd / v.sin(),
+        )),
         Reading::Cartesian { xyz_mm, .. } => Some(*xyz_mm),
         _ => None,
     }

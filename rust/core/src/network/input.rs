@@ -356,6 +356,7 @@ impl NetworkInput {
             angle(&mut r, "hz", &mut problems),
             angle(&mut r, "v", &mut problems),
             r.numbers("sd_mm"),
+            r.numbers("hd_mm"),
         ];
         let cartesian = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let repeats = r.numbers("n");
@@ -376,7 +377,7 @@ impl NetworkInput {
             let point = point_refs.get("observations", i, "point", obs_point[i], &mut problems);
             let sph = spherical.each_ref().map(|c| c[i]);
             let car = cartesian.each_ref().map(|c| c[i]);
-            let has = |v: &[Option<f64>; 3]| v.iter().any(Option::is_some);
+            let has = |v: &[Option<f64>]| v.iter().any(Option::is_some);
             let kind = stations
                 .get(station)
                 .and_then(|s| instruments.get(s.instrument))
@@ -420,6 +421,7 @@ impl NetworkInput {
                         hz_rad: Some(0.0),
                         v_rad: Some(0.0),
                         sd_mm: Some(0.0),
+                        hd_mm: None,
                         s_hz_rad: None,
                         s_v_rad: None,
                         s_sd_mm: None,
@@ -437,6 +439,15 @@ impl NetworkInput {
                     s_xyz_mm: None,
                 }
             } else {
+                if sph[2].is_some() && sph[3].is_some() {
+                    problems.push(InputProblem::at(
+                        "observations",
+                        i,
+                        Some("hd_mm"),
+                        "give the slope distance sd_mm or the horizontal distance hd_mm, not both \
+                         (the instrument derives one from the other)",
+                    ));
+                }
                 let cw = stations
                     .get(station)
                     .is_some_and(|s| clockwise.get(s.instrument).copied().unwrap_or(false));
@@ -452,6 +463,7 @@ impl NetworkInput {
                     hz_rad: hz.map(|hz| if cw { -hz } else { hz } * DEG),
                     v_rad: v.map(|v| v * DEG),
                     sd_mm: sph[2],
+                    hd_mm: sph[3],
                     s_hz_rad: s[0].map(|s| s * ARCSEC),
                     s_v_rad: s[1].map(|s| s * ARCSEC),
                     s_sd_mm: s[2],
@@ -521,6 +533,35 @@ impl NetworkInput {
             })
             .collect();
 
+        let t = self.table("height_differences");
+        let mut r = Reader::new(&t);
+        let ends = ["from", "to"].map(|c| r.required_texts(c));
+        let dh = r.required_numbers("dh_mm");
+        let dh_sigma = r.required_numbers("sigma_mm");
+        problems.append(&mut r.problems);
+        let height_differences: Vec<HeightDifference> = (0..t.rows())
+            .map(|i| {
+                let [from, to] = [0, 1].map(|k| {
+                    let c = ["from", "to"][k];
+                    point_refs.get("height_differences", i, c, ends[k][i], &mut problems)
+                });
+                if from == to && from != usize::MAX {
+                    problems.push(InputProblem::at(
+                        "height_differences",
+                        i,
+                        Some("to"),
+                        "a height difference needs two different points",
+                    ));
+                }
+                HeightDifference {
+                    from,
+                    to,
+                    dh_mm: dh[i],
+                    sigma_mm: dh_sigma[i],
+                }
+            })
+            .collect();
+
         let mut setups = None;
         if self.planned {
             for (i, p) in points.iter().enumerate() {
@@ -573,6 +614,7 @@ impl NetworkInput {
             points,
             observations,
             scale_bars,
+            height_differences,
             instrument_names: owned(&instrument_names),
             station_names: owned(&station_names),
             point_names: owned(&point_names),

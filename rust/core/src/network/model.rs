@@ -138,6 +138,16 @@ impl Frame {
     }
 }
 
+/// The height of `x` along the local vertical, `|x - c| - R` above the
+/// sphere through the origin (z in the flat model), and its gradient, the
+/// vertical there.
+pub fn level(earth: &EarthModel, x: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    match (earth.centre(), earth.height_mm(x)) {
+        (Some(c), Some(h)) => (h, (x - c).normalize()),
+        _ => (x.z, Vector3::z()),
+    }
+}
+
 /// `x` raised by `h` along the local vertical there (a target above its
 /// point, an instrument above its mark): `x + h u(x)` with `u` the sphere's
 /// normal `(x - c) / |x - c|` (+Z in the flat model), and its derivative
@@ -186,6 +196,9 @@ pub enum Component {
     Hz,
     V,
     Sd,
+    /// Horizontal distance: in the instrument's xy plane (a levelled
+    /// station's horizontal).
+    Hd,
     X,
     Y,
     Z,
@@ -198,6 +211,7 @@ impl Reading {
             (Reading::Spherical { hz_rad, .. }, Component::Hz) => *hz_rad,
             (Reading::Spherical { v_rad, .. }, Component::V) => *v_rad,
             (Reading::Spherical { sd_mm, .. }, Component::Sd) => *sd_mm,
+            (Reading::Spherical { hd_mm, .. }, Component::Hd) => *hd_mm,
             (Reading::Cartesian { xyz_mm, .. }, c) if !c.spherical() => Some(xyz_mm[c.slot()]),
             _ => None,
         }
@@ -206,10 +220,11 @@ impl Reading {
 
 impl Component {
     /// Every component, in the order results list them.
-    pub const ALL: [Component; 6] = [
+    pub const ALL: [Component; 7] = [
         Component::Hz,
         Component::V,
         Component::Sd,
+        Component::Hd,
         Component::X,
         Component::Y,
         Component::Z,
@@ -224,17 +239,21 @@ impl Component {
         }
     }
 
-    /// Whether a spherical reading has it (hz, v, sd), not a Cartesian one.
+    /// Whether a spherical reading has it (hz, v, sd or hd), not a Cartesian one.
     pub fn spherical(&self) -> bool {
-        matches!(self, Component::Hz | Component::V | Component::Sd)
+        matches!(
+            self,
+            Component::Hz | Component::V | Component::Sd | Component::Hd
+        )
     }
 
-    /// Its place in its reading: hz, v, sd (spherical) or x, y, z (Cartesian).
+    /// Its place in its reading: hz, v, the distance (sd or hd: a reading
+    /// has one) in a spherical one; x, y, z in a Cartesian one.
     pub fn slot(&self) -> usize {
         match self {
             Component::Hz | Component::X => 0,
             Component::V | Component::Y => 1,
-            Component::Sd | Component::Z => 2,
+            Component::Sd | Component::Hd | Component::Z => 2,
         }
     }
 
@@ -245,6 +264,7 @@ impl Component {
             Component::Hz => "sigma_hz_arcsec",
             Component::V => "sigma_v_arcsec",
             Component::Sd => "sigma_sd_mm",
+            Component::Hd => "sigma_hd_mm",
             Component::X => "sigma_x_mm",
             Component::Y => "sigma_y_mm",
             Component::Z => "sigma_z_mm",
@@ -256,6 +276,7 @@ impl Component {
             Component::Hz => "hz",
             Component::V => "v",
             Component::Sd => "sd",
+            Component::Hd => "hd",
             Component::X => "x",
             Component::Y => "y",
             Component::Z => "z",
@@ -280,6 +301,10 @@ impl Component {
             Component::Sd => {
                 let r = x.norm();
                 (r, x.transpose() / r)
+            }
+            Component::Hd => {
+                let h = x.xy().norm();
+                (h, RowVector3::new(x.x / h, x.y / h, 0.0))
             }
             Component::X => (x.x, RowVector3::new(1.0, 0.0, 0.0)),
             Component::Y => (x.y, RowVector3::new(0.0, 1.0, 0.0)),
@@ -368,14 +393,7 @@ mod tests {
     #[test]
     fn component_gradients_match_finite_differences() {
         let x = Vector3::new(12_000.0, -5_000.0, 700.0);
-        for c in [
-            Component::Hz,
-            Component::V,
-            Component::Sd,
-            Component::X,
-            Component::Y,
-            Component::Z,
-        ] {
+        for c in Component::ALL {
             let (_, g) = c.predict(&x);
             for k in 0..3 {
                 let mut e = Vector3::zeros();

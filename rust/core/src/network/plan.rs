@@ -71,6 +71,7 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
                 hz_rad,
                 v_rad,
                 sd_mm,
+                hd_mm,
                 ..
             } => {
                 let sd = x.norm();
@@ -84,6 +85,7 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
                     hz_rad: hz_rad.map(|_| x.y.atan2(x.x)),
                     v_rad: v_rad.map(|_| v),
                     sd_mm: sd_mm.map(|_| sd),
+                    hd_mm: hd_mm.map(|_| x.xy().norm()),
                     s_hz_rad: None,
                     s_v_rad: None,
                     s_sd_mm: None,

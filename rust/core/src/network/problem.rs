@@ -5,6 +5,7 @@
 //! problem from the same start (bench/ceres compares Ceres Solver so).
 
 use super::adjust::set_up;
+use super::model::Component;
 use super::result::RowKind;
 use super::rows::rows;
 use super::settings::Settings;
@@ -19,8 +20,9 @@ use crate::{InputProblem, Result};
 /// mm, refraction applied; sigma likewise), and the record `earth`
 /// (`radius_mm` of the sphere centred at (0, 0, -radius); 0: flat).
 ///
-/// The tables carry readings of the points themselves: a network with
-/// target heights or stations set up over points is refused (located).
+/// The tables carry readings of the points themselves in hz, v, sd, x, y,
+/// z: a network with target heights, horizontal distances or stations set
+/// up over points is refused (located).
 pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let raised = net
         .observations
@@ -28,10 +30,15 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
         .enumerate()
         .filter(|(_, o)| o.target_height_mm != 0.0)
         .map(|(i, _)| ("observations", i, "target_height_mm"));
+    let horizontal = (net.observations.iter().enumerate())
+        .filter(|(_, o)| o.reading.value(Component::Hd).is_some())
+        .map(|(i, _)| ("observations", i, "hd_mm"));
     let over = (net.stations.iter().enumerate())
         .filter(|(_, s)| s.over.is_some())
         .map(|(i, _)| ("stations", i, "point"));
     let unmodelled: Vec<InputProblem> = raised
+        .chain(horizontal)
+        .chain((0..net.height_differences.len()).map(|i| ("height_differences", i, "dh_mm")))
         .chain(over)
         .map(|(table, i, column)| {
             InputProblem::at(
@@ -110,6 +117,10 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
                 ("bar", bar.point_a, bar.point_b, "length")
             }
             RowKind::Control { point, axis } => ("control", point, point, ["x", "y", "z"][axis]),
+            RowKind::HeightDifference { index } => {
+                let d = &net.height_differences[index];
+                ("height_difference", d.from, d.to, "dh")
+            }
             RowKind::Centring { station, axis } => {
                 let over = net.stations[station].over.expect("set up over a point");
                 ("centring", station, over.point, ["x", "y", "z"][axis])

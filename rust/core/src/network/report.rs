@@ -15,7 +15,7 @@ use nalgebra::{DMatrix, Dim, Matrix, RawStorage, Vector3};
 
 /// The components a network's readings have, in the order results list them.
 fn components(adj: &Adjustment) -> Vec<Component> {
-    let mut seen = [false; 6];
+    let mut seen = [false; Component::ALL.len()];
     for r in &adj.rows {
         if let RowKind::Reading { component, .. } = r.kind {
             seen[Component::ALL
@@ -33,7 +33,7 @@ fn components(adj: &Adjustment) -> Vec<Component> {
 
 /// The names of the result tables of `adj` (an adjustment with
 /// `settings`), in the order results list them.
-pub fn names(settings: &Settings, adj: &Adjustment) -> Vec<&'static str> {
+pub fn names(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<&'static str> {
     let mut out = vec![
         "summary",
         "points",
@@ -41,6 +41,9 @@ pub fn names(settings: &Settings, adj: &Adjustment) -> Vec<&'static str> {
         "observations",
         "scale_bars",
     ];
+    if !net.height_differences.is_empty() {
+        out.push("height_differences");
+    }
     if settings.snooping.is_some() && !adj.pre_analysis {
         out.push("rejected");
     }
@@ -66,6 +69,7 @@ pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -
         "stations" => stations(net, adj),
         "observations" => observations(net, settings, adj),
         "scale_bars" => scale_bars(net, settings, adj),
+        "height_differences" => height_differences(net, adj),
         "rejected" => rejected(net, adj),
         "downweighted" => downweighted(net, adj),
         "variance_components" => variance_components(net, adj.variance.as_ref()?),
@@ -83,7 +87,7 @@ pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -
 
 /// Every result table of `adj`, an adjustment of `net` with `settings`.
 pub fn tables(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<Table> {
-    names(settings, adj)
+    names(net, settings, adj)
         .into_iter()
         .filter_map(|n| table(net, settings, adj, n))
         .collect()
@@ -426,6 +430,37 @@ fn scale_bars(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
     t
 }
 
+/// One row per height difference (input order): measured, adjusted, its
+/// sigma, residual, w, redundancy and MDB (a pre-analysis: no residuals).
+fn height_differences(net: &Network, adj: &Adjustment) -> Table {
+    let dh = &net.height_differences;
+    let m = dh.len();
+    let [mut adjusted, mut res, mut w, mut r, mut mdb]: [Vec<f64>; 5] =
+        std::array::from_fn(|_| vec![f64::NAN; m]);
+    for row in &adj.rows {
+        if let RowKind::HeightDifference { index } = row.kind {
+            adjusted[index] = row.measured - row.residual;
+            res[index] = row.residual;
+            w[index] = row.w.unwrap_or(f64::NAN);
+            r[index] = row.redundancy;
+            mdb[index] = row.mdb.unwrap_or(f64::NAN);
+        }
+    }
+    let name = |p: usize| Some(net.point_names[p].clone());
+    let mut t = Table::new("height_differences", Shape::Rows);
+    t.text("from", dh.iter().map(|d| name(d.from)).collect())
+        .text("to", dh.iter().map(|d| name(d.to)).collect())
+        .number("dh_mm", "mm", dh.iter().map(|d| d.dh_mm).collect())
+        .number("sigma_mm", "mm", dh.iter().map(|d| d.sigma_mm).collect());
+    if !adj.pre_analysis {
+        t.number("adjusted_mm", "mm", adjusted)
+            .number("res_mm", "mm", res)
+            .number("w", "", w);
+    }
+    t.number("r", "", r).number("mdb_mm", "mm", mdb);
+    t
+}
+
 /// Each scale bar's error in its standard deviations: a check bar's error
 /// over sqrt(sigma_calibrated^2 + sigma_adjusted^2), a constraint bar's
 /// normalised residual (its w, signed as the error); NaN where nothing
@@ -494,6 +529,19 @@ fn rejected(net: &Network, adj: &Adjustment) -> Table {
                 None,
                 Some(r.subject.residual),
             ),
+            RowKind::HeightDifference { index } => {
+                let d = &net.height_differences[index];
+                (
+                    "dh",
+                    None,
+                    Some(format!(
+                        "{} to {}",
+                        net.point_names[d.from], net.point_names[d.to]
+                    )),
+                    None,
+                    Some(r.subject.residual),
+                )
+            }
             RowKind::Centring { station, axis } => (
                 ["centring_x", "centring_y", "centring_z"][axis],
                 Some(net.station_names[station].clone()),

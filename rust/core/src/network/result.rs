@@ -17,6 +17,8 @@ pub enum RowKind {
     Bar { bar: usize },
     /// Coordinate `axis` of weighted control point `point`.
     Control { point: usize, axis: usize },
+    /// Height difference `index` (table `height_differences`).
+    HeightDifference { index: usize },
     /// Station `station`'s centre less its mark raised by the instrument
     /// height, along global `axis`: 0 to within the centring.
     Centring { station: usize, axis: usize },

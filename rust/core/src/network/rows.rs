@@ -2,7 +2,7 @@
 //! readings' components weighted by the chosen rule ([LiQuLi2020] eqs.
 //! 7-12 for the Lagrange rule), zenith angles of levelled stations corrected
 //! for refraction, the centring of stations set up over points, constraint
-//! scale bars and weighted control coordinates.
+//! scale bars, height differences and weighted control coordinates.
 
 use super::initial::local_point;
 use super::model::Component;
@@ -39,6 +39,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
             hz_rad,
             v_rad,
             sd_mm: None,
+            hd_mm: None,
             ..
         } = &o.reading
         {
@@ -58,7 +59,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                     Some("sd_mm"),
                     format!(
                         "the instrument's target_centring_mm needs the distance to turn it into an \
-                         angle: give sd_mm, or {}",
+                         angle: give sd_mm or hd_mm, or {}",
                         unstated.join(" and ")
                     ),
                 ));
@@ -113,14 +114,17 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                 hz_rad,
                 v_rad,
                 sd_mm,
+                hd_mm,
                 s_hz_rad,
                 s_v_rad,
                 s_sd_mm,
             } => {
                 let sd_for_units = sd_mm.or_else(|| full.map(|x| x.norm())).unwrap_or(1.0);
                 let sin_v = v_rad.map_or(1.0, |v| v.sin().abs().max(1e-3));
+                // The slope distance, read or from the horizontal one.
+                let slope = sd_mm.or(hd_mm.map(|hd| hd / sin_v));
                 // Without a distance the angles' part is refused above.
-                let centring = |over: f64| sd_mm.map_or(0.0, |sd| c / (sd * over));
+                let centring = |over: f64| slope.map_or(0.0, |sd| c / (sd * over));
                 if let Some(hz) = hz_rad {
                     push(
                         Component::Hz,
@@ -131,8 +135,8 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                     );
                 }
                 if let Some(v) = v_rad {
-                    let refraction = match (net.stations[o.station].levelled, sd_mm) {
-                        (true, Some(sd)) => settings.earth.refraction_rad(*sd, *v),
+                    let refraction = match (net.stations[o.station].levelled, slope) {
+                        (true, Some(sd)) => settings.earth.refraction_rad(sd, *v),
                         _ => 0.0,
                     };
                     push(
@@ -143,14 +147,13 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                         1.0 / sd_for_units,
                     );
                 }
+                let distance =
+                    |d: f64| (inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * d).hypot(c);
                 if let Some(sd) = sd_mm {
-                    push(
-                        Component::Sd,
-                        *sd,
-                        (inst.distance_a_mm + inst.distance_b_ppm * 1e-6 * sd).hypot(c),
-                        *s_sd_mm,
-                        1.0,
-                    );
+                    push(Component::Sd, *sd, distance(*sd), *s_sd_mm, 1.0);
+                }
+                if let Some(hd) = hd_mm {
+                    push(Component::Hd, *hd, distance(*hd), None, 1.0);
                 }
             }
             Reading::Cartesian { xyz_mm, s_xyz_mm } => {
@@ -172,6 +175,13 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                 sigma: bar.sigma_mm,
             });
         }
+    }
+    for (index, d) in net.height_differences.iter().enumerate() {
+        out.push(Row {
+            kind: RowKind::HeightDifference { index },
+            value: d.dh_mm,
+            sigma: d.sigma_mm,
+        });
     }
     for (st, station) in net.stations.iter().enumerate() {
         if station.over.is_some() {
@@ -270,16 +280,28 @@ pub(super) fn station_point(net: &Network, kind: RowKind) -> Option<(usize, usiz
     }
 }
 
+/// The two points a scale bar's length or a height difference joins.
+pub(super) fn point_pair(net: &Network, kind: RowKind) -> Option<(usize, usize)> {
+    match kind {
+        RowKind::Bar { bar } => Some((net.scale_bars[bar].point_a, net.scale_bars[bar].point_b)),
+        RowKind::HeightDifference { index } => {
+            let d = &net.height_differences[index];
+            Some((d.from, d.to))
+        }
+        _ => None,
+    }
+}
+
 /// The points a row measures.
 pub(super) fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Item = usize> {
     let (a, b) = match kind {
         RowKind::Reading { .. } | RowKind::Centring { .. } => {
             (station_point(net, kind).expect("a station's row").1, None)
         }
-        RowKind::Bar { bar } => (
-            net.scale_bars[bar].point_a,
-            Some(net.scale_bars[bar].point_b),
-        ),
+        RowKind::Bar { .. } | RowKind::HeightDifference { .. } => {
+            let (a, b) = point_pair(net, kind).expect("two points");
+            (a, Some(b))
+        }
         RowKind::Control { point, .. } => (point, None),
     };
     std::iter::once(a).chain(b)

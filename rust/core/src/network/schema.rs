@@ -191,6 +191,11 @@ pub fn tables() -> Vec<TableSpec> {
                 column("v_dms", Kind::Text, false, "zenith angle as d-m-s text, instead of v_deg"),
                 number("sd_mm", Positive, "slope distance, mm"),
                 number(
+                    "hd_mm",
+                    Positive,
+                    "horizontal distance, mm (in the instrument's horizontal plane), instead of sd_mm",
+                ),
+                number(
                     "target_height_mm",
                     Between(-1.0e5, 1.0e5),
                     "the target's centre above the point, along the local vertical, mm; default 0",
@@ -225,6 +230,7 @@ pub fn tables() -> Vec<TableSpec> {
                 ),
                 number("sigma_v_arcsec", Positive, "stated standard deviation of v, arcsec"),
                 number("sigma_sd_mm", Positive, "stated standard deviation of sd, mm"),
+                number("sigma_hd_mm", Positive, "stated standard deviation of hd, mm"),
                 number("sigma_x_mm", Positive, "stated standard deviation of x, mm"),
                 number("sigma_y_mm", Positive, "stated standard deviation of y, mm"),
                 number("sigma_z_mm", Positive, "stated standard deviation of z, mm"),
@@ -253,6 +259,34 @@ pub fn tables() -> Vec<TableSpec> {
                     )
                 },
                 choice::<BarUse>("use", false, "constraint or check (default)"),
+            ],
+        },
+        TableSpec {
+            name: "height_differences",
+            required: false,
+            key: None,
+            help: "levelled height differences between points",
+            columns: vec![
+                column("from", Kind::Text, true, "a points id"),
+                column("to", Kind::Text, true, "a points id"),
+                ColumnSpec {
+                    range: Between(-1.0e7, 1.0e7),
+                    ..column(
+                        "dh_mm",
+                        Kind::Number,
+                        true,
+                        "the height of 'to' less that of 'from', mm",
+                    )
+                },
+                ColumnSpec {
+                    range: Positive,
+                    ..column(
+                        "sigma_mm",
+                        Kind::Number,
+                        true,
+                        "its standard deviation, mm (levelling: s_km sqrt(length in km))",
+                    )
+                },
             ],
         },
     ]
@@ -401,6 +435,7 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
                     hz_rad,
                     v_rad,
                     sd_mm,
+                    hd_mm: _,
                     s_hz_rad,
                     s_v_rad,
                     s_sd_mm,
@@ -464,6 +499,13 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
     for k in 0..3 {
         add(&mut observations, k);
     }
+    let hd: Vec<f64> = obs
+        .iter()
+        .map(|o| o.reading.value(Component::Hd).unwrap_or(f64::NAN))
+        .collect();
+    if hd.iter().any(|d| !d.is_nan()) {
+        observations.number("hd_mm", "mm", hd);
+    }
     if obs.iter().any(|o| o.target_height_mm != 0.0) {
         observations.number(
             "target_height_mm",
@@ -514,7 +556,23 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
             "use",
             bars.iter().map(|b| Some(b.use_.as_str().into())).collect(),
         );
-    vec![instruments, stations, points, observations, scale_bars]
+    let mut out = vec![instruments, stations, points, observations, scale_bars];
+    let dh = &net.height_differences;
+    if !dh.is_empty() {
+        let mut t = Table::new("height_differences", Rows);
+        t.text(
+            "from",
+            dh.iter().map(|d| name(&net.point_names, d.from)).collect(),
+        )
+        .text(
+            "to",
+            dh.iter().map(|d| name(&net.point_names, d.to)).collect(),
+        )
+        .number("dh_mm", "mm", dh.iter().map(|d| d.dh_mm).collect())
+        .number("sigma_mm", "mm", dh.iter().map(|d| d.sigma_mm).collect());
+        out.push(t);
+    }
+    out
 }
 
 #[cfg(test)]

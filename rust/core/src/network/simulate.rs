@@ -395,6 +395,7 @@ impl RocketSled {
                         hz_rad: Some(mh.rem_euclid(std::f64::consts::TAU)),
                         v_rad: Some(mv),
                         sd_mm: Some(ms),
+                        hd_mm: None,
                         s_hz_rad: sdev(0, mh),
                         s_v_rad: sdev(1, mv),
                         s_sd_mm: sdev(2, ms),

@@ -7,9 +7,9 @@
 //! The unknowns are the free coordinates of every point and the pose
 //! parameters of every station (`model.rs`); [`Layout`] says where each lives.
 
-use super::model::{raised, Pose, MAX_STATION_PARAMS};
+use super::model::{level, raised, Pose, MAX_STATION_PARAMS};
 use super::result::RowKind;
-use super::rows::{station_point, Row};
+use super::rows::{point_pair, station_point, Row};
 use super::sparse::{ix, Ix, SparseSpd};
 use super::types::*;
 use crate::solve::{SolveReport, Termination};
@@ -345,10 +345,10 @@ impl<'a> Solver<'a> {
                     idx[np..np + 3].copy_from_slice(&layout.point[point]);
                     k = np + 3;
                 }
-                RowKind::Bar { bar } => {
-                    let b = &net.scale_bars[bar];
-                    idx[0..3].copy_from_slice(&layout.point[b.point_a]);
-                    idx[3..6].copy_from_slice(&layout.point[b.point_b]);
+                RowKind::Bar { .. } | RowKind::HeightDifference { .. } => {
+                    let (a, b) = point_pair(net, kind).expect("two points");
+                    idx[0..3].copy_from_slice(&layout.point[a]);
+                    idx[3..6].copy_from_slice(&layout.point[b]);
                     k = 6;
                 }
                 RowKind::Control { point, .. } => {
@@ -377,6 +377,7 @@ impl<'a> Solver<'a> {
             }
         }
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
+        joins.extend((net.height_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
         let (col_ptr, row_idx, order) = pattern(&layout, poses, joins);
         let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, Some(order));
         let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
@@ -521,6 +522,15 @@ impl<'a> Solver<'a> {
                         residual[r - offset] = self.rows[r].value - s.points[point][axis];
                         jacobian[r - offset][axis] = 1.0;
                     }
+                }
+                RowKind::HeightDifference { index } => {
+                    let d = &self.net.height_differences[index];
+                    let [(from, df), (to, dt)] =
+                        [d.from, d.to].map(|p| level(&self.earth, &s.points[p]));
+                    let r = b.rows.start;
+                    residual[r - offset] = self.rows[r].value - (to - from);
+                    jacobian[r - offset][0..3].copy_from_slice((-df).as_slice());
+                    jacobian[r - offset][3..6].copy_from_slice(dt.as_slice());
                 }
                 RowKind::Centring { station, .. } => {
                     // t - raised(X_p, h): d/dt the identity, d/dX_p minus
@@ -1067,9 +1077,9 @@ mod tests {
     }
 
     /// The simulated sled with its levelled stations set up over marks of
-    /// their own, 1.5 m below the instrument, and every third reading of
-    /// theirs to a target 1.8 m above its point; the settings of its track
-    /// datum.
+    /// their own, 1.5 m below the instrument, every third reading of theirs
+    /// to a target 1.8 m above its point, and height differences between
+    /// its first markers; the settings of its track datum.
     fn sled_with_set_ups() -> (Network, Settings) {
         let sim = RocketSled {
             markers: 60,
@@ -1107,11 +1117,21 @@ mod tests {
                 o.target_height_mm = 1800.0;
             }
         }
+        // The first markers levelled one to the next.
+        net.height_differences = (0..10)
+            .map(|p| HeightDifference {
+                from: p,
+                to: p + 1,
+                dh_mm: 0.0,
+                sigma_mm: 0.3,
+            })
+            .collect();
         (net, settings)
     }
 
-    /// Every row's Jacobian, set-ups' centring and raised targets included,
-    /// against central differences of its residual in each unknown.
+    /// Every row's Jacobian, set-ups' centring, raised targets and height
+    /// differences included, against central differences of its residual
+    /// in each unknown.
     #[test]
     fn jacobians_of_set_ups_and_target_heights_match_finite_differences() {
         let (net, settings) = sled_with_set_ups();

@@ -140,7 +140,9 @@ pub enum Reading {
         hz_rad: Option<f64>,
         v_rad: Option<f64>,
         sd_mm: Option<f64>,
-        /// Sample standard deviations of the repeats (Type A), same order.
+        /// A horizontal distance instead of the slope distance.
+        hd_mm: Option<f64>,
+        /// Sample standard deviations of the repeats (Type A) of hz, v, sd.
         s_hz_rad: Option<f64>,
         s_v_rad: Option<f64>,
         s_sd_mm: Option<f64>,
@@ -175,6 +177,17 @@ pub struct ScaleBar {
     pub length_mm: f64,
     pub sigma_mm: f64,
     pub use_: BarUse,
+}
+
+/// A height difference between two points (levelling): the height of
+/// `to` less that of `from`, heights along the local vertical (above the
+/// sphere through the origin, or z in the flat model).
+#[derive(Clone, Debug)]
+pub struct HeightDifference {
+    pub from: usize,
+    pub to: usize,
+    pub dh_mm: f64,
+    pub sigma_mm: f64,
 }
 
 /// A planned set-up (pre-analysis): where the instrument stands and which
@@ -220,11 +233,18 @@ impl EarthModel {
         }
     }
 
-    /// The height of `x` above the sphere through the origin, `|X - c| - R`.
+    /// The height of `x` above the sphere through the origin, `|X - c| - R`,
+    /// as `(|X - c|^2 - R^2) / (|X - c| + R)`: without the cancellation of
+    /// two lengths of some 6e9 mm (whose difference would come in steps of
+    /// 1e-6 mm).
     pub fn height_mm(&self, x: &Vector3<f64>) -> Option<f64> {
         match self {
             EarthModel::Flat => None,
-            EarthModel::Sphere { radius_mm, .. } => Some((x - self.centre()?).norm() - radius_mm),
+            EarthModel::Sphere { radius_mm, .. } => {
+                let r = *radius_mm;
+                let excess = x.norm_squared() + 2.0 * x.z * r;
+                Some(excess / ((x - self.centre()?).norm() + r))
+            }
         }
     }
 }
@@ -238,6 +258,7 @@ pub struct Network {
     pub points: Vec<Point>,
     pub observations: Vec<Observation>,
     pub scale_bars: Vec<ScaleBar>,
+    pub height_differences: Vec<HeightDifference>,
     pub instrument_names: Vec<String>,
     pub station_names: Vec<String>,
     pub point_names: Vec<String>,

@@ -77,6 +77,7 @@ fn group(net: &Network, kind: RowKind) -> Option<(usize, &'static str)> {
             Component::Hz => "hz",
             Component::V => "v",
             Component::Sd => "sd",
+            Component::Hd => "hd",
             Component::X | Component::Y | Component::Z => "xyz",
         },
     ))

@@ -74,6 +74,7 @@ bench: install
 	$(PY) bench/ceres_bench.py
 	$(PY) bench/pose_bench.py
 	$(PY) bench/excel_bench.py
+	$(PY) bench/import_bench.py
 	$(PY) bench/quality_bench.py
 	$(PY) bench/cad_bench.py
 	$(PY) bench/scale_bench.py

@@ -13,10 +13,10 @@ import traceback
 from typing import List, Optional
 
 from ..errors import MetronetError
-from . import adjust, batch, demo, export, plan, pose, simulate, template, transform
+from . import adjust, batch, demo, export, importing, plan, pose, simulate, template, transform
 
 #: Every command, in the order `--help` lists them.
-COMMANDS = (demo, template, adjust, plan, simulate, pose, transform, export, batch)
+COMMANDS = (demo, template, adjust, plan, simulate, pose, transform, importing, export, batch)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -492,7 +492,11 @@ impl<'a> Solver<'a> {
                     let (target, raise) =
                         raised(&self.earth, &s.points[o.point], o.target_height_mm);
                     let (x, js, jp) = f.local(pose, &target);
-                    let jp = jp * raise;
+                    let jp = if o.target_height_mm == 0.0 {
+                        jp
+                    } else {
+                        jp * raise
+                    };
                     for r in b.rows.clone() {
                         let RowKind::Reading { component, .. } = self.rows[r].kind else {
                             unreachable!()

@@ -137,7 +137,7 @@ def test_gsi_problems_are_located_by_line_and_word(tmp_path, capsys):
         (1, "", "a measurement before any set-up"),
         (3, ", column 'word 25'", "word 25 is not one metronet reads"),
         (4, "", "'22.102+0123' is not a GSI-8 word"),
-        (5, ", column 'word 21'", "unit digit '9' is not an angle unit"),
+        (5, ", column 'word 21'", "unit digit '9' is not an angle unit (2, 3, 4, 5)"),
         (6, ", column 'word 33'", "a height difference without the distance and angles it comes from"),
         (7, ", column 'word 31'", "'12A45678' is not a number"),
         (8, "", "a record without a point id (word 11)"),

@@ -38,9 +38,9 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from ..errors import InputError, Problem
 
-#: A word: index, information (digits and dots; the last its unit), sign,
-#: data (8 characters in GSI-8, 16 in GSI-16: checked per record).
-WORD = re.compile(r"(\d\d)([0-9.]{4})([+-])(\S+)")
+#: A whole word, by data width (8: GSI-8, 16: GSI-16): index, information
+#: (digits and dots; the last its unit), sign, data; from blank to blank.
+WORD = {w: re.compile(rf"(?:^|(?<=\s))(\d\d)([0-9.]{{4}})([+-])(\S{{{w}}})(?=\s|$)") for w in (8, 16)}
 
 #: Words whose data are information, passed over.
 INFORMATION = {12, 13, 17, 18, 19, 51, 58, 59} | set(range(41, 50)) | set(range(71, 80))
@@ -79,13 +79,12 @@ class _Line:
         gsi16 = text.startswith("*")
         body = text[1:] if gsi16 else text
         width = 16 if gsi16 else 8
-        found = WORD.findall(body)
+        found = WORD[width].findall(body)
         self.words: Dict[int, Tuple[str, str, str]] = {int(wi): (info, sign, data) for wi, info, sign, data in found}
         tokens = body.split()
-        if len(found) != len(tokens) or any(len(w[3]) != width for w in found):
+        if len(found) != len(tokens):
             for token in tokens:
-                m = WORD.fullmatch(token)
-                if not m or len(m.group(4)) != width:
+                if not WORD[width].fullmatch(token):
                     self.problem(f"'{token}' is not a GSI-{width} word (index, 4 information characters, sign, "
                                  f"{width} data characters)")
         if len(self.words) != len(found):
@@ -103,42 +102,38 @@ class _Line:
             return None
         return self.words[wi][2].lstrip("0") or "0"
 
-    def _whole(self, wi: int) -> Optional[int]:
+    def _number(self, wi: int, units: Dict[str, Any], kind: str) -> Optional[Tuple[int, Any]]:
+        """Word `wi`'s whole number and what its unit digit means in
+        `units`; None where the record has no such word, or it is refused."""
+        if wi not in self.words:
+            return None
         info, sign, data = self.words[wi]
+        if info[3] not in units:
+            self.problem(f"unit digit '{info[3]}' is not {kind} ({', '.join(units)})", wi)
+            return None
         if not data.isdigit():
             self.problem(f"'{data}' is not a number", wi)
             return None
-        return int(data) * (-1 if sign == "-" else 1)
+        return int(data) * (-1 if sign == "-" else 1), units[info[3]]
 
     def length_mm(self, wi: int) -> Optional[float]:
-        if wi not in self.words:
+        found = self._number(wi, LENGTH_MM, "a length unit")
+        if found is None:
             return None
-        unit = self.words[wi][0][3]
-        if unit not in LENGTH_MM:
-            self.problem(f"unit digit '{unit}' is not a length unit (0, 1, 6, 7 or 8)", wi)
-            return None
-        n = self._whole(wi)
-        num, den = LENGTH_MM[unit]
-        return None if n is None else n * num / den
+        n, (num, den) = found
+        return n * num / den
 
     def angle(self, wi: int) -> Optional[Tuple[str, Any]]:
         """(column suffix, value): gon or degrees as numbers, d-m-s as text."""
-        if wi not in self.words:
+        found = self._number(wi, ANGLE, "an angle unit")
+        if found is None:
             return None
-        unit = self.words[wi][0][3]
-        if unit not in ANGLE:
-            self.problem(f"unit digit '{unit}' is not an angle unit (2 gon, 3 deg, 4 d-m-s, 5 mil)", wi)
-            return None
-        n = self._whole(wi)
-        if n is None:
-            return None
-        suffix, step = ANGLE[unit]
+        n, (suffix, step) = found
         if step is None:  # DDD.MMSSS
             d, rest = divmod(abs(n), 100000)
             minutes, tenths = divmod(rest, 1000)
             return "dms", f"{'-' if n < 0 else ''}{d}-{minutes:02d}-{tenths / 10:04.1f}"
         return suffix, n * step[0] / step[1]
-
 
 def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
     """The network document of a GSI file (instruments, stations, points,
@@ -163,13 +158,13 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
         if not raw.strip():
             continue
         line = _Line(name, number, raw.strip(), problems)
-        pid = line.text(11)
+        pid, words = line.text(11), line.words.keys()
         if pid is None:
-            if set(line.words) - INFORMATION:
+            if words - INFORMATION:
                 line.problem("a record without a point id (word 11)")
             continue
-        if set(line.words) & STATION:
-            if set(line.words) & MEASUREMENT:
+        if words & STATION:
+            if words & MEASUREMENT:
                 line.problem("a record with both a set-up (words 84-88) and a measurement (21, 22, 31, 32)")
                 continue
             visits[pid] = visits.get(pid, 0) + 1
@@ -189,8 +184,8 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
             elif any(v is not None for v in xyz):
                 line.problem("a station's coordinates need words 84, 85 and 86", 84)
             continue
-        if not set(line.words) & MEASUREMENT:
-            if set(line.words) & {33}:
+        if not words & MEASUREMENT:
+            if 33 in words:
                 line.problem("a height difference without the distance and angles it comes from is not read", 33)
             continue
         if not stations:
@@ -206,7 +201,7 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
             obs["sd_mm"] = sd
         elif hd:
             obs["hd_mm"] = hd
-        if set(line.words) & DERIVED or (sd and hd is not None):
+        if words & DERIVED or (sd and hd is not None):
             derived += 1
         th = line.length_mm(87)
         if th is not None:

@@ -302,54 +302,27 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
     let name = |v: &[String], i: usize| Some(v[i].clone());
     let inst = &net.instruments;
     let mut instruments = Table::new("instruments", Rows);
-    instruments
-        .text("id", text(&net.instrument_names))
-        .text(
-            "kind",
-            inst.iter().map(|i| Some(i.kind.as_str().into())).collect(),
-        )
-        .number(
-            "distance_a_mm",
-            "mm",
-            inst.iter().map(|i| i.distance_a_mm * k).collect(),
-        )
-        .number(
-            "distance_b_ppm",
-            "ppm",
-            inst.iter().map(|i| i.distance_b_ppm * k).collect(),
-        )
-        .number(
-            "angle_arcsec",
-            "arcsec",
-            inst.iter().map(|i| i.sigma_hz_rad / ARCSEC * k).collect(),
-        )
-        .number(
-            "angle_v_arcsec",
-            "arcsec",
-            inst.iter().map(|i| i.sigma_v_rad / ARCSEC * k).collect(),
-        )
-        .number(
-            "point_a_mm",
-            "mm",
-            inst.iter().map(|i| i.point_a_mm * k).collect(),
-        )
-        .number(
-            "point_b_ppm",
-            "ppm",
-            inst.iter().map(|i| i.point_b_ppm * k).collect(),
-        )
-        .number(
-            "target_centring_mm",
-            "mm",
-            inst.iter().map(|i| i.target_centring_mm * k).collect(),
-        )
-        .number(
-            "station_centring_mm",
-            "mm",
-            inst.iter().map(|i| i.station_centring_mm * k).collect(),
-        )
-        .number("coverage_k", "", vec![k; inst.len()])
-        .text("hz_direction", vec![Some("ccw".into()); inst.len()]);
+    instruments.text("id", text(&net.instrument_names)).text(
+        "kind",
+        inst.iter().map(|i| Some(i.kind.as_str().into())).collect(),
+    );
+    // Each figure one sigma in the core, U = k sigma in the document.
+    type Figure = fn(&Instrument) -> f64;
+    let figures: [(&str, &str, Figure); 9] = [
+        ("distance_a_mm", "mm", |i| i.distance_a_mm),
+        ("distance_b_ppm", "ppm", |i| i.distance_b_ppm),
+        ("angle_arcsec", "arcsec", |i| i.sigma_hz_rad / ARCSEC),
+        ("angle_v_arcsec", "arcsec", |i| i.sigma_v_rad / ARCSEC),
+        ("point_a_mm", "mm", |i| i.point_a_mm),
+        ("point_b_ppm", "ppm", |i| i.point_b_ppm),
+        ("target_centring_mm", "mm", |i| i.target_centring_mm),
+        ("station_centring_mm", "mm", |i| i.station_centring_mm),
+        ("coverage_k", "", |_| 1.0), // (k itself)
+    ];
+    for (column, unit, figure) in figures {
+        instruments.number(column, unit, inst.iter().map(|i| figure(i) * k).collect());
+    }
+    instruments.text("hz_direction", vec![Some("ccw".into()); inst.len()]);
     let st = &net.stations;
     let mut stations = Table::new("stations", Rows);
     stations

@@ -2,7 +2,9 @@
 The files are written here from the public word-index specification of GSI-8
 and GSI-16 (the word layout and unit digits in python/metronet/io/gsi.py)."""
 
+import copy
 import json
+import math
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from test_network import _surveyed_with_set_ups, write
 import metronet
 from metronet import cli
 from metronet.io.gsi import word
+from metronet.simulate import rocket_sled as simulate_rocket_sled
 
 
 def run(*argv):
@@ -144,5 +147,101 @@ def test_gsi_problems_are_located_by_line_and_word(tmp_path, capsys):
     ]:
         assert f"bad.gsi, line {line}{where}: {message}" in err, (line, err)
     assert "7 problem(s)" in err and not out.exists()
-    assert run("import", tmp_path / "bad.txt", "-o", out) == 2
-    assert "metronet imports .gsi" in capsys.readouterr().err
+    assert run("import", tmp_path / "bad.dat", "-o", out) == 2
+    assert "metronet imports .gsi (Leica GSI-8 / GSI-16), .csv (tracker point lists)" in capsys.readouterr().err
+
+
+def _tracker_points(doc):
+    """Every tracker station's readings as the points in its frame, written
+    out here: x = sd sin v cos hz, y = sd sin v sin hz, z = sd cos v (hz
+    counter-clockwise, as the simulation gives it)."""
+    trackers = {s["id"] for s in doc["stations"] if s["instrument"] == "AT402"}
+    out = {}
+    for o in doc["observations"]:
+        if o["station"] in trackers:
+            hz, v, sd = math.radians(o["hz_deg"]), math.radians(o["v_deg"]), o["sd_mm"]
+            out.setdefault(o["station"], []).append(
+                (o["point"], sd * math.sin(v) * math.cos(hz), sd * math.sin(v) * math.sin(hz), sd * math.cos(v)))
+    return out
+
+
+def test_tracker_point_lists_import_as_cartesian_readings(tmp_path, capsys):
+    # The simulated trackers' readings as point lists, one file per station,
+    # in the two shapes the software writes: SpatialAnalyzer's (comma,
+    # Collection and Group columns, the unit in the headers) and PolyWorks'
+    # (semicolon, decimal comma, metres stated with --unit m). Imported, the
+    # readings are the points to the last digit written; adjusted with the
+    # survey's total station, the import gives what the same readings typed
+    # in give, bit for bit.
+    doc = simulate_rocket_sled(markers=120, seed=3)
+    lists = _tracker_points(doc)
+    assert len(lists) >= 3
+    (tmp_path / "sa").mkdir()
+    (tmp_path / "pw").mkdir()
+    for station, rows in sorted(lists.items()):
+        (tmp_path / "sa" / f"{station}.csv").write_text("Collection,Group,Point Name,X (mm),Y (mm),Z (mm)\n" + "".join(
+            f"A,{station},{p},{x!r},{y!r},{z!r}\n" for p, x, y, z in rows))
+        (tmp_path / "pw" / f"{station}.txt").write_text("Name;X;Y;Z\n" + "".join(
+            f"{p};{x / 1000!r};{y / 1000!r};{z / 1000!r}\n".replace(".", ",") for p, x, y, z in rows))
+    stations = sorted(lists)
+    out = tmp_path / "trackers.json"
+    assert run("import", *(tmp_path / "sa" / f"{s}.csv" for s in stations), "-o", out) == 0
+    got = json.loads(out.read_text())
+    assert [s["id"] for s in got["stations"]] == stations
+    want = [(s, p, x, y, z) for s in stations for p, x, y, z in lists[s]]
+    assert [(o["station"], o["point"], o["x_mm"], o["y_mm"], o["z_mm"]) for o in got["observations"]] == want
+    metres = tmp_path / "metres.json"
+    assert run("import", *(tmp_path / "pw" / f"{s}.txt" for s in stations), "-o", metres, "--unit", "m",
+               "--decimal", ",") == 0
+    got_m = json.loads(metres.read_text())
+    for o, (_, p, x, y, z) in zip(got_m["observations"], want, strict=True):
+        assert o["point"] == p and np.allclose([o["x_mm"], o["y_mm"], o["z_mm"]], [x, y, z], rtol=1e-15, atol=0)
+    # Adjusted: the same as the readings typed in.
+    typed = {"instruments": [{"id": "tracker", "kind": "laser_tracker"}],
+             "stations": [{"id": s, "instrument": "tracker", "levelled": False} for s in stations],
+             "points": [{"id": p, "role": "marker"} for p in dict.fromkeys(r[1] for r in want)],
+             "observations": [{"station": s, "point": p, "x_mm": x, "y_mm": y, "z_mm": z} for s, p, x, y, z in want]}
+    model = next(i for i in doc["instruments"] if i["id"] == "AT402")
+
+    def surveyed(trackers):
+        """The simulated survey with the trackers' readings these."""
+        d = copy.deepcopy(doc)
+        d["observations"] = [o for o in d["observations"] if o["station"] not in lists] + trackers["observations"]
+        d["instruments"].append(dict(trackers["instruments"][0], point_a_mm=model["point_a_mm"],
+                                     point_b_ppm=model["point_b_ppm"]))
+        for st in d["stations"]:
+            if st["id"] in lists:
+                st["instrument"] = "tracker"
+        return d
+
+    a = metronet.load_network(write(tmp_path, surveyed(got), "a.json")).adjust()
+    b = metronet.load_network(write(tmp_path, surveyed(typed), "b.json")).adjust()
+    assert np.array_equal(a.points, b.points) and a.summary["sigma0"] == b.summary["sigma0"]
+
+
+def test_point_lists_that_cannot_be_read_are_refused_in_one_pass(tmp_path, capsys):
+    (tmp_path / "one").mkdir()
+    (tmp_path / "LT1.csv").write_text("Name,X,Y,Z\nP1,1.0,2.0,3.0\n")  # no unit
+    (tmp_path / "LT2.csv").write_text("Name,X (mm),Y (in),Z (mm)\nP1,1,2,3\n")  # two units
+    (tmp_path / "LT3.csv").write_text("Point;X mm;Y mm;Z mm\nP1;1,5;2;3\nP1;1;2;3\nP2;1;2\n")
+    (tmp_path / "one" / "LT3.csv").write_text("id,x_mm,y_mm,z_mm\nQ,1,2,3\n")  # a second LT3
+    (tmp_path / "LT4.csv").write_text("Name,East,North,Height\nP1,1,2,3\n")  # unknown headers
+    out = tmp_path / "out.json"
+    inputs = [tmp_path / f"LT{i}.csv" for i in (1, 2, 3)] + [tmp_path / "one" / "LT3.csv", tmp_path / "LT4.csv"]
+    assert run("import", *inputs, "-o", out) == 2
+    err = capsys.readouterr().err
+    for where, message in [
+        ("LT1.csv, line 1", "no unit: the coordinates' headers name none"),
+        ("LT2.csv, line 1", "the coordinates' headers name two units (in, mm)"),
+        ("LT3.csv, line 2, column 'x'", "'1,5' is not a number (a decimal comma? give --decimal ,)"),
+        ("LT3.csv, line 3, column 'name'", "point P1 again (first at line 2)"),
+        ("LT3.csv, line 4", "3 cells, the header has 4 or more"),
+        ("one/LT3.csv", "a second file of station LT3"),
+        ("LT4.csv, line 1", "no column for x, y, z in the header (Name, East, North, Height)"),
+    ]:
+        assert f"{where}: {message}" in err, (where, err)
+    assert not out.exists()
+    # Named columns by number, over a file without a header.
+    (tmp_path / "LT5.csv").write_text("P1,9,1.5,2.5,3.5\nP2,9,4,5,6\n")
+    assert run("import", tmp_path / "LT5.csv", "-o", out, "--columns", "1,3,4,5", "--unit", "mm") == 0
+    assert [o["x_mm"] for o in json.loads(out.read_text())["observations"]] == [1.5, 4.0]

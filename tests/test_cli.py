@@ -296,3 +296,28 @@ def test_transform_snooping_removes_the_point_that_does_not_fit(tmp_path, capsys
     own = np.array(t5) - (np.reshape(direct["matrix"], (3, 3)) @ [s5["x_mm"], s5["y_mm"], s5["z_mm"]]
                           + direct["translation"])
     assert np.allclose(np.array(res["rejected"][0]["misclosure_mm"]) - own, [0, 5, 0], rtol=0, atol=1e-9)
+
+
+def test_results_say_where_they_come_from(tmp_path):
+    # Every results file opens with its provenance: metronet's version, the
+    # input as named, when it was written (UTC, to the second); a results
+    # workbook's Summary sheet with the same three rows first.
+    from datetime import datetime, timedelta, timezone
+
+    import openpyxl
+
+    import metronet
+
+    survey = tmp_path / "sled.json"
+    assert run("simulate", "rocket-sled", survey, "--markers", "30") == 0
+    before = datetime.now(timezone.utc).replace(microsecond=0)
+    assert run("adjust", survey, "-o", tmp_path / "r.json") == 0
+    assert run("adjust", survey, "-o", tmp_path / "r.xlsx") == 0
+    res = json.loads((tmp_path / "r.json").read_text())
+    assert list(res)[0] == "provenance"
+    p = res["provenance"]
+    assert (p["metronet"], p["input"]) == (metronet.__version__, str(survey))
+    assert before <= datetime.fromisoformat(p["written_utc"]) <= before + timedelta(minutes=5)
+    rows = [[c.value for c in r] for r in openpyxl.load_workbook(tmp_path / "r.xlsx")["Summary"].iter_rows(max_row=4)]
+    assert [r[0] for r in rows] == ["key", "metronet", "input", "written_utc"]
+    assert rows[2][1] == str(survey)

@@ -51,7 +51,7 @@ def save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], 
     from ..io import files
     from ..io.output import write_together
 
-    outputs = [(out, files.results_writer(out, res, sheets, charts))]
+    outputs = [(out, files.results_writer(out, files.with_provenance(res, [path]), sheets, charts))]
     if step:
         outputs.append((step, cad.writer(step, res, path.stem, cad_options(args), str(path))))
     write_together(outputs, args.force)

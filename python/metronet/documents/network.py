@@ -20,18 +20,22 @@ SHEETS = (("Summary", "summary"), ("Points", "points"), ("Stations", "stations")
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table); the Summary with the
     warnings."""
-    out = [("Summary", with_warnings(res["summary"].record(), res.get("warnings", [])))]
+    out = [("Summary", with_warnings(res["summary"].record(), res))]
     out += [(sheet, res[name]) for sheet, name in SHEETS[1:5]]
     out.append(("Histogram", histogram(res["observations"])))
     out += [(sheet, res[name]) for sheet, name in SHEETS[5:] if name in res and len(res[name])]
     return out
 
 
-def with_warnings(summary: Dict[str, Any], warnings: List[str]) -> Any:
-    """A summary record with every warning as a field of its own."""
+def with_warnings(summary: Dict[str, Any], res: Dict[str, Any]) -> Any:
+    """A summary record: the results' provenance (metronet's version, the
+    input, when written) where they have one, the summary's fields, and
+    every warning as a field of its own."""
     from ..io.tables import record
 
-    return record("summary", {**summary, **{f"warning_{k + 1}": w for k, w in enumerate(warnings)}})
+    warnings = res.get("warnings", [])
+    return record("summary", {**res.get("provenance", {}), **summary,
+                              **{f"warning_{k + 1}": w for k, w in enumerate(warnings)}})
 
 
 def histogram(observations) -> Any:

@@ -114,8 +114,7 @@ def run(doc: Document) -> Dict[str, Any]:
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table)."""
     out = [("Poses", table_from_rows("poses", res["readings"])),
-           ("Summary", with_warnings({k: res[k] for k in ("delta_alpha_deg", "s_delta_alpha_deg")},
-                                     res.get("warnings", [])))]
+           ("Summary", with_warnings({k: res[k] for k in ("delta_alpha_deg", "s_delta_alpha_deg")}, res))]
     if "calibration" in res:
         c = res["calibration"]
         listed = {k: v if not isinstance(v, list) else ", ".join(f"{x:.6g}" if isinstance(x, float) else str(x)

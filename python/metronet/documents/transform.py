@@ -173,7 +173,7 @@ def sheets(res: Dict[str, Any]) -> list:
         "chi2_lower": test.get("lower"), "chi2_upper": test.get("upper"), "global_test_passed": test.get("passed"),
         "confidence": res["confidence"], "rms_residual_mm": res["rms_residual_mm"],
         "largest_residual_mm": res["largest_residual_mm"], "largest_residual_id": res["largest_residual_id"]},
-        res.get("warnings", []))
+        res)
     s, t = np.array(res["matrix"]).reshape(3, 3), res["translation"]
     matrix = [{"row": f"row {r + 1}", "S_1": s[r, 0], "S_2": s[r, 1], "S_3": s[r, 2], "T_mm": t[r]} for r in range(3)]
     params = [{"name": n, "value": v, "sd": sd}

@@ -43,10 +43,24 @@ def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], 
          inputs: Sequence[Path], force: bool = False,
          charts: Optional[Callable[[Dict[str, Any]], Sequence]] = None) -> None:
     """Write results as JSON or as a workbook (with `charts(results)` if given),
-    atomically, never over an input."""
+    atomically, never over an input, with their provenance."""
     out = Path(out)
     check_target(out, [Path(p) for p in inputs], force)
-    write_atomic(out, results_writer(out, results, sheets, charts), force)
+    write_atomic(out, results_writer(out, with_provenance(results, inputs), sheets, charts), force)
+
+
+def with_provenance(results: Dict[str, Any], inputs: Sequence[Path]) -> Dict[str, Any]:
+    """The results with where they come from first (`provenance`: the
+    metronet version, the input file(s) as named, the time they were
+    written, UTC, to the second); a results workbook's Summary opens with
+    them."""
+    from datetime import datetime, timezone
+
+    from .. import __version__
+
+    provenance = {"metronet": __version__, "input": ", ".join(str(p) for p in inputs),
+                  "written_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    return {"provenance": provenance, **results}
 
 
 def results_writer(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], Sequence],

@@ -132,19 +132,32 @@ def test_dxf_and_point_list_round_trip(sled, tmp_path):
     assert cli.main(["export", "dxf", str(d / "sled-results.json"), "-o", str(tmp_path / "s.dxf")]) == 0
     doc = ezdxf.readfile(tmp_path / "s.dxf")
     assert doc.units == ezdxf.units.MM
-    inserts = {}
-    for e in doc.modelspace().query("INSERT"):
-        inserts[(e.dxf.name, e.get_attrib_text("ID"))] = e
+    # Plain entities in world coordinates (no blocks, no object coordinate
+    # systems, no attributes): a POINT and a TEXT of its name at every point.
+    msp = doc.modelspace()
+    assert not msp.query("INSERT") and not [b.name for b in doc.blocks if not b.name.startswith("*")]
+    assert all(tuple(e.dxf.extrusion) == (0, 0, 1) for e in msp.query("TEXT LINE POINT"))
+    texts = {(e.dxf.layer, e.dxf.text): e for e in msp.query("TEXT")}
+    points = {e.dxf.layer: [] for e in msp.query("POINT")}
+    for e in msp.query("POINT"):
+        points[e.dxf.layer].append(tuple(e.dxf.location))
     for p in res["points"]:
-        e = inserts[("METRONET_POINT", p["id"])]
-        assert e.dxf.layer == GROUPS[p["role"]]
-        assert _close(e.dxf.insert, [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
+        xyz = [p["x_mm"], p["y_mm"], p["z_mm"]]
+        assert _close(texts[(GROUPS[p["role"]], p["id"])].dxf.insert, xyz, 1e-9)
+        assert any(_close(q, xyz, 1e-9) for q in points[GROUPS[p["role"]]])
+    # A frame: three LINEs of 100 mm from its origin along its axes, red,
+    # green, blue, labelled X, Y, Z at their ends, and its name at the origin.
+    lines = list(msp.query("LINE[layer=='stations']"))
     for s in res["stations"]:
-        m = inserts[("METRONET_FRAME", s["id"])].matrix44()
-        axes = np.array([m.ux, m.uy, m.uz]).T / 100.0
-        assert _close(m.origin, [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9)
-        assert _close(axes, np.reshape(s["rotation"], (3, 3)), 1e-12)
-    assert len(doc.modelspace().query("LINE")) == len(res["scale_bars"])
+        origin = [s["x_mm"], s["y_mm"], s["z_mm"]]
+        assert _close(texts[("stations", s["id"])].dxf.insert, origin, 1e-9)
+        mine = sorted((e for e in lines if _close(e.dxf.start, origin, 1e-9)), key=lambda e: e.dxf.color)
+        assert [e.dxf.color for e in mine] == [1, 3, 5]
+        axes = np.array([np.subtract(e.dxf.end, e.dxf.start) for e in mine]).T / 100.0
+        # (to the rounding of ends some 1e5 mm from the origin: 1e-11 mm)
+        assert _close(axes, np.reshape(s["rotation"], (3, 3)), 1e-12 * max(1.0, float(np.abs(origin).max()) / 100))
+    assert len(lines) == 3 * len(res["stations"])
+    assert len(msp.query("LINE[layer=='scale_bars']")) == len(res["scale_bars"])
 
     assert cli.main(["export", "points", str(d / "sled-results.json"), "-o", str(tmp_path / "p.csv")]) == 0
     with open(tmp_path / "p.csv", newline="") as f:

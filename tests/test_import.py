@@ -116,8 +116,11 @@ def test_gsi8_units_and_set_ups_as_recorded(tmp_path, capsys):
     o = got["observations"]
     assert o[0] == {"station": "S1", "point": "P1", "hz_dms": "90-30-15.5", "v_dms": "89-59-30.0",
                     "sd_mm": pytest.approx(32808 * 0.3048, rel=1e-15), "target_height_mm": 0.0}
-    assert o[1] == {"station": "S1", "point": "P2", "hz_deg": 90.0, "v_deg": 90.0, "hd_mm": 12345.67}
-    assert o[2] == {"station": "S1-2", "point": "P1", "hz_gon": 123.45678, "v_gon": -1e-05, "sd_mm": 9999.0}
+    # (the target height stated with P1 holds on)
+    assert o[1] == {"station": "S1", "point": "P2", "hz_deg": 90.0, "v_deg": 90.0, "hd_mm": 12345.67,
+                    "target_height_mm": 0.0}
+    assert o[2] == {"station": "S1-2", "point": "P1", "hz_gon": 123.45678, "v_gon": -1e-05, "sd_mm": 9999.0,
+                    "target_height_mm": 0.0}
 
 
 def test_gsi_problems_are_located_by_line_and_word(tmp_path, capsys):
@@ -245,3 +248,39 @@ def test_point_lists_that_cannot_be_read_are_refused_in_one_pass(tmp_path, capsy
     (tmp_path / "LT5.csv").write_text("P1,9,1.5,2.5,3.5\nP2,9,4,5,6\n")
     assert run("import", tmp_path / "LT5.csv", "-o", out, "--columns", "1,3,4,5", "--unit", "mm") == 0
     assert [o["x_mm"] for o in json.loads(out.read_text())["observations"]] == [1.5, 4.0]
+
+
+def test_gsi_target_heights_carry_over_in_file_order(tmp_path, capsys):
+    # A target height stated on its own, on a set-up or on a measurement
+    # holds for the measurements after it until stated again (as the
+    # instrument keeps it); none before any is stated. An instrument height
+    # on a measurement other than its set-up's is refused.
+    lines = [
+        word(11, "0001", "S1", 8) + word(88, "..10", 1500, 8),
+        word(11, "0002", "P1", 8) + word(21, ".102", 100, 8),  # none stated yet
+        word(11, "0003", "H", 8) + word(87, "..10", 1300, 8),  # on its own
+        word(11, "0004", "P2", 8) + word(21, ".102", 200, 8),
+        word(11, "0005", "S2", 8) + word(88, "..10", 1600, 8) + word(87, "..10", 2000, 8),  # on a set-up
+        word(11, "0006", "P3", 8) + word(21, ".102", 300, 8),
+        word(11, "0007", "P4", 8) + word(21, ".102", 400, 8) + word(87, "..10", 0, 8),  # on a measurement
+        word(11, "0008", "P5", 8) + word(21, ".102", 500, 8) + word(88, "..10", 1600, 8),
+    ]
+    (tmp_path / "h.gsi").write_text("\n".join(lines) + "\n")
+    assert run("import", tmp_path / "h.gsi", "-o", tmp_path / "h.json") == 0
+    got = json.loads((tmp_path / "h.json").read_text())
+    assert [(o["point"], o.get("target_height_mm")) for o in got["observations"]] == [
+        ("P1", None), ("P2", 1300.0), ("P3", 2000.0), ("P4", 0.0), ("P5", 0.0)]
+    assert "H" not in {p["id"] for p in got["points"]}
+    lines[7] = word(11, "0008", "P5", 8) + word(21, ".102", 500, 8) + word(88, "..10", 1650, 8)
+    (tmp_path / "h.gsi").write_text("\n".join(lines) + "\n")
+    assert run("import", tmp_path / "h.gsi", "-o", tmp_path / "h2.json") == 2
+    assert "h.gsi, line 8, column 'word 88': instrument height 1650.0 mm, its set-up's (line 5) 1600.0" in \
+        capsys.readouterr().err
+
+
+def test_point_list_cells_may_be_quoted(tmp_path):
+    # A quoted name may hold the delimiter (csv quoting), read whole.
+    (tmp_path / "LT1.csv").write_text('Name,X mm,Y mm,Z mm\n"Nest, 1",1,2,3\n"Nest ""B""",4,5,6\n')
+    assert run("import", tmp_path / "LT1.csv", "-o", tmp_path / "o.json") == 0
+    got = json.loads((tmp_path / "o.json").read_text())["observations"]
+    assert [(o["point"], o["x_mm"], o["z_mm"]) for o in got] == [("Nest, 1", 1.0, 3.0), ('Nest "B"', 4.0, 6.0)]

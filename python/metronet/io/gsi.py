@@ -12,16 +12,20 @@ digit. The words read here:
   to 0.1"), 5 mil (6400 a turn); 5 decimal places (mil: 4);
 - 31 slope distance, 32 horizontal distance, 87 target height, 88 instrument
   height, 84 / 85 / 86 station easting, northing, height; unit 0 mm, 6 0.1
-  mm, 8 0.01 mm, 1 0.001 international ft (0.3048 mm), 7 0.0001 ft;
+  mm, 8 0.01 mm, 1 0.001 international ft (0.3048 mm), 7 0.0001 ft; a
+  measurement's target height is the one last stated, in file order (on it,
+  on a set-up, or in a record of its own; before any, none), and an
+  instrument height on a measurement must be its set-up's;
 - 33 height difference, 81-83 target coordinates: what the instrument
   computes from the words above, passed over where those are given;
 - 12, 13, 17, 18, 19 (serial number, instrument type, date, time), 41-49
   (codes and information), 51, 58, 59 (ppm and prism constant, already
   applied to the distances), 71-79 (remarks): information, passed over.
 
-Any other word is refused with its line. A record with words 84-88 starts a
-set-up: a station over its point (a re-occupied point gets a new station,
-`<id>-2`, ...), levelled, its instrument height from 88, its point's
+Any other word is refused with its line. A record with words 84-86 or 88
+and no measurement starts a set-up: a station over its point (a re-occupied
+point gets a new station, `<id>-2`, ...), levelled, its instrument height
+from 88, its point's
 approximate coordinates from 84-86 (x east, y north, z up); every measurement
 record after it (words 21, 22, 31, 32) is an observation of that station, in
 file order (repeats are not averaged). hz is the circle reading as recorded,
@@ -154,6 +158,7 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
     observations: List[Dict[str, Any]] = []
     visits: Dict[str, int] = {}
     derived = 0
+    target: Optional[float] = None  # the target height last stated, in file order
     for number, raw in enumerate(text.splitlines(), start=1):
         if not raw.strip():
             continue
@@ -163,17 +168,20 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
             if words - INFORMATION:
                 line.problem("a record without a point id (word 11)")
             continue
-        if words & STATION:
-            if words & MEASUREMENT:
-                line.problem("a record with both a set-up (words 84-88) and a measurement (21, 22, 31, 32)")
-                continue
+        if words & MEASUREMENT and words & {84, 85, 86}:
+            line.problem("a record with both a station's coordinates (words 84-86) and a measurement (21, 22, 31, "
+                         "32)")
+            continue
+        if words & STATION and not words & MEASUREMENT:
             visits[pid] = visits.get(pid, 0) + 1
-            station: Dict[str, Any] = {"id": pid if visits[pid] == 1 else f"{pid}-{visits[pid]}",
-                                       "instrument": "GSI", "levelled": True, "point": pid}
+            station = {"id": pid if visits[pid] == 1 else f"{pid}-{visits[pid]}", "instrument": "GSI",
+                       "levelled": True, "point": pid, "line": number}
             height = line.length_mm(88)
             if height is not None:
                 station["instrument_height_mm"] = height
             stations.append(station)
+            if 87 in words:
+                target = line.length_mm(87)
             point = points.setdefault(pid, {"id": pid, "role": "marker"})
             xyz = [line.length_mm(wi) for wi in (84, 85, 86)]
             if all(v is not None for v in xyz):
@@ -185,13 +193,20 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
                 line.problem("a station's coordinates need words 84, 85 and 86", 84)
             continue
         if not words & MEASUREMENT:
+            if 87 in words:  # the target's height, stated on its own
+                target = line.length_mm(87)
             if 33 in words:
                 line.problem("a height difference without the distance and angles it comes from is not read", 33)
             continue
         if not stations:
             line.problem("a measurement before any set-up (a record with words 84-88)")
             continue
-        obs: Dict[str, Any] = {"station": stations[-1]["id"], "point": pid}
+        station = stations[-1]
+        height = line.length_mm(88)
+        if height is not None and height != station.get("instrument_height_mm"):
+            line.problem(f"instrument height {height} mm, its set-up's (line {station['line']}) "
+                         f"{station.get('instrument_height_mm')}", 88)
+        obs: Dict[str, Any] = {"station": station["id"], "point": pid}
         for wi, c in ((21, "hz"), (22, "v")):
             a = line.angle(wi)
             if a is not None:
@@ -203,9 +218,10 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
             obs["hd_mm"] = hd
         if words & DERIVED or (sd and hd is not None):
             derived += 1
-        th = line.length_mm(87)
-        if th is not None:
-            obs["target_height_mm"] = th
+        if 87 in words:
+            target = line.length_mm(87)
+        if target is not None:
+            obs["target_height_mm"] = target
         points.setdefault(pid, {"id": pid, "role": "marker"})
         observations.append(obs)
     if problems:
@@ -214,7 +230,8 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
         warnings.append(f"{name}: {derived} record(s) also carry what the instrument derives (horizontal distance "
                         "beside the slope distance, height difference, target coordinates): passed over")
     instrument = {"id": "GSI", "kind": "total_station", "hz_direction": "cw"}
-    doc = {"instruments": [instrument], "stations": stations, "points": list(points.values()),
+    doc = {"instruments": [instrument], "stations": [{k: v for k, v in st.items() if k != "line"} for st in stations],
+           "points": list(points.values()),
            "observations": observations}
     return doc, warnings
 

@@ -19,6 +19,7 @@ column, in one pass.
 
 from __future__ import annotations
 
+import csv
 import re
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
@@ -72,11 +73,11 @@ def _headers(cells: List[str], columns: Optional[Sequence[str]], path: str, prob
 
 
 def _splitter(delimiter: Optional[str]) -> Callable[[str], List[str]]:
-    """A line's cells: split at the delimiter, trimmed and unquoted (at
-    blanks without one)."""
+    """A line's cells: read as CSV at the delimiter (quoted cells may hold
+    it), trimmed; at blanks without one."""
     if delimiter is None:
         return str.split
-    return lambda line: [c.strip().strip('"') for c in line.split(delimiter)]
+    return lambda line: [c.strip() for c in next(csv.reader([line], delimiter=delimiter))]
 
 
 def _number(text: str, decimal: str) -> bool:

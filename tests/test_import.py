@@ -229,8 +229,10 @@ def test_point_lists_that_cannot_be_read_are_refused_in_one_pass(tmp_path, capsy
     (tmp_path / "LT3.csv").write_text("Point;X mm;Y mm;Z mm\nP1;1,5;2;3\nP1;1;2;3\nP2;1;2\n")
     (tmp_path / "one" / "LT3.csv").write_text("id,x_mm,y_mm,z_mm\nQ,1,2,3\n")  # a second LT3
     (tmp_path / "LT4.csv").write_text("Name,East,North,Height\nP1,1,2,3\n")  # unknown headers
+    (tmp_path / "LT6.csv").write_text("Name,ID,X (mm),Y (mm),Z (mm),x_mm\nP1,1,1,2,3,1\n")  # ambiguous
     out = tmp_path / "out.json"
-    inputs = [tmp_path / f"LT{i}.csv" for i in (1, 2, 3)] + [tmp_path / "one" / "LT3.csv", tmp_path / "LT4.csv"]
+    inputs = [tmp_path / f"LT{i}.csv" for i in (1, 2, 3)] + [tmp_path / "one" / "LT3.csv"] + [
+        tmp_path / f"LT{i}.csv" for i in (4, 6)]
     assert run("import", *inputs, "-o", out) == 2
     err = capsys.readouterr().err
     for where, message in [
@@ -241,6 +243,8 @@ def test_point_lists_that_cannot_be_read_are_refused_in_one_pass(tmp_path, capsy
         ("LT3.csv, line 4", "3 cells, the header has 4 or more"),
         ("one/LT3.csv", "a second file of station LT3"),
         ("LT4.csv, line 1", "no column for x, y, z in the header (Name, East, North, Height)"),
+        ("LT6.csv, line 1", "2 columns could be name (Name, ID): say which with --columns"),
+        ("LT6.csv, line 1", "2 columns could be x (X (mm), x_mm): say which with --columns"),
     ]:
         assert f"{where}: {message}" in err, (where, err)
     assert not out.exists()

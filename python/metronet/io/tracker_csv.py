@@ -52,15 +52,22 @@ def _headers(cells: List[str], columns: Optional[Sequence[str]], path: str, prob
             if m and m.group(2):
                 units.add(m.group(2).lower())
     else:
+        candidates: Dict[str, List[int]] = {"name": [], "x": [], "y": [], "z": []}
         for i, c in enumerate(cells):
             m = AXIS.match(c)
-            if re.sub(r"[\s_]", "", c.lower()) in NAMES and "name" not in found:
-                found["name"] = i
-            elif m and m.group(1).lower() not in found:
-                found[m.group(1).lower()] = i
+            if re.sub(r"[\s_]", "", c.lower()) in NAMES:
+                candidates["name"].append(i)
+            elif m:
+                candidates[m.group(1).lower()].append(i)
                 if m.group(2):
                     units.add(m.group(2).lower())
-        missing = [k for k in ("name", "x", "y", "z") if k not in found]
+        for key, at in candidates.items():
+            if len(at) > 1:
+                problems.append(Problem(f"{len(at)} columns could be {key} ({', '.join(cells[i] for i in at)}): say "
+                                        "which with --columns", file=path, row=1, row_label="line"))
+            elif at:
+                found[key] = at[0]
+        missing = [k for k, at in candidates.items() if not at]
         if missing:
             problems.append(Problem(f"no column for {', '.join(missing)} in the header ({', '.join(cells)}): name "
                                     "them (name, x, y, z) or give --columns", file=path, row=1, row_label="line"))

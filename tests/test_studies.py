@@ -9,6 +9,7 @@ bad one."""
 import json
 import logging
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -126,6 +127,14 @@ def test_bad_counts_are_refused(sled, tmp_path, capsys):
         studies.monte_carlo(net, 10, datnum="free", progress=False)
 
 
+def unstamped(path):
+    """A results file's bytes but for when it was written (its provenance's
+    written_utc)."""
+    stamp = re.compile(rb'"written_utc": "[^"]*"')
+    assert len(stamp.findall(path.read_bytes())) == 1
+    return stamp.sub(b'"written_utc": ""', path.read_bytes())
+
+
 def test_a_batch_runs_each_document_by_its_kind_and_goes_on_past_a_bad_one(sled, tmp_path, capsys):
     transform = tmp_path / "fit.xlsx"
     assert cli.main(["template", "transform", str(transform)]) == 0
@@ -149,7 +158,7 @@ def test_a_batch_runs_each_document_by_its_kind_and_goes_on_past_a_bad_one(sled,
     assert [o.status for o in outcomes] == [0, 0, 2, 0, 2]
     assert [o.kind for o in outcomes] == ["network", "transform", None, "pose", "transform"]
     for name in made:
-        assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes()
+        assert unstamped(tmp_path / "local" / name) == unstamped(tmp_path / "serial" / name)
 
 
 def test_a_batch_refuses_two_inputs_of_one_name_before_any_work(sled, tmp_path, capsys):
@@ -219,7 +228,7 @@ def test_layouts_are_pre_analysed_and_compared(planned, tmp_path, capsys):
     local = tmp_path / "cmp-local.json"
     assert cli.main(["plan", str(path), "--variants", str(variants), "-o", str(local), "--scheduler",
                      "local:2"]) == 0
-    assert local.read_bytes() == out.read_bytes()
+    assert unstamped(local) == unstamped(out)
     # A STEP file is of one pre-analysis: refused with --variants, before any work.
     step = tmp_path / "cmp.step"
     assert cli.main(["plan", str(path), "--variants", str(variants), "-o", str(tmp_path / "c2.json"), "--step",

@@ -37,6 +37,7 @@ distance is no distance.
 from __future__ import annotations
 
 import re
+from collections import Counter
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -92,7 +93,7 @@ class _Line:
                     self.problem(f"'{token}' is not a GSI-{width} word (index, 4 information characters, sign, "
                                  f"{width} data characters)")
         if len(self.words) != len(found):
-            for wi in sorted({int(w[0]) for w in found if sum(x[0] == w[0] for x in found) > 1}):
+            for wi in sorted(wi for wi, k in Counter(int(w[0]) for w in found).items() if k > 1):
                 self.problem(f"word {wi} twice in one record", wi)
         for wi in sorted(self.words.keys() - KNOWN):
             self.problem(f"word {wi} is not one metronet reads (see docs/datamodel.md, Instrument files)", wi)
@@ -157,6 +158,7 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
     points: Dict[str, Dict[str, Any]] = {}
     observations: List[Dict[str, Any]] = []
     visits: Dict[str, int] = {}
+    set_up_line: Dict[str, int] = {}  # each station's set-up record
     derived = 0
     target: Optional[float] = None  # the target height last stated, in file order
     for number, raw in enumerate(text.splitlines(), start=1):
@@ -175,7 +177,8 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
         if words & STATION and not words & MEASUREMENT:
             visits[pid] = visits.get(pid, 0) + 1
             station = {"id": pid if visits[pid] == 1 else f"{pid}-{visits[pid]}", "instrument": "GSI",
-                       "levelled": True, "point": pid, "line": number}
+                       "levelled": True, "point": pid}
+            set_up_line[station["id"]] = number
             height = line.length_mm(88)
             if height is not None:
                 station["instrument_height_mm"] = height
@@ -204,7 +207,7 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
         station = stations[-1]
         height = line.length_mm(88)
         if height is not None and height != station.get("instrument_height_mm"):
-            line.problem(f"instrument height {height} mm, its set-up's (line {station['line']}) "
+            line.problem(f"instrument height {height} mm, its set-up's (line {set_up_line[station['id']]}) "
                          f"{station.get('instrument_height_mm')}", 88)
         obs: Dict[str, Any] = {"station": station["id"], "point": pid}
         for wi, c in ((21, "hz"), (22, "v")):
@@ -230,8 +233,7 @@ def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
         warnings.append(f"{name}: {derived} record(s) also carry what the instrument derives (horizontal distance "
                         "beside the slope distance, height difference, target coordinates): passed over")
     instrument = {"id": "GSI", "kind": "total_station", "hz_direction": "cw"}
-    doc = {"instruments": [instrument], "stations": [{k: v for k, v in st.items() if k != "line"} for st in stations],
-           "points": list(points.values()),
+    doc = {"instruments": [instrument], "stations": stations, "points": list(points.values()),
            "observations": observations}
     return doc, warnings
 

@@ -87,12 +87,15 @@ def _splitter(delimiter: Optional[str]) -> Callable[[str], List[str]]:
     return lambda line: [c.strip() for c in next(csv.reader([line], delimiter=delimiter))]
 
 
-def _number(text: str, decimal: str) -> bool:
-    try:
-        float(text.replace(decimal, "."))
-    except ValueError:
-        return False
-    return True
+#: A number as point lists write one (no "nan", "inf" or "1_000", which
+#: Python's float would take).
+NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+
+
+def _number(text: str, decimal: str) -> Optional[float]:
+    """A cell's number with `decimal` as its separator, or None."""
+    text = text.replace(decimal, ".") if decimal != "." else text
+    return float(text) if NUMBER.fullmatch(text) else None
 
 
 def read(paths: Sequence[Path], unit: Optional[str] = None, columns: Optional[Sequence[str]] = None,
@@ -122,8 +125,8 @@ def read(paths: Sequence[Path], unit: Optional[str] = None, columns: Optional[Se
         if index is None:
             continue
         # Columns given by number over a first line of numbers: no header.
-        if columns and all(c.isdigit() for c in columns) and all(_number(split(header)[i], decimal)
-                                                                 for i in index[1:]):
+        if columns and all(c.isdigit() for c in columns) and all(
+                _number(split(header)[i], decimal) is not None for i in index[1:]):
             numbered.insert(0, (0, ""))
         if header_unit and unit and header_unit != unit:
             problems.append(Problem(f"the header says {header_unit}, --unit says {unit}", file=name, row=1,
@@ -149,10 +152,10 @@ def read(paths: Sequence[Path], unit: Optional[str] = None, columns: Optional[Se
             pid = cells[index[0]]
             xyz = []
             for axis, i in zip("xyz", index[1:]):
-                text = cells[i].replace(decimal, ".") if decimal != "." else cells[i]
-                try:
-                    xyz.append(float(text) * UNITS[chosen])
-                except ValueError:
+                value = _number(cells[i], decimal)
+                if value is not None:
+                    xyz.append(value * UNITS[chosen])
+                else:
                     hint = " (a decimal comma? give --decimal ,)" if "," in cells[i] and decimal == "." else ""
                     problems.append(Problem(f"'{cells[i]}' is not a number{hint}", file=name, row=number,
                                             row_label="line", column=axis))

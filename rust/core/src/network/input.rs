@@ -138,6 +138,33 @@ fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<O
         .collect()
 }
 
+/// Each row's two points of `table` (the ids in columns `columns`),
+/// resolved; the same point at both ends is a problem of the second column
+/// (`what`, each row, needs two).
+fn point_pairs(
+    table: &str,
+    what: &str,
+    columns: [&str; 2],
+    ids: &[Vec<&str>; 2],
+    refs: &Refs<'_>,
+    problems: &mut Vec<InputProblem>,
+) -> Vec<[usize; 2]> {
+    (0..ids[0].len())
+        .map(|i| {
+            let pair = [0, 1].map(|k| refs.get(table, i, columns[k], ids[k][i], problems));
+            if pair[0] == pair[1] && pair[0] != usize::MAX {
+                problems.push(InputProblem::at(
+                    table,
+                    i,
+                    Some(columns[1]),
+                    format!("a {what} needs two different points"),
+                ));
+            }
+            pair
+        })
+        .collect()
+}
+
 /// A control point's standard deviations per axis (each overrides sigma_mm).
 const CONTROL_SIGMAS: [&str; 3] = ["sigma_x_mm", "sigma_y_mm", "sigma_z_mm"];
 
@@ -504,32 +531,21 @@ impl NetworkInput {
         let uses = r.choices::<BarUse>("use");
         problems.append(&mut r.problems);
         index("scale_bars", &bar_names, &mut problems);
+        let ends = point_pairs(
+            "scale_bars",
+            "scale bar",
+            ["point_a", "point_b"],
+            &ends,
+            &point_refs,
+            &mut problems,
+        );
         let scale_bars: Vec<ScaleBar> = (0..t.rows())
-            .map(|i| {
-                let [a, b] = ["point_a", "point_b"].map(|c| {
-                    point_refs.get(
-                        "scale_bars",
-                        i,
-                        c,
-                        ends[(c == "point_b") as usize][i],
-                        &mut problems,
-                    )
-                });
-                if a == b && a != usize::MAX {
-                    problems.push(InputProblem::at(
-                        "scale_bars",
-                        i,
-                        Some("point_b"),
-                        "a scale bar needs two different points",
-                    ));
-                }
-                ScaleBar {
-                    point_a: a,
-                    point_b: b,
-                    length_mm: length[i],
-                    sigma_mm: bar_sigma[i],
-                    use_: uses[i].unwrap_or(BarUse::Check),
-                }
+            .map(|i| ScaleBar {
+                point_a: ends[i][0],
+                point_b: ends[i][1],
+                length_mm: length[i],
+                sigma_mm: bar_sigma[i],
+                use_: uses[i].unwrap_or(BarUse::Check),
             })
             .collect();
 
@@ -539,26 +555,20 @@ impl NetworkInput {
         let dh = r.required_numbers("dh_mm");
         let dh_sigma = r.required_numbers("sigma_mm");
         problems.append(&mut r.problems);
+        let ends = point_pairs(
+            "height_differences",
+            "height difference",
+            ["from", "to"],
+            &ends,
+            &point_refs,
+            &mut problems,
+        );
         let height_differences: Vec<HeightDifference> = (0..t.rows())
-            .map(|i| {
-                let [from, to] = [0, 1].map(|k| {
-                    let c = ["from", "to"][k];
-                    point_refs.get("height_differences", i, c, ends[k][i], &mut problems)
-                });
-                if from == to && from != usize::MAX {
-                    problems.push(InputProblem::at(
-                        "height_differences",
-                        i,
-                        Some("to"),
-                        "a height difference needs two different points",
-                    ));
-                }
-                HeightDifference {
-                    from,
-                    to,
-                    dh_mm: dh[i],
-                    sigma_mm: dh_sigma[i],
-                }
+            .map(|i| HeightDifference {
+                from: ends[i][0],
+                to: ends[i][1],
+                dh_mm: dh[i],
+                sigma_mm: dh_sigma[i],
             })
             .collect();
 

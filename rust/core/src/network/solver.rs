@@ -1133,19 +1133,27 @@ mod tests {
         (net, settings)
     }
 
+    /// The solver of `net` and the state it starts from, as `solve` makes
+    /// them (the rows, the datum's layout, the initial values).
+    fn started<'a>(net: &'a Network, settings: &Settings) -> (Solver<'a>, State) {
+        let (state, held) = set_up(net, settings).unwrap();
+        let layout = Layout::new(&held.fixed, &state.poses);
+        let rows = rows(net, settings).unwrap();
+        let solver = Solver::new(net, settings.earth, rows, layout, &state.poses);
+        (solver, state)
+    }
+
     /// Every row's Jacobian, set-ups' centring, raised targets and height
     /// differences included, against central differences of its residual
     /// in each unknown.
     #[test]
     fn jacobians_of_set_ups_and_target_heights_match_finite_differences() {
         let (net, settings) = sled_with_set_ups();
-        let (state, held) = set_up(&net, &settings).unwrap();
-        let layout = Layout::new(&held.fixed, &state.poses);
-        let rows = rows(&net, &settings).unwrap();
-        assert!(rows
+        let (solver, state) = started(&net, &settings);
+        assert!(solver
+            .rows
             .iter()
             .any(|r| matches!(r.kind, RowKind::Centring { .. })));
-        let solver = Solver::new(&net, settings.earth, rows, layout, &state.poses);
         let lin = solver.linearise(&state);
         let n = solver.layout.n;
         // Angles and scales (a station's unknowns after its position) in
@@ -1194,10 +1202,7 @@ mod tests {
     #[test]
     fn threads_linearise_and_assemble_as_one() {
         let (net, settings) = sled_with_set_ups();
-        let (state, held) = set_up(&net, &settings).unwrap();
-        let layout = Layout::new(&held.fixed, &state.poses);
-        let rows = rows(&net, &settings).unwrap();
-        let mut solver = Solver::new(&net, settings.earth, rows, layout, &state.poses);
+        let (mut solver, state) = started(&net, &settings);
         let one = solver.linearise(&state);
         let (values, g) = solver.normal_equations(&one);
         for threads in [2, 3, 7] {

@@ -3,8 +3,9 @@ simulated rocket sled of 33 500 markers): writing the survey workbook,
 reading it (calamine, as metronet does, against openpyxl's read-only mode in
 the same run), and writing the results workbook (rust_xlsxwriter, as
 metronet does, against XlsxWriter in constant-memory mode writing the same
-cells with the same formats in the same run). Targets: read within 5 s,
-write within 10 s.
+cells with the same formats in the same run), and the HTML report of the
+same results. Targets: read within 5 s, write the survey within 10 s, the
+results workbook within 5 s, the report within 5 s (issue 14).
 
     make bench   (or: python bench/excel_bench.py)
 """
@@ -17,9 +18,10 @@ from pathlib import Path
 
 import openpyxl
 
-from metronet import network, simulate
+from metronet import network, report, simulate
 from metronet.documents import network as network_document
-from metronet.io import excel, files
+from metronet.io import excel, files, numbers
+from metronet.io.output import write_atomic
 from metronet.io.schema import NETWORK
 from metronet.io.tables import validate
 
@@ -62,7 +64,7 @@ def xlsxwriter_write(path: Path, sheets) -> None:
     for name, header, units, rows in sheets:
         ws = wb.add_worksheet(name)
         for j, (h, u) in enumerate(zip(header, units)):
-            fmt = excel._format_for(h, u)
+            fmt = numbers.excel_format(h, u)
             if fmt and fmt not in formats:
                 formats[fmt] = wb.add_format({"num_format": fmt})
             ws.set_column(j, j, max(12, len(h) + 2), formats.get(fmt))
@@ -95,6 +97,8 @@ def main() -> None:
     out = OUT / "big-results.xlsx"
     t_results, _ = timed(lambda: files.save(out, res, network_document.sheets, [survey], force=True,
                                             charts=network_document.charts))
+    page = OUT / "big-report.html"
+    t_report, _ = timed(lambda: write_atomic(page, report.writer("network", res, survey.name), True))
     baseline = OUT / "big-results-xlsxwriter.xlsx"
     prepared = cells(network_document.sheets(res))
     t_xlsxwriter, _ = timed(lambda: xlsxwriter_write(baseline, prepared))
@@ -104,13 +108,15 @@ def main() -> None:
           f"calamine {t_openpyxl / t_read:.1f}x faster")
     print(f"  validate the tables         {t_validate:6.2f} s")
     print(f"  adjust                      {t_adjust:6.2f} s")
-    print(f"  write the results workbook  {t_results:6.2f} s   (target 10 s); XlsxWriter, the same cells "
+    print(f"  write the results workbook  {t_results:6.2f} s   (target 5 s); XlsxWriter, the same cells "
           f"{t_xlsxwriter:.2f} s: {t_xlsxwriter / t_results:.1f}x faster")
+    print(f"  write the HTML report       {t_report:6.2f} s   (target 5 s; {page.stat().st_size / 1e6:.1f} MB)")
     (OUT / "excel.json").write_text(json.dumps({
         "observation_rows": rows, "write_survey_s": t_write, "read_calamine_s": t_read,
         "read_openpyxl_s": t_openpyxl, "validate_s": t_validate, "adjust_s": t_adjust,
-        "write_results_s": t_results, "write_results_xlsxwriter_s": t_xlsxwriter}, indent=1))
-    for f in (survey, out, baseline):
+        "write_results_s": t_results, "write_results_xlsxwriter_s": t_xlsxwriter,
+        "write_report_s": t_report}, indent=1))
+    for f in (survey, out, baseline, page):
         f.unlink()
 
 

@@ -147,7 +147,7 @@ def test_console_script_and_module_run():
 def test_demo(tmp_path, capsys):
     assert run("demo", tmp_path / "demo") == 0
     for name in ("rocket-sled.xlsx", "rocket-sled-results.xlsx", "rocket-sled-results.json", "error-along-track.png",
-                 "residuals.png", "transform-results.json", "laser-target-results.json"):
+                 "residuals.png", "rocket-sled-report.html", "transform-results.json", "laser-target-results.json"):
         assert (tmp_path / "demo" / name).exists(), name
     out = capsys.readouterr().out
     assert "global test passed" in out
@@ -155,9 +155,9 @@ def test_demo(tmp_path, capsys):
     try:
         import cadquery  # noqa: F401
 
-        assert "[8/8]" in out and (tmp_path / "demo" / "rocket-sled.step").exists()
+        assert "[9/9]" in out and (tmp_path / "demo" / "rocket-sled.step").exists()
     except ImportError:
-        assert "[7/7]" in out and "pip install metronet[cad]" in out
+        assert "[8/8]" in out and "pip install metronet[cad]" in out
     res = json.loads((tmp_path / "demo" / "rocket-sled-results.json").read_text())
     assert len(res["points"]) == 1118 and len(res["scale_bars"]) == 11
 

@@ -36,6 +36,12 @@ def test_results_workbook_survives_libreoffice(tmp_path):
     summary = {r[0]: r[1] for r in wb["Summary"].iter_rows(min_row=2, values_only=True)}
     assert summary["sigma0"] == pytest.approx(res["summary"]["sigma0"], rel=1e-12)
     assert summary["dof"] == res["summary"]["dof"]
+    # The verdict as a surveyor reads it, and the chart's data in chainage order (markers only).
+    assert summary["verdict"].startswith("global test passed: sigma0" if res["summary"]["global_test_passed"]
+                                         else "global test FAILED: sigma0")
+    assert f"sigma0 {res['summary']['sigma0']:.3f}" in summary["verdict"]
+    chain = [r[1] for r in wb["Chainage"].iter_rows(min_row=2, values_only=True)]
+    assert chain == sorted(chain) and len(chain) == sum(p["role"] == "marker" for p in res["points"])
     header = [c.value for c in wb["Points"][1]]
     rows = {r[0]: dict(zip(header, r)) for r in wb["Points"].iter_rows(min_row=2, values_only=True)}
     for p in res["points"]:

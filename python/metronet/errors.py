@@ -135,17 +135,20 @@ class MissingExtraError(MetronetError):
     exit_code = 4
 
 
-def require_extra(module: str, purpose: str):
-    """Import `module` of the `cad` extra, or raise MissingExtraError saying
-    how to install it."""
+#: What an extra needs beyond pip, said when it is missing.
+EXTRA_NOTES = {"cad": " (on Debian or Ubuntu cadquery also needs the system libraries libgl1 and libx11-6)"}
+
+
+def require_extra(module: str, purpose: str, extra: str = "cad"):
+    """Import `module` of `extra`, or raise MissingExtraError saying how to
+    install it."""
     import importlib
 
     try:
         return importlib.import_module(module)
     except ImportError as e:
-        raise MissingExtraError(f"{purpose} needs {module} ({e}); install it with: pip install metronet[cad] "
-                                "(on Debian or Ubuntu cadquery also needs the system libraries libgl1 and "
-                                "libx11-6)") from None
+        raise MissingExtraError(f"{purpose} needs {module} ({e}); install it with: pip install metronet[{extra}]"
+                                f"{EXTRA_NOTES.get(extra, '')}") from None
 
 
 class InternalError(MetronetError):

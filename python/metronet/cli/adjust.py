@@ -5,12 +5,9 @@ from __future__ import annotations
 import argparse
 import datetime
 import math
-from typing import List, Optional, Tuple
-
-import numpy as np
 
 from ..errors import ConvergenceError
-from .common import cad_arguments, choices, document_command, paths, save, warn
+from .common import cad_arguments, choices, document_command, paths, report_argument, save, warn
 
 #: Normalised residuals and scale bars listed on the console (the results have them all).
 SHOWN = 10
@@ -44,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
                                      **options)
             result = result.with_monte_carlo(mc)
     res = result.results()
-    save(args, path, out, step, res, document.sheets, document.charts)
+    save(args, path, out, step, res, document.sheets, document.charts, kind="network")
     summarise(path, net, result)
     print(f"  results: {out}")
     return 0
@@ -56,6 +53,7 @@ def summarise(path, net, result) -> None:
     culprits when the test fails), rejections, the largest point sigma, the
     scale bars against their sigmas."""
     from .. import __version__
+    from ..documents import network as document
 
     s, r = result.summary, result.report
     when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -69,7 +67,7 @@ def summarise(path, net, result) -> None:
     print(f"  sigma0 {s['sigma0']:.4f}, expected {math.sqrt(s['chi2_lower'] / dof):.4f} to "
           f"{math.sqrt(s['chi2_upper'] / dof):.4f} at {s['confidence']:.0%} (chi2 {s['chi2']:.1f} in "
           f"[{s['chi2_lower']:.1f}, {s['chi2_upper']:.1f}]): global test {test}")
-    worst = largest_w(result.tables["observations"], SHOWN)
+    worst = document.largest_w(result.tables["observations"], SHOWN)
     if worst:
         head = ("the observations most likely to blame" if not s["global_test_passed"]
                 else f"the largest normalised residuals (critical |w| {critical:.2f})")
@@ -96,7 +94,7 @@ def summarise(path, net, result) -> None:
         for row in sorted(down, key=lambda row: row["factor"])[:SHOWN]:
             print(f"    {row['station']} -> {row['point']} {row['component']}: weight x {row['factor']:.3g} "
                   f"(w {row['w']:.1f})")
-    largest = largest_sigma(result.tables["points"])
+    largest = document.largest_sigma(result.tables["points"])
     if largest:
         sd, point, axis = largest
         print(f"  largest point sigma: {sd:.4f} mm ({axis} of {point})")
@@ -108,37 +106,6 @@ def summarise(path, net, result) -> None:
         for bar in sorted(bars, key=lambda b: -abs(b["w"]) if b["w"] is not None else 0.0)[:SHOWN]:
             w = "" if bar["w"] is None else f", w {bar['w']:+.2f}" + ("" if bar["passed"] else " FAILED")
             print(f"    {bar['id']} ({bar['use']}): error {bar['error_mm']:+.4f} mm, sigma {bar['sigma_mm']:.4f}{w}")
-
-
-def largest_w(observations, count: int) -> List[Tuple[float, str, str, str, float, str]]:
-    """The `count` largest |w| over every reading component, largest first:
-    (w, station, point, component, residual, the residual's unit). One
-    column at a time as an array, and only the rows shown as objects (a
-    million-row table stays in the core)."""
-    found = []
-    for name in observations.columns:
-        if not name.startswith("w_"):
-            continue
-        w = np.asarray(observations.column(name), float)
-        magnitude = np.where(np.isnan(w), -1.0, np.abs(w))
-        top = np.argpartition(-magnitude, min(count, len(w) - 1))[:count] if len(w) else []
-        found += [(float(w[i]), int(i), name[2:]) for i in top if magnitude[i] >= 0]
-    found.sort(key=lambda f: (-abs(f[0]), f[1]))
-    out = []
-    for w, i, component in found[:count]:
-        row = observations.at(i)
-        residual = next(c for c in row if c.startswith(f"res_{component}_"))
-        out.append((w, row["station"], row["point"], component, row[residual], residual.rsplit("_", 1)[1]))
-    return out
-
-
-def largest_sigma(points) -> Optional[Tuple[float, str, str]]:
-    """The largest of the points' sx, sy, sz: (mm, point, axis), or None."""
-    sd = np.column_stack([np.asarray(points.column(f"s{a}_mm"), float) for a in "xyz"])
-    if not sd.size or np.all(np.isnan(sd)):
-        return None
-    i, k = np.unravel_index(np.nanargmax(sd), sd.shape)
-    return float(sd[i, k]), points.at(int(i))["id"], f"s{'xyz'[k]}"
 
 
 def register(sub) -> None:
@@ -157,6 +124,7 @@ def register(sub) -> None:
                    help="where the Monte Carlo's samples run: none (this process, the default), local (a "
                         "dask LocalCluster, a worker per core), local:K (K workers), or a dask scheduler's "
                         "address; needs the distributed extra (else this process)")
+    report_argument(a)
     cad_arguments(a)
 
 

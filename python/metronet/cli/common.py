@@ -30,6 +30,11 @@ def paths(args: argparse.Namespace):
     if step:
         # Its suffix (.step, .stp) cannot be the results file's (.json, .xlsx).
         check_export(step, "STEP", "--step", path, args.force)
+    if getattr(args, "report", None):
+        from .. import report
+
+        report.check(Path(args.report))
+        check_target(Path(args.report), [path], args.force)
     return path, out, step
 
 
@@ -45,18 +50,27 @@ def check_export(out: Path, kind: str, what: str, source: Path, force: bool) -> 
 
 
 def save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], res: dict, sheets,
-         charts=None) -> None:
-    """The results file, and the STEP file if asked for, written together."""
+         charts=None, kind: Optional[str] = None) -> None:
+    """The results file, and the STEP file and the report (of results of
+    `kind`) if asked for, written together."""
     from .. import cad
     from ..io import files
     from ..io.output import write_together
 
-    outputs = [(out, files.results_writer(out, files.with_provenance(res, [path]), sheets, charts))]
+    stated = files.with_provenance(res, [path])
+    outputs = [(out, files.results_writer(out, stated, sheets, charts))]
     if step:
         outputs.append((step, cad.writer(step, res, path.stem, cad_options(args), str(path))))
+    report = Path(args.report) if getattr(args, "report", None) else None
+    if report:
+        from .. import report as reports
+
+        outputs.append((report, reports.writer(kind, stated, path.name)))
     write_together(outputs, args.force)
     if step:
         print(f"  STEP: {step}")
+    if report:
+        print(f"  report: {report}")
 
 
 def cad_options(args: argparse.Namespace):
@@ -76,6 +90,11 @@ def cad_arguments(c: argparse.ArgumentParser, step: bool = True) -> None:
     g.add_argument("--ellipsoids", type=float, nargs="?", const=1.0, metavar="SCALE",
                    help="STEP: every point's confidence ellipsoid, its semi-axes multiplied by SCALE (default 1)")
     g.add_argument("--axis-length", type=float, default=100.0, metavar="MM", help="frames' axes, mm (default 100)")
+
+
+def report_argument(c: argparse.ArgumentParser) -> None:
+    c.add_argument("--report", metavar="OUT.html", help="also write a report: one self-contained HTML page with the "
+                   "summary, tables and figures (pip install metronet[plot])")
 
 
 def document_command(sub, name: str, help: str, run) -> argparse.ArgumentParser:

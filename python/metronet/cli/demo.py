@@ -11,7 +11,7 @@ from .simulate import whole
 
 #: Every file the demo writes into its folder.
 FILES = ("rocket-sled.xlsx", "rocket-sled-results.xlsx", "rocket-sled-results.json", "error-along-track.png",
-         "residuals.png", "transform.xlsx", "transform-results.json", "laser-target.json",
+         "residuals.png", "rocket-sled-report.html", "transform.xlsx", "transform-results.json", "laser-target.json",
          "laser-target-results.json", "rocket-sled.step")
 
 
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         cad = None
     except MissingExtraError as e:
         cad = f"STEP export skipped: {e}"
-    step = _Steps(7 if cad else 8)
+    step = _Steps(8 if cad else 9)
     survey = folder / "rocket-sled.xlsx"
     doc = step("simulating [LiQuLi2020]'s rocket-sled field test (1000 markers, 3 km)",
                simulate.rocket_sled_tables, markers=1000, seed=args.seed)
@@ -72,6 +72,20 @@ def run(args: argparse.Namespace) -> int:
     step("writing the results workbook and JSON", write_results)
     truth = doc["truth"].rows()
     made = step("plotting", plots.network_plots, plain(res), truth, folder)
+
+    def write_report():
+        from .. import report
+
+        page = folder / "rocket-sled-report.html"
+        try:
+            report.check(page)
+        except MissingExtraError:
+            print("(matplotlib not installed: no report; pip install metronet[plot])", end=" ")
+            return
+        write_atomic(page, report.writer("network", files.with_provenance(res, [survey]), survey.name), args.force)
+        made.append(page)
+
+    step("writing the HTML report", write_report)
 
     def examples():
         transform_survey = folder / "transform.xlsx"

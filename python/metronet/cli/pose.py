@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import cad_arguments, document_command, paths, save, warn
+from .common import cad_arguments, document_command, paths, report_argument, save, warn
 
 
 def run(args: argparse.Namespace) -> int:
@@ -16,7 +16,7 @@ def run(args: argparse.Namespace) -> int:
     doc = files.load(path, "pose")
     warn(doc.warnings)
     res = document.run(doc)
-    save(args, path, out, step, res, document.sheets)
+    save(args, path, out, step, res, document.sheets, kind="pose")
     print(f"laser target: {len(res['readings'])} poses, delta_alpha {res['delta_alpha_deg']:.5f} deg "
           f"(sd {res['s_delta_alpha_deg']:.5f})")
     worst = max(res["readings"], key=lambda r: r["s_yaw_deg"])
@@ -29,4 +29,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    cad_arguments(document_command(sub, "pose", "laser-target yaw, pitch and roll with their uncertainties", run))
+    c = document_command(sub, "pose", "laser-target yaw, pitch and roll with their uncertainties", run)
+    report_argument(c)
+    cad_arguments(c)

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..errors import ConvergenceError
-from .common import cad_arguments, choices, document_command, paths, save, warn
+from .common import cad_arguments, choices, document_command, paths, report_argument, save, warn
 
 
 def run(args: argparse.Namespace) -> int:
@@ -20,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
     res = document.run(doc, args.model, args.method, args.snooping)
     if not res["converged"]:
         raise ConvergenceError(f"{path}: the fit did not converge: {res['report']}")
-    save(args, path, out, step, res, document.sheets)
+    save(args, path, out, step, res, document.sheets, kind="transform")
     report(res, out)
     return 0
 
@@ -56,4 +56,5 @@ def register(sub) -> None:
     f.add_argument("--snooping", action="store_true", default=None,
                    help="remove common points that do not fit, one at a time (settings: significance, "
                         "max_rejections)")
+    report_argument(f)
     cad_arguments(f)

@@ -5,7 +5,7 @@ and the charts."""
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -20,11 +20,26 @@ SHEETS = (("Summary", "summary"), ("Points", "points"), ("Stations", "stations")
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table); the Summary with the
     warnings."""
-    out = [("Summary", with_warnings(res["summary"].record(), res))]
+    summary = res["summary"].record()
+    out = [("Summary", with_warnings({"verdict": verdict(summary), **summary}, res))]
     out += [(sheet, res[name]) for sheet, name in SHEETS[1:5]]
     out.append(("Histogram", histogram(res["observations"])))
+    out.append(("Chainage", chainage(res["points"])))
     out += [(sheet, res[name]) for sheet, name in SHEETS[5:] if name in res and len(res[name])]
     return out
+
+
+def verdict(summary: Dict[str, Any]) -> str:
+    """The global test in words: its outcome, sigma0 and the interval it
+    was expected in at the confidence (sqrt(chi2 bounds / dof)); or why
+    there is none."""
+    dof = summary.get("dof") or 0
+    if not dof or summary.get("global_test_passed") is None:
+        return f"no global test (redundancy {dof})"
+    low, high = (math.sqrt(summary[k] / dof) for k in ("chi2_lower", "chi2_upper"))
+    outcome = "passed" if summary["global_test_passed"] else "FAILED"
+    return (f"global test {outcome}: sigma0 {summary['sigma0']:.3f}, expected {low:.3f} to {high:.3f} at "
+            f"{summary['confidence']:.0%}")
 
 
 def with_warnings(summary: Dict[str, Any], res: Dict[str, Any]) -> Any:
@@ -51,13 +66,72 @@ def histogram(observations) -> Any:
     return _core.Table("histogram", {"w": centres, "count": counts.astype(np.int64), "expected": expected})
 
 
+def chainage(points) -> Any:
+    """The markers (points of role marker) in order along the track, with
+    their standard deviations: chainage is the distance along the markers'
+    principal axis (the line their positions lie closest to), in metres, 0
+    at the first; it runs the way the first marker of the table to the last
+    does. A chord, not a curve's arc length: on a tunnel's bend it is the
+    projection onto the line of best fit."""
+    role = np.asarray(points.column("role"), dtype=object)
+    keep = np.flatnonzero(role == "marker")
+    xyz = np.column_stack([np.asarray(points.column(f"{a}_mm"), float)[keep] for a in "xyz"])
+    along = np.zeros(len(keep))
+    if len(keep) > 1:
+        centred = xyz - xyz.mean(axis=0)
+        direction = np.linalg.svd(centred, full_matrices=False)[2][0]
+        along = centred @ direction
+        if along[-1] < along[0]:
+            along = -along
+        along -= along.min()
+    order = np.argsort(along, kind="stable")
+    ids = np.asarray(points.column("id"), dtype=object)[keep][order]
+    columns = {"id": list(ids), "chainage_m": along[order] / 1000.0}
+    for c in ("sx_mm", "sy_mm", "sz_mm"):
+        columns[c] = np.asarray(points.column(c), float)[keep][order]
+    return _core.Table("chainage", columns)
+
+
 def charts(res: Dict[str, Any]) -> List[Dict[str, Any]]:
-    """The results workbook's charts: standard deviations along the track and
-    the distribution of normalised residuals."""
+    """The results workbook's charts: standard deviations of the markers by
+    chainage (markers alone, no lines: a line would join points that are
+    not neighbours) and the distribution of normalised residuals."""
     return [
-        {"title": "standard deviations of the points along the track", "x": ("Points", "x_mm"),
-         "y": [("Points", c, c) for c in ("sx_mm", "sy_mm", "sz_mm")], "x_title": "x, mm", "y_title": "mm"},
+        {"title": "standard deviations of the markers along the track", "type": "markers",
+         "x": ("Chainage", "chainage_m"), "y": [("Chainage", c, c) for c in ("sx_mm", "sy_mm", "sz_mm")],
+         "x_title": "chainage, m", "y_title": "mm"},
         {"title": "normalised residuals w", "type": "column", "x": ("Histogram", "w"),
          "y": [("Histogram", "count", "count"), ("Histogram", "expected", "N(0, 1)")], "x_title": "w",
          "y_title": "count"},
     ]
+
+
+def largest_w(observations, count: int) -> List[Tuple[float, str, str, str, float, str]]:
+    """The `count` largest |w| over every reading component, largest first:
+    (w, station, point, component, residual, the residual's unit). One
+    column at a time as an array, and only the rows shown as objects (a
+    million-row table stays in the core)."""
+    found = []
+    for name in observations.columns:
+        if not name.startswith("w_"):
+            continue
+        w = np.asarray(observations.column(name), float)
+        magnitude = np.where(np.isnan(w), -1.0, np.abs(w))
+        top = np.argpartition(-magnitude, min(count, len(w) - 1))[:count] if len(w) else []
+        found += [(float(w[i]), int(i), name[2:]) for i in top if magnitude[i] >= 0]
+    found.sort(key=lambda f: (-abs(f[0]), f[1]))
+    out = []
+    for w, i, component in found[:count]:
+        row = observations.at(i)
+        residual = next(c for c in row if c.startswith(f"res_{component}_"))
+        out.append((w, row["station"], row["point"], component, row[residual], residual.rsplit("_", 1)[1]))
+    return out
+
+
+def largest_sigma(points) -> Optional[Tuple[float, str, str]]:
+    """The largest of the points' sx, sy, sz: (mm, point, axis), or None."""
+    sd = np.column_stack([np.asarray(points.column(f"s{a}_mm"), float) for a in "xyz"])
+    if not sd.size or np.all(np.isnan(sd)):
+        return None
+    i, k = np.unravel_index(np.nanargmax(sd), sd.shape)
+    return float(sd[i, k]), points.at(int(i))["id"], f"s{'xyz'[k]}"

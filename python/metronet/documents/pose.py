@@ -113,11 +113,20 @@ def run(doc: Document) -> Dict[str, Any]:
 
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table)."""
-    out = [("Poses", table_from_rows("poses", res["readings"])),
-           ("Summary", with_warnings({k: res[k] for k in ("delta_alpha_deg", "s_delta_alpha_deg")}, res))]
+    readings = res["readings"]
+    summary: Dict[str, Any] = {"readings": len(readings), "delta_alpha_deg": res["delta_alpha_deg"],
+                               "s_delta_alpha_deg": res["s_delta_alpha_deg"], "calibrated": "calibration" in res}
+    for angle in ("yaw", "pitch", "roll"):
+        if readings:
+            worst = max(readings, key=lambda r: r[f"s_{angle}_deg"])
+            summary[f"largest_s_{angle}_deg"] = worst[f"s_{angle}_deg"]
+            summary[f"largest_s_{angle}_reading"] = worst["id"]
+    out = [("Summary", with_warnings(summary, res)), ("Poses", table_from_rows("poses", readings))]
     if "calibration" in res:
         c = res["calibration"]
-        listed = {k: v if not isinstance(v, list) else ", ".join(f"{x:.6g}" if isinstance(x, float) else str(x)
-                                                                 for x in v) for k, v in c.items()}
-        out.append(("Calibration", record("calibration", listed)))
+        fields = {k: v for k, v in c.items() if not isinstance(v, list)}
+        fields.update({f"prism_offset_{a}_mm": v for a, v in zip("xyz", c["prism_offset_mm"])})
+        out.append(("Calibration", record("calibration", fields)))
+        out.append(("CalibrationPoses", table_from_rows("calibration_poses", [
+            {"reading": r, "delta_alpha_deg": d} for r, d in zip(c["readings"], c["per_pose_delta_alpha_deg"])])))
     return out

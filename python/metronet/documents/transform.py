@@ -177,7 +177,7 @@ def sheets(res: Dict[str, Any]) -> list:
     s, t = np.array(res["matrix"]).reshape(3, 3), res["translation"]
     matrix = [{"row": f"row {r + 1}", "S_1": s[r, 0], "S_2": s[r, 1], "S_3": s[r, 2], "T_mm": t[r]} for r in range(3)]
     params = [{"name": n, "value": v, "sd": sd}
-              for n, v, sd in zip(res["parameter_names"], _parameter_values(res), res["parameter_sd"])]
+              for n, v, sd in zip(res["parameter_names"], parameter_values(res), res["parameter_sd"])]
     axes = ("x", "y", "z")
     p = res["points"]
     rs, rt = p.column("residual_source_mm"), p.column("residual_target_mm")
@@ -204,7 +204,7 @@ def sheets(res: Dict[str, Any]) -> list:
     return out
 
 
-def _parameter_values(res: Dict[str, Any]) -> List[float]:
+def parameter_values(res: Dict[str, Any]) -> List[float]:
     """The estimated values in the order of `parameter_names`; the rotation
     vector has no value of its own (it is a perturbation about R, whose
     standard deviations it carries), so its cells stay empty."""

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from ..errors import InputError, Problem
-from . import cells
+from . import cells, numbers
 from .tables import RawDocument, RawTable
 
 #: A sheet to write: its name and table (`_core.Table`; a record is written
@@ -165,14 +165,14 @@ def _sheet(path: Path, title: str, grid: List[List[Any]], sc: cells.SheetCells, 
                                      preview=[list(r) for r in grid[1:11]])
 
 
-#: Number formats by a column's unit.
-FORMATS = {"mm": "0.0000", "deg": "0.000000", "arcsec": "0.00", "ppm": "0.000", "px": "0.00"}
-
-
-def _format_for(name: str, unit: str) -> Optional[str]:
-    if name.startswith(("w_", "r_")) or name in ("w", "sigma0", "redundancy"):
-        return "0.00"
-    return FORMATS.get(unit)
+def _field_format(name: str, unit: str, value: Any) -> Optional[str]:
+    """A record field's value format: by name and unit as a column's, whole
+    numbers as such, other numbers plain; text and truth values none."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    if isinstance(value, int):
+        return "0"
+    return numbers.excel_format(name, unit) or numbers.PLAIN_EXCEL
 
 
 def _flagged(name: str) -> bool:
@@ -192,12 +192,14 @@ def write(path: Path, sheets: Sequence[Sheet], charts: Optional[Sequence[Dict[st
     for name, table in sheets:
         record = table.shape == "record"
         if record:
-            header, formats = ["key", "value"], [None, None]
-            widths = [float(max([12] + [len(c) + 2 for c in table.columns])), 16.0]
+            fields = table.record()
+            formats = [_field_format(c, u, fields[c]) for c, u in zip(table.columns, table.units)]
+            text = [len(str(v)) for v in fields.values() if isinstance(v, str)]
+            widths = [float(max([12] + [len(c) + 2 for c in table.columns])), float(min(80, max([16] + text)))]
             flagged: List[int] = []
         else:
             header = table.header
-            formats = [_format_for(h, u) for h, u in zip(header, table.header_units)]
+            formats = [numbers.excel_format(h, u) for h, u in zip(header, table.header_units)]
             widths = [float(max(12, len(h) + 2)) for h in header]
             flagged = [j for j, h in enumerate(header) if _flagged(h)]
         specs.append((name, table, record, formats, widths, flagged))

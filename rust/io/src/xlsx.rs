@@ -6,12 +6,14 @@
 
 use metronet_core::table::{Table, Values};
 use rust_xlsxwriter::{
-    Chart as XlsxChart, ChartFormat, ChartLine, ChartMarker, ChartType, ConditionalFormatCell,
-    ConditionalFormatCellRule, Format, Formula, Workbook, Worksheet, XlsxError,
+    Chart as XlsxChart, ChartFormat, ChartLine, ChartMarker, ChartMarkerType, ChartSolidFill,
+    ChartType, ConditionalFormatCell, ConditionalFormatCellRule, Format, Formula, Workbook,
+    Worksheet, XlsxError,
 };
 
-/// How one sheet's columns look, one entry per column of the table's
-/// [`Table::header`] (or of key, value for a record).
+/// How one sheet's columns look: a width per column of the table's
+/// [`Table::header`] (or of key, value for a record), and a number format
+/// per column (for a record, per field: its value cell's).
 #[derive(Clone, Debug, Default)]
 pub struct Layout {
     pub formats: Vec<Option<String>>,
@@ -32,6 +34,8 @@ pub struct Sheet<'a> {
 pub enum ChartKind {
     /// Lines through the points, no markers.
     Scatter,
+    /// Markers alone, no lines (values whose order means nothing).
+    Markers,
     Column,
 }
 
@@ -49,6 +53,9 @@ pub struct Chart {
     pub y_title: String,
     pub series: Vec<Series>,
 }
+
+/// Marker series' colours in order: x, y, z as red, green, blue.
+const PALETTE: [&str; 3] = ["#D62728", "#2CA02C", "#1F77B4"];
 
 /// What went wrong, located where a cell is to blame.
 #[derive(Debug)]
@@ -70,10 +77,20 @@ impl From<XlsxError> for Error {
     }
 }
 
-/// A number, NaN and infinities as Excel's errors #NUM! and #DIV/0!.
-fn number(ws: &mut Worksheet, row: u32, col: u16, x: f64) -> Result<(), XlsxError> {
+/// A number (in `format`, else the column's), NaN and infinities as
+/// Excel's errors #NUM! and #DIV/0!.
+fn number(
+    ws: &mut Worksheet,
+    row: u32,
+    col: u16,
+    x: f64,
+    format: Option<&Format>,
+) -> Result<(), XlsxError> {
     if x.is_finite() {
-        ws.write_number(row, col, x)?;
+        match format {
+            Some(f) => ws.write_number_with_format(row, col, x, f)?,
+            None => ws.write_number(row, col, x)?,
+        };
     } else {
         let error = if x.is_nan() { "#NUM!" } else { "#DIV/0!" };
         ws.write_formula(row, col, Formula::new(error).set_result(error))?;
@@ -82,7 +99,8 @@ fn number(ws: &mut Worksheet, row: u32, col: u16, x: f64) -> Result<(), XlsxErro
 }
 
 /// Row `row` of `values` from column `col` on, over `width` columns
-/// ([`Values::width`], found once per sheet); returns the next column.
+/// ([`Values::width`], found once per sheet), its numbers in `format` if
+/// given; returns the next column.
 fn cells(
     ws: &mut Worksheet,
     at: u32,
@@ -90,17 +108,18 @@ fn cells(
     values: &Values,
     row: usize,
     width: usize,
+    format: Option<&Format>,
 ) -> Result<u16, XlsxError> {
     match values {
         Values::Number(v) => {
             // An empty number is an empty cell in a table (NaN marks "none").
             if !v[row].is_nan() {
-                number(ws, at, col, v[row])?;
+                number(ws, at, col, v[row], format)?;
             }
             Ok(col + 1)
         }
         Values::Integer(v) => {
-            ws.write_number(at, col, v[row] as f64)?;
+            number(ws, at, col, v[row] as f64, format)?;
             Ok(col + 1)
         }
         Values::Text(v) => {
@@ -117,13 +136,13 @@ fn cells(
         }
         Values::Vectors { width, values } => {
             for (k, x) in values[row * width..(row + 1) * width].iter().enumerate() {
-                number(ws, at, col + k as u16, *x)?;
+                number(ws, at, col + k as u16, *x, format)?;
             }
             Ok(col + *width as u16)
         }
         Values::Lists(v) => {
             for (k, x) in v[row].iter().enumerate() {
-                number(ws, at, col + k as u16, *x)?;
+                number(ws, at, col + k as u16, *x, format)?;
             }
             Ok(col + width as u16)
         }
@@ -142,24 +161,39 @@ fn sheet(wb: &mut Workbook, s: &Sheet<'_>, flag: f64) -> Result<(String, Vec<Str
     } else {
         s.table.header()
     };
-    // Column formats first: cells written afterwards take them.
-    for (j, (fmt, width)) in s.layout.formats.iter().zip(&s.layout.widths).enumerate() {
-        let j = j as u16;
-        ws.set_column_width(j, *width)?;
-        if let Some(fmt) = fmt {
-            ws.set_column_format(j, &Format::new().set_num_format(fmt))?;
+    // Widths and a table's column formats first: cells written afterwards
+    // take them.
+    for (j, width) in s.layout.widths.iter().enumerate() {
+        ws.set_column_width(j as u16, *width)?;
+    }
+    let formats: Vec<Option<Format>> = s
+        .layout
+        .formats
+        .iter()
+        .map(|f| f.as_ref().map(|f| Format::new().set_num_format(f)))
+        .collect();
+    if !s.record {
+        for (j, fmt) in formats.iter().enumerate() {
+            if let Some(fmt) = fmt {
+                ws.set_column_format(j as u16, fmt)?;
+            }
         }
     }
     for (j, h) in header.iter().enumerate() {
         ws.write_string_with_format(0, j as u16, h, &bold)?;
     }
     ws.set_freeze_panes(1, 0)?;
+    // Printed as read: landscape, one page wide, the header on every page.
+    ws.set_landscape()
+        .set_print_fit_to_pages(1, 0)
+        .set_repeat_rows(0, 0)?;
     let rows = if s.record {
         for (i, c) in s.table.columns.iter().enumerate() {
             let at = i as u32 + 1;
             ws.write_string(at, 0, &c.name)
                 .map_err(|e| located(&s.name, at, 0, e))?;
-            cells(ws, at, 1, &c.values, 0, c.values.width())
+            let format = formats.get(i).and_then(Option::as_ref);
+            cells(ws, at, 1, &c.values, 0, c.values.width(), format)
                 .map_err(|e| located(&s.name, at, 1, e))?;
         }
         s.table.columns.len() as u32
@@ -170,7 +204,7 @@ fn sheet(wb: &mut Workbook, s: &Sheet<'_>, flag: f64) -> Result<(String, Vec<Str
             let at = row as u32 + 1;
             let mut col = 0u16;
             for (c, &width) in s.table.columns.iter().zip(&widths) {
-                col = cells(ws, at, col, &c.values, row, width)
+                col = cells(ws, at, col, &c.values, row, width, None)
                     .map_err(|e| located(&s.name, at, col, e))?;
             }
         }
@@ -213,21 +247,38 @@ pub fn write(path: &str, sheets: &[Sheet<'_>], charts: &[Chart], flag: f64) -> R
     if !charts.is_empty() {
         let ws = wb.add_worksheet();
         ws.set_name("Charts")?;
+        ws.set_landscape().set_print_fit_to_pages(1, 1);
         for (k, spec) in charts.iter().enumerate() {
             let scatter = spec.kind == ChartKind::Scatter;
-            let mut chart = XlsxChart::new(if scatter {
-                ChartType::ScatterStraight
-            } else {
-                ChartType::Column
+            let mut chart = XlsxChart::new(match spec.kind {
+                ChartKind::Scatter => ChartType::ScatterStraight,
+                ChartKind::Markers => ChartType::Scatter,
+                ChartKind::Column => ChartType::Column,
             });
-            for series in &spec.series {
+            for (i, series) in spec.series.iter().enumerate() {
                 let (x, y) = (range(&series.x)?, range(&series.y)?);
                 let s = chart
                     .add_series()
                     .set_name(&series.label)
                     .set_categories((x.0.as_str(), x.1, x.2, x.3, x.4))
-                    .set_values((y.0.as_str(), y.1, y.2, y.3, y.4))
-                    .set_format(ChartFormat::new().set_line(ChartLine::new().set_width(1.0)));
+                    .set_values((y.0.as_str(), y.1, y.2, y.3, y.4));
+                if spec.kind == ChartKind::Markers {
+                    // Each series its own colour: spreadsheets that pick
+                    // one for every marker series leave them apart.
+                    let colour = PALETTE[i % PALETTE.len()];
+                    s.set_marker(
+                        ChartMarker::new()
+                            .set_type(ChartMarkerType::Circle)
+                            .set_size(3)
+                            .set_format(
+                                ChartFormat::new()
+                                    .set_solid_fill(ChartSolidFill::new().set_color(colour))
+                                    .set_border(ChartLine::new().set_color(colour)),
+                            ),
+                    );
+                } else {
+                    s.set_format(ChartFormat::new().set_line(ChartLine::new().set_width(1.0)));
+                }
                 if scatter {
                     s.set_marker(ChartMarker::new().set_none());
                 }

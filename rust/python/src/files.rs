@@ -271,7 +271,7 @@ type SheetSpec<'py> = (
     Vec<u16>,
 );
 
-/// A chart: "scatter" (lines, no markers) or "column", title, x and y axis
+/// A chart: "scatter" (lines, no markers), "markers" or "column", title, x and y axis
 /// titles, and its series (name, (sheet, x column), (sheet, y column)).
 type ChartSpec = (
     String,
@@ -313,10 +313,11 @@ pub fn write_workbook(
             Ok(Chart {
                 kind: match kind.as_str() {
                     "scatter" => ChartKind::Scatter,
+                    "markers" => ChartKind::Markers,
                     "column" => ChartKind::Column,
                     other => {
                         return Err(PyValueError::new_err(format!(
-                            "chart kind '{other}': expected scatter or column"
+                            "chart kind '{other}': expected scatter, markers or column"
                         )))
                     }
                 },

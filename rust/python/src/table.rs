@@ -40,7 +40,8 @@ fn wrong(name: &str, what: &str) -> PyErr {
 
 /// A Python column as core values: a float numpy array (1-D numbers, 2-D
 /// rows of numbers), an integer numpy array, or a sequence of text, flags,
-/// numbers or lists of numbers (None: empty).
+/// numbers or lists of numbers (None: empty); a sequence of whole
+/// numbers alone is a column of integers.
 fn values(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Values> {
     if let Ok(a) = v.cast::<numpy::PyArrayDyn<f64>>() {
         let a = a.readonly();
@@ -96,6 +97,16 @@ fn values(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Values> {
             })
             .collect::<PyResult<_>>()?;
         return Ok(Values::Bool(flags));
+    }
+    // Whole numbers stay whole (a count is not written as 5.0), when every
+    // item is one.
+    if items
+        .iter()
+        .all(|x| x.is_instance_of::<PyInt>() && !x.is_instance_of::<PyBool>())
+    {
+        if let Ok(whole) = items.iter().map(|x| x.extract::<i64>()).collect() {
+            return Ok(Values::Integer(whole));
+        }
     }
     if first.is_instance_of::<PyFloat>()
         || first.is_instance_of::<PyInt>()

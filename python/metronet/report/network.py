@@ -1,0 +1,84 @@
+"""The network adjustment's report: the summary a surveyor reads first,
+the observations most likely to blame, the figures, then the tables."""
+
+from __future__ import annotations
+
+from typing import Any, Dict
+
+from ..documents import network as document
+from ..io import numbers
+from . import figures
+from .html import ROWS, Page
+
+#: Normalised residuals listed (the results file has them all).
+WORST = 20
+
+STATION_COLUMNS = [("id", "station", ""), ("x_mm", "x, mm", "mm"), ("y_mm", "y, mm", "mm"), ("z_mm", "z, mm", "mm"),
+                   ("sx_mm", "sx, mm", "mm"), ("sy_mm", "sy, mm", "mm"), ("sz_mm", "sz, mm", "mm"),
+                   ("hz_orientation_deg", "hz orientation, deg", "deg"),
+                   ("s_orientation_arcsec", "s orientation, arcsec", "arcsec"),
+                   ("rx_deg", "rx, deg", "deg"), ("ry_deg", "ry, deg", "deg"), ("rz_deg", "rz, deg", "deg"),
+                   ("scale", "scale", ""), ("s_scale_ppm", "s scale, ppm", "ppm"), ("readings", "readings", ""),
+                   ("rms_w", "RMS w", "")]
+POINT_COLUMNS = [("id", "point", ""), ("role", "role", ""), ("x_mm", "x, mm", "mm"), ("y_mm", "y, mm", "mm"),
+                 ("z_mm", "z, mm", "mm"), ("sx_mm", "sx, mm", "mm"), ("sy_mm", "sy, mm", "mm"),
+                 ("sz_mm", "sz, mm", "mm")]
+BAR_COLUMNS = [("id", "scale bar", ""), ("use", "use", ""), ("length_mm", "length, mm", "mm"),
+               ("adjusted_mm", "adjusted, mm", "mm"), ("error_mm", "error, mm", "mm"),
+               ("sigma_mm", "sigma, mm", "mm"), ("w", "w", ""), ("passed", "passed", "")]
+
+
+def page(res: Dict[str, Any], title: str) -> Page:
+    s = res["summary"].record()
+    p = Page(title, res.get("provenance"))
+    p.verdict(document.verdict(s), s.get("global_test_passed"))
+    obs = res["observations"]
+    largest = document.largest_sigma(res["points"])
+    p.fields([("stations", len(res["stations"])), ("points", len(res["points"])),
+              ("observations", f"{len(obs)} rows, {s['observations']} components"), ("unknowns", s["unknowns"]),
+              ("redundancy", s["dof"]), ("datum", s["datum"]), ("weighting", s["weighting"]),
+              ("earth model", s["earth_model"]), ("sigma0", s["sigma0"], "sigma0"),
+              ("chi-square", f"{s['chi2']:.1f} in [{s['chi2_lower']:.1f}, {s['chi2_upper']:.1f}]"),
+              ("confidence", f"{s['confidence']:.0%}"), ("critical |w|", s["critical_w"], "critical_w"),
+              ("solver", f"{s['termination']}, {s['iterations']} iterations"),
+              ("largest point sigma", "" if largest is None else f"{largest[0]:.4f} mm ({largest[2]} of {largest[1]})"),
+              ("warnings", len(res.get("warnings", [])))])
+    critical = s["critical_w"]
+    worst = document.largest_w(obs, WORST)
+    if worst:
+        p.heading("The observations most likely to blame" if not s["global_test_passed"]
+                  else "The largest normalised residuals")
+        rows = [{"station": st, "point": pt, "component": c, "residual": f"{numbers.text(r, '', u)} {u}", "w": w}
+                for w, st, pt, c, r, u in worst]
+        p.table([("station", "station", ""), ("point", "point", ""), ("component", "component", ""),
+                 ("residual", "residual", ""), ("w", "w", "")], rows, flag=critical)
+        p.paragraph(f"|w| beyond {critical:.2f} (the w-test's critical value) is highlighted.")
+    for name, heading in (("variance_components", "Variance components"), ("rejected", "Rejected observations"),
+                          ("downweighted", "Down-weighted observations (robust)")):
+        if name in res and len(res[name]):
+            table = res[name]
+            p.heading(heading)
+            p.table([(c, c, u) for c, u in zip(table.columns, table.units)], table.rows())
+    p.heading("Figures")
+    chain = document.chainage(res["points"])
+    if len(chain) > 1:
+        p.figure(*figures.along_track(chain))
+    if len(res["points"]):
+        p.figure(*figures.plan(res["points"], res["stations"], s["confidence"]))
+    p.figure(*figures.histogram(document.histogram(obs)))
+    p.heading("Stations")
+    p.table(STATION_COLUMNS, res["stations"].rows())
+    for name, heading in (("scale_bars", "Scale bars"), ("height_differences", "Height differences")):
+        if name in res and len(res[name]):
+            table = res[name]
+            columns = BAR_COLUMNS if name == "scale_bars" else [(c, c, u) for c, u in zip(table.columns, table.units)]
+            p.heading(heading)
+            p.table(columns, table.rows(), flag=critical)
+    p.heading("Points")
+    points = res["points"]
+    p.table(POINT_COLUMNS, [points.at(i) for i in range(min(len(points), ROWS))], total=len(points))
+    if res.get("warnings"):
+        p.heading("Warnings")
+        for w in res["warnings"]:
+            p.paragraph(str(w))
+    return p

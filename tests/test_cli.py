@@ -123,9 +123,12 @@ def test_template_round_trip_xlsx_and_json_agree(tmp_path):
     summary = dict(sheets["Summary"][1:])
     assert summary["sigma0"] == pytest.approx(res["sigma0"], rel=1e-15)
     assert summary["dof"] == res["dof"] == 11
-    points = {r[0]: r[1:] for r in sheets["Points"][1:]}
+    header = sheets["Points"][0]
+    points = {r[0]: dict(zip(header, r)) for r in sheets["Points"][1:]}
     for p in res["points"]:
-        assert points[p["id"]][3:6] == pytest.approx(p["residual_target_mm"], abs=1e-12)
+        for k, a in enumerate("xyz"):
+            assert points[p["id"]][f"res_target_{a}_mm"] == pytest.approx(p["residual_target_mm"][k], abs=1e-12)
+            assert points[p["id"]][f"res_source_{a}_mm"] == pytest.approx(p["residual_source_mm"][k], abs=1e-12)
     applied = sheets["Applied"][1]
     assert applied[1:4] == pytest.approx([res["applied"][0][k] for k in ("x_mm", "y_mm", "z_mm")], abs=1e-9)
     assert set(res["helmert"]) == {"position_vector", "coordinate_frame"}

@@ -203,3 +203,32 @@ def test_results_workbook_summary_and_chainage(demo, tmp_path):
     chain = [r[1] for r in rows]
     assert chain == sorted(chain) and len(rows) == sum(
         1 for r in wb["Points"].iter_rows(min_row=2, values_only=True) if r[1] == "marker")
+
+
+def test_transformation_and_pose_workbooks(demo, tmp_path):
+    out, js = tmp_path / "t.xlsx", tmp_path / "t.json"
+    assert run("transform", demo / "transform.xlsx", "-o", out) == 0
+    assert run("transform", demo / "transform.xlsx", "-o", js) == 0
+    res = json.loads(js.read_text())
+    wb = openpyxl.load_workbook(out)
+    fields = {r[0].value: r[1] for r in wb["Parameters"].iter_rows(min_row=2)}
+    sd = dict(zip(res["parameter_names"], res["parameter_sd"]))
+    assert fields["s_wz_arcsec"].value == pytest.approx(sd["wz"] / (math.pi / 180 / 3600), rel=1e-12)
+    assert fields["s_wz_arcsec"].number_format == "0.00" and fields["tx_mm"].number_format == "0.0000"
+    assert fields["s_scale_ppm"].value == pytest.approx(sd["s"] * 1e6, rel=1e-12)
+    corr = np.array([[c.value for c in r[1:]] for r in wb["Correlation"].iter_rows(min_row=2)])
+    c = np.array(res["covariance"])
+    np.testing.assert_allclose(corr, c / np.sqrt(np.outer(np.diag(c), np.diag(c))), atol=1e-12)
+    assert [c.value for c in wb["Matrix"][5]] == ["row 4", 0, 0, 0, 1]
+    out, js = tmp_path / "p.xlsx", tmp_path / "p.json"
+    assert run("pose", demo / "laser-target.json", "-o", out) == 0
+    assert run("pose", demo / "laser-target.json", "-o", js) == 0
+    res = json.loads(js.read_text())
+    wb = openpyxl.load_workbook(out)
+    header = [c.value for c in wb["Bands"][1]]
+    bands = [dict(zip(header, r)) for r in wb["Bands"].iter_rows(min_row=2, values_only=True)]
+    for band, r in zip(bands, res["readings"]):
+        assert band["yaw_high_deg"] - band["yaw_deg"] == pytest.approx(1.959964 * r["s_yaw_deg"], rel=1e-6)
+    calibration = {r[0]: r[1] for r in wb["Calibration"].iter_rows(min_row=2, values_only=True)}
+    assert [calibration[f"prism_offset_{a}_mm"] for a in "xyz"] == pytest.approx(
+        res["calibration"]["prism_offset_mm"], rel=1e-12)

@@ -16,7 +16,7 @@ def run(args: argparse.Namespace) -> int:
     doc = files.load(path, "pose")
     warn(doc.warnings)
     res = document.run(doc)
-    save(args, path, out, step, res, document.sheets, kind="pose")
+    save(args, path, out, step, res, document.sheets, document.charts, kind="pose")
     print(f"laser target: {len(res['readings'])} poses, delta_alpha {res['delta_alpha_deg']:.5f} deg "
           f"(sd {res['s_delta_alpha_deg']:.5f})")
     worst = max(res["readings"], key=lambda r: r["s_yaw_deg"])

@@ -20,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
     res = document.run(doc, args.model, args.method, args.snooping)
     if not res["converged"]:
         raise ConvergenceError(f"{path}: the fit did not converge: {res['report']}")
-    save(args, path, out, step, res, document.sheets, kind="transform")
+    save(args, path, out, step, res, document.sheets, document.charts, kind="transform")
     report(res, out)
     return 0
 

@@ -121,7 +121,8 @@ def sheets(res: Dict[str, Any]) -> list:
             worst = max(readings, key=lambda r: r[f"s_{angle}_deg"])
             summary[f"largest_s_{angle}_deg"] = worst[f"s_{angle}_deg"]
             summary[f"largest_s_{angle}_reading"] = worst["id"]
-    out = [("Summary", with_warnings(summary, res)), ("Poses", table_from_rows("poses", readings))]
+    out = [("Summary", with_warnings(summary, res)), ("Poses", table_from_rows("poses", readings)),
+           ("Bands", bands(readings))]
     if "calibration" in res:
         c = res["calibration"]
         fields = {k: v for k, v in c.items() if not isinstance(v, list)}
@@ -130,3 +131,30 @@ def sheets(res: Dict[str, Any]) -> list:
         out.append(("CalibrationPoses", table_from_rows("calibration_poses", [
             {"reading": r, "delta_alpha_deg": d} for r, d in zip(c["readings"], c["per_pose_delta_alpha_deg"])])))
     return out
+
+
+#: The 95 % band of an angle: +- this many standard deviations.
+BAND = 1.959963984540054
+
+
+def bands(readings: List[Dict[str, Any]]) -> Any:
+    """Each reading's yaw, pitch and roll with their 95 % bands (value -+
+    1.96 sd), numbered in the document's order: the charts' data."""
+    rows = []
+    for k, r in enumerate(readings, start=1):
+        row: Dict[str, Any] = {"reading": k, "id": r["id"]}
+        for angle in ("yaw", "pitch", "roll"):
+            value, sd = r[f"{angle}_deg"], r[f"s_{angle}_deg"]
+            row.update({f"{angle}_deg": value, f"{angle}_low_deg": value - BAND * sd,
+                        f"{angle}_high_deg": value + BAND * sd})
+        rows.append(row)
+    return table_from_rows("bands", rows)
+
+
+def charts(res: Dict[str, Any]) -> List[Dict[str, Any]]:
+    """The results workbook's charts: yaw, pitch and roll along the
+    readings, each between its 95 % band."""
+    return [{"title": f"{angle} along the readings, with its 95 % band", "x": ("Bands", "reading"),
+             "y": [("Bands", f"{angle}_deg", angle), ("Bands", f"{angle}_low_deg", "-95 %"),
+                   ("Bands", f"{angle}_high_deg", "+95 %")], "x_title": "reading", "y_title": "deg"}
+            for angle in ("yaw", "pitch", "roll")]

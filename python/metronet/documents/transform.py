@@ -13,7 +13,7 @@ from .. import _core
 from ..errors import InputError, Problem
 from ..helmert import CONVENTIONS, Helmert
 from ..io.schema import TRANSFORM
-from ..io.tables import Document, table_from_columns, table_from_rows
+from ..io.tables import Document, record, table_from_columns, table_from_rows
 from ..transform import TransformFit, covariance_from_sigma, fit_transform
 from ..units import ARCSEC
 from .network import with_warnings
@@ -164,29 +164,93 @@ def results(fit: TransformFit, ids: List[str], applied: Any, confidence: float) 
     return out
 
 
+def verdict(res: Dict[str, Any]) -> Tuple[str, Optional[bool]]:
+    """The global test in words, and its outcome (None: no test)."""
+    test = res.get("global_test")
+    if not test:
+        return f"no global test (redundancy {res['dof']})", None
+    low, high = (math.sqrt(test[k] / res["dof"]) for k in ("lower", "upper"))
+    outcome = "passed" if test["passed"] else "FAILED"
+    return (f"global test {outcome}: sigma0 {res['sigma0']:.3f}, expected {low:.3f} to {high:.3f} at "
+            f"{res['confidence']:.0%}", test["passed"])
+
+
+#: How the fit maps the points, said once for sheets and reports.
+CONVENTION = "x_target = S x_source + T (S = scale times R for rigid and similarity; residuals measured minus adjusted)"
+
+
+def parameters(res: Dict[str, Any]) -> Dict[str, Any]:
+    """The estimated parameters and their standard deviations in their
+    units, by name: translations `tx_mm` with `s_tx_mm`; the rotation
+    vector's sds `s_wx_arcsec` (it has no value of its own: a perturbation
+    about R, whose angles the Helmert parameters give); the scale with
+    `s_scale_ppm`; an affine fit's matrix entries `s11` .. with `s_s11` ..
+    (no unit)."""
+    out: Dict[str, Any] = {}
+    for name, value, sd in zip(res["parameter_names"], parameter_values(res), res["parameter_sd"]):
+        if name.startswith("t"):
+            out[f"{name}_mm"], out[f"s_{name}_mm"] = value, sd
+        elif name.startswith("w"):
+            out[f"s_{name}_arcsec"] = sd / ARCSEC
+        elif name == "s":
+            out["scale"], out["s_scale_ppm"] = value, sd * 1e6
+        else:
+            out[name], out[f"s_{name}"] = value, sd
+    return out
+
+
+def correlations(res: Dict[str, Any]) -> List[Dict[str, Any]]:
+    """The parameters' correlation matrix, row by row (a parameter of zero
+    sd correlates with none)."""
+    c = np.asarray(res["covariance"], float)
+    sd = np.sqrt(np.diag(c))
+    safe = np.where(sd > 0, sd, 1.0)
+    r = c / np.outer(safe, safe)
+    names = res["parameter_names"]
+    return [{"parameter": n, **{m: float(r[i, j]) for j, m in enumerate(names)}} for i, n in enumerate(names)]
+
+
+#: A Helmert sheet's columns, and each angle also in degrees.
+HELMERT_KEYS = ("tx_mm", "ty_mm", "tz_mm", "rx_arcsec", "ry_arcsec", "rz_arcsec", "ds_ppm")
+
+
+def helmert_rows(res: Dict[str, Any]) -> List[Dict[str, Any]]:
+    return [{"convention": c.replace("_", " "), "rotation_order": h["rotation_order"],
+             **{k: h[k] for k in HELMERT_KEYS},
+             **{f"{a}_deg": h[f"{a}_arcsec"] * ARCSEC / math.pi * 180.0 for a in ("rx", "ry", "rz")}}
+            for c, h in res["helmert"].items()]
+
+
+def residual_columns(res: Dict[str, Any]) -> Dict[str, Any]:
+    """The points' residuals by side and axis, clearly named
+    (`res_target_x_mm` .., the target's 3-D norm), with each point's test
+    statistic and redundancy."""
+    p = res["points"]
+    rs, rt = (np.asarray(p.column(f"residual_{k}_mm"), float) for k in ("source", "target"))
+    return {"id": p.column("id"), **{f"res_target_{a}_mm": rt[:, k] for k, a in enumerate("xyz")},
+            "res_target_norm_mm": np.linalg.norm(rt, axis=1),
+            **{f"res_source_{a}_mm": rs[:, k] for k, a in enumerate("xyz")},
+            "statistic": p.column("statistic"), "redundancy": p.column("redundancy")}
+
+
 def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table)."""
     test = res.get("global_test") or {}
     summary = with_warnings({
+        "verdict": verdict(res)[0],
         **{k: res[k] for k in ("model", "method", "sigma0", "dof", "cost", "iterations", "termination", "converged",
                                "scale")},
         "chi2_lower": test.get("lower"), "chi2_upper": test.get("upper"), "global_test_passed": test.get("passed"),
         "confidence": res["confidence"], "rms_residual_mm": res["rms_residual_mm"],
-        "largest_residual_mm": res["largest_residual_mm"], "largest_residual_id": res["largest_residual_id"]},
-        res)
+        "largest_residual_mm": res["largest_residual_mm"], "largest_residual_id": res["largest_residual_id"],
+        "convention": CONVENTION}, res)
     s, t = np.array(res["matrix"]).reshape(3, 3), res["translation"]
     matrix = [{"row": f"row {r + 1}", "S_1": s[r, 0], "S_2": s[r, 1], "S_3": s[r, 2], "T_mm": t[r]} for r in range(3)]
-    params = [{"name": n, "value": v, "sd": sd}
-              for n, v, sd in zip(res["parameter_names"], parameter_values(res), res["parameter_sd"])]
-    axes = ("x", "y", "z")
-    p = res["points"]
-    rs, rt = p.column("residual_source_mm"), p.column("residual_target_mm")
-    points = table_from_columns("points", {
-        "id": p.column("id"), **{f"rs_{a}_mm": rs[:, k] for k, a in enumerate(axes)},
-        **{f"rt_{a}_mm": rt[:, k] for k, a in enumerate(axes)}, "rt_norm_mm": np.linalg.norm(rt, axis=1),
-        "statistic": p.column("statistic"), "redundancy": p.column("redundancy")})
+    matrix.append({"row": "row 4", "S_1": 0.0, "S_2": 0.0, "S_3": 0.0, "T_mm": 1.0})
     out = [("Summary", summary), ("Matrix", table_from_rows("matrix", matrix)),
-           ("Parameters", table_from_rows("parameters", params)), ("Points", points)]
+           ("Parameters", record("parameters", parameters(res))),
+           ("Points", table_from_columns("points", residual_columns(res)))]
+    axes = ("x", "y", "z")
     if res.get("rejected"):
         rejected = [{"id": r["id"], "round": r["round"], "statistic": r["statistic"], "critical": r["critical"],
                      **{f"m_{a}_mm": v for a, v in zip(axes, r["misclosure_mm"])},
@@ -195,19 +259,22 @@ def sheets(res: Dict[str, Any]) -> list:
     if len(res["applied"]):
         out.append(("Applied", res["applied"]))
     if "helmert" in res:
-        keys = ["tx_mm", "ty_mm", "tz_mm", "rx_arcsec", "ry_arcsec", "rz_arcsec", "ds_ppm"]
-        out.append(("Helmert", table_from_rows("helmert", [{"convention": c, **{k: h[k] for k in keys}}
-                                                           for c, h in res["helmert"].items()])))
-    covariance = [{"parameter": n, **dict(zip(res["parameter_names"], row))}
-                  for n, row in zip(res["parameter_names"], res["covariance"])]
-    out.append(("Covariance", table_from_rows("covariance", covariance)))
+        out.append(("Helmert", table_from_rows("helmert", helmert_rows(res))))
+    out.append(("Correlation", table_from_rows("correlation", correlations(res))))
     return out
 
 
-def parameter_values(res: Dict[str, Any]) -> List[float]:
+def charts(res: Dict[str, Any]) -> List[Dict[str, Any]]:
+    """The results workbook's chart: the target residuals per point and
+    axis."""
+    return [{"title": "residuals of the target points", "type": "column", "x": ("Points", "id"),
+             "y": [("Points", f"res_target_{a}_mm", a) for a in "xyz"], "x_title": "point", "y_title": "mm"}]
+
+
+def parameter_values(res: Dict[str, Any]) -> List[Optional[float]]:
     """The estimated values in the order of `parameter_names`; the rotation
     vector has no value of its own (it is a perturbation about R, whose
-    standard deviations it carries), so its cells stay empty."""
+    standard deviations it carries): None."""
     t = res["translation"]
     if res["model"] == "affine":
         return [*res["matrix"], *t]

@@ -175,6 +175,24 @@ def _field_format(name: str, unit: str, value: Any) -> Optional[str]:
     return numbers.excel_format(name, unit) or numbers.PLAIN_EXCEL
 
 
+def _column_formats(table) -> List[Optional[str]]:
+    """Each header column's number format: by name and unit; else whole
+    numbers as such and other numbers plain (no column of numbers in
+    General); text none."""
+    kinds = {}
+    for name in table.columns:
+        values = table.column(name)
+        kinds[name] = values.dtype.kind if hasattr(values, "dtype") else ""
+    out = []
+    for h, u in zip(table.header, table.header_units):
+        # A list column's header is name_1, name_2, ...
+        base = h if h in kinds else h.rsplit("_", 1)[0]
+        kind = kinds.get(base, "")
+        plain = "0" if kind in ("i", "u") else numbers.PLAIN_EXCEL if kind == "f" else None
+        out.append(numbers.excel_format(h, u) or plain)
+    return out
+
+
 def _flagged(name: str) -> bool:
     return name == "w" or name.startswith("w_")
 
@@ -199,7 +217,7 @@ def write(path: Path, sheets: Sequence[Sheet], charts: Optional[Sequence[Dict[st
             flagged: List[int] = []
         else:
             header = table.header
-            formats = [numbers.excel_format(h, u) for h, u in zip(header, table.header_units)]
+            formats = _column_formats(table)
             widths = [float(max(12, len(h) + 2)) for h in header]
             flagged = [j for j, h in enumerate(header) if _flagged(h)]
         specs.append((name, table, record, formats, widths, flagged))

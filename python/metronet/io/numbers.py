@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 from typing import Any, Optional
 
-#: Decimals by a column's unit.
-BY_UNIT = {"mm": 4, "deg": 6, "arcsec": 2, "ppm": 3, "px": 2, "m": 6, "gon": 5}
+#: Decimals by a column's unit ("corr": a correlation coefficient).
+BY_UNIT = {"mm": 4, "deg": 6, "arcsec": 2, "ppm": 3, "px": 2, "m": 6, "gon": 5, "corr": 3}
 #: Other numbers: this many decimals at least, and at most this many more.
 PLAIN, MORE = 3, 6
 

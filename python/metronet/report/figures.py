@@ -125,20 +125,19 @@ def residuals_per_point(ids: Sequence[str], residual: np.ndarray, side: str) -> 
     return fig, f"Residuals of the {side} points (measured minus adjusted), per point and axis."
 
 
-def attitude(readings: Sequence[dict]) -> Tuple[Any, str]:
-    """Yaw, pitch and roll along the readings with their 95 % bands
-    (+-1.96 standard deviations)."""
+def attitude(bands: Any) -> Tuple[Any, str]:
+    """Yaw, pitch and roll along the readings between their 95 % bands
+    (the table of `documents.pose.bands`)."""
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 6.5), sharex=True)
-    k = np.arange(len(readings))
+    k = np.asarray(bands.column("reading"), float)
     for ax, name in zip(axes, ("yaw", "pitch", "roll")):
-        value = np.array([r[f"{name}_deg"] for r in readings], float)
-        sd = np.array([r[f"s_{name}_deg"] for r in readings], float)
-        ax.fill_between(k, value - 1.96 * sd, value + 1.96 * sd, color="tab:blue", alpha=0.25, label="95 %")
-        ax.plot(k, value, ".-", ms=3, lw=0.8, color="tab:blue", label=name)
+        low, high = (np.asarray(bands.column(f"{name}_{side}_deg"), float) for side in ("low", "high"))
+        ax.fill_between(k, low, high, color="tab:blue", alpha=0.25, label="95 %")
+        ax.plot(k, np.asarray(bands.column(f"{name}_deg"), float), ".-", ms=3, lw=0.8, color="tab:blue", label=name)
         ax.set_ylabel(f"{name}, deg")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", ncol=2)
     axes[-1].set_xlabel("reading (in the order of the document)")
     fig.tight_layout()
-    return fig, "Yaw, pitch and roll of each reading with its 95 % band (1.96 standard deviations)."
+    return fig, "Yaw, pitch and roll of each reading with its 95 % band (1.96 standard deviations either side)."

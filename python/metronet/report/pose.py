@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any, Dict
 
+from ..documents import pose as document
 from . import figures
 from .html import Page
 
@@ -26,7 +27,7 @@ def page(res: Dict[str, Any], title: str) -> Page:
     p.fields(fields)
     if readings:
         p.heading("Figures")
-        p.figure(*figures.attitude(readings))
+        p.figure(*figures.attitude(document.bands(readings)))
     p.heading("Poses")
     p.table(POSE_COLUMNS, readings)
     for w in res.get("warnings", []):

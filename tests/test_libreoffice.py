@@ -47,5 +47,8 @@ def test_results_workbook_survives_libreoffice(tmp_path):
     for p in res["points"]:
         for k in ("x_mm", "y_mm", "z_mm", "sx_mm"):
             assert rows[p["id"]][k] == pytest.approx(p[k], rel=1e-12, abs=1e-9), (p["id"], k)
-    assert len(wb["Observations"]["A"]) == len(res["observations"]) + 1
+    # One row per reading component (JAG3D's layout), a header filtering them.
+    components = sum(1 for o in res["observations"] for k in o if k.startswith("sigma_") and o[k] is not None)
+    assert len(wb["Observations"]["A"]) == components + 1
+    assert wb["Observations"].auto_filter.ref
     assert "Charts" in wb.sheetnames

@@ -232,3 +232,39 @@ def test_transformation_and_pose_workbooks(demo, tmp_path):
     calibration = {r[0]: r[1] for r in wb["Calibration"].iter_rows(min_row=2, values_only=True)}
     assert [calibration[f"prism_offset_{a}_mm"] for a in "xyz"] == pytest.approx(
         res["calibration"]["prism_offset_mm"], rel=1e-12)
+
+
+def test_observations_sheet_one_row_per_component(demo, tmp_path):
+    """JAG3D's layout: a row per component in input order, measured and
+    adjusted values (measured = the document's, adjusted = measured minus
+    the residual), one unit per column, the test's decision from w."""
+    out, js = tmp_path / "r.xlsx", tmp_path / "r.json"
+    assert run("adjust", demo / "rocket-sled.xlsx", "-o", out) == 0
+    assert run("adjust", demo / "rocket-sled.xlsx", "-o", js) == 0
+    res = json.loads(js.read_text())
+    from metronet.io import excel
+
+    survey = excel.read(demo / "rocket-sled.xlsx").tables["observations"]
+    given = survey.dicts()
+    ws = openpyxl.load_workbook(out)["Observations"]
+    header = [c.value for c in ws[1]]
+    rows = [dict(zip(header, r)) for r in ws.iter_rows(min_row=2, values_only=True)]
+    critical = res["summary"]["critical_w"]
+    expected = []
+    for o, g in zip(res["observations"], given):
+        for c, angle in (("hz", True), ("v", True), ("sd", False)):
+            unit = "arcsec" if angle else "mm"
+            if o.get(f"sigma_{c}_{unit}") is None:
+                continue
+            expected.append((o, g, c, angle, unit))
+    assert len(rows) == len(expected)
+    for row, (o, g, c, angle, unit) in zip(rows, expected):
+        assert (row["station"], row["point"], row["component"]) == (o["station"], o["point"], c)
+        value = "deg" if angle else "mm"
+        if c != "v":   # a zenith angle is measured as corrected for refraction
+            assert row[f"measured_{value}"] == pytest.approx(g[f"{c}_{value}"], abs=1e-12)
+        residual = o[f"res_{c}_{unit}"] / (3600.0 if angle else 1.0)
+        assert row[f"adjusted_{value}"] == pytest.approx(row[f"measured_{value}"] - residual, abs=1e-9)
+        assert row[f"sigma_{unit}"] == o[f"sigma_{c}_{unit}"] and row["w"] == o[f"w_{c}"]
+        w = o[f"w_{c}"]
+        assert row["test"] == ("unchecked" if w is None else "FAILED" if abs(w) > critical else "passed")

@@ -10,6 +10,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from .. import _core
+from ..io.schema import unit_of
 
 #: The sheets of a results workbook: (sheet, the results' table), in order.
 SHEETS = (("Summary", "summary"), ("Points", "points"), ("Stations", "stations"), ("Observations", "observations"),
@@ -22,11 +23,68 @@ def sheets(res: Dict[str, Any]) -> list:
     warnings."""
     summary = res["summary"].record()
     out = [("Summary", with_warnings({"verdict": verdict(summary), **summary}, res))]
-    out += [(sheet, res[name]) for sheet, name in SHEETS[1:5]]
+    critical = summary.get("critical_w")
+    out += [(sheet, res[name]) for sheet, name in SHEETS[1:3]]
+    out.append(("Observations", components(res["observations"], critical)))
+    out.append(("ScaleBars", res["scale_bars"]))
     out.append(("Histogram", histogram(res["observations"])))
     out.append(("Chainage", chainage(res["points"])))
     out += [(sheet, res[name]) for sheet, name in SHEETS[5:] if name in res and len(res[name])]
     return out
+
+
+#: The components of readings in the order a row lists them, and whether
+#: each is an angle.
+COMPONENTS = (("hz", True), ("v", True), ("sd", False), ("hd", False), ("x", False), ("y", False), ("z", False))
+#: An angle's value in degrees, its sigma, residual and MDB in arcsec; a
+#: length's all in mm.
+UNITS = {True: ("deg", "arcsec"), False: ("mm", "mm")}
+
+
+def components(observations, critical: Optional[float]) -> Any:
+    """The observations as JAG3D lists them: one row per reading component,
+    in input order (each reading's hz, v, sd, hd, x, y, z): station,
+    point, component, the value measured and adjusted, the a-priori sigma,
+    the residual, the redundancy number, w, the MDB, its effect on the
+    point (mm) and the test's decision: "passed", "FAILED" (|w| beyond the
+    critical value) or "unchecked" (nothing checks it: no w). Angles and
+    lengths have columns of their own (`measured_deg`, `measured_mm`, ...),
+    so that every column holds one unit."""
+    names = set(observations.columns)
+    present = [(c, angle) for c, angle in COMPONENTS if f"measured_{c}_{UNITS[angle][0]}" in names]
+    n = len(observations)
+
+    def grid(name) -> np.ndarray:
+        """The column `name(component, value unit, small unit)` of every
+        present component side by side (NaN where a table lacks it)."""
+        cols = [np.asarray(observations.column(name(c, *UNITS[a])), float) if name(c, *UNITS[a]) in names
+                else np.full(n, np.nan) for c, a in present]
+        return np.column_stack(cols) if cols else np.zeros((n, 0))
+
+    sigma = grid(lambda c, v, a: f"sigma_{c}_{a}")
+    at = np.nonzero(~np.isnan(sigma))
+    angle = np.array([a for _, a in present], bool)[at[1]]
+    measured, residual = grid(lambda c, v, a: f"measured_{c}_{v}")[at], grid(lambda c, v, a: f"res_{c}_{a}")[at]
+    values = {"measured": measured, "adjusted": measured - np.where(angle, residual / 3600.0, residual),
+              "sigma": sigma[at], "res": residual}
+    columns: Dict[str, Any] = {
+        "station": list(np.asarray(observations.column("station"), dtype=object)[at[0]]),
+        "point": list(np.asarray(observations.column("point"), dtype=object)[at[0]]),
+        "component": [present[k][0] for k in at[1]]}
+    kinds = [a for a in (True, False) if (angle == a).any()]
+    for name, value in values.items():
+        for a in kinds:
+            columns[f"{name}_{UNITS[a][0 if name in ('measured', 'adjusted') else 1]}"] = np.where(
+                angle == a, value, np.nan)
+    w = grid(lambda c, v, a: f"w_{c}")[at]
+    columns["r"], columns["w"] = grid(lambda c, v, a: f"r_{c}")[at], w
+    mdb = grid(lambda c, v, a: f"mdb_{c}_{a}")[at]
+    for a in kinds:
+        columns[f"mdb_{UNITS[a][1]}"] = np.where(angle == a, mdb, np.nan)
+    columns["ext_mm"] = grid(lambda c, v, a: f"ext_{c}_mm")[at]
+    limit = np.inf if critical is None else critical
+    columns["test"] = ["unchecked" if np.isnan(x) else "FAILED" if abs(x) > limit else "passed" for x in w]
+    return _core.Table("observations", columns, {c: unit_of(c) for c in columns})
 
 
 def verdict(summary: Dict[str, Any]) -> str:

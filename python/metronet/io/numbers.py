@@ -20,7 +20,7 @@ def decimals(name: str, unit: str) -> Optional[int]:
     shown with; None: by the plain rule."""
     if name == "sigma0" or name.startswith("sigma0_"):
         return 3
-    if name.startswith(("w_", "r_")) or name in ("w", "redundancy", "critical_w", "rms_w"):
+    if name.startswith(("w_", "r_")) or name in ("w", "r", "redundancy", "critical_w", "rms_w"):
         return 2
     return BY_UNIT.get(unit)
 

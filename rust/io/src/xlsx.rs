@@ -1,8 +1,9 @@
 //! Tables to an Excel workbook with rust_xlsxwriter in constant-memory mode:
 //! each sheet a table (or a record as key and value columns) with a bold,
-//! frozen header row, every column's number format and width as the caller
-//! lays them out, cells beyond +-flag highlighted in the flagged columns,
-//! and charts on a sheet "Charts". No decisions about layout here.
+//! frozen, filtering header row, every column's number format and width as
+//! the caller lays them out, cells beyond +-flag highlighted in the flagged
+//! columns, pages one sheet wide, and charts on a sheet "Charts". No
+//! decisions about layout here.
 
 use metronet_core::table::{Table, Values};
 use rust_xlsxwriter::{
@@ -149,12 +150,16 @@ fn cells(
     }
 }
 
-fn sheet(wb: &mut Workbook, s: &Sheet<'_>, flag: f64) -> Result<(String, Vec<String>, u32), Error> {
+/// Fill the worksheet `ws` with the sheet `s`; its name, header and rows.
+fn sheet(
+    ws: &mut Worksheet,
+    s: &Sheet<'_>,
+    flag: f64,
+) -> Result<(String, Vec<String>, u32), Error> {
     let bold = Format::new().set_bold();
     let flagged = Format::new()
         .set_background_color("#FFC7CE")
         .set_font_color("#9C0006");
-    let ws = wb.add_worksheet_with_constant_memory()?;
     ws.set_name(&s.name)?;
     let header: Vec<String> = if s.record {
         vec!["key".into(), "value".into()]
@@ -210,6 +215,10 @@ fn sheet(wb: &mut Workbook, s: &Sheet<'_>, flag: f64) -> Result<(String, Vec<Str
         }
         n as u32
     };
+    // A table's header filters its rows (a record's two columns need none).
+    if !s.record && !header.is_empty() {
+        ws.autofilter(0, 0, rows.max(1), header.len() as u16 - 1)?;
+    }
     let rule = ConditionalFormatCell::new()
         .set_rule(ConditionalFormatCellRule::NotBetween(-flag, flag))
         .set_format(&flagged);
@@ -223,10 +232,17 @@ fn sheet(wb: &mut Workbook, s: &Sheet<'_>, flag: f64) -> Result<(String, Vec<Str
 /// sheet "Charts".
 pub fn write(path: &str, sheets: &[Sheet<'_>], charts: &[Chart], flag: f64) -> Result<(), Error> {
     let mut wb = Workbook::new();
-    let mut written = Vec::with_capacity(sheets.len());
-    for s in sheets {
-        written.push(sheet(&mut wb, s, flag)?);
+    for _ in sheets {
+        wb.add_worksheet_with_constant_memory()?;
     }
+    // Each sheet on a thread of its own (a constant-memory worksheet writes
+    // its own temporary file; the workbook's formats are behind a lock).
+    let written = metronet_core::parallel::each(
+        wb.worksheets_mut().iter_mut().zip(sheets).collect(),
+        |(ws, s)| sheet(ws, s, flag),
+    )
+    .into_iter()
+    .collect::<Result<Vec<_>, Error>>()?;
     let range =
         |(sheet, column): &(String, String)| -> Result<(String, u32, u16, u32, u16), Error> {
             let (name, header, rows) =

@@ -239,6 +239,15 @@ impl Component {
         }
     }
 
+    /// The unit results state the component's value in, and the factor
+    /// from the core's: angles in degrees, lengths in mm.
+    pub fn value_unit(&self) -> (&'static str, f64) {
+        match self {
+            Component::Hz | Component::V => ("deg", 1.0 / crate::conventions::DEG),
+            _ => ("mm", 1.0),
+        }
+    }
+
     /// Whether a spherical reading has it (hz, v, sd or hd), not a Cartesian one.
     pub fn spherical(&self) -> bool {
         matches!(

@@ -312,15 +312,17 @@ fn station_readings(net: &Network, adj: &Adjustment) -> (Vec<i64>, Vec<f64>) {
 
 /// One row per observation (input order): `w` the largest normalised
 /// residual in magnitude and `ext_mm` the largest external reliability of
-/// its components, then per component the standard deviation it was
-/// weighted with, the residual, w, redundancy, MDB and (robust estimation)
-/// the weight factor. A pre-analysis has no residuals.
+/// its components, then per component the value measured (in degrees or
+/// mm, as the core used it: face II reduced, zenith angles corrected for
+/// refraction), the standard deviation it was weighted with, the residual,
+/// w, redundancy, MDB, its effect on the point and (robust estimation) the
+/// weight factor. A pre-analysis has no residuals.
 fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
     let m = net.observations.len();
     let comps = components(adj);
     let slot = |c: Component| comps.iter().position(|x| *x == c).expect("listed");
-    let [mut sigma, mut res, mut w, mut r, mut mdb, mut f]: [Vec<f64>; 6] =
-        std::array::from_fn(|_| vec![f64::NAN; m * comps.len()]);
+    let [mut measured, mut sigma, mut res, mut w, mut r, mut mdb, mut effect, mut f]: [Vec<f64>;
+        8] = std::array::from_fn(|_| vec![f64::NAN; m * comps.len()]);
     let mut w_max = vec![f64::NAN; m];
     let mut ext = vec![f64::NAN; m];
     for row in &adj.rows {
@@ -329,6 +331,7 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
         };
         let (_, factor) = component.unit();
         let at = obs * comps.len() + slot(component);
+        measured[at] = row.measured * component.value_unit().1;
         sigma[at] = row.sigma * factor;
         res[at] = row.residual * factor;
         r[at] = row.redundancy;
@@ -343,6 +346,7 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
             mdb[at] = b * factor;
         }
         if let Some(e) = row.mdb_effect_mm {
+            effect[at] = e;
             if ext[obs].is_nan() || e > ext[obs] {
                 ext[obs] = e;
             }
@@ -356,25 +360,29 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
         .unzip();
     let mut t = Table::new("observations", Shape::Rows);
     t.text("station", stations).text("point", points);
-    let measured = !adj.pre_analysis;
-    if measured {
+    let adjusted = !adj.pre_analysis;
+    if adjusted {
         t.number("w", "", w_max);
     }
     t.number("ext_mm", "mm", ext);
     let column = |v: &[f64], k: usize| (0..m).map(|i| v[i * comps.len() + k]).collect::<Vec<f64>>();
     for (k, c) in comps.iter().enumerate() {
         let (unit, _) = c.unit();
+        let (value_unit, _) = c.value_unit();
         let name = c.as_str();
+        t.number(
+            &format!("measured_{name}_{value_unit}"),
+            value_unit,
+            column(&measured, k),
+        );
         t.number(c.sigma_column(), unit, column(&sigma, k));
-        if measured {
+        if adjusted {
             t.number(&format!("res_{name}_{unit}"), unit, column(&res, k))
                 .number(&format!("w_{name}"), "", column(&w, k));
         }
-        t.number(&format!("r_{name}"), "", column(&r, k)).number(
-            &format!("mdb_{name}_{unit}"),
-            unit,
-            column(&mdb, k),
-        );
+        t.number(&format!("r_{name}"), "", column(&r, k))
+            .number(&format!("mdb_{name}_{unit}"), unit, column(&mdb, k))
+            .number(&format!("ext_{name}_mm"), "mm", column(&effect, k));
         if settings.robust.is_some() {
             t.number(&format!("f_{name}"), "", column(&f, k));
         }

@@ -199,6 +199,14 @@ def test_results_workbook_summary_and_chainage(demo, tmp_path):
     assert summary["sigma0"].number_format == "0.000"
     assert summary["dof"].number_format == "0" and summary["chi2"].number_format == numbers.PLAIN_EXCEL
     assert wb["Summary"].column_dimensions["A"].width >= len("unchecked_observations")
+    # The largest |w| named, as the JSON has it.
+    res = json.loads((demo / "rocket-sled-results.json").read_text())
+    w = max((abs(r[k]), r[k], r["station"], r["point"], k[2:]) for r in res["observations"] for k in r
+            if k.startswith("w_") and r[k] is not None)
+    assert summary["largest_w_1"].value.startswith(f"{w[2]} -> {w[3]} {w[4]}: w {w[1]:+.2f}")
+    sd = max((p[f"s{a}_mm"], p["id"], a) for p in res["points"] for a in "xyz")
+    assert summary["largest_point_sigma_mm"].value == pytest.approx(sd[0], rel=1e-12)
+    assert summary["largest_point_sigma_at"].value == f"s{sd[2]} of {sd[1]}"
     rows = list(wb["Chainage"].iter_rows(min_row=2, values_only=True))
     chain = [r[1] for r in rows]
     assert chain == sorted(chain) and len(rows) == sum(

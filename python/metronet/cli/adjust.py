@@ -23,6 +23,7 @@ def run(args: argparse.Namespace) -> int:
         studies.check_scheduler(args.scheduler)
     net = network.load_network(path)
     warn(net.warnings)
+    header(path, net)
     options = {"datum": args.datum, "weighting": args.weighting, "earth_model": args.earth_model,
                "snooping": args.snooping, "robust": args.robust}
     if study:
@@ -42,22 +43,29 @@ def run(args: argparse.Namespace) -> int:
             result = result.with_monte_carlo(mc)
     res = result.results()
     save(args, path, out, step, res, document.sheets, document.charts, kind="network")
-    summarise(path, net, result)
+    summarise(net, result)
     print(f"  results: {out}")
     return 0
 
 
-def summarise(path, net, result) -> None:
+def header(path, net) -> None:
+    """What is being adjusted, before the work (a large network takes a
+    while): version, time, input."""
+    from .. import __version__
+
+    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    print(f"metronet {__version__}, {when}: adjust {path} ({len(net.station_ids)} stations, "
+          f"{len(net.point_ids)} points) ...", flush=True)
+
+
+def summarise(net, result) -> None:
     """The adjustment in a few lines: what was adjusted and how, sigma0 and
     the global test, the largest normalised residuals (named as the likely
     culprits when the test fails), rejections, the largest point sigma, the
     scale bars against their sigmas."""
-    from .. import __version__
     from ..documents import network as document
 
     s, r = result.summary, result.report
-    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    print(f"metronet {__version__}, {when}: adjust {path}")
     print(f"network: {len(net.station_ids)} stations, {len(net.point_ids)} points, "
           f"{len(result.tables['observations'])} observations ({s['observations']} components), "
           f"{s['unknowns']} unknowns, redundancy {s['dof']}")

@@ -10,6 +10,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from .. import _core
+from ..io import numbers
 from ..io.schema import unit_of
 
 #: The sheets of a results workbook: (sheet, the results' table), in order.
@@ -22,7 +23,7 @@ def sheets(res: Dict[str, Any]) -> list:
     """The results workbook's sheets: (name, table); the Summary with the
     warnings."""
     summary = res["summary"].record()
-    out = [("Summary", with_warnings({"verdict": verdict(summary), **summary}, res))]
+    out = [("Summary", with_warnings({"verdict": verdict(summary), **summary, **findings(res, summary)}, res))]
     critical = summary.get("critical_w")
     out += [(sheet, res[name]) for sheet, name in SHEETS[1:3]]
     out.append(("Observations", components(res["observations"], critical)))
@@ -30,6 +31,32 @@ def sheets(res: Dict[str, Any]) -> list:
     out.append(("Histogram", histogram(res["observations"])))
     out.append(("Chainage", chainage(res["points"])))
     out += [(sheet, res[name]) for sheet, name in SHEETS[5:] if name in res and len(res[name])]
+    return out
+
+
+#: The largest normalised residuals a Summary names.
+NAMED = 10
+
+
+def findings(res: Dict[str, Any], summary: Dict[str, Any]) -> Dict[str, Any]:
+    """What a Summary adds to the core's: the largest point sigma and
+    where, the scale bars beyond the critical value, the rejections, and
+    the `NAMED` largest |w| ("station -> point component: w, residual"),
+    named `largest_w_1` ..."""
+    out: Dict[str, Any] = {}
+    largest = largest_sigma(res["points"])
+    if largest:
+        out["largest_point_sigma_mm"], out["largest_point_sigma_at"] = largest[0], f"{largest[2]} of {largest[1]}"
+    bars = res["scale_bars"]
+    if len(bars) and "passed" in bars.columns:
+        out["scale_bars"] = len(bars)
+        out["scale_bars_failed"] = sum(1 for p in bars.column("passed") if p is False)
+    if "rejected" in res:
+        out["rejected"] = len(res["rejected"])
+    if summary.get("dof"):
+        for k, (w, station, point, component, residual, unit) in enumerate(largest_w(res["observations"], NAMED)):
+            out[f"largest_w_{k + 1}"] = (f"{station} -> {point} {component}: w {w:+.2f}, residual "
+                                         f"{numbers.text(residual, '', unit)} {unit}")
     return out
 
 

@@ -23,6 +23,65 @@ ROTATION_ORDER = dict(_core.helmert_conventions())
 SIGMA_COLUMNS = ("s_x_mm", "s_y_mm", "s_z_mm")
 
 
+#: A network's results give each point's standard deviations and covariances.
+RESULT_SIGMAS = ("sx_mm", "sy_mm", "sz_mm")
+RESULT_COVARIANCES = (("sxy_mm2", 0, 1), ("sxz_mm2", 0, 2), ("syz_mm2", 1, 2))
+
+
+def _uncertainty(doc: Document, table: str, problems: List[Problem]) -> Optional[np.ndarray]:
+    """A table's uncertainties: (N, 3) standard deviations of the means (s_*
+    columns, over sqrt(n)), or those of a network's results (sx_mm ..), or
+    (N, 3, 3) covariances where results also give sxy_mm2 ..; None without
+    any (unit weights). Both kinds at once are refused."""
+    t = doc.tables[table]
+    readings = [c for c in (*SIGMA_COLUMNS, "n") if _filled(t, c)]
+    results = [c for c in (*RESULT_SIGMAS, *(c for c, _, _ in RESULT_COVARIANCES)) if _filled(t, c)]
+    if readings and results:
+        problems.append(Problem(f"give the readings' scatter ({', '.join(readings)}) or a result's standard "
+                                f"deviations ({', '.join(results)}), not both", file=doc.file, table=table))
+        return None
+    return _result_covariance(doc, table, problems) if results else _sigma(doc, table, problems)
+
+
+def _filled(t: Any, column: str) -> bool:
+    """Whether a table gives a column: present, with a value somewhere (a
+    template's empty column is not given)."""
+    return column in t and not np.all(np.isnan(np.asarray(t[column], float)))
+
+
+def _result_covariance(doc: Document, table: str, problems: List[Problem]) -> Optional[np.ndarray]:
+    """The standard deviations sx_mm .. (and covariances sxy_mm2 ..) of a
+    network's results, every one given, the covariance positive
+    semi-definite."""
+    t = doc.tables[table]
+    off = [c for c, _, _ in RESULT_COVARIANCES]
+    for group in (RESULT_SIGMAS, off if any(_filled(t, c) for c in off) else ()):
+        missing = [c for c in group if not _filled(t, c)]
+        if missing:
+            problems.append(Problem(f"give all of {', '.join(group)} or none; missing {', '.join(missing)}",
+                                    file=doc.file, table=table))
+            return None
+    sd = np.column_stack([t[c] for c in RESULT_SIGMAS])
+    cov = np.zeros((len(sd), 3, 3))
+    cov[:, [0, 1, 2], [0, 1, 2]] = sd**2
+    given = [c for c in off if _filled(t, c)]
+    for c, i, j in RESULT_COVARIANCES if given else ():
+        cov[:, i, j] = cov[:, j, i] = t[c]
+    empty = np.zeros(len(sd), bool)
+    for name in (*RESULT_SIGMAS, *given):
+        for i in np.flatnonzero(np.isnan(np.asarray(t[name], float))):
+            problems.append(doc.problem(table, int(i), name, "empty; every point needs it when the column is given"))
+            empty[i] = True
+    scale = np.maximum(np.trace(np.nan_to_num(cov), axis1=1, axis2=2), 1e-300)
+    lowest = np.linalg.eigvalsh(np.nan_to_num(cov))[:, 0] / scale
+    for i in np.flatnonzero((lowest < -1e-12) & ~empty):
+        problems.append(doc.problem(table, int(i), given[0], "sx_mm .. and sxy_mm2 .. are not a covariance (not "
+                                    "positive semi-definite)"))
+    if empty.any():
+        return None
+    return cov if given else sd
+
+
 def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.ndarray]:
     """Standard deviations of the means, s / sqrt(n), or None without s_* columns."""
     t = doc.tables[table]
@@ -42,6 +101,12 @@ def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.nd
         return s
     n = np.nan_to_num(t["n"], nan=1.0)
     return s / np.sqrt(n)[:, None]
+
+
+def _given(side: str, u: Optional[np.ndarray]) -> Dict[str, Optional[np.ndarray]]:
+    """fit_transform's keyword for one side's uncertainties: covariances
+    (N, 3, 3) or standard deviations (N, 3)."""
+    return {f"{side}_cov": u} if u is not None and u.ndim == 3 else {f"{side}_sigma": u}
 
 
 def _xyz(doc: Document, table: str) -> np.ndarray:
@@ -76,22 +141,23 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
     problems: List[Problem] = []
     s = doc.resolved("transform", {"model": model, "method": method, "snooping": snooping})
     si, ti = _match(doc, problems)
-    s_src, s_tgt = _sigma(doc, "source", problems), _sigma(doc, "target", problems)
+    s_src, s_tgt = _uncertainty(doc, "source", problems), _uncertainty(doc, "target", problems)
     apply = doc.tables["apply"]
-    s_apply = _sigma(doc, "apply", problems) if len(apply) else None
+    s_apply = _uncertainty(doc, "apply", problems) if len(apply) else None
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the transform document", problems)
     s_all, t_all = _rows(_xyz(doc, "source"), si), _rows(_xyz(doc, "target"), ti)
     fit = fit_transform(
-        s_all, t_all, model=s["model"], method=s["method"],
-        source_sigma=_rows(s_src, si), target_sigma=_rows(s_tgt, ti),
+        s_all, t_all, model=s["model"], method=s["method"], **_given("source", _rows(s_src, si)),
+        **_given("target", _rows(s_tgt, ti)),
         max_iterations=s["max_iterations"], tolerance=s["tolerance"],
         snooping=s["snooping"], significance=s["significance"], max_rejections=s["max_rejections"],
         confidence=s["confidence"],
     )
     applied: Any = []
     if len(apply):
-        pts, cov = fit.apply(_xyz(doc, "apply"), None if s_apply is None else covariance_from_sigma(s_apply))
+        pts, cov = fit.apply(_xyz(doc, "apply"), None if s_apply is None else
+                             s_apply if s_apply.ndim == 3 else covariance_from_sigma(s_apply))
         sd = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
         applied = table_from_columns("applied", {"id": apply["id"], "x_mm": pts[:, 0], "y_mm": pts[:, 1],
                                                  "z_mm": pts[:, 2], "sx_mm": sd[:, 0], "sy_mm": sd[:, 1],

@@ -135,6 +135,12 @@ def _point_columns(with_sigma: bool) -> Tuple[Column, ...]:
         ]
         cols.append(Column("n", "int", False, "readings averaged (sigma of the mean = s / sqrt(n)); default 1",
                            range=POSITIVE))
+        # A network's results as they come (their Points sheet or JSON):
+        # the coordinates' standard deviations and covariances.
+        cols += [Column(f"s{a}_mm", "number", False, f"standard deviation of the coordinate {a}, mm, as network "
+                        "results give it (instead of s_*_mm and n)", range=POSITIVE) for a in "xyz"]
+        cols += [Column(f"s{a}_mm2", "number", False, f"covariance of the coordinates {a[0]} and {a[1]}, mm^2, as "
+                        "network results give it (with sx_mm, sy_mm, sz_mm)") for a in ("xy", "xz", "yz")]
     return tuple(cols)
 
 
@@ -217,7 +223,7 @@ VARIANTS = DocumentSchema(
 DOCUMENTS = {TRANSFORM.kind: TRANSFORM, NETWORK.kind: NETWORK, POSE.kind: POSE, VARIANTS.kind: VARIANTS}
 
 #: The unit a column's name ends in (its suffix), for the core's tables.
-UNIT_SUFFIXES = ("mm", "deg", "arcsec", "ppm", "px")
+UNIT_SUFFIXES = ("mm", "mm2", "deg", "arcsec", "ppm", "px")
 
 
 def unit_of(name: str) -> str:

@@ -164,6 +164,19 @@ fn points(net: &Network, adj: &Adjustment) -> Table {
             adj.point_covariance.iter().map(|c| sd(c, k)).collect(),
         );
     }
+    // The covariances between the axes, so that a point's full covariance
+    // travels with it (a transformation document reads them).
+    for (name, (i, j)) in [
+        ("sxy_mm2", (0, 1)),
+        ("sxz_mm2", (0, 2)),
+        ("syz_mm2", (1, 2)),
+    ] {
+        t.number(
+            name,
+            "mm2",
+            adj.point_covariance.iter().map(|c| c[(i, j)]).collect(),
+        );
+    }
     let e = &adj.point_ellipsoids;
     t.vectors(
         "ellipsoid_mm",

@@ -200,14 +200,24 @@ def test_transformation_and_pose_frames(tmp_path, capsys):
         assert _close(m[:3, :3], rz @ rx @ ry, 1e-14)
         assert _close(m[:3, 3], [r["x_mm"], r["y_mm"], r["z_mm"]], 1e-9)
     # A point list of the applied points carries their sigmas; pose results
-    # have no points to list: refused, nothing written.
+    # list the targets' positions (SpatialAnalyzer's layout here); a pose
+    # without a position has nothing to list: refused, nothing written.
     assert cli.main(["export", "points", str(tmp_path / "t.json"), "-o", str(tmp_path / "a.csv")]) == 0
     with open(tmp_path / "a.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["id"], r["group"], float(r["sx_mm"])) for r in rows] == [
         (a["id"], "applied", a["sx_mm"]) for a in fit["applied"]]
-    assert cli.main(["export", "points", str(tmp_path / "p-res.json"), "-o", str(tmp_path / "none.csv")]) == 2
-    assert "no points to list (these pose results hold frames only" in capsys.readouterr().err
+    assert cli.main(["export", "points", str(tmp_path / "p-res.json"), "-o", str(tmp_path / "sa.csv"),
+                     "--layout", "sa"]) == 0
+    with open(tmp_path / "sa.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["collection"], r["group"], r["point"], *(float(r[a]) for a in "xyz")) for r in rows] == [
+        ("p-res", "poses", r["id"], r["x_mm"], r["y_mm"], r["z_mm"]) for r in poses["readings"]]
+    unplaced = dict(poses, readings=[{k: v for k, v in r.items() if k not in ("x_mm", "y_mm", "z_mm")}
+                                     for r in poses["readings"]])
+    (tmp_path / "unplaced.json").write_text(json.dumps(unplaced))
+    assert cli.main(["export", "points", str(tmp_path / "unplaced.json"), "-o", str(tmp_path / "none.csv")]) == 2
+    assert "a pose cannot be placed in CAD without it" in capsys.readouterr().err
     assert not (tmp_path / "none.csv").exists()
 
 

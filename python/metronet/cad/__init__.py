@@ -9,7 +9,7 @@ from typing import Any, Callable, Dict, Optional
 
 from ..errors import InputError, require_extra
 from ..io.tables import plain
-from .points import write_point_list
+from .points import listed, write_point_list
 from .scene import Scene, from_results
 
 SUFFIXES = {".step": "STEP", ".stp": "STEP", ".dxf": "DXF", ".csv": "point list", ".txt": "point list"}
@@ -25,6 +25,8 @@ class Options:
     #: confidence ellipsoids (STEP), their semi-axes multiplied by this; None: none
     ellipsoid_scale: Optional[float] = None
     axis_mm: float = 100.0
+    #: a `.csv` point list's layout (points.LAYOUTS)
+    layout: str = "metronet"
 
 
 def expect(out: Path, kind: str, what: str) -> None:
@@ -50,7 +52,7 @@ def writer(out: Path, results: Dict[str, Any], name: str, options: Optional[Opti
     """What writes `results` (any results object) to `out`'s kind of file."""
     kind = kind_of(out)
     scene = from_results(plain(results), name, source)
-    if kind == "point list" and not scene.points:
+    if kind == "point list" and not listed(scene):
         raise InputError(f"{source}: no points to list (these {scene.kind} results hold frames only; "
                          "export them as step or dxf)")
     return lambda tmp: write(kind, scene, tmp, options or Options())
@@ -68,4 +70,4 @@ def write(kind: str, scene: Scene, path: Path, options: Options) -> None:
 
         write_dxf(scene, path, axis_mm=options.axis_mm)
     else:
-        write_point_list(scene, path)
+        write_point_list(scene, path, options.layout)

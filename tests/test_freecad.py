@@ -1,0 +1,135 @@
+"""The STEP files as a CAD user gets them: imported by FreeCAD (headless
+`freecadcmd`, Debian's freecad package, which .ci/run installs), every
+object's label, group, placement and vertices against the results file.
+FreeCAD 0.20's headless import needs its legacy importer (the newer one
+crashes without a GUI); in the GUI both give the same objects. Under CI
+(CI=true) a missing FreeCAD fails the test instead of skipping it."""
+
+import json
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from metronet import cli, simulate
+from metronet.io import templates
+from metronet.io.files import save_document
+
+FREECAD = shutil.which("freecadcmd")
+pytestmark = pytest.mark.skipif(FREECAD is None and not os.environ.get("CI"),
+                                reason="FreeCAD (freecadcmd) is not installed (CI installs it)")
+if not os.environ.get("CI"):
+    pytest.importorskip("cadquery", reason="the cad extra is not installed")
+
+GROUPS = {"marker": "markers", "temporary": "temporary", "scalebar": "scale_bars", "control": "control"}
+
+#: Run inside FreeCAD: import each STEP file into its own document and dump
+#: every object (label, type, placement as a 4x4 matrix, vertices, parents).
+SCRIPT = """
+import json
+import FreeCAD
+FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Import").SetBool("UseLegacyImporter", True)
+import Import
+out = {}
+for k, path in enumerate(PATHS):
+    doc = FreeCAD.newDocument("d%d" % k)
+    Import.insert(path, doc.Name)
+    objects = []
+    for o in doc.Objects:
+        d = {"label": o.Label, "type": o.TypeId, "parents": [p.Label for p in o.InList]}
+        if hasattr(o, "Placement"):
+            d["placement"] = list(o.Placement.toMatrix().A)
+        if o.TypeId == "Part::Feature":
+            d["vertices"] = [[v.X, v.Y, v.Z] for v in o.Shape.Vertexes]
+        objects.append(d)
+    out[path] = objects
+json.dump(out, open(OUT, "w", encoding="utf-8"), ensure_ascii=False)
+"""
+
+
+def freecad_objects(tmp_path, paths):
+    """What FreeCAD makes of each STEP file: {path: [object, ...]}."""
+    assert FREECAD, "FreeCAD (freecadcmd) is not installed"
+    out = tmp_path / "objects.json"
+    script = tmp_path / "dump.py"
+    script.write_text(f"PATHS = {[str(p) for p in paths]!r}\nOUT = {str(out)!r}\n{SCRIPT}", encoding="utf-8")
+    done = subprocess.run([FREECAD, "-c", f"exec(open({str(script)!r}, encoding='utf-8').read())"],
+                          capture_output=True, text=True, timeout=600)
+    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
+    return {p: json.loads(out.read_text(encoding="utf-8"))[str(p)] for p in paths}
+
+
+def matrix(o):
+    return np.array(o["placement"]).reshape(4, 4)
+
+
+def features(objects, group):
+    return [o for o in objects if o["type"] == "Part::Feature" and o["parents"] == [group]]
+
+
+def test_freecad_imports_every_kind_of_step_file(tmp_path):
+    # A network with names a CAD user has (umlaut, diameter sign, hash), spheres and ellipsoids.
+    doc = simulate.rocket_sled_tables(markers=60, seed=3)
+    renamed = {"M0003": "Punkt-ä", "M0004": "Bohrung Ø12 #1"}
+    for table in ("points", "observations", "scale_bars"):
+        rows = doc[table].rows() if hasattr(doc[table], "rows") else doc[table]
+        for r in rows:
+            for k in ("id", "point", "point_a", "point_b"):
+                if r.get(k) in renamed:
+                    r[k] = renamed[r[k]]
+        doc[table] = rows
+    save_document(tmp_path / "sled.json", doc)
+    net = tmp_path / "sled.step"
+    assert cli.main(["adjust", str(tmp_path / "sled.json"), "-o", str(tmp_path / "sled-results.json"),
+                     "--step", str(net), "--sphere", "38.1", "--ellipsoids", "100"]) == 0
+    templates.write("transform", tmp_path / "t.xlsx")
+    fit_step = tmp_path / "t.step"
+    assert cli.main(["transform", str(tmp_path / "t.xlsx"), "-o", str(tmp_path / "t.json"),
+                     "--step", str(fit_step)]) == 0
+    save_document(tmp_path / "p.json", simulate.laser_target(poses=6, seed=2))
+    pose_step = tmp_path / "p.step"
+    assert cli.main(["pose", str(tmp_path / "p.json"), "-o", str(tmp_path / "p-res.json"),
+                     "--step", str(pose_step)]) == 0
+    got = freecad_objects(tmp_path, [net, fit_step, pose_step])
+
+    res = json.loads((tmp_path / "sled-results.json").read_text(encoding="utf-8"))
+    objects = got[net]
+    worst = 0.0
+    for role, group in GROUPS.items():
+        expected = {p["id"]: p for p in res["points"] if p["role"] == role}
+        found = features(objects, group)
+        # Every label is its point's id, exactly, once: FreeCAD renamed none.
+        assert sorted(o["label"] for o in found) == sorted(expected)
+        for o in found:
+            p = expected[o["label"]]
+            assert len(o["vertices"]) == 1
+            worst = max(worst, float(np.abs(np.subtract(o["vertices"][0], [p["x_mm"], p["y_mm"], p["z_mm"]])).max()))
+    assert worst <= 1e-9, worst
+    assert {"Punkt-ä", "Bohrung Ø12 #1"} <= {o["label"] for o in objects}
+    for s in res["stations"]:
+        (o,) = [o for o in features(objects, "stations") if o["label"] == s["id"]]
+        m = matrix(o)
+        np.testing.assert_allclose(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], atol=1e-9)
+        np.testing.assert_allclose(m[:3, :3], np.reshape(s["rotation"], (3, 3)), atol=1e-12)
+    # A sphere at every point; an ellipsoid named <id>_ell95_x100 for every point the datum does not hold.
+    centres = {tuple(np.round(matrix(o)[:3, 3], 6)) for o in features(objects, "spheres")}
+    assert centres == {tuple(np.round([p["x_mm"], p["y_mm"], p["z_mm"]], 6)) for p in res["points"]}
+    assert {o["label"] for o in features(objects, "ellipsoids")} == {
+        f"{p['id']}_ell95_x100" for p in res["points"] if max(p["sx_mm"], p["sy_mm"], p["sz_mm"]) > 0}
+
+    fit = json.loads((tmp_path / "t.json").read_text())
+    (source,) = [o for o in got[fit_step] if o["type"] == "Part::Feature" and o["label"] == "source"]
+    np.testing.assert_allclose(matrix(source)[:3, :3], np.reshape(fit["rotation"], (3, 3)), atol=1e-12)
+    np.testing.assert_allclose(matrix(source)[:3, 3], fit["translation"], atol=1e-9)
+    applied = {o["label"]: o for o in features(got[fit_step], "applied")}
+    for a in fit["applied"]:
+        np.testing.assert_allclose(applied[a["id"]]["vertices"][0], [a["x_mm"], a["y_mm"], a["z_mm"]], atol=1e-9)
+
+    poses = json.loads((tmp_path / "p-res.json").read_text())
+    frames = {o["label"]: o for o in features(got[pose_step], "poses")}
+    assert sorted(frames) == sorted(r["id"] for r in poses["readings"])
+    for r in poses["readings"]:
+        np.testing.assert_allclose(matrix(frames[r["id"]])[:3, :3], np.reshape(r["rotation"], (3, 3)), atol=1e-12)
+        np.testing.assert_allclose(matrix(frames[r["id"]])[:3, 3], [r["x_mm"], r["y_mm"], r["z_mm"]], atol=1e-9)

@@ -276,3 +276,23 @@ def test_names_are_unique_meaningful_and_read_back_exactly(tmp_path):
         assert f"CARTESIAN_POINT('{step_string(i).replace(chr(39), chr(39) * 2)}'" in text
     assert "Punkt-\\X2\\00E4\\X0\\" in text and "\\X4\\0001F600\\X0\\" in text and "a\\X2\\005C\\X0\\b" in text
     assert len(products) == len(set(products)), "duplicate part names"
+
+
+def test_step_header_says_what_the_file_holds(sled):
+    """The header names metronet, the input, the datum, sigma0, the
+    confidence and the ellipsoids' magnification; the ellipsoids are
+    see-through (SURFACE_STYLE_TRANSPARENT, 1 - alpha)."""
+    d, res, _ = sled
+    text = (d / "sled.step").read_text(encoding="ascii")
+    header = text[:text.index("ENDSEC;")]
+    description = re.search(r"FILE_DESCRIPTION\(\((.*?)\),'2;1'\)", header, re.S).group(1)
+    lines = [re.sub(r"\s+", " ", s) for s in re.findall(r"'([^']*)'", description)]
+    s = res["summary"]
+    assert lines[0].startswith(f"network results of {d / 'sled.json'} by metronet ")
+    assert f"datum {s['datum']}" in lines and f"sigma0 {s['sigma0']:.6g}" in lines
+    assert f"ellipsoids at confidence {s['confidence']:g}, semi-axes x 100" in lines
+    assert re.search(r"FILE_NAME\('sled',.*'metronet [0-9.]+'", header, re.S)
+    transparent = re.findall(r"SURFACE_STYLE_TRANSPARENT\(([0-9.E+-]+)\)", text)
+    held = sum(1 for p in res["points"] if max(p["sx_mm"], p["sy_mm"], p["sz_mm"]) == 0)
+    assert len(transparent) == len(res["points"]) - held and held >= 1
+    assert all(abs(float(t) - 0.65) < 1e-6 for t in transparent)

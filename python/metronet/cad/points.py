@@ -12,7 +12,6 @@ from typing import List
 from ..errors import InputError
 from .scene import Point, Scene
 
-
 #: The layouts of a `.csv` list: metronet's own, and SpatialAnalyzer's
 #: ASCII import (collection, group, point, x, y, z).
 LAYOUTS = ("metronet", "sa")

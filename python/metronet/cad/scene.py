@@ -63,6 +63,8 @@ class Scene:
     bars: List[Bar] = field(default_factory=list)
     #: the confidence level of the ellipsoids
     confidence: Optional[float] = None
+    #: where the scene comes from, a line a fact (a STEP header's description)
+    description: List[str] = field(default_factory=list)
 
 
 def kind_of(results: Dict[str, Any]) -> Optional[str]:
@@ -80,7 +82,27 @@ def from_results(results: Dict[str, Any], name: str, source: str = "results") ->
     kind = kind_of(results)
     if kind is None:
         raise InputError(f"{source}: not a metronet results file (no stations and points, matrix, or readings)")
-    return {"network": _network, "transform": _transform, "pose": _pose}[kind](results, name, source)
+    scene = {"network": _network, "transform": _transform, "pose": _pose}[kind](results, name, source)
+    scene.description = describe(results, kind)
+    return scene
+
+
+def describe(results: Dict[str, Any], kind: str) -> List[str]:
+    """What a CAD file says of its results: which metronet wrote them, from
+    which input and when, and the figures that qualify them (a network's
+    datum, sigma0 and confidence; a fit's model, method and sigma0; a
+    pose's delta_alpha)."""
+    out = []
+    p = results.get("provenance") or {}
+    if p:
+        out.append(f"{kind} results of {p.get('input')} by metronet {p.get('metronet')}, {p.get('written_utc')}")
+    s = results.get("summary") or {}
+    figures = {"network": [("datum", s.get("datum")), ("sigma0", s.get("sigma0")), ("confidence", s.get("confidence"))],
+               "transform": [("model", results.get("model")), ("method", results.get("method")),
+                             ("sigma0", results.get("sigma0"))],
+               "pose": [("delta_alpha_deg", results.get("delta_alpha_deg"))]}[kind]
+    out += [f"{k} {v:.6g}" if isinstance(v, float) else f"{k} {v}" for k, v in figures if v is not None]
+    return out
 
 
 def _vector(row: Dict[str, Any], keys, where: str, problems: List[Problem], n: Optional[int] = None):

@@ -37,6 +37,8 @@ from ..errors import MetronetError, require_extra
 from .scene import Scene
 
 SCHEMAS = {"AP242": "AP242DIS", "AP214": "AP214IS"}
+#: The ellipsoids' opacity: see-through, so that they do not hide their points.
+ELLIPSOID_ALPHA = 0.35
 COLOURS = {"markers": (0.1, 0.3, 0.9), "temporary": (0.95, 0.55, 0.1), "scale_bars": (0.1, 0.7, 0.2),
            "control": (0.85, 0.1, 0.1), "applied": (0.1, 0.3, 0.9), "stations": (0.3, 0.3, 0.3),
            "poses": (0.5, 0.1, 0.6), "frames": (0.0, 0.0, 0.0), "ellipsoids": (0.9, 0.8, 0.1),
@@ -109,10 +111,15 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
             g.SetTranslationPart(gp_XYZ(0, 0, 0))
             shape = cq.Shape.cast(BRepBuilderAPI_GTransform(unit, g, True).Shape())
             group("ellipsoids").add(shape, name=names.key(f"{p.id}_ell{level}_x{ellipsoid_scale:g}", p.id),
-                                    loc=_location(cq, p.xyz, p.axes.T), color=cq.Color(*COLOURS["ellipsoids"]))
+                                    loc=_location(cq, p.xyz, p.axes.T),
+                                    color=cq.Color(*COLOURS["ellipsoids"], ELLIPSOID_ALPHA))
     for g in groups.values():
         root.add(g)
-    Path(path).write_bytes(_step_bytes(root, names, SCHEMAS[schema]))
+    description = list(scene.description)
+    if ellipsoids:
+        description.append(f"ellipsoids at confidence {scene.confidence:g}, semi-axes x {ellipsoid_scale:g}"
+                           if scene.confidence else f"ellipsoids: semi-axes x {ellipsoid_scale:g}")
+    Path(path).write_bytes(_step_bytes(root, names, SCHEMAS[schema], scene.name, description))
 
 
 class _Names:
@@ -161,10 +168,12 @@ def step_string(text: str) -> str:
     return "".join(out)
 
 
-def _step_bytes(assembly, names: _Names, schema: str) -> bytes:
+def _step_bytes(assembly, names: _Names, schema: str, name: str, description) -> bytes:
     """The STEP text of an assembly: Open CASCADE's XCAF writer with names,
-    colours and layers, the points' names on their CARTESIAN_POINTs, and
-    reals written with 17 significant digits."""
+    colours and layers, the points' names on their CARTESIAN_POINTs, reals
+    written with 17 significant digits, and a header naming the file
+    `name`, metronet as the originating system, and `description` (lines)
+    as its FILE_DESCRIPTION."""
     from cadquery.occ_impl.assembly import toCAF
     from OCP.Interface import Interface_Static
     from OCP.STEPCAFControl import STEPCAFControl_Writer
@@ -186,12 +195,34 @@ def _step_bytes(assembly, names: _Names, schema: str) -> bytes:
     if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
         raise MetronetError("Open CASCADE could not translate the assembly to STEP")
     _name_entities(writer.Writer().Model(), names)
+    _header(writer.Writer().Model(), name, description)
     step = StepData_StepWriter(writer.Writer().Model())
     step.FloatWriter().SetFormat("%.16E")
     step.SendModel(session.Protocol())
     out = io.BytesIO()
     step.Print(out)
     return out.getvalue()
+
+
+def _header(model, name: str, description) -> None:
+    from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
+    from OCP.Interface import Interface_HArray1OfHAsciiString
+    from OCP.TCollection import TCollection_HAsciiString
+
+    from .. import __version__
+
+    header = APIHeaderSection_MakeHeader(model)
+    header.SetName(TCollection_HAsciiString(step_string(name)))
+    header.SetOriginatingSystem(TCollection_HAsciiString(f"metronet {__version__}"))
+    header.SetAuthorValue(1, TCollection_HAsciiString(""))
+    header.SetOrganizationValue(1, TCollection_HAsciiString(""))
+    header.SetPreprocessorVersion(TCollection_HAsciiString(f"metronet {__version__} (Open CASCADE)"))
+    if description:
+        lines = Interface_HArray1OfHAsciiString(1, len(description))
+        for k, line in enumerate(description, start=1):
+            lines.SetValue(k, TCollection_HAsciiString(step_string(line)))
+        header.SetDescription(lines)
+    header.Apply(model)
 
 
 def _name_entities(model, names: _Names) -> None:

@@ -60,7 +60,7 @@ def save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], 
     stated = files.with_provenance(res, [path])
     outputs = [(out, files.results_writer(out, stated, sheets, charts))]
     if step:
-        outputs.append((step, cad.writer(step, res, path.stem, cad_options(args), str(path))))
+        outputs.append((step, cad.writer(step, stated, path.stem, cad_options(args), str(path))))
     report = Path(args.report) if getattr(args, "report", None) else None
     if report:
         from .. import report as reports

@@ -205,7 +205,7 @@ def test_transformation_and_pose_frames(tmp_path, capsys):
     assert cli.main(["export", "points", str(tmp_path / "t.json"), "-o", str(tmp_path / "a.csv")]) == 0
     with open(tmp_path / "a.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert [(r["id"], r["group"], float(r["sx_mm"])) for r in rows] == [
+    assert [(r["id"], r["group"], float(r["sx_mm"])) for r in rows if r["group"] == "applied"] == [
         (a["id"], "applied", a["sx_mm"]) for a in fit["applied"]]
     assert cli.main(["export", "points", str(tmp_path / "p-res.json"), "-o", str(tmp_path / "sa.csv"),
                      "--layout", "sa"]) == 0
@@ -296,3 +296,42 @@ def test_step_header_says_what_the_file_holds(sled):
     held = sum(1 for p in res["points"] if max(p["sx_mm"], p["sy_mm"], p["sz_mm"]) == 0)
     assert len(transparent) == len(res["points"]) - held and held >= 1
     assert all(abs(float(t) - 0.65) < 1e-6 for t in transparent)
+
+
+def test_alignment_of_a_cad_part(tmp_path):
+    """The alignment as a CAD engineer runs it: a bracket's named holes
+    (nominal, in part coordinates) measured by a tracker after the part was
+    placed by a known rotation and translation, plus 0.02 mm of noise;
+    `transform --model rigid` with the nominal as the source. The bracket's
+    frame in the STEP file is the part's placement (the known one, to the
+    noise), the measured and the fitted nominal points and the residual
+    vectors between them are there, and the header states the 4x4 matrix."""
+    rng = np.random.default_rng(11)
+    holes = {f"H{k}": xyz for k, xyz in enumerate(rng.uniform(-400, 400, (8, 3)), start=1)}
+    a, b = 0.7, 0.05
+    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    rx = np.array([[1, 0, 0], [0, math.cos(b), -math.sin(b)], [0, math.sin(b), math.cos(b)]])
+    rotation, shift = rz @ rx, np.array([5200.0, -1800.0, 950.0])
+    nominal = [{"id": k, "x_mm": v[0], "y_mm": v[1], "z_mm": v[2]} for k, v in holes.items()]
+    measured = [{"id": k, **dict(zip(("x_mm", "y_mm", "z_mm"), rotation @ v + shift + rng.normal(0, 0.02, 3))),
+                 "s_x_mm": 0.02, "s_y_mm": 0.02, "s_z_mm": 0.02} for k, v in holes.items()]
+    (tmp_path / "align.json").write_text(json.dumps({"source": nominal, "target": measured,
+                                                     "settings": {"model": "rigid", "method": "wls"}}))
+    assert cli.main(["transform", str(tmp_path / "align.json"), "-o", str(tmp_path / "fit.json"), "--step",
+                     str(tmp_path / "fit.step"), "--source-name", "bracket", "--target-name", "tracker"]) == 0
+    fit = json.loads((tmp_path / "fit.json").read_text())
+    assert fit["frames"] == {"source": "bracket", "target": "tracker"}
+    parts = step_reader.read(tmp_path / "fit.step")
+    placement = parts[("align", "bracket")].placement
+    assert _close(placement[:3, :3], rotation, 1e-4) and _close(placement[:3, 3], shift, 0.1)
+    assert _close(parts[("align", "tracker")].placement, np.eye(4), 0)
+    for p in fit["points"]:
+        assert _close(parts[("align", "target_points", p["id"])].vertices[0], p["target_mm"], 1e-9)
+        assert _close(parts[("align", "source_points", p["id"])].vertices[0], p["source_in_target_mm"], 1e-9)
+        ends = parts[("align", "residuals", p["id"])].vertices
+        assert _close(sorted(map(tuple, ends)), sorted([tuple(p["source_in_target_mm"]), tuple(p["target_mm"])]),
+                      1e-9)
+        carried = np.reshape(fit["matrix"], (3, 3)) @ [holes[p["id"]][k] for k in range(3)] + fit["translation"]
+        assert _close(p["source_in_target_mm"], carried, 1e-9)
+    header = (tmp_path / "fit.step").read_text(encoding="ascii").split("ENDSEC;")[0]
+    assert "x_tracker = M x_bracket, M (4x4, mm, row by row): " in re.sub(r"\s+", " ", header)

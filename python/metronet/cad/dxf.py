@@ -22,7 +22,7 @@ from .scene import Scene
 
 #: AutoCAD colour indices of the groups' layers
 COLOURS = {"markers": 5, "temporary": 30, "scale_bars": 3, "control": 1, "applied": 5, "frames": 7, "stations": 8,
-           "poses": 6}
+           "poses": 6, "target_points": 5, "source_points": 8, "residuals": 1}
 #: A frame's axes: their label and colour (red, green, blue).
 AXES = (("X", 1), ("Y", 3), ("Z", 5))
 #: Text heights: a point's name, mm; a frame's labels, of its axis length.
@@ -53,5 +53,5 @@ def write_dxf(scene: Scene, path: Path, *, axis_mm: float = 100.0) -> None:
             text(label, end, f.group, FRAME_TEXT * axis_mm, color=colour)
         text(f.name, origin, f.group, FRAME_TEXT * axis_mm)
     for b in scene.bars:
-        msp.add_line(tuple(b.a), tuple(b.b), dxfattribs={"layer": "scale_bars"})
+        msp.add_line(tuple(b.a), tuple(b.b), dxfattribs={"layer": b.group})
     doc.saveas(path)

@@ -49,9 +49,12 @@ class Frame:
 
 @dataclass
 class Bar:
+    """An edge from a to b: a scale bar, or a residual vector."""
+
     id: str
     a: np.ndarray
     b: np.ndarray
+    group: str = "scale_bars"
 
 
 @dataclass
@@ -102,6 +105,11 @@ def describe(results: Dict[str, Any], kind: str) -> List[str]:
                              ("sigma0", results.get("sigma0"))],
                "pose": [("delta_alpha_deg", results.get("delta_alpha_deg"))]}[kind]
     out += [f"{k} {v:.6g}" if isinstance(v, float) else f"{k} {v}" for k, v in figures if v is not None]
+    if kind == "transform" and results.get("matrix") and results.get("translation"):
+        names = {"source": "source", "target": "target", **(results.get("frames") or {})}
+        m, t = results["matrix"], results["translation"]
+        rows = "; ".join(" ".join(repr(float(v)) for v in (*m[3 * r:3 * r + 3], t[r])) for r in range(3))
+        out.append(f"x_{names['target']} = M x_{names['source']}, M (4x4, mm, row by row): {rows}; 0 0 0 1")
     return out
 
 
@@ -180,7 +188,21 @@ def _transform(res: Dict[str, Any], name: str, source: str) -> Scene:
     _check(problems, source)
     rotation = _core.nearest_rotation(s.reshape(3, 3))
     scene = Scene(name, "transform")
-    scene.frames += [_frame("target", "frames", np.zeros(3), np.eye(3)), _frame("source", "frames", t, rotation)]
+    names = {"source": "source", "target": "target", **(res.get("frames") or {})}
+    scene.frames += [_frame(str(names["target"]), "frames", np.zeros(3), np.eye(3)),
+                     _frame(str(names["source"]), "frames", t, rotation)]
+    # The common points as measured in the target frame, the source's carried
+    # there by the fit, and the residual vector between them (source -> target).
+    for i, p in enumerate(res.get("points") or [], start=1):
+        where = f"points record {i} ({p.get('id')})"
+        if p.get("target_mm") is None or p.get("source_in_target_mm") is None:
+            continue  # results written before they carried the points
+        measured = _vector(p, "target_mm", where, problems, 3)
+        carried = _vector(p, "source_in_target_mm", where, problems, 3)
+        if measured is None or carried is None:
+            continue
+        scene.points += [Point(str(p["id"]), "target_points", measured), Point(str(p["id"]), "source_points", carried)]
+        scene.bars.append(Bar(str(p["id"]), carried, measured, "residuals"))
     for i, a in enumerate(res.get("applied") or [], start=1):
         where = f"applied record {i} ({a.get('id')})"
         xyz = _vector(a, ("x_mm", "y_mm", "z_mm"), where, problems)

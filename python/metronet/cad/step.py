@@ -42,7 +42,8 @@ ELLIPSOID_ALPHA = 0.35
 COLOURS = {"markers": (0.1, 0.3, 0.9), "temporary": (0.95, 0.55, 0.1), "scale_bars": (0.1, 0.7, 0.2),
            "control": (0.85, 0.1, 0.1), "applied": (0.1, 0.3, 0.9), "stations": (0.3, 0.3, 0.3),
            "poses": (0.5, 0.1, 0.6), "frames": (0.0, 0.0, 0.0), "ellipsoids": (0.9, 0.8, 0.1),
-           "spheres": (0.75, 0.75, 0.8)}
+           "spheres": (0.75, 0.75, 0.8), "target_points": (0.1, 0.3, 0.9), "source_points": (0.5, 0.5, 0.5),
+           "residuals": (0.85, 0.1, 0.1)}
 
 
 def _location(cq, origin, rotation):
@@ -93,12 +94,14 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         for p in scene.points:
             group("spheres").add(sphere, name=names.key(part, p.id), loc=_location(cq, p.xyz, np.eye(3)),
                                  color=cq.Color(*COLOURS["spheres"]))
-    if scene.bars:
-        bars = cq.Assembly(name=names.key("bars"))
-        for b in scene.bars:
-            bars.add(cq.Edge.makeLine(cq.Vector(*b.a), cq.Vector(*b.b)), name=names.key(b.id),
-                     color=cq.Color(*COLOURS["scale_bars"]))
-        group("scale_bars").add(bars)
+    for kind in dict.fromkeys(b.group for b in scene.bars):
+        # Scale bars in an assembly `bars` of their group; residual vectors as parts of theirs.
+        edges = cq.Assembly(name=names.key("bars")) if kind == "scale_bars" else group(kind)
+        for b in (b for b in scene.bars if b.group == kind):
+            edges.add(cq.Edge.makeLine(cq.Vector(*b.a), cq.Vector(*b.b)), name=names.key(b.id),
+                      color=cq.Color(*COLOURS[kind]))
+        if kind == "scale_bars":
+            group("scale_bars").add(edges)
     if ellipsoids:
         level = f"{100 * scene.confidence:g}" if scene.confidence else ""
         unit = cq.Solid.makeSphere(1.0, angleDegrees1=-90).wrapped

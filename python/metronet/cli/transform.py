@@ -17,7 +17,8 @@ def run(args: argparse.Namespace) -> int:
     path, out, step = paths(args)
     doc = files.load(path, "transform")
     warn(doc.warnings)
-    res = document.run(doc, args.model, args.method, args.snooping)
+    res = document.run(doc, args.model, args.method, args.snooping,
+                       frames={"source": args.source_name, "target": args.target_name})
     if not res["converged"]:
         raise ConvergenceError(f"{path}: the fit did not converge: {res['report']}")
     save(args, path, out, step, res, document.sheets, document.charts, kind="transform")
@@ -56,5 +57,8 @@ def register(sub) -> None:
     f.add_argument("--snooping", action="store_true", default=None,
                    help="remove common points that do not fit, one at a time (settings: significance, "
                         "max_rejections)")
+    f.add_argument("--source-name", metavar="NAME", help="the source frame's name in results and CAD (default "
+                   "source); with the CAD nominal as the source, the part's: its frame is the part's placement")
+    f.add_argument("--target-name", metavar="NAME", help="the target frame's name (default target)")
     report_argument(f)
     cad_arguments(f)

@@ -136,8 +136,11 @@ def _match(doc: Document, problems: List[Problem]) -> Tuple[Optional[np.ndarray]
 
 
 def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None,
-        snooping: Optional[bool] = None) -> Dict[str, Any]:
-    """Fit the document's transformation; returns the results object."""
+        snooping: Optional[bool] = None, frames: Optional[Dict[str, Optional[str]]] = None) -> Dict[str, Any]:
+    """Fit the document's transformation; returns the results object.
+    `frames`: the names of the source and target frames (for CAD: the
+    source is the CAD nominal, so its frame is the part's placement)."""
+    frames = frames or {}
     problems: List[Problem] = []
     s = doc.resolved("transform", {"model": model, "method": method, "snooping": snooping})
     si, ti = _match(doc, problems)
@@ -164,7 +167,8 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
                                                  "sz_mm": sd[:, 2]})
     ids = doc.tables["source"]["id"]
     common = ids if si is None else [ids[i] for i in si]
-    out = results(fit, common, applied, s["confidence"])
+    out = results(fit, common, applied, s["confidence"], s_all, t_all)
+    out["frames"] = {"source": frames.get("source") or "source", "target": frames.get("target") or "target"}
     out["warnings"] = [str(w) for w in doc.warnings]
     if s["snooping"]:
         out["test"] = fit.test
@@ -181,10 +185,15 @@ def run(doc: Document, model: Optional[str] = None, method: Optional[str] = None
     return out
 
 
-def results(fit: TransformFit, ids: List[str], applied: Any, confidence: float) -> Dict[str, Any]:
+def results(fit: TransformFit, ids: List[str], applied: Any, confidence: float, source: np.ndarray,
+            target: np.ndarray) -> Dict[str, Any]:
     """The results object of docs/datamodel.md, with the global test, the
-    RMS and largest residual, and the Helmert parameters of a rigid or
-    similarity fit in both conventions."""
+    RMS and largest residual, the Helmert parameters of a rigid or
+    similarity fit in both conventions, and per point its target
+    coordinates and its source coordinates carried into the target frame
+    (`source`, `target`: the matched points, before any rejection)."""
+    kept = np.asarray(fit.kept, dtype=np.int64)
+    carried = source[kept] @ fit.matrix.T + fit.translation
     norms = np.linalg.norm(fit.residual_target, axis=1)
     worst = int(np.argmax(norms)) if len(norms) else 0
     out: Dict[str, Any] = {
@@ -207,7 +216,8 @@ def results(fit: TransformFit, ids: List[str], applied: Any, confidence: float) 
         "parameter_sd": np.sqrt(np.diag(fit.covariance)).tolist(),
         "covariance": fit.covariance.tolist(),
         "points": table_from_columns("points", {
-            "id": [ids[k] for k in fit.kept], "residual_source_mm": np.asarray(fit.residual_source, dtype=float),
+            "id": [ids[k] for k in fit.kept], "target_mm": np.asarray(target[kept], dtype=float),
+            "source_in_target_mm": carried, "residual_source_mm": np.asarray(fit.residual_source, dtype=float),
             "residual_target_mm": np.asarray(fit.residual_target, dtype=float),
             "statistic": np.array([math.nan if t is None else t for t in fit.point_statistic], dtype=float),
             "redundancy": np.asarray(fit.point_redundancy, dtype=float)}),

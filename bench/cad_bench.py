@@ -49,6 +49,7 @@ def main() -> None:
 
         t_step = timed(export, ".step")
         t_smr = timed(export, "-smr.step", cad.Options(sphere_mm=38.1))
+        t_light = timed(export, "-light.step", cad.Options(light=True))
         t_dxf = timed(export, ".dxf")
 
         def baseline():
@@ -78,12 +79,14 @@ def main() -> None:
     print(f"  the same through cadquery's Assembly.export (13 digits, unnamed points and groups): {t_base:.2f} s, "
           f"{sizes['baseline']:.1f} MB; ratio metronet / cadquery {t_step / t_base:.2f}")
     print(f"  STEP with a 38.1 mm sphere at every point: {t_smr:.2f} s")
+    print(f"  light STEP (a part per group of named vertices): {t_light:.2f} s (target 1 s)")
     print(f"  DXF: {t_dxf:.2f} s, {sizes['dxf']:.1f} MB")
     out = Path(__file__).parent / "out"
     out.mkdir(exist_ok=True)
     (out / "cad.json").write_text(json.dumps({"points": points, "frames": stations + 1, "step_s": t_step,
                                               "import_s": t_import, "cadquery_export_s": t_base,
-                                              "step_spheres_s": t_smr, "dxf_s": t_dxf}, indent=1))
+                                              "step_spheres_s": t_smr, "step_light_s": t_light,
+                                              "dxf_s": t_dxf}, indent=1))
 
 
 if __name__ == "__main__":

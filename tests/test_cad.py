@@ -335,3 +335,24 @@ def test_alignment_of_a_cad_part(tmp_path):
         assert _close(p["source_in_target_mm"], carried, 1e-9)
     header = (tmp_path / "fit.step").read_text(encoding="ascii").split("ENDSEC;")[0]
     assert "x_tracker = M x_bracket, M (4x4, mm, row by row): " in re.sub(r"\s+", " ", header)
+
+
+def test_light_step_names_every_vertex(sled, tmp_path):
+    """--light: a part per group holding its points' vertices, each
+    CARTESIAN_POINT named by its point with its exact coordinates (read
+    from the file's text, independently of the writer's bookkeeping)."""
+    d, res, _ = sled
+    out = tmp_path / "light.step"
+    assert cli.main(["export", "step", str(d / "sled-results.json"), "-o", str(out), "--light"]) == 0
+    text = out.read_text(encoding="ascii")
+    found = {}
+    for name, xyz in re.findall(r"CARTESIAN_POINT\('([^']+)',\(([^)]*)\)\)", re.sub(r"\s+", "", text)):
+        found.setdefault(name, []).append([float(v) for v in xyz.split(",")])
+    for p in res["points"]:
+        assert found.get(p["id"]) == [[p["x_mm"], p["y_mm"], p["z_mm"]]], p["id"]
+    parts = step_reader.read(out)
+    for role, group in GROUPS.items():
+        members = [p for p in res["points"] if p["role"] == role]
+        if members:
+            assert len(parts[("sled-results", group, f"{group}_points")].vertices) == len(members)
+    assert not any(key[-1] == res["points"][0]["id"] for key in parts)

@@ -92,7 +92,9 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
     pose_step = tmp_path / "p.step"
     assert cli.main(["pose", str(tmp_path / "p.json"), "-o", str(tmp_path / "p-res.json"),
                      "--step", str(pose_step)]) == 0
-    got = freecad_objects(tmp_path, [net, fit_step, pose_step])
+    light = tmp_path / "light.step"
+    assert cli.main(["export", "step", str(tmp_path / "sled-results.json"), "-o", str(light), "--light"]) == 0
+    got = freecad_objects(tmp_path, [net, fit_step, pose_step, light])
 
     res = json.loads((tmp_path / "sled-results.json").read_text(encoding="utf-8"))
     objects = got[net]
@@ -118,6 +120,14 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
     assert centres == {tuple(np.round([p["x_mm"], p["y_mm"], p["z_mm"]], 6)) for p in res["points"]}
     assert {o["label"] for o in features(objects, "ellipsoids")} == {
         f"{p['id']}_ell95_x100" for p in res["points"] if max(p["sx_mm"], p["sy_mm"], p["sz_mm"]) > 0}
+
+    # The light file: an object per group, holding its points' vertices.
+    for role, group in GROUPS.items():
+        members = [p for p in res["points"] if p["role"] == role]
+        if members:
+            (o,) = [o for o in got[light] if o["type"] == "Part::Feature" and o["label"] == f"{group}_points"]
+            assert np.allclose(sorted(map(tuple, o["vertices"])),
+                               sorted((p["x_mm"], p["y_mm"], p["z_mm"]) for p in members), atol=1e-9, rtol=0)
 
     fit = json.loads((tmp_path / "t.json").read_text())
     (source,) = [o for o in got[fit_step] if o["type"] == "Part::Feature" and o["label"] == "source"]

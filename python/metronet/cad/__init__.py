@@ -27,6 +27,8 @@ class Options:
     axis_mm: float = 100.0
     #: a `.csv` point list's layout (points.LAYOUTS)
     layout: str = "metronet"
+    #: STEP: a group's points as one part of named vertices
+    light: bool = False
 
 
 def expect(out: Path, kind: str, what: str) -> None:
@@ -64,7 +66,7 @@ def write(kind: str, scene: Scene, path: Path, options: Options) -> None:
 
         write_step(scene, path, schema=options.schema, sphere_mm=options.sphere_mm,
                    ellipsoids=options.ellipsoid_scale is not None, ellipsoid_scale=options.ellipsoid_scale or 1.0,
-                   axis_mm=options.axis_mm)
+                   axis_mm=options.axis_mm, light=options.light)
     elif kind == "DXF":
         from .dxf import write_dxf
 

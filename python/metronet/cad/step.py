@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Dict, Optional, Set
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -56,11 +56,14 @@ def _location(cq, origin, rotation):
 
 
 def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Optional[float] = None,
-               ellipsoids: bool = False, ellipsoid_scale: float = 1.0, axis_mm: float = 100.0) -> None:
+               ellipsoids: bool = False, ellipsoid_scale: float = 1.0, axis_mm: float = 100.0,
+               light: bool = False) -> None:
     """Write `scene` as a STEP file. `sphere_mm`: diameter of a sphere at
     every point (an SMR: 38.1); `ellipsoids`: every point's confidence
     ellipsoid, its semi-axes multiplied by `ellipsoid_scale`; `axis_mm`: the
-    length of the frames' axes."""
+    length of the frames' axes; `light`: a group's points as one part of
+    named vertices (each CARTESIAN_POINT named by its point), not a part
+    each: for big networks, which CAD systems import in seconds."""
     cq = require_extra("cadquery", "STEP export")
     from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform
     from OCP.gp import gp_GTrsf, gp_Mat, gp_XYZ
@@ -83,8 +86,15 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         parent = root if f.group == "frames" else group(f.group)
         parent.add(triad, name=names.key(f.name), loc=_location(cq, f.origin, f.rotation),
                    color=cq.Color(*COLOURS[f.group]))
-    for p in scene.points:
-        group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]), name=names.key(p.id, point=True),
+    if light:
+        for kind in dict.fromkeys(p.group for p in scene.points):
+            members = [p for p in scene.points if p.group == kind]
+            group(kind).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz) for p in members]),
+                            name=names.key(f"{kind}_points", vertices=[p.id for p in members]),
+                            color=cq.Color(*COLOURS.get(kind, (0.2, 0.2, 0.2))))
+    for p in scene.points if not light else ():
+        group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]),
+                           name=names.key(p.id, vertices=[p.id]),
                            color=cq.Color(*COLOURS.get(p.group, (0.2, 0.2, 0.2))))
     if sphere_mm:
         # One sphere, instanced at every point (apart from the vertex: Open CASCADE drops a free vertex written
@@ -133,14 +143,15 @@ class _Names:
     def __init__(self):
         self.part: Dict[str, str] = {}
         self.instance: Dict[str, str] = {}
-        self.points: Set[str] = set()
+        #: a part of points: the names of its vertices, in order
+        self.vertices: Dict[str, List[str]] = {}
 
-    def key(self, part: str, instance: Optional[str] = None, point: bool = False) -> str:
+    def key(self, part: str, instance: Optional[str] = None, vertices: Optional[List[str]] = None) -> str:
         key = f"k{len(self.part)}"
         self.part[key] = part
         self.instance[key] = part if instance is None else instance
-        if point:
-            self.points.add(key)
+        if vertices is not None:
+            self.vertices[key] = vertices
         return key
 
 
@@ -245,16 +256,20 @@ def _name_entities(model, names: _Names) -> None:
             continue
         product = entity.Definition().PropertyDefinition().Definition().ProductDefinition().Formation().OfProduct()
         key = product.Name().ToCString()
-        if key not in names.points:
+        if key not in names.vertices:
             continue
         rep = entity.UsedRepresentation()
+        points = []
         for k in range(1, rep.NbItems() + 1):
             item = rep.ItemsValue(k)
             if isinstance(item, StepShape_GeometricCurveSet):
-                for j in range(1, item.NbElements() + 1):
-                    element = item.ElementsValue(j)
-                    if element.CaseNumber() == 1:
-                        element.Point().SetName(TCollection_HAsciiString(step_string(names.part[key])))
+                points += [item.ElementsValue(j).Point() for j in range(1, item.NbElements() + 1)
+                           if item.ElementsValue(j).CaseNumber() == 1]
+        if len(points) != len(names.vertices[key]):
+            raise MetronetError(f"STEP: {len(points)} vertices written for the {len(names.vertices[key])} points "
+                                f"of {names.part[key]}")
+        for point, name in zip(points, names.vertices[key]):
+            point.SetName(TCollection_HAsciiString(step_string(name)))
     for entity in entities:
         if isinstance(entity, StepBasic_Product):
             key = entity.Name().ToCString()

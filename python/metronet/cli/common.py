@@ -77,7 +77,8 @@ def cad_options(args: argparse.Namespace):
     from .. import cad
 
     return cad.Options(schema=args.schema, sphere_mm=args.sphere, ellipsoid_scale=args.ellipsoids,
-                       axis_mm=args.axis_length)
+                       axis_mm=args.axis_length, light=bool(getattr(args, "step_light", False) or
+                                                            getattr(args, "light", False)))
 
 
 def cad_arguments(c: argparse.ArgumentParser, step: bool = True) -> None:
@@ -90,6 +91,9 @@ def cad_arguments(c: argparse.ArgumentParser, step: bool = True) -> None:
     g.add_argument("--ellipsoids", type=float, nargs="?", const=1.0, metavar="SCALE",
                    help="STEP: every point's confidence ellipsoid, its semi-axes multiplied by SCALE (default 1)")
     g.add_argument("--axis-length", type=float, default=100.0, metavar="MM", help="frames' axes, mm (default 100)")
+    g.add_argument("--step-light" if step else "--light", action="store_true",
+                   help="STEP: each group's points as one part of named vertices, not a part each (big networks "
+                        "import in seconds)")
 
 
 def report_argument(c: argparse.ArgumentParser) -> None:

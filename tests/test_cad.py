@@ -356,3 +356,50 @@ def test_light_step_names_every_vertex(sled, tmp_path):
         if members:
             assert len(parts[("sled-results", group, f"{group}_points")].vertices) == len(members)
     assert not any(key[-1] == res["points"][0]["id"] for key in parts)
+
+
+def test_nominal_points_from_a_cad_file(tmp_path, capsys):
+    """`transform --nominal part.step`: the source points from a CAD file
+    built here with cadquery as a CAD system would write it (a part per
+    hole, one vertex each, inside a placed sub-assembly: the placement must
+    be applied), matched by name to the measured table; a hole nobody
+    measured is carried across as an applied point. The same fit as the
+    document with the nominal written out as its source table."""
+    import cadquery as cq
+    from OCP.gp import gp_Trsf, gp_Vec
+
+    rng = np.random.default_rng(5)
+    local = {f"H{k}": xyz for k, xyz in enumerate(rng.uniform(-300, 300, (9, 3)), start=1)}
+    offset = np.array([10.0, 20.0, -5.0])
+    trsf = gp_Trsf()
+    trsf.SetTranslation(gp_Vec(*offset))
+    holes = cq.Assembly(name="holes", loc=cq.Location(trsf))
+    for k, xyz in local.items():
+        holes.add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*xyz)]), name=k)
+    part = cq.Assembly(name="bracket")
+    part.add(cq.Solid.makeBox(10, 10, 10), name="body")
+    part.add(holes)
+    part.save(str(tmp_path / "bracket.step"))
+    nominal = {k: v + offset for k, v in local.items()}
+    placed = {k: v @ np.eye(3) + np.array([3000.0, 100.0, 50.0]) for k, v in nominal.items()}
+    measured = [{"id": k, "x_mm": v[0] + rng.normal(0, 0.02), "y_mm": v[1], "z_mm": v[2]}
+                for k, v in placed.items() if k != "H9"]
+    (tmp_path / "m.json").write_text(json.dumps({"target": measured, "settings": {"model": "rigid", "method": "ls"}}))
+    assert cli.main(["transform", str(tmp_path / "m.json"), "--nominal", str(tmp_path / "bracket.step"),
+                     "-o", str(tmp_path / "fit.json")]) == 0
+    fit = json.loads((tmp_path / "fit.json").read_text())
+    source = [{"id": k, "x_mm": v[0], "y_mm": v[1], "z_mm": v[2]} for k, v in nominal.items() if k != "H9"]
+    apply = [{"id": "H9", "x_mm": nominal["H9"][0], "y_mm": nominal["H9"][1], "z_mm": nominal["H9"][2]}]
+    (tmp_path / "full.json").write_text(json.dumps({"source": source, "target": measured, "apply": apply,
+                                                    "settings": {"model": "rigid", "method": "ls"}}))
+    assert cli.main(["transform", str(tmp_path / "full.json"), "-o", str(tmp_path / "full-fit.json")]) == 0
+    full = json.loads((tmp_path / "full-fit.json").read_text())
+    assert _close(fit["matrix"], full["matrix"], 1e-12) and _close(fit["translation"], full["translation"], 1e-9)
+    assert [a["id"] for a in fit["applied"]] == ["H9"]
+    assert _close([fit["applied"][0][k] for k in ("x_mm", "y_mm", "z_mm")],
+                  [full["applied"][0][k] for k in ("x_mm", "y_mm", "z_mm")], 1e-9)
+    # A document with a source table of its own as well is refused, nothing written.
+    assert cli.main(["transform", str(tmp_path / "full.json"), "--nominal", str(tmp_path / "bracket.step"),
+                     "-o", str(tmp_path / "twice.json")]) == 2
+    assert "gives the source points; the document has a table 'source' too" in capsys.readouterr().err
+    assert not (tmp_path / "twice.json").exists()

@@ -13,9 +13,15 @@ from .common import cad_arguments, choices, document_command, paths, report_argu
 def run(args: argparse.Namespace) -> int:
     from ..documents import transform as document
     from ..io import files
+    from ..io.tables import validate
 
     path, out, step = paths(args)
-    doc = files.load(path, "transform")
+    raw = files.read(path)
+    if args.nominal:
+        from ..cad import nominal
+
+        raw = document.with_nominal(raw, nominal.read_points(Path(args.nominal)), args.nominal)
+    doc = validate(raw, document.SCHEMA)
     warn(doc.warnings)
     res = document.run(doc, args.model, args.method, args.snooping,
                        frames={"source": args.source_name, "target": args.target_name})
@@ -57,6 +63,9 @@ def register(sub) -> None:
     f.add_argument("--snooping", action="store_true", default=None,
                    help="remove common points that do not fit, one at a time (settings: significance, "
                         "max_rejections)")
+    f.add_argument("--nominal", metavar="PART.step", help="the source points from a CAD file: its named points "
+                   "(parts of one vertex), matched by name to the document's target; the rest carried across "
+                   "as applied points (needs the cad extra)")
     f.add_argument("--source-name", metavar="NAME", help="the source frame's name in results and CAD (default "
                    "source); with the CAD nominal as the source, the part's: its frame is the part's placement")
     f.add_argument("--target-name", metavar="NAME", help="the target frame's name (default target)")

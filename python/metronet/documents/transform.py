@@ -4,6 +4,7 @@ and the results sheets."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -13,7 +14,7 @@ from .. import _core
 from ..errors import InputError, Problem
 from ..helmert import CONVENTIONS, Helmert
 from ..io.schema import TRANSFORM
-from ..io.tables import Document, record, table_from_columns, table_from_rows
+from ..io.tables import Document, RawDocument, RawTable, record, table_from_columns, table_from_rows
 from ..transform import TransformFit, covariance_from_sigma, fit_transform
 from ..units import ARCSEC
 from .network import with_warnings
@@ -101,6 +102,37 @@ def _sigma(doc: Document, table: str, problems: List[Problem]) -> Optional[np.nd
         return s
     n = np.nan_to_num(t["n"], nan=1.0)
     return s / np.sqrt(n)[:, None]
+
+
+def with_nominal(raw: RawDocument, nominal: List[Tuple[str, np.ndarray]], source: str) -> RawDocument:
+    """The measured document `raw` with its source table taken from the
+    nominal points (of the CAD file `source`): those its target measured, by
+    name, and the rest carried across as its apply table (when it has none
+    of its own). A document that has a source table of its own, or whose
+    target measured none of the points, is refused."""
+    problems = []
+    if "source" in raw.tables:
+        problems.append(Problem(f"--nominal {source} gives the source points; the document has a table 'source' "
+                                "too: remove one", file=raw.file, table="source"))
+    target = raw.tables.get("target")
+    measured = set() if target is None else {str(v) for v in target.columns.get("id", []) if v is not None}
+    common = [(n, xyz) for n, xyz in nominal if n in measured]
+    if target is not None and not common:
+        problems.append(Problem(f"none of the {len(nominal)} points of {source} is measured here (by name)",
+                                file=raw.file, table="target", column="id"))
+    if problems:
+        raise InputError(f"{raw.file}: the nominal points cannot be used", problems)
+
+    def table(name: str, points) -> RawTable:
+        xyz = np.array([p for _, p in points], float).reshape(-1, 3)
+        return RawTable(name, {"id": [n for n, _ in points], "x_mm": xyz[:, 0], "y_mm": xyz[:, 1],
+                               "z_mm": xyz[:, 2]}, np.arange(1, len(points) + 1), row_label="point")
+
+    tables = {**raw.tables, "source": table("source", common)}
+    rest = [(n, xyz) for n, xyz in nominal if n not in measured]
+    if rest and "apply" not in raw.tables:
+        tables["apply"] = table("apply", rest)
+    return dataclasses.replace(raw, tables=tables)
 
 
 def _given(side: str, u: Optional[np.ndarray]) -> Dict[str, Optional[np.ndarray]]:

@@ -11,7 +11,7 @@ from ..errors import InputError
 from . import excel, jsonfile
 from .output import check_target, write_atomic
 from .schema import DOCUMENTS
-from .tables import Document, record, table_from_rows, validate
+from .tables import Document, RawDocument, record, table_from_rows, validate
 
 #: What results are written as, and what documents are read from.
 SUFFIXES = (".json", ".xlsx")
@@ -29,14 +29,19 @@ def check_suffix(path: Path, allowed=SUFFIXES) -> str:
     return suffix
 
 
-def load(path: Path, kind: str) -> Document:
-    """Read and validate a document of `kind` ("transform", ...)."""
+def read(path: Path) -> RawDocument:
+    """A document's tables and settings as the file has them (`load`
+    validates them)."""
     path = Path(path)
     suffix = check_suffix(path, INPUT_SUFFIXES)
     if not path.is_file():
         raise InputError(f"{path}: no such file")
-    raw = jsonfile.read(path) if suffix == ".json" else excel.read(path)
-    return validate(raw, DOCUMENTS[kind])
+    return jsonfile.read(path) if suffix == ".json" else excel.read(path)
+
+
+def load(path: Path, kind: str) -> Document:
+    """Read and validate a document of `kind` ("transform", ...)."""
+    return validate(read(path), DOCUMENTS[kind])
 
 
 def save(out: Path, results: Dict[str, Any], sheets: Callable[[Dict[str, Any]], Sequence],

@@ -64,6 +64,8 @@ class Column:
     help: str = ""
     choices: Tuple[str, ...] = ()
     range: Range = ANY
+    #: whether a template's sheet has the column (the instructions list every one)
+    template: bool = True
 
 
 @dataclass(frozen=True)
@@ -138,9 +140,10 @@ def _point_columns(with_sigma: bool) -> Tuple[Column, ...]:
         # A network's results as they come (their Points sheet or JSON):
         # the coordinates' standard deviations and covariances.
         cols += [Column(f"s{a}_mm", "number", False, f"standard deviation of the coordinate {a}, mm, as network "
-                        "results give it (instead of s_*_mm and n)", range=POSITIVE) for a in "xyz"]
+                        "results give it (instead of s_*_mm and n)", range=POSITIVE, template=False) for a in "xyz"]
         cols += [Column(f"s{a}_mm2", "number", False, f"covariance of the coordinates {a[0]} and {a[1]}, mm^2, as "
-                        "network results give it (with sx_mm, sy_mm, sz_mm)") for a in ("xy", "xz", "yz")]
+                        "network results give it (with sx_mm, sy_mm, sz_mm)", template=False)
+                 for a in ("xy", "xz", "yz")]
     return tuple(cols)
 
 

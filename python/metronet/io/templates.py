@@ -141,7 +141,8 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
     bold = Font(bold=True)
     for t in schema.tables:
         ws = wb.create_sheet(t.name)
-        for j, c in enumerate(t.columns, start=1):
+        shown = [c for c in t.columns if c.template]
+        for j, c in enumerate(shown, start=1):
             cell = ws.cell(row=1, column=j, value=c.name)
             cell.font = bold
             cell.comment = Comment(c.help + (" (required)" if c.required else ""), "metronet")
@@ -164,7 +165,7 @@ def build(schema: DocumentSchema, examples: Dict[str, List[Sequence]]):
                 continue
             ws.add_data_validation(dv)
             dv.add(rng)
-        names = [c.name for c in t.columns]
+        names = [c.name for c in shown]
         for row in examples.get(t.name, []):
             ws.append([row.get(n) for n in names] if isinstance(row, dict) else list(row))
         ws.freeze_panes = "A2"

@@ -114,17 +114,22 @@ def components(observations, critical: Optional[float]) -> Any:
     return _core.Table("observations", columns, {c: unit_of(c) for c in columns})
 
 
-def verdict(summary: Dict[str, Any]) -> str:
-    """The global test in words: its outcome, sigma0 and the interval it
-    was expected in at the confidence (sqrt(chi2 bounds / dof)); or why
-    there is none."""
-    dof = summary.get("dof") or 0
-    if not dof or summary.get("global_test_passed") is None:
+def in_words(passed: Optional[bool], sigma0: float, dof: int, chi2_lower: float, chi2_upper: float,
+             confidence: float) -> str:
+    """A global test in words: its outcome, sigma0 and the interval it was
+    expected in at the confidence (sqrt(chi2 bounds / dof)); or why there
+    is none (the transformation's verdict too)."""
+    if not dof or passed is None:
         return f"no global test (redundancy {dof})"
-    low, high = (math.sqrt(summary[k] / dof) for k in ("chi2_lower", "chi2_upper"))
-    outcome = "passed" if summary["global_test_passed"] else "FAILED"
-    return (f"global test {outcome}: sigma0 {summary['sigma0']:.3f}, expected {low:.3f} to {high:.3f} at "
-            f"{summary['confidence']:.0%}")
+    low, high = math.sqrt(chi2_lower / dof), math.sqrt(chi2_upper / dof)
+    return (f"global test {'passed' if passed else 'FAILED'}: sigma0 {sigma0:.3f}, expected {low:.3f} to "
+            f"{high:.3f} at {confidence:.0%}")
+
+
+def verdict(summary: Dict[str, Any]) -> str:
+    """A network summary's global test in words (`in_words`)."""
+    return in_words(summary.get("global_test_passed"), summary.get("sigma0"), summary.get("dof") or 0,
+                    summary.get("chi2_lower"), summary.get("chi2_upper"), summary.get("confidence"))
 
 
 def with_warnings(summary: Dict[str, Any], res: Dict[str, Any]) -> Any:

@@ -17,7 +17,7 @@ from ..io.schema import TRANSFORM
 from ..io.tables import Document, RawDocument, RawTable, record, table_from_columns, table_from_rows
 from ..transform import TransformFit, covariance_from_sigma, fit_transform
 from ..units import ARCSEC
-from .network import with_warnings
+from .network import in_words, with_warnings
 
 #: The rotation matrix each Helmert convention states (the core's text).
 ROTATION_ORDER = dict(_core.helmert_conventions())
@@ -274,13 +274,9 @@ def results(fit: TransformFit, ids: List[str], applied: Any, confidence: float, 
 
 def verdict(res: Dict[str, Any]) -> Tuple[str, Optional[bool]]:
     """The global test in words, and its outcome (None: no test)."""
-    test = res.get("global_test")
-    if not test:
-        return f"no global test (redundancy {res['dof']})", None
-    low, high = (math.sqrt(test[k] / res["dof"]) for k in ("lower", "upper"))
-    outcome = "passed" if test["passed"] else "FAILED"
-    return (f"global test {outcome}: sigma0 {res['sigma0']:.3f}, expected {low:.3f} to {high:.3f} at "
-            f"{res['confidence']:.0%}", test["passed"])
+    test = res.get("global_test") or {}
+    passed = test.get("passed")
+    return in_words(passed, res["sigma0"], res["dof"], test.get("lower"), test.get("upper"), res["confidence"]), passed
 
 
 #: How the fit maps the points, said once for sheets and reports.

@@ -507,6 +507,15 @@ def test_variance_components_reweight_the_groups_to_sigma0_one(tmp_path, capsys,
     assert res["summary"]["sigma0"] == pytest.approx(1.0, abs=2e-3)
     assert sum(g["redundancy"] for g in groups) == pytest.approx(res["summary"]["dof"], rel=1e-6)
     assert "variance components (apply, " in out and "TM50 hz: x " in out
+    # The results workbook has them on a sheet of their own.
+    import openpyxl
+
+    assert run("adjust", path, "-o", tmp_path / "out.xlsx") == 0
+    ws = openpyxl.load_workbook(tmp_path / "out.xlsx")["VarianceComponents"]
+    header = [c.value for c in ws[1]]
+    sheet = [dict(zip(header, r)) for r in ws.iter_rows(min_row=2, values_only=True)]
+    assert [(g["instrument"], g["component"], g["factor"]) for g in sheet] == [
+        (g["instrument"], g["component"], pytest.approx(g["factor"], rel=1e-12)) for g in groups]
     plain = metronet.load_network(write(tmp_path, sled, "plain.json")).adjust()
     estimated = metronet.load_network(path).adjust(variance_components="estimate")
     assert np.array_equal(estimated.points, plain.points)

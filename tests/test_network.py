@@ -975,3 +975,64 @@ def test_control_known_in_plan_only_or_in_height_only(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "'z_mm'" in err and "a controlled coordinate needs its value (sigma_z_mm is given)" in err
     assert not (tmp_path / "o.json").exists()
+
+
+def test_control_known_with_a_full_covariance_is_the_transformation_it_implies(tmp_path, capsys):
+    """Control points with a full 3x3 covariance each (sigma_x/y/z_mm and
+    sigma_xy/xz/yz_mm2, as an earlier adjustment gives them), read by one
+    free tracker station: the station's pose is a rigid fit between its
+    readings (errors isotropic, 0.02 mm) and the control (errors with that
+    covariance), which metronet's transformation estimator (WTLS, a
+    different method and code, [LiZhaoLin2015]) computes independently.
+    A covariance that is not one is refused, located."""
+    rng = np.random.default_rng(8)
+    control = rng.uniform(-5_000, 5_000, (6, 3))
+    covariances = []
+    for _ in control:
+        a = rng.normal(0, 0.05, (3, 3))
+        covariances.append(a @ a.T + np.eye(3) * 1e-4)
+    c, s = math.cos(0.4), math.sin(0.4)
+    rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
+        [[1.0, 0.0, 0.0], [0.0, math.cos(0.02), -math.sin(0.02)], [0.0, math.sin(0.02), math.cos(0.02)]])
+    shift = np.array([120.0, -340.0, 25.0])
+    known = np.array([x + rng.multivariate_normal(np.zeros(3), cv) for x, cv in zip(control, covariances)])
+    readings = (control - shift) @ rotation + rng.normal(0, 0.02, control.shape)
+    ids = [f"C{k}" for k in range(len(control))]
+    doc = {
+        "instruments": [{"id": "LT", "kind": "laser_tracker", "distance_a_mm": 0.01, "distance_b_ppm": 0.5,
+                         "angle_arcsec": 1.0}],
+        "stations": [{"id": "ST", "instrument": "LT", "levelled": False}],
+        "points": [{"id": i, "role": "control", "x_mm": x[0], "y_mm": x[1], "z_mm": x[2],
+                    "sigma_x_mm": math.sqrt(cv[0, 0]), "sigma_y_mm": math.sqrt(cv[1, 1]),
+                    "sigma_z_mm": math.sqrt(cv[2, 2]), "sigma_xy_mm2": cv[0, 1], "sigma_xz_mm2": cv[0, 2],
+                    "sigma_yz_mm2": cv[1, 2]} for i, x, cv in zip(ids, known, covariances)],
+        "observations": [{"station": "ST", "point": i, "x_mm": r[0], "y_mm": r[1], "z_mm": r[2],
+                          "sigma_x_mm": 0.02, "sigma_y_mm": 0.02, "sigma_z_mm": 0.02}
+                         for i, r in zip(ids, readings)],
+        "settings": {"datum": "control", "earth_model": "flat", "tolerance": 1e-9},
+    }
+    result = metronet.load_network(write(tmp_path, doc)).adjust()
+    station = result.to_dict()["stations"][0]
+    fit = metronet.fit_transform(readings, known, model="rigid", method="wtls", source_sigma=np.full((6, 3), 0.02),
+                                 target_cov=np.array(covariances), tolerance=1e-12, max_iterations=200)
+    np.testing.assert_allclose(np.reshape(station["rotation"], (3, 3)), fit.matrix, atol=1e-10)
+    np.testing.assert_allclose([station[f"{a}_mm"] for a in "xyz"], fit.translation, atol=1e-7)
+    assert result.summary["sigma0"] == pytest.approx(fit.sigma0, rel=1e-6)
+    # Without the covariances the pose differs: they were used.
+    plain = copy.deepcopy(doc)
+    for p in plain["points"]:
+        for k in ("sigma_xy_mm2", "sigma_xz_mm2", "sigma_yz_mm2"):
+            p.pop(k)
+    other = metronet.load_network(write(tmp_path, plain, "plain.json")).adjust().to_dict()["stations"][0]
+    assert max(abs(other[f"{a}_mm"] - station[f"{a}_mm"]) for a in "xyz") > 1e-4
+    bad = copy.deepcopy(doc)
+    bad["points"][1]["sigma_xy_mm2"] = 10.0
+    bad["points"][2].pop("sigma_yz_mm2")
+    bad["points"][3]["sigma_z_mm"] = 0.0
+    assert run("adjust", write(tmp_path, bad, "bad.json"), "-o", tmp_path / "o.json") == 2
+    err = capsys.readouterr().err
+    assert "record 2, column 'sigma_xy_mm2': the standard deviations and covariances are not a covariance" in err
+    assert "record 3, column 'sigma_xy_mm2': a full covariance needs sigma_xy_mm2, sigma_xz_mm2 and " \
+           "sigma_yz_mm2; missing sigma_yz_mm2" in err
+    assert "record 4, column 'sigma_xy_mm2': a full covariance needs all three axes known with standard " \
+           "deviations > 0" in err

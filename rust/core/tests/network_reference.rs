@@ -126,6 +126,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
                 role: Role::Marker,
                 approx: None,
                 control: [None; 3],
+                control_whitening: None,
             })
             .collect(),
         observations,
@@ -299,6 +300,7 @@ fn resection(rounded: bool) -> (Network, Value) {
                 role: Role::Control,
                 approx: Some(enu(&c["control_points"][n])),
                 control: Known::all(&enu(&c["control_points"][n]), 0.0),
+                control_whitening: None,
             })
             .collect(),
         observations,

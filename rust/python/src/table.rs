@@ -352,7 +352,7 @@ impl PyTable {
 }
 
 /// The units a table's columns may carry.
-const UNITS: [&str; 8] = ["", "mm", "deg", "arcsec", "ppm", "px", "rad", "m"];
+const UNITS: [&str; 9] = ["", "mm", "mm2", "deg", "arcsec", "ppm", "px", "rad", "m"];
 
 fn unit_of(u: Option<&str>) -> PyResult<&'static str> {
     let u = u.unwrap_or("");

@@ -12,7 +12,7 @@ use super::types::*;
 use crate::conventions::{ARCSEC, DEG};
 use crate::table::{Reader, Table};
 use crate::{Error, InputProblem, Result};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -166,7 +166,69 @@ fn point_pairs(
 }
 
 /// A control point's standard deviations per axis (each overrides sigma_mm).
+/// The whitening W = L^-1 (C = L L^T) of a control point's full
+/// covariance, where row `i` gives the covariances between its axes: all
+/// three, with all three axes known with sigmas > 0, C positive definite;
+/// else a located problem. None where it gives none.
+fn whitening(
+    i: usize,
+    control: &[Option<Known>; 3],
+    covariance: [Option<f64>; 3],
+    problems: &mut Vec<InputProblem>,
+) -> Option<Matrix3<f64>> {
+    let first = CONTROL_COVARIANCES
+        .iter()
+        .zip(&covariance)
+        .find(|(_, c)| c.is_some())?
+        .0
+         .0;
+    let mut refuse = |why: String| {
+        problems.push(InputProblem::at("points", i, Some(first), why));
+        None
+    };
+    let missing: Vec<&str> = CONTROL_COVARIANCES
+        .iter()
+        .zip(&covariance)
+        .filter(|(_, c)| c.is_none())
+        .map(|((name, _), _)| *name)
+        .collect();
+    if !missing.is_empty() {
+        return refuse(format!(
+            "a full covariance needs sigma_xy_mm2, sigma_xz_mm2 and sigma_yz_mm2; missing {}",
+            missing.join(", ")
+        ));
+    }
+    let sigmas: Option<Vec<f64>> = control
+        .iter()
+        .map(|k| k.map(|k| k.sigma_mm).filter(|s| *s > 0.0))
+        .collect();
+    let Some(sigmas) = sigmas else {
+        return refuse(
+            "a full covariance needs all three axes known with standard deviations > 0".into(),
+        );
+    };
+    let mut c = Matrix3::from_diagonal(&Vector3::from_fn(|k, _| sigmas[k] * sigmas[k]));
+    for ((_, (a, b)), v) in CONTROL_COVARIANCES.iter().zip(covariance) {
+        let v = v.expect("all given");
+        c[(*a, *b)] = v;
+        c[(*b, *a)] = v;
+    }
+    match c.cholesky() {
+        Some(l) => l.l().try_inverse(),
+        None => refuse(
+            "the standard deviations and covariances are not a covariance (not positive definite)"
+                .into(),
+        ),
+    }
+}
+
 const CONTROL_SIGMAS: [&str; 3] = ["sigma_x_mm", "sigma_y_mm", "sigma_z_mm"];
+/// A control point's covariances between its axes: (column, axes).
+const CONTROL_COVARIANCES: [(&str, (usize, usize)); 3] = [
+    ("sigma_xy_mm2", (0, 1)),
+    ("sigma_xz_mm2", (0, 2)),
+    ("sigma_yz_mm2", (1, 2)),
+];
 
 fn xyz(c: [&Option<f64>; 3]) -> Option<Vector3<f64>> {
     Some(Vector3::new((*c[0])?, (*c[1])?, (*c[2])?))
@@ -275,16 +337,24 @@ impl NetworkInput {
         let approx = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let sigma = r.numbers("sigma_mm");
         let sigma_axis = CONTROL_SIGMAS.map(|c| r.numbers(c));
+        let covariance = CONTROL_COVARIANCES.map(|(c, _)| r.numbers(c));
         problems.append(&mut r.problems);
         let points: Vec<Point> = (0..t.rows())
             .map(|i| {
                 let role = roles[i].unwrap_or(Role::Marker);
-                let given = std::iter::once(("sigma_mm", sigma[i])).chain(
-                    CONTROL_SIGMAS
-                        .iter()
-                        .zip(&sigma_axis)
-                        .map(|(c, s)| (*c, s[i])),
-                );
+                let given = std::iter::once(("sigma_mm", sigma[i]))
+                    .chain(
+                        CONTROL_SIGMAS
+                            .iter()
+                            .zip(&sigma_axis)
+                            .map(|(c, s)| (*c, s[i])),
+                    )
+                    .chain(
+                        CONTROL_COVARIANCES
+                            .iter()
+                            .zip(&covariance)
+                            .map(|((c, _), s)| (*c, s[i])),
+                    );
                 let mut control = [None; 3];
                 for (column, s) in given {
                     if s.is_some() && role != Role::Control {
@@ -327,10 +397,21 @@ impl NetworkInput {
                         }
                     }
                 }
+                let control_whitening = if role == Role::Control {
+                    whitening(
+                        i,
+                        &control,
+                        covariance.each_ref().map(|c| c[i]),
+                        &mut problems,
+                    )
+                } else {
+                    None
+                };
                 Point {
                     role,
                     approx: xyz([&approx[0][i], &approx[1][i], &approx[2][i]]),
                     control,
+                    control_whitening,
                 }
             })
             .collect();

@@ -21,8 +21,9 @@ use crate::{InputProblem, Result};
 /// (`radius_mm` of the sphere centred at (0, 0, -radius); 0: flat).
 ///
 /// The tables carry readings of the points themselves in hz, v, sd, x, y,
-/// z: a network with target heights, horizontal distances or stations set
-/// up over points is refused (located).
+/// z: a network with target heights, horizontal distances, stations set
+/// up over points or control points with a full covariance is refused
+/// (located).
 pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let raised = net
         .observations
@@ -36,10 +37,14 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let over = (net.stations.iter().enumerate())
         .filter(|(_, s)| s.over.is_some())
         .map(|(i, _)| ("stations", i, "point"));
+    let correlated = (net.points.iter().enumerate())
+        .filter(|(_, p)| p.control_whitening.is_some())
+        .map(|(i, _)| ("points", i, "sigma_xy_mm2"));
     let unmodelled: Vec<InputProblem> = raised
         .chain(horizontal)
         .chain((0..net.height_differences.len()).map(|i| ("height_differences", i, "dh_mm")))
         .chain(over)
+        .chain(correlated)
         .map(|(table, i, column)| {
             InputProblem::at(
                 table,

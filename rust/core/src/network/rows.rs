@@ -10,6 +10,7 @@ use super::result::RowKind;
 use super::settings::{Datum, Settings, Weighting};
 use super::types::*;
 use crate::{Error, InputProblem, Result};
+use nalgebra::Vector3;
 
 /// One scalar observation: what it measures, its value and sigma.
 #[derive(Clone, Debug)]
@@ -197,6 +198,20 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
     }
     if settings.datum == Datum::Control {
         for (p, point) in net.points.iter().enumerate() {
+            if let Some(w) = &point.control_whitening {
+                // A full covariance: the whitened rows W v, sigma 1 each.
+                let v =
+                    Vector3::from_fn(|k, _| point.control[k].expect("all three known").value_mm);
+                let white = w * v;
+                for axis in 0..3 {
+                    out.push(Row {
+                        kind: RowKind::Control { point: p, axis },
+                        value: white[axis],
+                        sigma: 1.0,
+                    });
+                }
+                continue;
+            }
             for (axis, known) in point.control.iter().enumerate() {
                 if let Some(k) = known.filter(|k| k.sigma_mm > 0.0) {
                     out.push(Row {

@@ -159,6 +159,14 @@ pub fn tables() -> Vec<TableSpec> {
                     NonNegative,
                     "control points: of z (overrides sigma_mm); give only the axes known",
                 ),
+                number(
+                    "sigma_xy_mm2",
+                    Any,
+                    "control points known in all three axes: covariance of x and y, mm^2 \
+                     (with sigma_xz_mm2 and sigma_yz_mm2: a full covariance, as results give it)",
+                ),
+                number("sigma_xz_mm2", Any, "control points: covariance of x and z, mm^2"),
+                number("sigma_yz_mm2", Any, "control points: covariance of y and z, mm^2"),
             ],
         },
         TableSpec {

@@ -214,6 +214,7 @@ impl RocketSled {
                 role,
                 approx: None,
                 control: [None; 3],
+                control_whitening: None,
             });
             net.point_names.push(name);
             truth.push(x);

@@ -519,12 +519,26 @@ impl<'a> Solver<'a> {
                     jacobian[r - offset][3..6].copy_from_slice(u.as_slice());
                 }
                 RowKind::Control { point, .. } => {
+                    // Row k: X[k], or with a full covariance (W X)[k].
+                    let whitening = self.net.points[point].control_whitening.as_ref();
                     for r in b.rows.clone() {
                         let RowKind::Control { axis, .. } = self.rows[r].kind else {
                             unreachable!()
                         };
-                        residual[r - offset] = self.rows[r].value - s.points[point][axis];
-                        jacobian[r - offset][axis] = 1.0;
+                        match whitening {
+                            Some(w) => {
+                                let row = w.row(axis);
+                                residual[r - offset] =
+                                    self.rows[r].value - (row * s.points[point])[(0, 0)];
+                                for k in 0..3 {
+                                    jacobian[r - offset][k] = row[k];
+                                }
+                            }
+                            None => {
+                                residual[r - offset] = self.rows[r].value - s.points[point][axis];
+                                jacobian[r - offset][axis] = 1.0;
+                            }
+                        }
                     }
                 }
                 RowKind::HeightDifference { index } => {
@@ -1109,6 +1123,7 @@ mod tests {
                 role: Role::Temporary,
                 approx: Some(truth.t - up * 1500.0),
                 control: [None; 3],
+                control_whitening: None,
             });
             net.stations[s].over = Some(SetUpOver {
                 point: net.points.len() - 1,
@@ -1154,7 +1169,46 @@ mod tests {
             .rows
             .iter()
             .any(|r| matches!(r.kind, RowKind::Centring { .. })));
-        let lin = solver.linearise(&state);
+        assert!(jacobians_checked(&net, &solver, &state) > 1000);
+    }
+
+    /// Control points known with a full covariance: their whitened rows'
+    /// Jacobians against central differences, as every other row's.
+    #[test]
+    fn jacobians_of_control_with_a_full_covariance_match_finite_differences() {
+        let sim = RocketSled {
+            markers: 30,
+            ..Default::default()
+        }
+        .simulate();
+        let mut net = sim.network;
+        let c = nalgebra::Matrix3::new(0.04, 0.01, -0.005, 0.01, 0.09, 0.02, -0.005, 0.02, 0.16);
+        let w = c.cholesky().unwrap().l().try_inverse().unwrap();
+        for p in [0, 12, 25] {
+            let x = sim.truth_points[p] + Vector3::new(0.1, -0.2, 0.05);
+            net.points[p].role = Role::Control;
+            net.points[p].approx = Some(x);
+            net.points[p].control = Known::all(&x, 0.1);
+            net.points[p].control_whitening = Some(w);
+        }
+        let settings = Settings {
+            datum: Datum::Control,
+            ..Default::default()
+        };
+        let (solver, state) = started(&net, &settings);
+        let control = solver
+            .rows
+            .iter()
+            .filter(|r| matches!(r.kind, RowKind::Control { .. }))
+            .count();
+        assert_eq!(control, 9);
+        assert!(jacobians_checked(&net, &solver, &state) > 1000);
+    }
+
+    /// Checks every row's Jacobian at `state` against central differences
+    /// of its residual in each unknown; returns how many entries it checked.
+    fn jacobians_checked(net: &Network, solver: &Solver<'_>, state: &State) -> usize {
+        let lin = solver.linearise(state);
         let n = solver.layout.n;
         // Angles and scales (a station's unknowns after its position) in
         // smaller steps than coordinates (mm).
@@ -1168,9 +1222,9 @@ mod tests {
         for i in 0..n {
             let mut delta = vec![0.0; n];
             delta[i] = step[i];
-            let plus = solver.linearise(&solver.step(&state, &delta)).residual;
+            let plus = solver.linearise(&solver.step(state, &delta)).residual;
             delta[i] = -step[i];
-            let minus = solver.linearise(&solver.step(&state, &delta)).residual;
+            let minus = solver.linearise(&solver.step(state, &delta)).residual;
             for b in &solver.blocks {
                 let Some(a) = (0..b.k).find(|&a| b.idx[a] == i) else {
                     continue;
@@ -1186,14 +1240,14 @@ mod tests {
                         (numeric - lin.jacobian[r][a]).abs() <= 1e-6 * scale + rounding,
                         "{:?}: d/d{} {numeric} against {}",
                         solver.rows[r].kind,
-                        solver.layout.describe(&net, &state.poses, i),
+                        solver.layout.describe(net, &state.poses, i),
                         lin.jacobian[r][a]
                     );
                     checked += 1;
                 }
             }
         }
-        assert!(checked > 1000, "{checked}");
+        checked
     }
 
     /// The rows linearised and the normal equations assembled on several

@@ -6,7 +6,7 @@
 
 use crate::choice;
 use crate::InputProblem;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 choice! {
     /// What kind of instrument a station is.
@@ -104,6 +104,10 @@ pub struct Point {
     /// standard deviation (0 = held); None where the axis is not
     /// controlled (a point known in plan only, or in height only).
     pub control: [Option<Known>; 3],
+    /// A control point known with a full 3x3 covariance C (its sigmas and
+    /// the covariances between its axes): W = L^-1, C = L L^T (Cholesky),
+    /// which whitens its three control rows (W (v - X): sigma 1 each).
+    pub control_whitening: Option<Matrix3<f64>>,
 }
 
 /// A known coordinate of a control point.

@@ -977,14 +977,11 @@ def test_control_known_in_plan_only_or_in_height_only(tmp_path, capsys):
     assert not (tmp_path / "o.json").exists()
 
 
-def test_control_known_with_a_full_covariance_is_the_transformation_it_implies(tmp_path, capsys):
-    """Control points with a full 3x3 covariance each (sigma_x/y/z_mm and
-    sigma_xy/xz/yz_mm2, as an earlier adjustment gives them), read by one
-    free tracker station: the station's pose is a rigid fit between its
-    readings (errors isotropic, 0.02 mm) and the control (errors with that
-    covariance), which metronet's transformation estimator (WTLS, a
-    different method and code, [LiZhaoLin2015]) computes independently.
-    A covariance that is not one is refused, located."""
+def _tracker_on_control():
+    """Six control points, each known with a full 3x3 covariance (sigma_x/y/z_mm
+    and sigma_xy/xz/yz_mm2, as an earlier adjustment gives them), read by one
+    free tracker station (errors isotropic, 0.02 mm): the document, the known
+    coordinates, their covariances and the readings."""
     rng = np.random.default_rng(8)
     control = rng.uniform(-5_000, 5_000, (6, 3))
     covariances = []
@@ -1011,6 +1008,15 @@ def test_control_known_with_a_full_covariance_is_the_transformation_it_implies(t
                          for i, r in zip(ids, readings)],
         "settings": {"datum": "control", "earth_model": "flat", "tolerance": 1e-9},
     }
+    return doc, known, covariances, readings
+
+
+def test_control_known_with_a_full_covariance_is_the_transformation_it_implies(tmp_path, capsys):
+    """The station's pose is a rigid fit between its readings and the
+    control with its covariances, which metronet's transformation estimator
+    (WTLS, a different method and code, [LiZhaoLin2015]) computes
+    independently. A covariance that is not one is refused, located."""
+    doc, known, covariances, readings = _tracker_on_control()
     result = metronet.load_network(write(tmp_path, doc)).adjust()
     station = result.to_dict()["stations"][0]
     fit = metronet.fit_transform(readings, known, model="rigid", method="wtls", source_sigma=np.full((6, 3), 0.02),
@@ -1036,3 +1042,45 @@ def test_control_known_with_a_full_covariance_is_the_transformation_it_implies(t
            "sigma_yz_mm2; missing sigma_yz_mm2" in err
     assert "record 4, column 'sigma_xy_mm2': a full covariance needs all three axes known with standard " \
            "deviations > 0" in err
+
+
+def test_a_coordinate_difference_from_a_held_point_is_control_of_the_other(tmp_path, capsys):
+    """A coordinate difference C0 -> C1 (a GNSS baseline) with C1's
+    covariance, C0 held exactly, gives the adjustment that C1 known with
+    that covariance gives: the same normal equations by another row kind.
+    Incomplete covariances and unknown points are refused, located."""
+    doc, known, covariances, _ = _tracker_on_control()
+    for p in doc["points"]:
+        if p["id"] == "C0":
+            p.update(sigma_x_mm=0.0, sigma_y_mm=0.0, sigma_z_mm=0.0)
+            for k in ("sigma_xy_mm2", "sigma_xz_mm2", "sigma_yz_mm2"):
+                p.pop(k)
+    control = metronet.load_network(write(tmp_path, doc, "control.json")).adjust()
+    tied = copy.deepcopy(doc)
+    c1 = next(p for p in tied["points"] if p["id"] == "C1")
+    for k in ("sigma_x_mm", "sigma_y_mm", "sigma_z_mm", "sigma_xy_mm2", "sigma_xz_mm2", "sigma_yz_mm2"):
+        c1.pop(k)
+    c1["role"] = "marker"
+    d, cv = known[1] - known[0], covariances[1]
+    tied["coordinate_differences"] = [{
+        "from": "C0", "to": "C1", "dx_mm": d[0], "dy_mm": d[1], "dz_mm": d[2],
+        "sigma_x_mm": math.sqrt(cv[0, 0]), "sigma_y_mm": math.sqrt(cv[1, 1]), "sigma_z_mm": math.sqrt(cv[2, 2]),
+        "sigma_xy_mm2": cv[0, 1], "sigma_xz_mm2": cv[0, 2], "sigma_yz_mm2": cv[1, 2]}]
+    path = write(tmp_path, tied, "tied.json")
+    baseline = metronet.load_network(path).adjust()
+    np.testing.assert_allclose(baseline.points, control.points, atol=1e-8)
+    np.testing.assert_allclose(baseline.point_covariance, control.point_covariance, atol=1e-12)
+    assert baseline.summary["sigma0"] == pytest.approx(control.summary["sigma0"], rel=1e-9)
+    assert baseline.summary["dof"] == control.summary["dof"]
+    assert run("adjust", path, "-o", tmp_path / "r.json") == 0
+    row = json.loads((tmp_path / "r.json").read_text())["coordinate_differences"][0]
+    adjusted = baseline.points[1] - baseline.points[0]
+    assert [row[f"res_{a}_mm"] for a in ("dx", "dy", "dz")] == pytest.approx(list(d - adjusted), abs=1e-9)
+    bad = copy.deepcopy(tied)
+    bad["coordinate_differences"][0].pop("sigma_xz_mm2")
+    bad["coordinate_differences"].append(dict(bad["coordinate_differences"][0], to="NOPE", sigma_xz_mm2=0.0))
+    assert run("adjust", write(tmp_path, bad, "bad.json"), "-o", tmp_path / "o.json") == 2
+    err = capsys.readouterr().err
+    assert "table 'coordinate_differences', record 1, column 'sigma_xy_mm2': a full covariance needs " \
+           "sigma_xy_mm2, sigma_xz_mm2 and sigma_yz_mm2; missing sigma_xz_mm2" in err
+    assert "record 2, column 'to': 'NOPE' is not an id of table 'points'" in err

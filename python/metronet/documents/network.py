@@ -16,7 +16,8 @@ from ..io.schema import unit_of
 #: The sheets of a results workbook: (sheet, the results' table), in order.
 SHEETS = (("Summary", "summary"), ("Points", "points"), ("Stations", "stations"), ("Observations", "observations"),
           ("ScaleBars", "scale_bars"), ("HeightDifferences", "height_differences"), ("Rejected", "rejected"),
-          ("Downweighted", "downweighted"), ("VarianceComponents", "variance_components"))
+          ("Downweighted", "downweighted"), ("VarianceComponents", "variance_components"),
+          ("CoordinateDifferences", "coordinate_differences"))
 
 
 def sheets(res: Dict[str, Any]) -> list:

@@ -166,52 +166,50 @@ fn point_pairs(
 }
 
 /// A control point's standard deviations per axis (each overrides sigma_mm).
-/// The whitening W = L^-1 (C = L L^T) of a control point's full
-/// covariance, where row `i` gives the covariances between its axes: all
-/// three, with all three axes known with sigmas > 0, C positive definite;
-/// else a located problem. None where it gives none.
+/// The whitening W = L^-1 (C = L L^T) of a 3x3 covariance: standard
+/// deviations `sigmas` (> 0) and the covariances between the axes, all
+/// three or none (none: independent axes), positive definite; else a
+/// located problem (table `table`, row `i`, the first covariance column
+/// given, or `column`).
 fn whitening(
+    table: &'static str,
     i: usize,
-    control: &[Option<Known>; 3],
+    column: &'static str,
+    sigmas: Option<[f64; 3]>,
     covariance: [Option<f64>; 3],
     problems: &mut Vec<InputProblem>,
 ) -> Option<Matrix3<f64>> {
-    let first = CONTROL_COVARIANCES
+    let given: Vec<&'static str> = CONTROL_COVARIANCES
         .iter()
         .zip(&covariance)
-        .find(|(_, c)| c.is_some())?
-        .0
-         .0;
-    let mut refuse = |why: String| {
-        problems.push(InputProblem::at("points", i, Some(first), why));
-        None
-    };
-    let missing: Vec<&str> = CONTROL_COVARIANCES
-        .iter()
-        .zip(&covariance)
-        .filter(|(_, c)| c.is_none())
+        .filter(|(_, c)| c.is_some())
         .map(|((name, _), _)| *name)
         .collect();
-    if !missing.is_empty() {
+    let at = given.first().copied().unwrap_or(column);
+    let mut refuse = |why: String| {
+        problems.push(InputProblem::at(table, i, Some(at), why));
+        None
+    };
+    if !given.is_empty() && given.len() < 3 {
+        let missing: Vec<&str> = CONTROL_COVARIANCES
+            .iter()
+            .map(|(name, _)| *name)
+            .filter(|name| !given.contains(name))
+            .collect();
         return refuse(format!(
             "a full covariance needs sigma_xy_mm2, sigma_xz_mm2 and sigma_yz_mm2; missing {}",
             missing.join(", ")
         ));
     }
-    let sigmas: Option<Vec<f64>> = control
-        .iter()
-        .map(|k| k.map(|k| k.sigma_mm).filter(|s| *s > 0.0))
-        .collect();
-    let Some(sigmas) = sigmas else {
+    let Some(sigmas) = sigmas.filter(|s| s.iter().all(|s| *s > 0.0)) else {
         return refuse(
             "a full covariance needs all three axes known with standard deviations > 0".into(),
         );
     };
     let mut c = Matrix3::from_diagonal(&Vector3::from_fn(|k, _| sigmas[k] * sigmas[k]));
     for ((_, (a, b)), v) in CONTROL_COVARIANCES.iter().zip(covariance) {
-        let v = v.expect("all given");
-        c[(*a, *b)] = v;
-        c[(*b, *a)] = v;
+        c[(*a, *b)] = v.unwrap_or(0.0);
+        c[(*b, *a)] = v.unwrap_or(0.0);
     }
     match c.cholesky() {
         Some(l) => l.l().try_inverse(),
@@ -397,16 +395,16 @@ impl NetworkInput {
                         }
                     }
                 }
-                let control_whitening = if role == Role::Control {
-                    whitening(
-                        i,
-                        &control,
-                        covariance.each_ref().map(|c| c[i]),
-                        &mut problems,
-                    )
-                } else {
-                    None
-                };
+                let given = covariance.each_ref().map(|c| c[i]);
+                let control_whitening =
+                    if role == Role::Control && given.iter().any(Option::is_some) {
+                        let sigmas: Option<Vec<f64>> =
+                            control.iter().map(|k| k.map(|k| k.sigma_mm)).collect();
+                        let sigmas = sigmas.map(|s| [s[0], s[1], s[2]]);
+                        whitening("points", i, "sigma_xy_mm2", sigmas, given, &mut problems)
+                    } else {
+                        None
+                    };
                 Point {
                     role,
                     approx: xyz([&approx[0][i], &approx[1][i], &approx[2][i]]),
@@ -653,6 +651,40 @@ impl NetworkInput {
             })
             .collect();
 
+        let t = self.table("coordinate_differences");
+        let mut r = Reader::new(&t);
+        let ends = ["from", "to"].map(|c| r.required_texts(c));
+        let d = ["dx_mm", "dy_mm", "dz_mm"].map(|c| r.required_numbers(c));
+        let d_sigma = CONTROL_SIGMAS.map(|c| r.required_numbers(c));
+        let d_cov = CONTROL_COVARIANCES.map(|(c, _)| r.numbers(c));
+        problems.append(&mut r.problems);
+        let ends = point_pairs(
+            "coordinate_differences",
+            "coordinate difference",
+            ["from", "to"],
+            &ends,
+            &point_refs,
+            &mut problems,
+        );
+        let coordinate_differences: Vec<CoordinateDifference> = (0..t.rows())
+            .filter_map(|i| {
+                let whitening = whitening(
+                    "coordinate_differences",
+                    i,
+                    "sigma_x_mm",
+                    Some(d_sigma.each_ref().map(|s| s[i])),
+                    d_cov.each_ref().map(|c| c[i]),
+                    &mut problems,
+                )?;
+                Some(CoordinateDifference {
+                    from: ends[i][0],
+                    to: ends[i][1],
+                    d_mm: Vector3::new(d[0][i], d[1][i], d[2][i]),
+                    whitening,
+                })
+            })
+            .collect();
+
         let mut setups = None;
         if self.planned {
             for (i, p) in points.iter().enumerate() {
@@ -706,6 +738,7 @@ impl NetworkInput {
             observations,
             scale_bars,
             height_differences,
+            coordinate_differences,
             instrument_names: owned(&instrument_names),
             station_names: owned(&station_names),
             point_names: owned(&point_names),

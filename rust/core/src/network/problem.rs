@@ -43,6 +43,9 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let unmodelled: Vec<InputProblem> = raised
         .chain(horizontal)
         .chain((0..net.height_differences.len()).map(|i| ("height_differences", i, "dh_mm")))
+        .chain(
+            (0..net.coordinate_differences.len()).map(|i| ("coordinate_differences", i, "dx_mm")),
+        )
         .chain(over)
         .chain(correlated)
         .map(|(table, i, column)| {
@@ -126,6 +129,7 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
                 let d = &net.height_differences[index];
                 ("height_difference", d.from, d.to, "dh")
             }
+            RowKind::CoordinateDifference { .. } => unreachable!("refused above"),
             RowKind::Centring { station, axis } => {
                 let over = net.stations[station].over.expect("set up over a point");
                 ("centring", station, over.point, ["x", "y", "z"][axis])

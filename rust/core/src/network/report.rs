@@ -44,6 +44,9 @@ pub fn names(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<&'stat
     if !net.height_differences.is_empty() {
         out.push("height_differences");
     }
+    if !net.coordinate_differences.is_empty() {
+        out.push("coordinate_differences");
+    }
     if settings.snooping.is_some() && !adj.pre_analysis {
         out.push("rejected");
     }
@@ -70,6 +73,7 @@ pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -
         "observations" => observations(net, settings, adj),
         "scale_bars" => scale_bars(net, settings, adj),
         "height_differences" => height_differences(net, adj),
+        "coordinate_differences" => coordinate_differences(net, adj),
         "rejected" => rejected(net, adj),
         "downweighted" => downweighted(net, adj),
         "variance_components" => variance_components(net, adj.variance.as_ref()?),
@@ -482,6 +486,60 @@ fn height_differences(net: &Network, adj: &Adjustment) -> Table {
     t
 }
 
+/// One row per coordinate difference (input order): measured, its
+/// residual vector (measured minus adjusted, mm), and of its three whitened
+/// rows the largest |w| and the smallest redundancy number.
+fn coordinate_differences(net: &Network, adj: &Adjustment) -> Table {
+    let cd = &net.coordinate_differences;
+    let m = cd.len();
+    let mut adjusted = vec![f64::NAN; 3 * m];
+    let [mut w, mut r]: [Vec<f64>; 2] = std::array::from_fn(|_| vec![f64::NAN; m]);
+    for row in &adj.rows {
+        if let RowKind::CoordinateDifference { index, .. } = row.kind {
+            if let Some(v) = row.w {
+                if w[index].is_nan() || v.abs() > w[index].abs() {
+                    w[index] = v;
+                }
+            }
+            r[index] = if r[index].is_nan() {
+                row.redundancy
+            } else {
+                r[index].min(row.redundancy)
+            };
+        }
+    }
+    for (i, d) in cd.iter().enumerate() {
+        let a = adj.points[d.to] - adj.points[d.from];
+        adjusted[3 * i..3 * i + 3].copy_from_slice(a.as_slice());
+    }
+    let name = |p: usize| Some(net.point_names[p].clone());
+    let mut t = Table::new("coordinate_differences", Shape::Rows);
+    t.text("from", cd.iter().map(|d| name(d.from)).collect())
+        .text("to", cd.iter().map(|d| name(d.to)).collect());
+    for (k, axis) in ["dx", "dy", "dz"].iter().enumerate() {
+        t.number(
+            &format!("{axis}_mm"),
+            "mm",
+            cd.iter().map(|d| d.d_mm[k]).collect(),
+        );
+    }
+    if !adj.pre_analysis {
+        for (k, axis) in ["dx", "dy", "dz"].iter().enumerate() {
+            t.number(
+                &format!("res_{axis}_mm"),
+                "mm",
+                cd.iter()
+                    .enumerate()
+                    .map(|(i, d)| d.d_mm[k] - adjusted[3 * i + k])
+                    .collect(),
+            );
+        }
+        t.number("w", "", w);
+    }
+    t.number("r", "", r);
+    t
+}
+
 /// Each scale bar's error in its standard deviations: a check bar's error
 /// over sqrt(sigma_calibrated^2 + sigma_adjusted^2), a constraint bar's
 /// normalised residual (its w, signed as the error); NaN where nothing
@@ -550,6 +608,19 @@ fn rejected(net: &Network, adj: &Adjustment) -> Table {
                 None,
                 Some(r.subject.residual),
             ),
+            RowKind::CoordinateDifference { index, axis } => {
+                let d = &net.coordinate_differences[index];
+                (
+                    ["dx", "dy", "dz"][axis],
+                    None,
+                    Some(format!(
+                        "{} to {}",
+                        net.point_names[d.from], net.point_names[d.to]
+                    )),
+                    None,
+                    None,
+                )
+            }
             RowKind::HeightDifference { index } => {
                 let d = &net.height_differences[index];
                 (

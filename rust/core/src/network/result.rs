@@ -19,6 +19,9 @@ pub enum RowKind {
     Control { point: usize, axis: usize },
     /// Height difference `index` (table `height_differences`).
     HeightDifference { index: usize },
+    /// Whitened row `axis` of coordinate difference `index` (table
+    /// `coordinate_differences`).
+    CoordinateDifference { index: usize, axis: usize },
     /// Station `station`'s centre less its mark raised by the instrument
     /// height, along global `axis`: 0 to within the centring.
     Centring { station: usize, axis: usize },

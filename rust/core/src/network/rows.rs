@@ -184,6 +184,16 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
             sigma: d.sigma_mm,
         });
     }
+    for (index, d) in net.coordinate_differences.iter().enumerate() {
+        let white = d.whitening * d.d_mm;
+        for axis in 0..3 {
+            out.push(Row {
+                kind: RowKind::CoordinateDifference { index, axis },
+                value: white[axis],
+                sigma: 1.0,
+            });
+        }
+    }
     for (st, station) in net.stations.iter().enumerate() {
         if station.over.is_some() {
             let sigma = net.instruments[station.instrument].station_centring_mm;
@@ -295,12 +305,17 @@ pub(super) fn station_point(net: &Network, kind: RowKind) -> Option<(usize, usiz
     }
 }
 
-/// The two points a scale bar's length or a height difference joins.
+/// The two points a scale bar's length, a height difference or a
+/// coordinate difference joins.
 pub(super) fn point_pair(net: &Network, kind: RowKind) -> Option<(usize, usize)> {
     match kind {
         RowKind::Bar { bar } => Some((net.scale_bars[bar].point_a, net.scale_bars[bar].point_b)),
         RowKind::HeightDifference { index } => {
             let d = &net.height_differences[index];
+            Some((d.from, d.to))
+        }
+        RowKind::CoordinateDifference { index, .. } => {
+            let d = &net.coordinate_differences[index];
             Some((d.from, d.to))
         }
         _ => None,
@@ -313,7 +328,9 @@ pub(super) fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Ite
         RowKind::Reading { .. } | RowKind::Centring { .. } => {
             (station_point(net, kind).expect("a station's row").1, None)
         }
-        RowKind::Bar { .. } | RowKind::HeightDifference { .. } => {
+        RowKind::Bar { .. }
+        | RowKind::HeightDifference { .. }
+        | RowKind::CoordinateDifference { .. } => {
             let (a, b) = point_pair(net, kind).expect("two points");
             (a, Some(b))
         }

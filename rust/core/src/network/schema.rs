@@ -27,6 +27,13 @@ fn number(name: &'static str, range: Range, help: &'static str) -> ColumnSpec {
     }
 }
 
+fn required(c: ColumnSpec) -> ColumnSpec {
+    ColumnSpec {
+        required: true,
+        ..c
+    }
+}
+
 fn choice<T: Choice>(name: &'static str, required: bool, help: &'static str) -> ColumnSpec {
     column(name, Kind::Choice(T::names), required, help)
 }
@@ -297,6 +304,26 @@ pub fn tables() -> Vec<TableSpec> {
                 },
             ],
         },
+        TableSpec {
+            name: "coordinate_differences",
+            required: false,
+            key: None,
+            help: "coordinate differences between points (GNSS baselines, ties between trackers), \
+                   in the global frame, with their covariance",
+            columns: vec![
+                column("from", Kind::Text, true, "a points id"),
+                column("to", Kind::Text, true, "a points id"),
+                required(number("dx_mm", Between(-1.0e10, 1.0e10), "x of 'to' less that of 'from', mm")),
+                required(number("dy_mm", Between(-1.0e10, 1.0e10), "y of 'to' less that of 'from', mm")),
+                required(number("dz_mm", Between(-1.0e10, 1.0e10), "z of 'to' less that of 'from', mm")),
+                required(number("sigma_x_mm", Positive, "standard deviation of dx, mm")),
+                required(number("sigma_y_mm", Positive, "standard deviation of dy, mm")),
+                required(number("sigma_z_mm", Positive, "standard deviation of dz, mm")),
+                number("sigma_xy_mm2", Any, "covariance of dx and dy, mm^2 (all three or none)"),
+                number("sigma_xz_mm2", Any, "covariance of dx and dz, mm^2"),
+                number("sigma_yz_mm2", Any, "covariance of dy and dz, mm^2"),
+            ],
+        },
     ]
 }
 
@@ -551,6 +578,44 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
         )
         .number("dh_mm", "mm", dh.iter().map(|d| d.dh_mm).collect())
         .number("sigma_mm", "mm", dh.iter().map(|d| d.sigma_mm).collect());
+        out.push(t);
+    }
+    let cd = &net.coordinate_differences;
+    if !cd.is_empty() {
+        // The covariance back from its whitening: C = (W^T W)^-1.
+        let cov: Vec<nalgebra::Matrix3<f64>> = cd
+            .iter()
+            .map(|d| {
+                (d.whitening.transpose() * d.whitening)
+                    .try_inverse()
+                    .expect("a whitening is invertible")
+            })
+            .collect();
+        let mut t = Table::new("coordinate_differences", Rows);
+        t.text(
+            "from",
+            cd.iter().map(|d| name(&net.point_names, d.from)).collect(),
+        )
+        .text(
+            "to",
+            cd.iter().map(|d| name(&net.point_names, d.to)).collect(),
+        );
+        for (k, c) in ["dx_mm", "dy_mm", "dz_mm"].iter().enumerate() {
+            t.number(c, "mm", cd.iter().map(|d| d.d_mm[k]).collect());
+        }
+        for (k, c) in ["sigma_x_mm", "sigma_y_mm", "sigma_z_mm"]
+            .iter()
+            .enumerate()
+        {
+            t.number(c, "mm", cov.iter().map(|m| m[(k, k)].sqrt()).collect());
+        }
+        for (c, (a, b)) in [
+            ("sigma_xy_mm2", (0, 1)),
+            ("sigma_xz_mm2", (0, 2)),
+            ("sigma_yz_mm2", (1, 2)),
+        ] {
+            t.number(c, "mm2", cov.iter().map(|m| m[(a, b)]).collect());
+        }
         out.push(t);
     }
     out

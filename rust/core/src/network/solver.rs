@@ -327,6 +327,10 @@ impl<'a> Solver<'a> {
                     x == y
                 }
                 (RowKind::Control { point: x, .. }, RowKind::Control { point: y, .. }) => x == y,
+                (
+                    RowKind::CoordinateDifference { index: x, .. },
+                    RowKind::CoordinateDifference { index: y, .. },
+                ) => x == y,
                 _ => false,
             };
             let kind = rows[r].kind;
@@ -345,7 +349,9 @@ impl<'a> Solver<'a> {
                     idx[np..np + 3].copy_from_slice(&layout.point[point]);
                     k = np + 3;
                 }
-                RowKind::Bar { .. } | RowKind::HeightDifference { .. } => {
+                RowKind::Bar { .. }
+                | RowKind::HeightDifference { .. }
+                | RowKind::CoordinateDifference { .. } => {
                     let (a, b) = point_pair(net, kind).expect("two points");
                     idx[0..3].copy_from_slice(&layout.point[a]);
                     idx[3..6].copy_from_slice(&layout.point[b]);
@@ -378,6 +384,7 @@ impl<'a> Solver<'a> {
         }
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
         joins.extend((net.height_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
+        joins.extend((net.coordinate_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
         let (col_ptr, row_idx, order) = pattern(&layout, poses, joins);
         let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, Some(order));
         let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
@@ -538,6 +545,22 @@ impl<'a> Solver<'a> {
                                 residual[r - offset] = self.rows[r].value - s.points[point][axis];
                                 jacobian[r - offset][axis] = 1.0;
                             }
+                        }
+                    }
+                }
+                RowKind::CoordinateDifference { index, .. } => {
+                    // Row k: (W (X_to - X_from))[k]; d/dX_to W's row k, d/dX_from its negative.
+                    let d = &self.net.coordinate_differences[index];
+                    let diff = s.points[d.to] - s.points[d.from];
+                    for r in b.rows.clone() {
+                        let RowKind::CoordinateDifference { axis, .. } = self.rows[r].kind else {
+                            unreachable!()
+                        };
+                        let row = d.whitening.row(axis);
+                        residual[r - offset] = self.rows[r].value - (row * diff)[(0, 0)];
+                        for k in 0..3 {
+                            jacobian[r - offset][k] = -row[k];
+                            jacobian[r - offset][3 + k] = row[k];
                         }
                     }
                 }
@@ -1172,8 +1195,9 @@ mod tests {
         assert!(jacobians_checked(&net, &solver, &state) > 1000);
     }
 
-    /// Control points known with a full covariance: their whitened rows'
-    /// Jacobians against central differences, as every other row's.
+    /// Control points known with a full covariance and a coordinate
+    /// difference: their whitened rows' Jacobians against central
+    /// differences, as every other row's.
     #[test]
     fn jacobians_of_control_with_a_full_covariance_match_finite_differences() {
         let sim = RocketSled {
@@ -1191,6 +1215,12 @@ mod tests {
             net.points[p].control = Known::all(&x, 0.1);
             net.points[p].control_whitening = Some(w);
         }
+        net.coordinate_differences.push(CoordinateDifference {
+            from: 3,
+            to: 20,
+            d_mm: sim.truth_points[20] - sim.truth_points[3] + Vector3::new(0.2, 0.1, -0.1),
+            whitening: w,
+        });
         let settings = Settings {
             datum: Datum::Control,
             ..Default::default()
@@ -1202,6 +1232,12 @@ mod tests {
             .filter(|r| matches!(r.kind, RowKind::Control { .. }))
             .count();
         assert_eq!(control, 9);
+        assert_eq!(
+            (solver.rows.iter())
+                .filter(|r| matches!(r.kind, RowKind::CoordinateDifference { .. }))
+                .count(),
+            3
+        );
         assert!(jacobians_checked(&net, &solver, &state) > 1000);
     }
 

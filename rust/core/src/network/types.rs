@@ -194,6 +194,17 @@ pub struct HeightDifference {
     pub sigma_mm: f64,
 }
 
+/// A coordinate difference between two points, `to` less `from` in the
+/// global frame (a GNSS baseline, a tie between two trackers), with its
+/// 3x3 covariance C: W = L^-1 (C = L L^T) whitens its three rows.
+#[derive(Clone, Debug)]
+pub struct CoordinateDifference {
+    pub from: usize,
+    pub to: usize,
+    pub d_mm: Vector3<f64>,
+    pub whitening: Matrix3<f64>,
+}
+
 /// A planned set-up (pre-analysis): where the instrument stands and which
 /// way its x axis points (the azimuth about the local vertical).
 #[derive(Clone, Copy, Debug)]
@@ -263,6 +274,7 @@ pub struct Network {
     pub observations: Vec<Observation>,
     pub scale_bars: Vec<ScaleBar>,
     pub height_differences: Vec<HeightDifference>,
+    pub coordinate_differences: Vec<CoordinateDifference>,
     pub instrument_names: Vec<String>,
     pub station_names: Vec<String>,
     pub point_names: Vec<String>,

@@ -1072,7 +1072,8 @@ def test_a_coordinate_difference_from_a_held_point_is_control_of_the_other(tmp_p
     np.testing.assert_allclose(baseline.point_covariance, control.point_covariance, atol=1e-12)
     assert baseline.summary["sigma0"] == pytest.approx(control.summary["sigma0"], rel=1e-9)
     assert baseline.summary["dof"] == control.summary["dof"]
-    assert run("adjust", path, "-o", tmp_path / "r.json") == 0
+    assert run("adjust", path, "-o", tmp_path / "r.json", "--report", tmp_path / "r.html") == 0
+    assert "<h2>Coordinate differences</h2>" in (tmp_path / "r.html").read_text(encoding="utf-8")
     row = json.loads((tmp_path / "r.json").read_text())["coordinate_differences"][0]
     adjusted = baseline.points[1] - baseline.points[0]
     assert [row[f"res_{a}_mm"] for a in ("dx", "dy", "dz")] == pytest.approx(list(d - adjusted), abs=1e-9)

@@ -150,16 +150,13 @@ fn cells(
     }
 }
 
-/// Fill the worksheet `ws` with the sheet `s`; its name, header and rows.
-fn sheet(
-    ws: &mut Worksheet,
-    s: &Sheet<'_>,
-    flag: f64,
-) -> Result<(String, Vec<String>, u32), Error> {
+/// Lay out the worksheet `ws` for the sheet `s`: name, widths, column
+/// formats, header, page set-up, and a record's rows; returns the header.
+/// Every format the sheet uses is registered here (the workbook's format
+/// table takes them one sheet at a time: rust_xlsxwriter's registration is
+/// not safe to race).
+fn head(ws: &mut Worksheet, s: &Sheet<'_>) -> Result<Vec<String>, Error> {
     let bold = Format::new().set_bold();
-    let flagged = Format::new()
-        .set_background_color("#FFC7CE")
-        .set_font_color("#9C0006");
     ws.set_name(&s.name)?;
     let header: Vec<String> = if s.record {
         vec!["key".into(), "value".into()]
@@ -192,7 +189,7 @@ fn sheet(
     ws.set_landscape()
         .set_print_fit_to_pages(1, 0)
         .set_repeat_rows(0, 0)?;
-    let rows = if s.record {
+    if s.record {
         for (i, c) in s.table.columns.iter().enumerate() {
             let at = i as u32 + 1;
             ws.write_string(at, 0, &c.name)
@@ -201,48 +198,69 @@ fn sheet(
             cells(ws, at, 1, &c.values, 0, c.values.width(), format)
                 .map_err(|e| located(&s.name, at, 1, e))?;
         }
-        s.table.columns.len() as u32
-    } else {
-        let n = s.table.rows();
-        let widths: Vec<usize> = s.table.columns.iter().map(|c| c.values.width()).collect();
-        for row in 0..n {
-            let at = row as u32 + 1;
-            let mut col = 0u16;
-            for (c, &width) in s.table.columns.iter().zip(&widths) {
-                col = cells(ws, at, col, &c.values, row, width, None)
-                    .map_err(|e| located(&s.name, at, col, e))?;
-            }
+    }
+    Ok(header)
+}
+
+/// Fill the worksheet `ws` laid out by [`head`] with a table's rows (in
+/// their columns' formats), its filter and its highlighted cells; returns
+/// the number of rows.
+fn body(ws: &mut Worksheet, s: &Sheet<'_>, header: &[String], flag: f64) -> Result<u32, Error> {
+    if s.record {
+        return Ok(s.table.columns.len() as u32);
+    }
+    let n = s.table.rows();
+    let widths: Vec<usize> = s.table.columns.iter().map(|c| c.values.width()).collect();
+    for row in 0..n {
+        let at = row as u32 + 1;
+        let mut col = 0u16;
+        for (c, &width) in s.table.columns.iter().zip(&widths) {
+            col = cells(ws, at, col, &c.values, row, width, None)
+                .map_err(|e| located(&s.name, at, col, e))?;
         }
-        n as u32
-    };
-    // A table's header filters its rows (a record's two columns need none).
-    if !s.record && !header.is_empty() {
+    }
+    let rows = n as u32;
+    // A table's header filters its rows.
+    if !header.is_empty() {
         ws.autofilter(0, 0, rows.max(1), header.len() as u16 - 1)?;
     }
+    let flagged = Format::new()
+        .set_background_color("#FFC7CE")
+        .set_font_color("#9C0006");
     let rule = ConditionalFormatCell::new()
         .set_rule(ConditionalFormatCellRule::NotBetween(-flag, flag))
         .set_format(&flagged);
     for j in &s.layout.flagged {
         ws.add_conditional_format(1, *j, rows.max(1), *j, &rule)?;
     }
-    Ok((s.name.clone(), header, rows))
+    Ok(rows)
 }
 
 /// Write the workbook `path`: the sheets, then the charts (if any) on a
 /// sheet "Charts".
 pub fn write(path: &str, sheets: &[Sheet<'_>], charts: &[Chart], flag: f64) -> Result<(), Error> {
     let mut wb = Workbook::new();
-    for _ in sheets {
-        wb.add_worksheet_with_constant_memory()?;
+    let mut headers = Vec::with_capacity(sheets.len());
+    for s in sheets {
+        headers.push(head(wb.add_worksheet_with_constant_memory()?, s)?);
     }
-    // Each sheet on a thread of its own (a constant-memory worksheet writes
-    // its own temporary file; the workbook's formats are behind a lock).
-    let written = metronet_core::parallel::each(
-        wb.worksheets_mut().iter_mut().zip(sheets).collect(),
-        |(ws, s)| sheet(ws, s, flag),
+    // The tables' rows, each sheet on a thread of its own (a constant-memory
+    // worksheet writes its own temporary file; their formats are known).
+    let counts = metronet_core::parallel::each(
+        wb.worksheets_mut()
+            .iter_mut()
+            .zip(sheets.iter().zip(&headers))
+            .collect(),
+        |(ws, (s, header))| body(ws, s, header, flag),
     )
     .into_iter()
     .collect::<Result<Vec<_>, Error>>()?;
+    let written: Vec<(String, Vec<String>, u32)> = sheets
+        .iter()
+        .zip(headers)
+        .zip(counts)
+        .map(|((s, h), n)| (s.name.clone(), h, n))
+        .collect();
     let range =
         |(sheet, column): &(String, String)| -> Result<(String, u32, u16, u32, u16), Error> {
             let (name, header, rows) =

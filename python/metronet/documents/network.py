@@ -85,8 +85,8 @@ def components(observations, critical: Optional[float]) -> Any:
     def grid(name) -> np.ndarray:
         """The column `name(component, value unit, small unit)` of every
         present component side by side (NaN where a table lacks it)."""
-        cols = [np.asarray(observations.column(name(c, *UNITS[a])), float) if name(c, *UNITS[a]) in names
-                else np.full(n, np.nan) for c, a in present]
+        columns = [name(c, *UNITS[a]) for c, a in present]
+        cols = [np.asarray(observations.column(c), float) if c in names else np.full(n, np.nan) for c in columns]
         return np.column_stack(cols) if cols else np.zeros((n, 0))
 
     sigma = grid(lambda c, v, a: f"sigma_{c}_{a}")

@@ -179,7 +179,7 @@ fn whitening(
     covariance: [Option<f64>; 3],
     problems: &mut Vec<InputProblem>,
 ) -> Option<Matrix3<f64>> {
-    let given: Vec<&'static str> = CONTROL_COVARIANCES
+    let given: Vec<&'static str> = COVARIANCE_COLUMNS
         .iter()
         .zip(&covariance)
         .filter(|(_, c)| c.is_some())
@@ -191,7 +191,7 @@ fn whitening(
         None
     };
     if !given.is_empty() && given.len() < 3 {
-        let missing: Vec<&str> = CONTROL_COVARIANCES
+        let missing: Vec<&str> = COVARIANCE_COLUMNS
             .iter()
             .map(|(name, _)| *name)
             .filter(|name| !given.contains(name))
@@ -207,7 +207,7 @@ fn whitening(
         );
     };
     let mut c = Matrix3::from_diagonal(&Vector3::from_fn(|k, _| sigmas[k] * sigmas[k]));
-    for ((_, (a, b)), v) in CONTROL_COVARIANCES.iter().zip(covariance) {
+    for ((_, (a, b)), v) in COVARIANCE_COLUMNS.iter().zip(covariance) {
         c[(*a, *b)] = v.unwrap_or(0.0);
         c[(*b, *a)] = v.unwrap_or(0.0);
     }
@@ -221,8 +221,8 @@ fn whitening(
 }
 
 const CONTROL_SIGMAS: [&str; 3] = ["sigma_x_mm", "sigma_y_mm", "sigma_z_mm"];
-/// A control point's covariances between its axes: (column, axes).
-const CONTROL_COVARIANCES: [(&str, (usize, usize)); 3] = [
+/// The covariances between a point's (or a difference's) axes: (column, axes).
+const COVARIANCE_COLUMNS: [(&str, (usize, usize)); 3] = [
     ("sigma_xy_mm2", (0, 1)),
     ("sigma_xz_mm2", (0, 2)),
     ("sigma_yz_mm2", (1, 2)),
@@ -335,7 +335,7 @@ impl NetworkInput {
         let approx = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let sigma = r.numbers("sigma_mm");
         let sigma_axis = CONTROL_SIGMAS.map(|c| r.numbers(c));
-        let covariance = CONTROL_COVARIANCES.map(|(c, _)| r.numbers(c));
+        let covariance = COVARIANCE_COLUMNS.map(|(c, _)| r.numbers(c));
         problems.append(&mut r.problems);
         let points: Vec<Point> = (0..t.rows())
             .map(|i| {
@@ -348,7 +348,7 @@ impl NetworkInput {
                             .map(|(c, s)| (*c, s[i])),
                     )
                     .chain(
-                        CONTROL_COVARIANCES
+                        COVARIANCE_COLUMNS
                             .iter()
                             .zip(&covariance)
                             .map(|((c, _), s)| (*c, s[i])),
@@ -656,7 +656,7 @@ impl NetworkInput {
         let ends = ["from", "to"].map(|c| r.required_texts(c));
         let d = ["dx_mm", "dy_mm", "dz_mm"].map(|c| r.required_numbers(c));
         let d_sigma = CONTROL_SIGMAS.map(|c| r.required_numbers(c));
-        let d_cov = CONTROL_COVARIANCES.map(|(c, _)| r.numbers(c));
+        let d_cov = COVARIANCE_COLUMNS.map(|(c, _)| r.numbers(c));
         problems.append(&mut r.problems);
         let ends = point_pairs(
             "coordinate_differences",

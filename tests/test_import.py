@@ -151,7 +151,8 @@ def test_gsi_problems_are_located_by_line_and_word(tmp_path, capsys):
         assert f"bad.gsi, line {line}{where}: {message}" in err, (line, err)
     assert "7 problem(s)" in err and not out.exists()
     assert run("import", tmp_path / "bad.dat", "-o", out) == 2
-    assert "metronet imports .gsi (Leica GSI-8 / GSI-16), .csv (tracker point lists)" in capsys.readouterr().err
+    assert ("metronet imports .gsi (Leica GSI-8 / GSI-16), .gkf (GNU Gama gama-local input), "
+            ".xml (GNU Gama gama-local input), .csv (tracker point lists)") in capsys.readouterr().err
 
 
 def _tracker_points(doc):

@@ -1085,3 +1085,30 @@ def test_a_coordinate_difference_from_a_held_point_is_control_of_the_other(tmp_p
     assert "table 'coordinate_differences', record 1, column 'sigma_xy_mm2': a full covariance needs " \
            "sigma_xy_mm2, sigma_xz_mm2 and sigma_yz_mm2; missing sigma_xz_mm2" in err
     assert "record 2, column 'to': 'NOPE' is not an id of table 'points'" in err
+
+
+def test_a_point_only_a_coordinate_difference_reaches_is_placed_by_it(tmp_path):
+    """A new point N that no station reads, tied to C1 by a coordinate
+    difference alone (a GNSS baseline to a point off the network), without
+    approximate coordinates: placed by the difference, it adjusts to C1
+    plus the difference (nothing checks it), with C1's covariance plus the
+    difference's, and leaves the rest of the adjustment alone."""
+    doc, _, _, _ = _tracker_on_control()
+    alone = metronet.load_network(write(tmp_path, doc, "alone.json")).adjust()
+    tied = copy.deepcopy(doc)
+    tied["points"].append({"id": "N", "role": "marker"})
+    cd = np.array([[4.0, 0.5, -0.3], [0.5, 2.25, 0.2], [-0.3, 0.2, 9.0]])
+    d = np.array([123_456.7, -98_765.4, 4_321.0])
+    tied["coordinate_differences"] = [{
+        "from": "C1", "to": "N", "dx_mm": d[0], "dy_mm": d[1], "dz_mm": d[2],
+        "sigma_x_mm": 2.0, "sigma_y_mm": 1.5, "sigma_z_mm": 3.0,
+        "sigma_xy_mm2": cd[0, 1], "sigma_xz_mm2": cd[0, 2], "sigma_yz_mm2": cd[1, 2]}]
+    res = metronet.load_network(write(tmp_path, tied, "tied.json")).adjust()
+    c1 = next(i for i, p in enumerate(doc["points"]) if p["id"] == "C1")
+    np.testing.assert_allclose(res.points[:-1], alone.points, atol=1e-8)
+    np.testing.assert_allclose(res.points[-1], res.points[c1] + d, atol=1e-8)
+    assert res.summary["dof"] == alone.summary["dof"]
+    # Var(N) = Var(C1) + C_d (a posteriori: both scaled by sigma0^2).
+    s2 = res.summary["sigma0"] ** 2
+    expected = res.point_covariance[c1] + cd * s2
+    np.testing.assert_allclose(res.point_covariance[-1], expected, rtol=1e-8, atol=1e-10)

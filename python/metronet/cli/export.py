@@ -1,4 +1,5 @@
-"""`metronet export`: a results file's points and frames for CAD."""
+"""`metronet export`: a results file's points and frames for CAD, or a
+network document as GNU Gama's gama-local input."""
 
 from __future__ import annotations
 
@@ -8,10 +9,39 @@ from pathlib import Path
 from .common import cad_arguments, cad_options, check_export
 
 #: The suffix and the name of each export kind.
-KINDS = {"step": (".step", "STEP"), "dxf": (".dxf", "DXF"), "points": (".csv", "point list")}
+KINDS = {"step": (".step", "STEP"), "dxf": (".dxf", "DXF"), "points": (".csv", "point list"),
+         "gama": (".gkf", "gama-local input")}
+
+
+def gama(args: argparse.Namespace) -> int:
+    """A network document as gama-local input (io/gama.py)."""
+    import sys
+
+    from ..errors import InputError
+    from ..io import files, gama
+    from ..io.output import check_target, write_atomic
+    from ..network import Network
+
+    path = Path(args.results)
+    out = Path(args.output) if args.output else path.with_suffix(".gkf")
+    if out.suffix.lower() not in (".gkf", ".xml"):
+        raise InputError(f"{out}: export gama writes gama-local input, .gkf (or .xml)")
+    check_target(out, [path], args.force)
+    doc = files.load(path, "network")
+    text, warnings = gama.write(Network(doc), doc)
+    def write(tmp: Path) -> None:
+        tmp.write_text(text, encoding="utf-8")
+
+    write_atomic(out, write, args.force)
+    for w in warnings:
+        print(f"metronet: warning: {w}", file=sys.stderr)
+    print(f"gama-local input of {path} -> {out}")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.kind == "gama":
+        return gama(args)
     from .. import cad
     from ..cad import scene
     from ..io.output import write_atomic
@@ -28,10 +58,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    e = sub.add_parser("export", help="a results file's points and frames for CAD: STEP, DXF or a point list")
+    e = sub.add_parser("export", help="a results file's points and frames for CAD (STEP, DXF or a point "
+                                         "list), or a network document as GNU Gama's gama-local input")
     e.add_argument("kind", choices=list(KINDS))
-    e.add_argument("results", metavar="RESULTS.(json|xlsx)")
-    e.add_argument("-o", "--output", metavar="OUT.(step|dxf|csv|txt)", help="default: RESULTS with the kind's suffix")
+    e.add_argument("results", metavar="RESULTS.(json|xlsx) | NETWORK.(json|xlsx)",
+                   help="a results file; for gama, a network document")
+    e.add_argument("-o", "--output", metavar="OUT.(step|dxf|csv|txt|gkf)",
+                   help="default: the input with the kind's suffix")
     e.add_argument("--force", action="store_true", help="overwrite an existing output file")
     e.add_argument("--layout", choices=["metronet", "sa"], default="metronet",
                    help="points .csv: metronet's (id, group, x_mm .. sz_mm) or SpatialAnalyzer's ASCII import "

@@ -127,6 +127,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
                 approx: None,
                 control: [None; 3],
                 control_whitening: None,
+                datum: false,
             })
             .collect(),
         observations,
@@ -301,6 +302,7 @@ fn resection(rounded: bool) -> (Network, Value) {
                 approx: Some(enu(&c["control_points"][n])),
                 control: Known::all(&enu(&c["control_points"][n]), 0.0),
                 control_whitening: None,
+                datum: false,
             })
             .collect(),
         observations,

@@ -97,6 +97,14 @@ impl PyNetwork {
         Ok(tables.into_iter().map(PyTable::of).collect())
     }
 
+    /// Every reading component's standard deviation under the settings
+    /// `given`: the table weights (metronet-core's `network::weights`).
+    fn weights(&self, py: Python<'_>, given: Vec<(String, Bound<'_, PyAny>)>) -> PyResult<PyTable> {
+        let settings = self.settings(py, &given)?;
+        let net = self.net.clone();
+        Ok(PyTable::of(run(py, || weights(&net, &settings))?))
+    }
+
     /// The pre-analysis of a planned network (a-priori covariances).
     fn plan(
         &self,

@@ -44,11 +44,33 @@ pub(super) struct Held {
 }
 
 /// Carry the initial `state` into the datum's frame and choose the
-/// coordinates it holds.
+/// coordinates it holds; in `plan` (`dimension.rs`) every height too, at 0,
+/// and the stations (each over its point) stand at 0.
 pub(super) fn hold(
     net: &Network,
     datum: &Datum,
     earth: &EarthModel,
+    plan: bool,
+    state: &mut State,
+) -> Result<Held> {
+    let mut held = hold_datum(net, datum, earth, plan, state)?;
+    if plan {
+        for (p, f) in state.points.iter_mut().zip(&mut held.fixed) {
+            p.z = 0.0;
+            f[2] = true;
+        }
+        for pose in &mut state.poses {
+            pose.t.z = 0.0;
+        }
+    }
+    Ok(held)
+}
+
+fn hold_datum(
+    net: &Network,
+    datum: &Datum,
+    earth: &EarthModel,
+    plan: bool,
     state: &mut State,
 ) -> Result<Held> {
     let any_levelled = net.stations.iter().any(|s| s.levelled);
@@ -82,17 +104,17 @@ pub(super) fn hold(
                     .filter(|p| axes.iter().all(|k| net.points[*p].controls(*k)))
                     .collect()
             };
-            let (plan, height, full) = (with(&[0, 1]), with(&[2]), with(&[0, 1, 2]));
+            let (in_plan, height, full) = (with(&[0, 1]), with(&[2]), with(&[0, 1, 2]));
             let mut missing = Vec::new();
             if any_levelled {
-                if plan.len() < 2 {
+                if in_plan.len() < 2 {
                     missing.push(format!(
                         "the position and azimuth of the network in plan: the control datum needs at least 2 \
                          control points known in plan (x and y), {} given",
-                        plan.len()
+                        in_plan.len()
                     ));
                 }
-                if height.is_empty() {
+                if height.is_empty() && !plan {
                     missing.push(
                         "the height of the network: the control datum needs a control point known in height (z)"
                             .to_string(),
@@ -105,12 +127,60 @@ pub(super) fn hold(
                     full.len()
                 ));
             }
+            let mut free = None;
             if !missing.is_empty() {
-                return Err(Error::DatumDefect {
-                    free_motions: missing,
-                });
+                // What the control leaves free, held by inner constraints
+                // over the datum points where the control does not touch it.
+                let open = Open {
+                    plan: !any_levelled || in_plan.len() < 2,
+                    height: !any_levelled || (height.is_empty() && !plan),
+                };
+                let untouched = |axes: &[usize]| {
+                    !net.points
+                        .iter()
+                        .any(|p| axes.iter().any(|k| p.controls(*k)))
+                };
+                let flagged = net.flagged_datum_points();
+                let usable = !flagged.is_empty()
+                    && (!open.plan || untouched(&[0, 1]))
+                    && (!open.height || untouched(&[2]))
+                    && (!open.plan || open.height || !scale_free);
+                if !usable {
+                    return Err(Error::DatumDefect {
+                        free_motions: missing,
+                    });
+                }
+                free = Some((open, flagged));
             }
-            move_to_control(state, net, [&plan, &height, &full], any_levelled, earth)?;
+            let given = |p: usize, k: usize| {
+                net.points[p].approx.expect("datum points have coordinates")[k]
+            };
+            let control =
+                |p: usize, k: usize| net.points[p].control[k].expect("controlled").value_mm;
+            match &free {
+                None => move_to(
+                    state,
+                    control,
+                    [&in_plan, &height, &full],
+                    any_levelled,
+                    earth,
+                )?,
+                Some((open, flagged)) => {
+                    let source = |p: usize, k: usize| {
+                        if (k == 2 && open.height) || (k < 2 && open.plan) {
+                            given(p, k)
+                        } else {
+                            control(p, k)
+                        }
+                    };
+                    let lists: [&[usize]; 3] = [
+                        if open.plan { flagged } else { &in_plan },
+                        if open.height { flagged } else { &height },
+                        flagged,
+                    ];
+                    move_to(state, source, lists, any_levelled, earth)?;
+                }
+            }
             for (p, point) in net.points.iter().enumerate() {
                 for (k, known) in point.control.iter().enumerate() {
                     if let Some(c) = known.filter(|c| c.sigma_mm == 0.0) {
@@ -119,14 +189,60 @@ pub(super) fn hold(
                     }
                 }
             }
-            Ok(Held { fixed, free: None })
+            let Some((open, flagged)) = free else {
+                return Ok(Held { fixed, free: None });
+            };
+            let scale_free = scale_free && open.plan;
+            let mut datum = flagged;
+            datum.sort_by(|a, b| net.point_names[*a].cmp(&net.point_names[*b]));
+            for (p, f) in minimal_fixing(&datum, &state.points, any_levelled, scale_free, open)
+                .iter()
+                .enumerate()
+            {
+                for k in 0..3 {
+                    fixed[p][k] |= f[k];
+                }
+            }
+            let mut approx = state.points.clone();
+            for p in &datum {
+                approx[*p] = net.points[*p]
+                    .approx
+                    .expect("datum points have coordinates");
+            }
+            let free = FreeDatum {
+                datum,
+                approx,
+                levelled: any_levelled,
+                scale_free,
+                open,
+            };
+            free.check(&state.points, "the datum points")?;
+            Ok(Held {
+                fixed,
+                free: Some(free),
+            })
         }
         Datum::Free => {
             // In the order of their ids, so that nothing depends on the order
             // of the points table.
-            let mut datum = net.datum_points();
+            let flagged = net.flagged_datum_points();
+            let mut datum = if flagged.is_empty() {
+                net.datum_points()
+            } else {
+                flagged
+            };
             datum.sort_by(|a, b| net.point_names[*a].cmp(&net.point_names[*b]));
-            if any_levelled {
+            let given = |p: usize| net.points[p].approx.expect("datum points have coordinates");
+            if net.points[datum[0]].datum {
+                // Into the frame of the datum points' coordinates.
+                move_to(
+                    state,
+                    |p, k| given(p)[k],
+                    [&datum, &datum, &datum],
+                    any_levelled,
+                    earth,
+                )?;
+            } else if any_levelled {
                 // The sphere's centre is tied to the frame's origin, so the
                 // free datum starts from the track frame (origin at the datum
                 // point with the first id, +X towards the one with the last)
@@ -134,27 +250,24 @@ pub(super) fn hold(
                 // adjustment's corrections.
                 to_track_frame(state, datum[0], datum[datum.len() - 1], earth);
             }
-            let fixed = minimal_fixing(&datum, &state.points, any_levelled, scale_free);
+            // A plan network holds every height.
+            let open = Open {
+                plan: true,
+                height: !plan,
+            };
+            let fixed = minimal_fixing(&datum, &state.points, any_levelled, scale_free, open);
+            let mut approx = state.points.clone();
+            for p in datum.iter().filter(|p| net.points[**p].datum) {
+                approx[*p] = given(*p);
+            }
             let free = FreeDatum {
                 datum,
-                approx: state.points.clone(),
+                approx,
                 levelled: any_levelled,
                 scale_free,
+                open,
             };
-            if free.try_motion(&state.points).is_none() {
-                return Err(Error::DatumDefect {
-                    free_motions: vec![format!(
-                        "the free datum's inner constraints: its {} datum points (the markers) cannot hold the \
-                         network's {}; add markers off their line or use the track or control datum",
-                        free.datum.len(),
-                        if any_levelled {
-                            "position and azimuth"
-                        } else {
-                            "position and rotations"
-                        }
-                    )],
-                });
-            }
+            free.check(&state.points, "the markers")?;
             Ok(Held {
                 fixed,
                 free: Some(free),
@@ -163,18 +276,24 @@ pub(super) fn hold(
     }
 }
 
-/// A minimal set of coordinates to hold for the free datum: the first datum
-/// point (3), then components of the farthest one (2, or 1 when the stations
-/// are levelled), then one of a third point off their line (not levelled).
+/// A minimal set of coordinates to hold for the free datum's `open`
+/// motions: the first datum point (its height for a free height; x and y
+/// for a free plan, z too without levelled stations), then components of
+/// the farthest one (1 across the line when the stations are levelled, 2
+/// otherwise), then one of a third point off their line (not levelled).
 fn minimal_fixing(
     candidates: &[usize],
     points: &[Vector3<f64>],
     levelled: bool,
     scale_free: bool,
+    open: Open,
 ) -> Vec<[bool; 3]> {
     let mut fixed = vec![[false; 3]; points.len()];
     let a = candidates[0];
-    fixed[a] = [true; 3];
+    fixed[a] = [open.plan, open.plan, open.height];
+    if !open.plan {
+        return fixed;
+    }
     let distance = |i: &usize| (points[*i] - points[a]).norm();
     let far = *candidates
         .iter()
@@ -204,19 +323,19 @@ fn minimal_fixing(
     fixed
 }
 
-/// Carry the initial chain into the frame of the control points: with
+/// Carry the initial chain into the frame of the control points (their
+/// coordinates `known`, point and axis): with
 /// levelled stations a rotation about the vertical and a translation in
 /// plan from the points known in plan (closed form) and the height from
 /// those known in height; a rigid fit over the points known in all three
 /// otherwise. `control`: the points known in plan, in height, in all three.
-fn move_to_control(
+fn move_to(
     state: &mut State,
-    net: &Network,
+    known: impl Fn(usize, usize) -> f64,
     control: [&[usize]; 3],
     levelled: bool,
     earth: &EarthModel,
 ) -> Result<()> {
-    let known = |p: usize, k: usize| net.points[p].control[k].expect("controlled").value_mm;
     let (r, t) = if levelled {
         let [plan, height, _] = control;
         let local: Vec<_> = plan.iter().map(|p| state.points[*p]).collect();
@@ -226,12 +345,13 @@ fn move_to_control(
             .map(|(p, l)| Vector3::new(known(*p, 0), known(*p, 1), l.z))
             .collect();
         let (angle, mut t) = initial::levelled_fit(&local, &global);
-        // Rz leaves heights alone: the mean of known minus chained.
+        // Rz leaves heights alone: the mean of known minus chained (none
+        // in a plan network).
         t.z = height
             .iter()
             .map(|p| known(*p, 2) - state.points[*p].z)
             .sum::<f64>()
-            / height.len() as f64;
+            / height.len().max(1) as f64;
         (rot_z(angle), t)
     } else {
         let full = control[2];
@@ -285,6 +405,16 @@ pub(super) struct FreeDatum {
     pub approx: Vec<Vector3<f64>>,
     pub levelled: bool,
     pub scale_free: bool,
+    pub open: Open,
+}
+
+/// Which motions a free datum holds by its inner constraints (the rest the
+/// control holds): the plan (shifts in x and y and the rotations; every
+/// rotation without levelled stations) and the height (the shift in z).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Open {
+    pub plan: bool,
+    pub height: bool,
 }
 
 /// The motion carrying a solution to the inner constraints: least squares
@@ -302,8 +432,53 @@ pub(super) struct Motion {
 impl FreeDatum {
     /// The free motions at `x`, about `centre`; one column each.
     fn columns(&self, centre: &Vector3<f64>, x: &Vector3<f64>) -> DMatrix<f64> {
-        let cols = motion_basis(&(x - centre), self.levelled, self.scale_free);
+        let d = x - centre;
+        let cols: Vec<Vector3<f64>> = if self.open.plan && self.open.height {
+            motion_basis(&d, self.levelled, self.scale_free)
+        } else if self.open.height {
+            vec![Vector3::z()]
+        } else {
+            // The plan of levelled stations: shifts in x, y, the turn about z.
+            let mut c = vec![Vector3::x(), Vector3::y(), Vector3::z().cross(&d)];
+            if self.scale_free {
+                c.push(d);
+            }
+            c
+        };
         DMatrix::from_fn(3, cols.len(), |r, c| cols[c][r])
+    }
+
+    /// The free shifts, in the columns' order: x, y (a free plan), z (a
+    /// free height).
+    fn shifts(&self) -> Vec<usize> {
+        let mut out = Vec::new();
+        if self.open.plan {
+            out.extend([0, 1]);
+        }
+        if self.open.height {
+            out.push(2);
+        }
+        out
+    }
+
+    /// Err naming the free motions the datum points cannot hold.
+    fn check(&self, points: &[Vector3<f64>], which: &str) -> Result<()> {
+        if self.try_motion(points).is_some() {
+            return Ok(());
+        }
+        let motions = match (self.open.plan, self.open.height, self.levelled) {
+            (true, true, true) => "position and azimuth",
+            (true, true, false) => "position and rotations",
+            (true, false, _) => "position and azimuth in plan",
+            _ => "height",
+        };
+        Err(Error::DatumDefect {
+            free_motions: vec![format!(
+                "the free datum's inner constraints: its {} datum points ({which}) cannot hold the network's \
+                 {motions}; add datum points off their line or use the track or control datum",
+                self.datum.len()
+            )],
+        })
     }
 
     /// How the free motions change these unknowns, one row per unknown
@@ -320,12 +495,16 @@ impl FreeDatum {
         let mut g = DMatrix::<f64>::zeros(u.len, dims);
         g.view_mut((0, 0), (3, dims))
             .copy_from(&self.columns(centre, &pose.t));
-        // The rotation about axis k is column 3 + k (only z, column 3, when levelled).
+        // The rotation about axis k is column t + k after the t shifts
+        // (only z, column t, when levelled; none when the plan is held).
+        let t = self.shifts().len();
         let rotation_column = |k: usize| {
-            if self.levelled {
-                (k == 2).then_some(3)
+            if !self.open.plan {
+                None
+            } else if self.levelled {
+                (k == 2).then_some(t)
             } else {
-                Some(3 + k)
+                Some(t + k)
             }
         };
         let mut row = 3;
@@ -372,14 +551,22 @@ impl FreeDatum {
         }
         let a = gtg.try_inverse()?;
         let xi = &a * gtr;
-        let w = if self.levelled {
-            Vector3::new(0.0, 0.0, xi[3])
+        let shifts = self.shifts();
+        let mut t = Vector3::zeros();
+        for (c, axis) in shifts.iter().enumerate() {
+            t[*axis] = xi[c];
+        }
+        let r = shifts.len();
+        let w = if !self.open.plan {
+            Vector3::zeros()
+        } else if self.levelled {
+            Vector3::new(0.0, 0.0, xi[r])
         } else {
-            Vector3::new(xi[3], xi[4], xi[5])
+            Vector3::new(xi[r], xi[r + 1], xi[r + 2])
         };
         Some(Motion {
             centre,
-            t: Vector3::new(xi[0], xi[1], xi[2]),
+            t,
             w,
             r: crate::conventions::rotation_from_vector(&w),
             scale: if self.scale_free {

@@ -37,6 +37,18 @@ pub(crate) fn local_point(reading: &Reading) -> Option<Vector3<f64>> {
             *v,
             hd / v.sin(),
         )),
+        // Direction and horizontal distance alone (a plan network's):
+        // level with the instrument.
+        Reading::Spherical {
+            hz_rad: Some(hz),
+            v_rad: None,
+            hd_mm: Some(hd),
+            ..
+        } => Some(crate::conventions::spherical_to_cartesian(
+            *hz,
+            std::f64::consts::FRAC_PI_2,
+            *hd,
+        )),
         Reading::Cartesian { xyz_mm, .. } => Some(*xyz_mm),
         _ => None,
     }
@@ -108,6 +120,7 @@ pub(crate) struct Initial {
 pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     let ns = net.stations.len();
     let mut readings: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
+    let mut directions: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
     for o in &net.observations {
         if let Some(x) = local_point(&o.reading) {
             // A levelled instrument's z is the vertical: the point is the
@@ -118,6 +131,14 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 0.0
             };
             readings[o.station].push((o.point, x - Vector3::z() * down));
+        } else if let Reading::Spherical {
+            hz_rad: Some(hz), ..
+        } = o.reading
+        {
+            // A direction alone places nothing, but turns a station on its mark.
+            let unit =
+                crate::conventions::spherical_to_cartesian(hz, std::f64::consts::FRAC_PI_2, 1.0);
+            directions[o.station].push((o.point, unit));
         }
     }
     // The stations set up over each point.
@@ -181,8 +202,8 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     );
     // Stations seeing each point, and every station's count of placed points.
     let mut seen_by: Vec<Vec<usize>> = vec![Vec::new(); net.points.len()];
-    for (s, list) in readings.iter().enumerate() {
-        for (p, _) in list {
+    for (s, list) in readings.iter().zip(&directions).enumerate() {
+        for (p, _) in list.0.iter().chain(list.1) {
             seen_by[*p].push(s);
         }
     }
@@ -222,8 +243,9 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 .iter()
                 .filter_map(|(p, _)| points[*p])
                 .collect();
+            let sighted = directions[*s].iter().any(|(p, _)| points[*p].is_some());
             well_spread(&common, net.stations[*s].levelled)
-                || (on_mark(*s, &points).is_some() && !common.is_empty())
+                || (on_mark(*s, &points).is_some() && (sighted || !common.is_empty()))
         });
         let Some(s) = chosen else {
             let mut order: Vec<usize> = (0..ns).filter(|s| poses[*s].is_none()).collect();
@@ -261,13 +283,23 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             .unzip();
         let pose = if let Some(t) = on_mark(s, &points) {
             let v = vertical(&t, earth).0;
+            // Directions to placed points turn it too, as unit vectors.
+            let (local, global): (Vec<_>, Vec<_>) = directions[s]
+                .iter()
+                .filter_map(|(p, x)| {
+                    points[*p].map(|g| (*x, (v.transpose() * (g - t)).normalize()))
+                })
+                .chain(
+                    local
+                        .iter()
+                        .zip(&global)
+                        .map(|(x, g)| (*x, v.transpose() * (g - t))),
+                )
+                .unzip();
             Pose {
                 t,
                 r: Matrix3::identity(),
-                kappa: turn(
-                    local.iter().copied(),
-                    global.iter().map(|g| v.transpose() * (g - t)),
-                ),
+                kappa: turn(local.iter().copied(), global.iter().copied()),
                 s: 1.0,
                 levelled: true,
                 free_scale: st.free_scale,
@@ -341,27 +373,52 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             .ok()
         })
         .flatten();
-    let mut out = Vec::with_capacity(points.len());
-    let mut missing = Vec::new();
-    for (i, p) in points.iter().enumerate() {
-        match (p, net.points[i].approx) {
-            (Some(x), _) => out.push(*x),
-            (None, Some(a)) => out.push(match &to_chain {
+    let mut placed: Vec<Option<Vector3<f64>>> = (0..points.len())
+        .map(|i| match (points[i], net.points[i].approx) {
+            (Some(x), _) => Some(x),
+            (None, Some(a)) => Some(match &to_chain {
                 Some(f) => f.transform.matrix() * a + f.transform.translation(),
                 None => a,
             }),
-            (None, None) => {
-                missing.push(net.point_names[i].clone());
-                out.push(Vector3::zeros());
+            (None, None) => None,
+        })
+        .collect();
+    // A point placed by nothing else, tied by a coordinate difference to
+    // one placed: there (the difference turned into the chain's frame where
+    // approximate coordinates give it; the difference is linear in the
+    // points, so a frame off by a turn costs an iteration, not convergence).
+    let turn = to_chain
+        .as_ref()
+        .map_or(Matrix3::identity(), |f| f.transform.matrix());
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for d in &net.coordinate_differences {
+            let step = turn * d.d_mm;
+            match (placed[d.from], placed[d.to]) {
+                (Some(a), None) => placed[d.to] = Some(a + step),
+                (None, Some(b)) => placed[d.from] = Some(b - step),
+                _ => continue,
             }
+            changed = true;
         }
     }
+    let mut missing = Vec::new();
+    let out: Vec<Vector3<f64>> = (0..points.len())
+        .map(|i| {
+            placed[i].unwrap_or_else(|| {
+                missing.push(net.point_names[i].clone());
+                Vector3::zeros()
+            })
+        })
+        .collect();
     if !missing.is_empty() {
         return Err(Error::DatumDefect {
             free_motions: vec![format!(
-                "the position of {}: no station has a full reading (hz, v and sd) of {}, and no approximate \
-                 coordinates are given",
+                "the position of {}: no station has a full reading (hz, v and sd) of {}, no coordinate \
+                 difference ties {} to a placed point, and no approximate coordinates are given",
                 missing.join(", "),
+                if missing.len() > 1 { "them" } else { "it" },
                 if missing.len() > 1 { "them" } else { "it" }
             )],
         });

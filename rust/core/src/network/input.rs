@@ -336,6 +336,7 @@ impl NetworkInput {
         let sigma = r.numbers("sigma_mm");
         let sigma_axis = CONTROL_SIGMAS.map(|c| r.numbers(c));
         let covariance = COVARIANCE_COLUMNS.map(|(c, _)| r.numbers(c));
+        let datum = r.bools("datum");
         problems.append(&mut r.problems);
         let points: Vec<Point> = (0..t.rows())
             .map(|i| {
@@ -405,11 +406,22 @@ impl NetworkInput {
                     } else {
                         None
                     };
+                let approx = xyz([&approx[0][i], &approx[1][i], &approx[2][i]]);
+                let datum = datum[i].unwrap_or(false);
+                if datum && approx.is_none() {
+                    problems.push(InputProblem::at(
+                        "points",
+                        i,
+                        Some("datum"),
+                        "a datum point needs its coordinates (x_mm, y_mm, z_mm): the datum keeps it near them",
+                    ));
+                }
                 Point {
                     role,
-                    approx: xyz([&approx[0][i], &approx[1][i], &approx[2][i]]),
+                    approx,
                     control,
                     control_whitening,
+                    datum,
                 }
             })
             .collect();

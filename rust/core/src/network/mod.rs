@@ -8,6 +8,7 @@
 mod adjust;
 mod datum;
 mod defect;
+mod dimension;
 mod initial;
 pub mod input;
 pub mod model;
@@ -32,7 +33,7 @@ pub mod variance;
 pub use adjust::adjust;
 pub use input::NetworkInput;
 pub use monte_carlo::{sampler, Sampler};
-pub use problem::problem;
+pub use problem::{problem, weights};
 pub use quality::CHECKED_REDUNDANCY;
 pub use result::{
     Adjustment, BarResult, Ellipsoid, GlobalTest, RejectedRow, RowKind, RowResult, StationResult,

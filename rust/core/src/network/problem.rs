@@ -151,3 +151,29 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     sphere.number("radius_mm", "mm", earth.centre().map_or(0.0, |c| -c.z));
     Ok(vec![points, stations, table, sphere.table()])
 }
+
+/// The standard deviation the settings' weighting gives every component of
+/// every reading: the table `weights` (`observation`, its row in the
+/// observations table; `component` hz, v, sd, hd, x, y, z; `sigma` in rad or
+/// mm), for writing the network where each observation states its own
+/// (`metronet export gama`).
+pub fn weights(net: &Network, settings: &Settings) -> Result<Table> {
+    let (mut obs, mut component, mut sigma) = (Vec::new(), Vec::new(), Vec::new());
+    for row in rows(net, settings)? {
+        if let RowKind::Reading {
+            obs: o,
+            component: c,
+        } = row.kind
+        {
+            obs.push(o as i64);
+            component.push(Some(c.as_str().to_string()));
+            sigma.push(row.sigma);
+        }
+    }
+    let mut table = Table::new("weights", Shape::Rows);
+    table
+        .integer("observation", obs)
+        .text("component", component)
+        .number("sigma", "", sigma);
+    Ok(table)
+}

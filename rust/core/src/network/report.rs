@@ -68,8 +68,8 @@ pub fn names(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<&'stat
 pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -> Option<Table> {
     Some(match name {
         "summary" => summary(net, settings, adj, unchecked(net, adj).rows()),
-        "points" => points(net, adj),
-        "stations" => stations(net, adj),
+        "points" => points(net, adj, settings.plan()),
+        "stations" => stations(net, adj, settings.plan()),
         "observations" => observations(net, settings, adj),
         "scale_bars" => scale_bars(net, settings, adj),
         "height_differences" => height_differences(net, adj),
@@ -118,6 +118,7 @@ fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usiz
         .integer("normal_nonzeros", adj.normal_nonzeros as i64)
         .text("datum", settings.datum_kind().as_str())
         .text("weighting", settings.weighting.as_str())
+        .text("dimension", settings.dimension.as_str())
         .text("earth_model", settings.earth_kind().as_str())
         .number("confidence", "", settings.confidence);
     if adj.pre_analysis {
@@ -147,7 +148,17 @@ fn sd<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(c: &Matrix<f64, R, C, S>, k: usi
     c[(k, k)].max(0.0).sqrt()
 }
 
-fn points(net: &Network, adj: &Adjustment) -> Table {
+/// `v`, or NaN (none) for every row where `leave_out`: a plan network's
+/// heights.
+fn kept(v: Vec<f64>, leave_out: bool) -> Vec<f64> {
+    if leave_out {
+        vec![f64::NAN; v.len()]
+    } else {
+        v
+    }
+}
+
+fn points(net: &Network, adj: &Adjustment, plan: bool) -> Table {
     let n = net.points.len();
     let mut t = Table::new("points", Shape::Rows);
     t.text("id", net.point_names.iter().cloned().map(Some).collect())
@@ -159,14 +170,12 @@ fn points(net: &Network, adj: &Adjustment) -> Table {
                 .collect(),
         );
     for (k, name) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
-        t.number(name, "mm", adj.points.iter().map(|p| p[k]).collect());
+        let v = adj.points.iter().map(|p| p[k]).collect();
+        t.number(name, "mm", kept(v, plan && k == 2));
     }
     for (k, name) in ["sx_mm", "sy_mm", "sz_mm"].iter().enumerate() {
-        t.number(
-            name,
-            "mm",
-            adj.point_covariance.iter().map(|c| sd(c, k)).collect(),
-        );
+        let v = adj.point_covariance.iter().map(|c| sd(c, k)).collect();
+        t.number(name, "mm", kept(v, plan && k == 2));
     }
     // The covariances between the axes, so that a point's full covariance
     // travels with it (a transformation document reads them).
@@ -175,11 +184,8 @@ fn points(net: &Network, adj: &Adjustment) -> Table {
         ("sxz_mm2", (0, 2)),
         ("syz_mm2", (1, 2)),
     ] {
-        t.number(
-            name,
-            "mm2",
-            adj.point_covariance.iter().map(|c| c[(i, j)]).collect(),
-        );
+        let v = adj.point_covariance.iter().map(|c| c[(i, j)]).collect();
+        t.number(name, "mm2", kept(v, plan && j == 2));
     }
     let e = &adj.point_ellipsoids;
     t.vectors(
@@ -214,21 +220,19 @@ fn points(net: &Network, adj: &Adjustment) -> Table {
 /// `conventions::fixed_xyz`), the hz orientation of a levelled station,
 /// scale, their standard deviations, the number of readings and (with
 /// residuals) the RMS of their normalised residuals.
-fn stations(net: &Network, adj: &Adjustment) -> Table {
+fn stations(net: &Network, adj: &Adjustment, plan: bool) -> Table {
     let s = &adj.stations;
     let mut t = Table::new("stations", Shape::Rows);
     t.text("id", net.station_names.iter().cloned().map(Some).collect());
     for (k, name) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
-        t.number(name, "mm", s.iter().map(|s| s.t[k]).collect());
+        let v = s.iter().map(|s| s.t[k]).collect();
+        t.number(name, "mm", kept(v, plan && k == 2));
     }
     for (k, name) in ["sx_mm", "sy_mm", "sz_mm"].iter().enumerate() {
-        t.number(
-            name,
-            "mm",
-            (0..s.len())
-                .map(|i| sd(&adj.station_position_covariance(i), k))
-                .collect(),
-        );
+        let v = (0..s.len())
+            .map(|i| sd(&adj.station_position_covariance(i), k))
+            .collect();
+        t.number(name, "mm", kept(v, plan && k == 2));
     }
     t.vectors(
         "rotation",

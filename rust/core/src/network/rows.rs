@@ -222,7 +222,9 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                 }
                 continue;
             }
-            for (axis, known) in point.control.iter().enumerate() {
+            // A plan network holds every height: no height control.
+            let axes = if settings.plan() { 2 } else { 3 };
+            for (axis, known) in point.control[..axes].iter().enumerate() {
                 if let Some(k) = known.filter(|k| k.sigma_mm > 0.0) {
                     out.push(Row {
                         kind: RowKind::Control { point: p, axis },

@@ -174,6 +174,14 @@ pub fn tables() -> Vec<TableSpec> {
                 ),
                 number("sigma_xz_mm2", Any, "control points: covariance of x and z, mm^2"),
                 number("sigma_yz_mm2", Any, "control points: covariance of y and z, mm^2"),
+                column(
+                    "datum",
+                    Kind::Bool,
+                    false,
+                    "true: a datum point (GNU Gama's constrained coordinates): the free datum's inner \
+                     constraints, and those of the motions the control datum leaves free, are over these \
+                     points at their given x_mm, y_mm, z_mm; default false (the free datum: the markers)",
+                ),
             ],
         },
         TableSpec {

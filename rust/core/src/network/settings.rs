@@ -35,6 +35,17 @@ choice! {
 }
 
 choice! {
+    /// Which coordinates the network adjusts (`dimension.rs`).
+    pub enum Dimension: "dimension" {
+        /// x, y and z.
+        Three = "3d",
+        /// A plan network: x and y from directions and horizontal
+        /// distances; heights neither adjusted nor reported.
+        Plan = "2d",
+    }
+}
+
+choice! {
     /// The earth model setting.
     pub enum EarthKind: "earth_model" {
         Sphere = "sphere",
@@ -161,6 +172,7 @@ pub struct Settings {
     /// Covariances a priori (sigma0 = 1) instead of a posteriori (sigma0^2 Q).
     pub a_priori: bool,
     pub variance_components: VarianceComponents,
+    pub dimension: Dimension,
 }
 
 fn robust_names() -> Vec<&'static str> {
@@ -198,6 +210,12 @@ fn declared() -> Vec<Spec> {
             "weighting",
             Weighting::Instrument,
             "instrument, type_a, combined or lagrange",
+        ),
+        Spec::choice(
+            "dimension",
+            Dimension::Three,
+            "3d, or 2d: a plan network (x and y from directions and horizontal distances; heights \
+             neither adjusted nor reported; the earth model flat)",
         ),
         Spec::choice("earth_model", EarthKind::Sphere, "sphere or flat"),
         Spec::number(
@@ -338,7 +356,19 @@ impl Settings {
             DatumKind::Control => Datum::Control,
             DatumKind::Free => Datum::Free,
         };
+        let dimension = s.choice::<Dimension>("dimension");
         let earth = match s.choice::<EarthKind>("earth_model") {
+            EarthKind::Sphere if dimension == Dimension::Plan => {
+                if s.given("earth_model") {
+                    let problem = s.problem(
+                        "earth_model",
+                        "setting 'earth_model': a plan network (dimension = 2d) lies in a plane: \
+                         earth_model flat",
+                    );
+                    s.problems.push(problem);
+                }
+                EarthModel::Flat
+            }
             EarthKind::Sphere => EarthModel::Sphere {
                 radius_mm: s.number("earth_radius_m").unwrap_or(f64::NAN) * 1000.0,
                 refraction_k: s.number("refraction_k").unwrap_or(0.0),
@@ -368,6 +398,11 @@ impl Settings {
             );
             s.problems.push(problem);
         }
+        if dimension == Dimension::Plan {
+            if let Some(net) = net {
+                s.problems.extend(super::dimension::plan_problems(net));
+            }
+        }
         s.check()?;
         let samples = s.int("monte_carlo_samples") as usize;
         Ok(Settings {
@@ -387,6 +422,7 @@ impl Settings {
             robust,
             a_priori: s.choice::<CovarianceKind>("covariance") == CovarianceKind::APriori,
             variance_components: s.choice("variance_components"),
+            dimension,
         })
     }
 
@@ -408,6 +444,11 @@ impl Settings {
             Datum::Control => DatumKind::Control,
             Datum::Free => DatumKind::Free,
         }
+    }
+
+    /// A plan network: heights are neither adjusted nor reported.
+    pub fn plan(&self) -> bool {
+        self.dimension == Dimension::Plan
     }
 
     pub fn earth_kind(&self) -> EarthKind {

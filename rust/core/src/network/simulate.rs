@@ -215,6 +215,7 @@ impl RocketSled {
                 approx: None,
                 control: [None; 3],
                 control_whitening: None,
+                datum: false,
             });
             net.point_names.push(name);
             truth.push(x);

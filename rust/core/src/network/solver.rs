@@ -1147,6 +1147,7 @@ mod tests {
                 approx: Some(truth.t - up * 1500.0),
                 control: [None; 3],
                 control_whitening: None,
+                datum: false,
             });
             net.stations[s].over = Some(SetUpOver {
                 point: net.points.len() - 1,

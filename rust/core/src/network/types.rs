@@ -108,6 +108,11 @@ pub struct Point {
     /// the covariances between its axes): W = L^-1, C = L L^T (Cholesky),
     /// which whitens its three control rows (W (v - X): sigma 1 each).
     pub control_whitening: Option<Matrix3<f64>>,
+    /// A datum point (GNU Gama's constrained coordinates): the inner
+    /// constraints of a free datum, or of the motions the control leaves
+    /// free, are over these points and keep them near their given
+    /// coordinates (`datum.rs`).
+    pub datum: bool,
 }
 
 /// A known coordinate of a control point.
@@ -291,6 +296,13 @@ pub struct Network {
 }
 
 impl Network {
+    /// The points flagged `datum`.
+    pub fn flagged_datum_points(&self) -> Vec<usize> {
+        (0..self.points.len())
+            .filter(|p| self.points[*p].datum)
+            .collect()
+    }
+
     /// The markers (or every point, if none is a marker).
     pub fn datum_points(&self) -> Vec<usize> {
         let markers: Vec<usize> = (0..self.points.len())

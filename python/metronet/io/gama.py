@@ -1,0 +1,904 @@
+"""GNU Gama's gama-local input documents (XML, `.gkf`) as network documents,
+and network documents as gama-local input (docs/datamodel.md, "GNU Gama").
+
+gama-local (https://www.gnu.org/software/gama/manual/, chapter 2) states
+coordinates and lengths in metres, angles in gon (or d-m-s text, degrees)
+and their standard deviations in mm and cc (0.1 mgon; arc seconds beside a
+d-m-s value). Its axes are named by `axes-xy` (`ne`: x north, y east; eight
+choices, four of them left-handed) and its angles turn clockwise
+(`angles="left-handed"`, the default) or counter-clockwise. metronet's frame
+is x east, y north, z up (`AXES` maps one into the other) and its one
+instrument, `gama`, reads hz in the sense gama-local's angles turn.
+
+Each `<obs>` set is one station over its `from` point (a second set from one
+point a second station, `<id>-2`, with its own orientation): its directions,
+horizontal and slope distances and zenith angles to one target are one
+reading, its `from_dh` the instrument height, `to_dh` the target height
+(which moves slope distances and zenith angles only, as in gama-local).
+gama-local's stations stand exactly on their points; metronet ties a station
+to its mark within a centring, stated here as `CENTRING_MM` (1 um). A
+network with no zenith angle, slope distance, height difference, vector or
+height in its points' `fix`/`adj` is a plan network (`dimension = 2d`).
+
+Refused, located by line: what metronet does not model yet (angles between
+two targets, azimuths, correlated observations of a set, covariances between
+different vectors or points, a set without directions), anything gama-local
+does not define, and what cannot be read. Constrained coordinates (`adj` in
+capitals: gama-local's minimum-norm datum of a free network) are read as
+adjusted, with a warning: the control datum of the fixed coordinates holds
+the network, or `metronet adjust` names what it leaves free.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.parsers.expat
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Collection, Dict, List, Optional, Tuple
+
+from ..errors import InputError, Problem
+
+#: gama-local's axes-xy: (x, y) of metronet (east, north) from gama's (x, y),
+#: as the rows of a signed permutation.
+AXES = {
+    "ne": ((0, 1), (1, 0)), "sw": ((0, -1), (-1, 0)), "es": ((1, 0), (0, -1)), "wn": ((-1, 0), (0, 1)),
+    "en": ((1, 0), (0, 1)), "nw": ((0, -1), (1, 0)), "se": ((0, 1), (-1, 0)), "ws": ((-1, 0), (0, -1)),
+}
+#: hz_direction of the instrument, by gama-local's `angles`.
+SENSE = {"left-handed": "cw", "right-handed": "ccw"}
+#: Arc seconds per cc (1e-4 gon).
+ARCSEC_PER_CC = 0.324
+#: The centring, mm (U with coverage_k 1), of the stations gama-local puts
+#: exactly on their points: a micrometre, below any forced centring.
+CENTRING_MM = 0.001
+#: An angle as d-m-s text (degrees), gama-local's form.
+DMS = re.compile(r"^[+-]?\d+-\d+-\d+(\.\d*)?$")
+INSTRUMENT = "gama"
+
+#: What gama-local defines, per element: the attributes read, and those
+#: passed over (they change no adjusted value here).
+NETWORK = {"axes-xy", "angles", "xmlns"}
+PARAMETERS = {"sigma-apr", "conf-pr", "tol-abs", "sigma-act", "algorithm", "cov-band",
+              "update-constrained-coordinates", "latitude", "ellipsoid"}
+PASSED_OVER = {"sigma-apr", "algorithm", "cov-band", "update-constrained-coordinates"}
+#: gama-local's default tol-abs, mm: an observation whose absolute term
+#: (observed less computed from the coordinates) exceeds it is left out.
+TOL_ABS_MM = 1000.0
+DEFAULTS = {"direction-stdev", "angle-stdev", "zenith-angle-stdev", "azimuth-stdev", "distance-stdev"}
+OBSERVATION = {"from", "to", "val", "stdev", "from_dh", "to_dh", "extern"}
+NOT_YET = {"angle": "an angle between two targets", "azimuth": "an azimuth"}
+
+
+@dataclass
+class Element:
+    """One XML element: its tag, attributes, line, children and text."""
+
+    tag: str
+    attrs: Dict[str, str]
+    line: int
+    children: List[Element] = field(default_factory=list)
+    text: str = ""
+
+
+def parse(text: str, name: str) -> Element:
+    """The element tree of an XML document, each element with its line."""
+    parser = xml.parsers.expat.ParserCreate()
+    root = Element("", {}, 0)
+    stack = [root]
+
+    def start(tag: str, attrs: Dict[str, str]) -> None:
+        e = Element(tag, attrs, parser.CurrentLineNumber)
+        stack[-1].children.append(e)
+        stack.append(e)
+
+    def end(tag: str) -> None:
+        stack.pop()
+
+    def data(s: str) -> None:
+        stack[-1].text += s
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    parser.CharacterDataHandler = data
+    try:
+        parser.Parse(text, True)
+    except xml.parsers.expat.ExpatError as e:
+        raise InputError(f"{name}: not an XML document",
+                         [Problem(str(e), file=name, row=e.lineno, row_label="line")]) from None
+    return root
+
+
+class _Reader:
+    """What one gama-local document says, with the problems found in it."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.problems: List[Problem] = []
+        self.warnings: List[str] = []
+
+    def problem(self, e: Element, message: str, attribute: Optional[str] = None) -> None:
+        self.problems.append(Problem(f"<{e.tag}>: {message}", file=self.name, row=e.line, column=attribute,
+                                     row_label="line"))
+
+    def number(self, e: Element, key: str, required: bool = True) -> Optional[float]:
+        text = e.attrs.get(key)
+        if text is None:
+            if required:
+                self.problem(e, f"no {key}", key)
+            return None
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            self.problem(e, f"{key} '{text.strip()}' is not a number", key)
+            return None
+        return value
+
+    def known(self, e: Element, allowed: Collection[str]) -> None:
+        for key in e.attrs:
+            if key not in allowed:
+                self.problem(e, f"attribute '{key}' is not one gama-local defines here", key)
+
+
+@dataclass
+class _Point:
+    id: str
+    line: int
+    xyz: List[Optional[float]]
+    fixed: str = ""
+    adjusted: str = ""
+    #: adj in capitals: a datum point of a free network
+    constrained: bool = False
+    observed: Dict[str, float] = field(default_factory=dict)
+    covariance: Dict[Tuple[str, str], float] = field(default_factory=dict)
+
+
+def _cov(r: _Reader, e: Element, dim: int) -> Optional[List[List[float]]]:
+    """A gama-local <cov-mat dim band>: the upper band by rows, as a full matrix."""
+    size, band = r.number(e, "dim"), r.number(e, "band")
+    if size is None or band is None:
+        return None
+    if int(size) != dim:
+        r.problem(e, f"dim {int(size)} for {dim} values", "dim")
+        return None
+    try:
+        values = [float(v) for v in e.text.split()]
+    except ValueError:
+        r.problem(e, "a value that is not a number")
+        return None
+    b = int(band)
+    expected = sum(min(b, dim - 1 - i) + 1 for i in range(dim))
+    if len(values) != expected:
+        r.problem(e, f"{len(values)} values; dim {dim} and band {b} take {expected}")
+        return None
+    c = [[0.0] * dim for _ in range(dim)]
+    it = iter(values)
+    for i in range(dim):
+        for j in range(i, min(i + b, dim - 1) + 1):
+            c[i][j] = c[j][i] = next(it)
+    return c
+
+
+class _Document(_Reader):
+    """A gama-local document read into a network document's tables."""
+
+    def __init__(self, name: str, root: Element):
+        super().__init__(name)
+        self.points: Dict[str, _Point] = {}
+        self.defaults: Dict[str, List[float]] = {}
+        self.stations: List[Dict[str, Any]] = []
+        self.observations: List[Dict[str, Any]] = []
+        self.height_differences: List[Dict[str, Any]] = []
+        self.coordinate_differences: List[Dict[str, Any]] = []
+        self.settings: Dict[str, Any] = {}
+        self.three_d = False
+        self.tol_abs = TOL_ABS_MM
+        #: each observation's line, by id() of its row
+        self.lines: Dict[Tuple[int, str], int] = {}
+        gama = [e for e in root.children if e.tag == "gama-local"]
+        if not gama:
+            raise InputError(f"{name}: not a gama-local document (its root element is not <gama-local>)")
+        networks = [e for e in gama[0].children if e.tag == "network"]
+        if len(networks) != 1:
+            raise InputError(f"{name}: a gama-local document holds one <network>, this {len(networks)}")
+        net = networks[0]
+        self.known(net, NETWORK)
+        axes = net.attrs.get("axes-xy", "ne").strip()
+        sense = net.attrs.get("angles", "left-handed").strip()
+        if axes not in AXES:
+            self.problem(net, f"axes-xy '{axes}': one of {', '.join(AXES)}", "axes-xy")
+        if sense not in SENSE:
+            self.problem(net, f"angles '{sense}': left-handed or right-handed", "angles")
+        self.axes = AXES.get(axes, AXES["en"])
+        self.sense = SENSE.get(sense, "ccw")
+        for e in net.children:
+            if e.tag == "description":
+                continue
+            elif e.tag == "parameters":
+                self.parameters(e)
+            elif e.tag == "points-observations":
+                self.section(e)
+            else:
+                self.problem(e, "not an element gama-local's <network> holds")
+
+    # -- the frame ---------------------------------------------------------
+
+    def plan(self, gx: float, gy: float) -> Tuple[float, float]:
+        """metronet's (x, y), east and north, of gama-local's (x, y)."""
+        (a, b), (c, d) = self.axes
+        return a * gx + b * gy, c * gx + d * gy
+
+    def turn(self, c: List[List[float]], axes: str) -> List[List[float]]:
+        """A covariance of gama-local coordinates `axes` (a subset of 'xyz',
+        in order) in metronet's axes: rows and columns permuted and signed."""
+        rows = []
+        for k in axes:
+            if k == "z":
+                rows.append({"z": 1.0})
+            else:
+                row = self.axes["xy".index(k)]
+                rows.append({g: float(s) for g, s in zip("xy", row) if s})
+        # metronet axis k of rows[k]: A[k][j] over gama's given axes j.
+        a = [[rows[k].get(g, 0.0) for g in axes] for k in range(len(axes))]
+        return [[sum(a[i][p] * c[p][q] * a[j][q] for p in range(len(axes)) for q in range(len(axes)))
+                 for j in range(len(axes))] for i in range(len(axes))]
+
+    def metronet_axes(self, axes: str) -> str:
+        """The metronet axes that gama-local's `axes` (in order) become."""
+        out = ""
+        for k in axes:
+            if k == "z":
+                out += "z"
+            else:
+                row = [r for r in range(2) if self.axes[r]["xy".index(k)]]
+                out += "xy"[row[0]]
+        return out
+
+    # -- sections ----------------------------------------------------------
+
+    def parameters(self, e: Element) -> None:
+        self.known(e, PARAMETERS)
+        for key in ("latitude", "ellipsoid"):
+            if key in e.attrs:
+                self.problem(e, f"{key}: gama-local's geodetic corrections are not modelled; metronet's "
+                                "plan is flat here", key)
+        confidence = self.number(e, "conf-pr", required=False)
+        if confidence is not None:
+            self.settings["confidence"] = confidence
+        tol = self.number(e, "tol-abs", required=False)
+        if tol is not None:
+            self.tol_abs = tol
+        act = e.attrs.get("sigma-act", "aposteriori").strip()
+        if act not in ("aposteriori", "apriori"):
+            self.problem(e, f"sigma-act '{act}': aposteriori or apriori", "sigma-act")
+        self.settings["covariance"] = "a_priori" if act == "apriori" else "a_posteriori"
+
+    def section(self, e: Element) -> None:
+        self.known(e, DEFAULTS)
+        for key in DEFAULTS:
+            if key in e.attrs:
+                try:
+                    values = [float(v) for v in e.attrs[key].split()]
+                except ValueError:
+                    values = []
+                if not 1 <= len(values) <= (3 if key == "distance-stdev" else 1):
+                    self.problem(e, f"{key} '{e.attrs[key]}' is not a standard deviation"
+                                    f"{' (a, or a b c: a + b D^c, D in km)' if key == 'distance-stdev' else ''}",
+                                 key)
+                self.defaults[key] = values
+        for c in e.children:
+            handler = {"point": self.point, "obs": self.obs, "height-differences": self.dh,
+                       "vectors": self.vectors, "coordinates": self.coordinates}.get(c.tag)
+            if handler:
+                handler(c)
+            else:
+                self.problem(c, "not an element gama-local's <points-observations> holds")
+
+    def point(self, e: Element) -> None:
+        self.known(e, ("id", "x", "y", "z", "fix", "adj"))
+        pid = e.attrs.get("id", "").strip()
+        if not pid:
+            self.problem(e, "no id", "id")
+            return
+        if pid in self.points:
+            self.problem(e, f"point {pid} again (first at line {self.points[pid].line})", "id")
+            return
+        p = _Point(pid, e.line, [self.number(e, k, required=False) for k in "xyz"])
+        for key in ("fix", "adj"):
+            value = e.attrs.get(key, "").strip()
+            if value and value.lower() not in ("xy", "z", "xyz"):
+                self.problem(e, f"{key} '{value}': xy, z or xyz (capitals: constrained)", key)
+                continue
+            if key == "fix":
+                p.fixed = value.lower()
+            else:
+                p.adjusted = value.lower()
+                if value not in (value.lower(), value.upper()):
+                    self.problem(e, f"adj '{value}': some coordinates constrained and some not; metronet's datum "
+                                    "points take all of a point's", key)
+                p.constrained = value == value.upper()
+        # fix takes precedence over adj (gama-local).
+        p.adjusted = "".join(k for k in p.adjusted if k not in p.fixed)
+        for k in p.fixed:
+            if p.xyz["xyz".index(k)] is None:
+                self.problem(e, f"fix=\"{p.fixed}\" without {k}", k)
+        self.three_d |= "z" in p.fixed + p.adjusted
+        self.points[pid] = p
+
+    def sigma(self, e: Element, default: str, angle: bool, length_m: Optional[float] = None
+              ) -> Optional[float]:
+        """The observation's standard deviation in arcsec or mm: its stdev or
+        the section's default (a distance's a + b D^c, D in km)."""
+        stdev = self.number(e, "stdev", required=False)
+        if stdev is None:
+            model = self.defaults.get(default)
+            if not model:
+                self.problem(e, f"no stdev and no {default} in <points-observations>", "stdev")
+                return None
+            a, b, c = (model + [0.0, 1.0][len(model) - 1:])[:3]
+            stdev = a + b * (length_m / 1000.0) ** c if length_m is not None else a
+        if stdev <= 0:
+            self.problem(e, f"stdev {stdev}: a standard deviation is > 0", "stdev")
+            return None
+        if angle and not DMS.match(e.attrs.get("val", "").strip()):
+            return stdev * ARCSEC_PER_CC
+        return stdev
+
+    def angle(self, e: Element) -> Optional[Tuple[str, Any]]:
+        """An angle's column suffix and value: gon, or d-m-s text."""
+        text = e.attrs.get("val", "").strip()
+        if DMS.match(text):
+            return "dms", text
+        value = self.number(e, "val")
+        return None if value is None else ("gon", value)
+
+    def obs(self, e: Element) -> None:
+        self.known(e, ("from", "orientation"))
+        if "orientation" in e.attrs:
+            self.problem(e, "a given orientation is not read: metronet adjusts each set's orientation",
+                         "orientation")
+        station = e.attrs.get("from", "").strip()
+        kinds = [c.tag for c in e.children]
+        if not station or "direction" not in kinds:
+            self.problem(e, "a set without a standpoint (from) or without directions: each metronet station "
+                            "carries an orientation, which only directions see")
+            return
+        seen = sum(1 for s in self.stations if s["point"] == station)
+        sid = station if not seen else f"{station}-{seen + 1}"
+        heights = set()
+        rows: List[Dict[str, Any]] = []
+        latest: Dict[Tuple[str, float], List[Dict[str, Any]]] = {}
+        for c in e.children:
+            if c.tag in NOT_YET:
+                self.problem(c, f"{NOT_YET[c.tag]} is not a metronet observation yet")
+                continue
+            if c.tag == "cov-mat":
+                self.problem(c, "correlated observations of a set are not read; give each its stdev")
+                continue
+            if c.tag not in ("direction", "distance", "s-distance", "z-angle"):
+                self.problem(c, "not an observation gama-local's <obs> holds")
+                continue
+            self.known(c, OBSERVATION)
+            if c.attrs.get("from", station).strip() != station:
+                self.problem(c, f"from {c.attrs['from']} in a set from {station}: give it a set of its own",
+                             "from")
+                continue
+            to = c.attrs.get("to", "").strip()
+            if not to:
+                self.problem(c, "no to", "to")
+                continue
+            self.three_d |= c.tag in ("s-distance", "z-angle")
+            # Heights move slope distances and zenith angles only.
+            target = 0.0
+            if c.tag in ("s-distance", "z-angle"):
+                heights.add(self.number(c, "from_dh", required=False) or 0.0)
+                target = self.number(c, "to_dh", required=False) or 0.0
+            if c.tag in ("direction", "z-angle"):
+                a = self.angle(c)
+                sd = self.sigma(c, "direction-stdev" if c.tag == "direction" else "zenith-angle-stdev", True)
+                if a is None or sd is None:
+                    continue
+                comp = "hz" if c.tag == "direction" else "v"
+                values = {f"{comp}_{a[0]}": a[1], f"sigma_{comp}_arcsec": sd}
+                taken = [f"{comp}_gon", f"{comp}_dms"]
+            else:
+                length = self.number(c, "val")
+                if length is None:
+                    continue
+                sd = self.sigma(c, "distance-stdev", False, length)
+                if sd is None:
+                    continue
+                comp = "hd" if c.tag == "distance" else "sd"
+                values = {f"{comp}_mm": length * 1000.0, f"sigma_{comp}_mm": sd}
+                taken = ["hd_mm", "sd_mm"]
+            # The first reading of this target that lacks the component
+            # (whatever the order the set lists them in).
+            same = latest.setdefault((to, target), [])
+            row = next((r for r in same if not any(k in r for k in taken)), None)
+            if row is None:
+                row = {"station": sid, "point": to}
+                if target:
+                    row["target_height_mm"] = target * 1000.0
+                rows.append(row)
+                same.append(row)
+            row.update(values)
+            self.lines[(id(row), comp)] = c.line
+        if len(heights) > 1:
+            self.problem(e, f"instrument heights (from_dh) {', '.join(map(str, sorted(heights)))} in one set: "
+                            "a station has one")
+        s: Dict[str, Any] = {"id": sid, "instrument": INSTRUMENT, "levelled": True, "point": station}
+        height = next(iter(heights), 0.0)
+        if height:
+            s["instrument_height_mm"] = height * 1000.0
+        self.stations.append(s)
+        self.observations.extend(rows)
+
+    def dh(self, e: Element) -> None:
+        self.known(e, ())
+        self.three_d = True
+        for c in e.children:
+            if c.tag != "dh":
+                self.problem(c, "correlated height differences are not read; give each its stdev"
+                             if c.tag == "cov-mat" else "not an element gama-local's <height-differences> holds")
+                continue
+            self.known(c, ("from", "to", "val", "stdev", "dist", "extern"))
+            value, stdev = self.number(c, "val"), self.number(c, "stdev")
+            ends = [c.attrs.get(k, "").strip() for k in ("from", "to")]
+            if not all(ends):
+                self.problem(c, "a height difference needs from and to")
+            elif value is not None and stdev is not None:
+                self.height_differences.append({"from": ends[0], "to": ends[1], "dh_mm": value * 1000.0,
+                                                "sigma_mm": stdev})
+                self.lines[(id(self.height_differences[-1]), "dh")] = c.line
+
+    def vectors(self, e: Element) -> None:
+        self.known(e, ())
+        self.three_d = True
+        vecs = [c for c in e.children if c.tag == "vec"]
+        covs = [c for c in e.children if c.tag == "cov-mat"]
+        for c in e.children:
+            if c.tag not in ("vec", "cov-mat"):
+                self.problem(c, "not an element gama-local's <vectors> holds")
+        if len(covs) != 1:
+            self.problem(e, "vectors need their <cov-mat> (one per <vectors>)")
+            return
+        cov = _cov(self, covs[0], 3 * len(vecs))
+        if cov is None:
+            return
+        for i, v in enumerate(vecs):
+            self.known(v, ("from", "to", "dx", "dy", "dz", "from_dh", "to_dh"))
+            for key in ("from_dh", "to_dh"):
+                if self.number(v, key, required=False):
+                    self.problem(v, f"{key}: a vector's heights are not read", key)
+            cross = [cov[3 * i + a][j] for a in range(3) for j in range(len(cov)) if j // 3 != i]
+            if any(cross):
+                self.problem(covs[0], f"covariances between vector {i + 1} and the others: each vector is "
+                                      "read with its own 3x3 covariance")
+            d = [self.number(v, k) for k in ("dx", "dy", "dz")]
+            ends = [v.attrs.get(k, "").strip() for k in ("from", "to")]
+            if None in d or not all(ends):
+                if not all(ends):
+                    self.problem(v, "a vector needs from and to")
+                continue
+            x, y = self.plan(d[0], d[1])  # type: ignore[arg-type]
+            turned = self.turn([r[3 * i:3 * i + 3] for r in cov[3 * i:3 * i + 3]], "xyz")
+            if min(turned[k][k] for k in range(3)) <= 0:
+                self.problem(covs[0], f"vector {i + 1}: a variance <= 0")
+                continue
+            row = {"from": ends[0], "to": ends[1], "dx_mm": x * 1000.0, "dy_mm": y * 1000.0,
+                   "dz_mm": d[2] * 1000.0}  # type: ignore[operator]
+            for k, axis in enumerate("xyz"):
+                row[f"sigma_{axis}_mm"] = math.sqrt(turned[k][k])
+            row.update(sigma_xy_mm2=turned[0][1], sigma_xz_mm2=turned[0][2], sigma_yz_mm2=turned[1][2])
+            self.coordinate_differences.append(row)
+            self.lines[(id(row), "d")] = v.line
+
+    def coordinates(self, e: Element) -> None:
+        self.known(e, ())
+        given = [c for c in e.children if c.tag == "point"]
+        covs = [c for c in e.children if c.tag == "cov-mat"]
+        for c in e.children:
+            if c.tag not in ("point", "cov-mat"):
+                self.problem(c, "not an element gama-local's <coordinates> holds")
+        axes = []
+        for c in given:
+            self.known(c, ("id", "x", "y", "z"))
+            axes.append("".join(k for k in "xyz" if k in c.attrs))
+        if len(covs) != 1:
+            self.problem(e, "observed coordinates need their <cov-mat> (one per <coordinates>)")
+            return
+        cov = _cov(self, covs[0], sum(map(len, axes)))
+        if cov is None:
+            return
+        start = 0
+        for c, ax in zip(given, axes):
+            n = len(ax)
+            block = [row[start:start + n] for row in cov[start:start + n]]
+            if any(cov[i][j] for i in range(start, start + n) for j in range(len(cov)) if not start <= j < start + n):
+                self.problem(covs[0], f"covariances between point {c.attrs.get('id')} and the others: each "
+                                      "point is read with its own covariance")
+            start += n
+            pid = c.attrs.get("id", "").strip()
+            p = self.points.get(pid)
+            if p is None:
+                self.problem(c, f"point {pid} is not among the <point>s", "id")
+                continue
+            values = {k: self.number(c, k) for k in ax}
+            if None in values.values():
+                continue
+            xy = self.plan(values.get("x", 0.0), values.get("y", 0.0))  # type: ignore[arg-type]
+            mine = self.metronet_axes(ax)
+            turned = self.turn(block, ax)
+            if min(turned[i][i] for i in range(n)) <= 0:
+                self.problem(covs[0], f"point {pid}: a variance <= 0")
+                continue
+            for i, k in enumerate(mine):
+                value = xy["xy".index(k)] if k != "z" else values["z"]
+                p.observed[k] = value * 1000.0  # type: ignore[operator]
+                for j, m in enumerate(mine):
+                    p.covariance[(k, m)] = turned[i][j]
+            if "z" in ax:
+                self.three_d = True
+
+    # -- the document ------------------------------------------------------
+
+    def given(self, pid: str, axes: str) -> Optional[List[float]]:
+        """A point's coordinates `axes` as given in the file, metronet's
+        frame, mm; None unless all are given."""
+        p = self.points.get(pid)
+        if p is None or any(p.xyz["xyz".index(k)] is None for k in axes):
+            return None
+        gx, gy, gz = p.xyz
+        x, y = self.plan(gx, gy) if gx is not None and gy is not None else (math.nan, math.nan)
+        out = {"x": x * 1000.0, "y": y * 1000.0, "z": gz * 1000.0 if gz is not None else math.nan}
+        values = [out[k] for k in axes]
+        return None if any(math.isnan(v) for v in values) else values
+
+    def tolerance(self) -> None:
+        """gama-local's tol-abs: leave out each length, height difference or
+        vector whose absolute term, computed from coordinates the file
+        gives, exceeds it (gama-local computes the rest from approximate
+        coordinates; metronet's w-test finds them)."""
+        def beyond(key: Tuple[int, str], what: str, term: float) -> bool:
+            if abs(term) <= self.tol_abs:
+                return False
+            self.warnings.append(f"{self.name}, line {self.lines[key]}: {what} differs from the coordinates given by "
+                                 f"{term:.1f} mm, beyond tol-abs {self.tol_abs:g} mm: left out, as gama-local "
+                                 "leaves it out")
+            return True
+
+        heights = {s["id"]: s.get("instrument_height_mm", 0.0) for s in self.stations}
+        points = {s["id"]: s["point"] for s in self.stations}
+        for r in self.observations:
+            for comp, axes in (("hd", "xy"), ("sd", "xyz")):
+                a, b = self.given(points[r["station"]], axes), self.given(r["point"], axes)
+                if f"{comp}_mm" not in r or a is None or b is None:
+                    continue
+                if comp == "sd":
+                    a[2] += heights[r["station"]]
+                    b[2] += r.get("target_height_mm", 0.0)
+                computed = math.dist(a, b)
+                if beyond((id(r), comp), f"{'horizontal' if comp == 'hd' else 'slope'} distance "
+                                         f"{r['station']} -> {r['point']}", r[f"{comp}_mm"] - computed):
+                    del r[f"{comp}_mm"], r[f"sigma_{comp}_mm"]
+        self.observations = [r for r in self.observations if set(r) - {"station", "point", "target_height_mm"}]
+        kept = []
+        for d in self.height_differences:
+            a, b = self.given(d["from"], "z"), self.given(d["to"], "z")
+            if a is None or b is None or not beyond((id(d), "dh"), f"height difference {d['from']} -> {d['to']}",
+                                                    d["dh_mm"] - (b[0] - a[0])):
+                kept.append(d)
+        self.height_differences = kept
+        kept = []
+        for v in self.coordinate_differences:
+            a, b = self.given(v["from"], "xyz"), self.given(v["to"], "xyz")
+            term = max((abs(v[f"d{k}_mm"] - (b[i] - a[i])) for i, k in enumerate("xyz")), default=0.0) \
+                if a is not None and b is not None else 0.0
+            if not beyond((id(v), "d"), f"vector {v['from']} -> {v['to']}", term):
+                kept.append(v)
+        self.coordinate_differences = kept
+
+    def document(self) -> Dict[str, Any]:
+        self.tolerance()
+        read = {r["point"] for r in self.observations} | {s["point"] for s in self.stations}
+        for t in (self.height_differences, self.coordinate_differences):
+            read |= {r["from"] for r in t} | {r["to"] for r in t}
+        unknown = sorted(read - set(self.points))
+        if unknown:
+            self.problems.append(Problem(f"observations of points not among the <point>s: {', '.join(unknown)}",
+                                         file=self.name))
+        unread = [p for p in self.points if p not in read]
+        if unread:
+            self.warnings.append(f"{self.name}: points without observations, left out: {', '.join(unread)}")
+        axes = "xyz" if self.three_d else "xy"
+        points = []
+        for p in self.points.values():
+            if p.id not in read:
+                continue
+            points.append(self.point_row(p, axes))
+        fixed = any(p.fixed for p in self.points.values())
+        if not fixed and not any(p.constrained for p in self.points.values()):
+            self.problems.append(Problem("no fixed coordinates (fix) and no constrained ones (adj in capitals): "
+                                         "nothing holds the network", file=self.name))
+        settings = {"datum": "control" if fixed else "free", "earth_model": "flat",
+                    "dimension": "3d" if self.three_d else "2d",
+                    "confidence": 0.95, "covariance": "a_posteriori"}
+        settings.update(self.settings)
+        doc: Dict[str, Any] = {
+            "instruments": [{"id": INSTRUMENT, "kind": "total_station", "hz_direction": self.sense,
+                             "coverage_k": 1, "station_centring_mm": CENTRING_MM}],
+            "stations": self.stations, "points": points, "observations": self.observations}
+        if self.height_differences:
+            doc["height_differences"] = self.height_differences
+        if self.coordinate_differences:
+            doc["coordinate_differences"] = self.coordinate_differences
+        doc["settings"] = settings
+        return doc
+
+    def point_row(self, p: _Point, axes: str) -> Dict[str, Any]:
+        """A points row: control where fixed or observed, marker otherwise."""
+        gx, gy, gz = p.xyz
+        row: Dict[str, Any] = {"id": p.id, "role": "control" if p.fixed or p.observed else "marker"}
+        known: Dict[str, float] = {}
+        if gx is not None and gy is not None:
+            x, y = self.plan(gx, gy)
+            known.update(x=x * 1000.0, y=y * 1000.0)
+        if gz is not None:
+            known["z"] = gz * 1000.0
+        elif axes == "xy" and known:
+            known["z"] = 0.0
+        fixed = self.metronet_axes(p.fixed.replace("z", "") if axes == "xy" else p.fixed)
+        for k in axes:
+            held, observed = k in fixed, k in p.observed
+            if held and observed:
+                self.problems.append(Problem(f"point {p.id}: {k} both fixed and observed", file=self.name,
+                                             row=p.line, row_label="line"))
+            if held:
+                row[f"sigma_{k}_mm"] = 0.0
+            elif observed:
+                known[k] = p.observed[k]
+                row[f"sigma_{k}_mm"] = math.sqrt(p.covariance[(k, k)])
+        if set(p.observed) == set("xyz"):
+            row.update(sigma_xy_mm2=p.covariance[("x", "y")], sigma_xz_mm2=p.covariance[("x", "z")],
+                       sigma_yz_mm2=p.covariance[("y", "z")])
+        elif len(p.observed) > 1 and any(p.covariance[(a, b)] for a in p.observed for b in p.observed if a != b):
+            self.problems.append(Problem(f"point {p.id}: covariances between two of its coordinates are read "
+                                         "with all three", file=self.name, row=p.line, row_label="line"))
+        free = set(self.metronet_axes(p.adjusted)) | set(fixed) | set(p.observed)
+        missing = [k for k in axes if k not in free]
+        if missing:
+            self.problems.append(Problem(f"point {p.id}: {', '.join(missing)} neither fixed nor adjusted (fix, adj)",
+                                         file=self.name, row=p.line, row_label="line"))
+        if p.constrained:
+            row["datum"] = True
+        if set(known) == set("xyz"):
+            row.update(x_mm=known["x"], y_mm=known["y"], z_mm=known["z"])
+        else:
+            for k in fixed + "".join(p.observed):
+                if k in known:
+                    row[f"{k}_mm"] = known[k]
+        return row
+
+
+def read(path: Path) -> Tuple[Dict[str, Any], List[str]]:
+    """The network document a gama-local input file describes, and the
+    warnings met reading it; InputError with every problem, located by line."""
+    name = str(path)
+    text = Path(path).read_text(encoding="utf-8")
+    r = _Document(name, parse(text, name))
+    doc = r.document()
+    if r.problems:
+        raise InputError(f"{name}: {len(r.problems)} problem(s) in the gama-local document", r.problems)
+    return doc, r.warnings
+
+
+# -- writing -----------------------------------------------------------------
+
+def _m(mm: float) -> str:
+    """A length in metres, as gama-local states it."""
+    return f"{mm / 1000.0:.15g}"
+
+
+def _num(x: float) -> str:
+    return f"{x:.15g}"
+
+
+def _attrs(values: Dict[str, Any]) -> str:
+    from xml.sax.saxutils import quoteattr
+
+    return " ".join(f"{k}={quoteattr(str(v))}" for k, v in values.items())
+
+
+def _element(tag: str, values: Dict[str, Any]) -> str:
+    return f"<{tag} {_attrs(values)} />"
+
+
+def _band(c: List[List[float]], band: int) -> str:
+    """The upper band of `c` by rows, as gama-local's <cov-mat> text."""
+    n = len(c)
+    return "\n".join(" ".join(_num(c[i][j]) for j in range(i, min(i + band, n - 1) + 1)) for i in range(n))
+
+
+class _Writer:
+    """A network document written as gama-local input, with the problems
+    (what gama-local cannot say) and warnings (what it leaves out) met."""
+
+    def __init__(self, doc: Any, weights: Dict[Tuple[int, str], float]):
+        self.doc = doc
+        self.weights = weights
+        self.problems: List[Problem] = []
+        self.warnings: List[str] = []
+
+    def refuse(self, table: str, i: Optional[int], column: Optional[str], message: str) -> None:
+        self.problems.append(self.doc.problem(table, i, column, message))
+
+    def records(self, table: str) -> List[Any]:
+        t = self.doc.tables.get(table)
+        return [] if t is None else [r.values for r in t.records()]
+
+    def text(self, settings: Dict[str, Any]) -> str:
+        plan = settings["dimension"] == "2d"
+        axes = "xy" if plan else "xyz"
+        if settings["datum"] != "control":
+            self.refuse("settings", None, "datum", "gama-local holds a network by fixed coordinates: the control "
+                                                   "datum")
+        if settings["earth_model"] != "flat":
+            self.refuse("settings", None, "earth_model", "gama-local's local networks are flat: earth_model flat")
+        instruments = {r["id"]: r for r in self.records("instruments")}
+        senses = {r.get("hz_direction") or "ccw" for r in instruments.values()}
+        sense = "cw" if senses == {"cw"} or len(senses) > 1 else "ccw"
+        for i in range(len(self.records("scale_bars"))):
+            self.refuse("scale_bars", i, None, "gama-local has no scale bars")
+        stations = self.records("stations")
+        by_id = {s["id"]: (i, s) for i, s in enumerate(stations)}
+        for i, s in enumerate(stations):
+            if not s.get("levelled"):
+                self.refuse("stations", i, "levelled", "gama-local's stations are levelled")
+            if not s.get("point"):
+                self.refuse("stations", i, "point", "gama-local's stations stand on points: give the station's point")
+            if s.get("free_scale"):
+                self.refuse("stations", i, "free_scale", "gama-local has no station scale")
+        centred = sorted({instruments[s["instrument"]].get("station_centring_mm") for s in stations
+                          if s.get("point") and s["instrument"] in instruments} - {None})
+        if centred:
+            self.warnings.append(f"{self.doc.file}: gama-local puts its stations exactly on their points: the "
+                                 f"centring ({', '.join(map(_num, centred))} mm) is not written")
+        lines = ['<?xml version="1.0" ?>', '<gama-local xmlns="http://www.gnu.org/software/gama/gama-local">',
+                 f'<network axes-xy="en" angles="{"left-handed" if sense == "cw" else "right-handed"}">',
+                 f"<description>written by metronet from {self.doc.file}</description>",
+                 "<parameters " + _attrs({"sigma-apr": 1, "conf-pr": _num(settings["confidence"]),
+                                          "sigma-act": "apriori" if settings["covariance"] == "a_priori"
+                                          else "aposteriori"}) + " />",
+                 "<points-observations>"]
+        observed: List[Tuple[str, Dict[str, float], List[List[float]]]] = []
+        for i, p in enumerate(self.records("points")):
+            lines.append(self.point(i, p, axes, observed))
+        readings = self.records("observations")
+        for sid in by_id:
+            i, s = by_id[sid]
+            inst = instruments.get(s["instrument"], {})
+            flip = (inst.get("hz_direction") or "ccw") != sense
+            rows = [(k, r) for k, r in enumerate(readings) if r["station"] == sid]
+            lines.append(f"<obs {_attrs({'from': s.get('point') or sid})}>")
+            for k, r in rows:
+                lines.extend(self.reading(k, r, s, flip))
+            lines.append("</obs>")
+        dh = self.records("height_differences")
+        if dh:
+            lines.append("<height-differences>")
+            lines += [_element("dh", {"from": d["from"], "to": d["to"], "val": _m(d["dh_mm"]),
+                                       "stdev": _num(d["sigma_mm"])}) for d in dh]
+            lines.append("</height-differences>")
+        vecs = self.records("coordinate_differences")
+        if vecs:
+            lines.append("<vectors>")
+            cov = [[0.0] * (3 * len(vecs)) for _ in range(3 * len(vecs))]
+            for n, v in enumerate(vecs):
+                lines.append(_element("vec", {"from": v["from"], "to": v["to"],
+                                              **{f"d{k}": _m(v[f"d{k}_mm"]) for k in "xyz"}}))
+                c = _covariance(v)
+                for a in range(3):
+                    for b in range(3):
+                        cov[3 * n + a][3 * n + b] = c[a][b]
+            lines += [f'<cov-mat dim="{len(cov)}" band="2">', _band(cov, 2), "</cov-mat>", "</vectors>"]
+        if observed:
+            lines.append("<coordinates>")
+            size = sum(len(v) for _, v, _ in observed)
+            cov = [[0.0] * size for _ in range(size)]
+            start = 0
+            for pid, values, c in observed:
+                lines.append(_element("point", {"id": pid, **{k: _m(x) for k, x in values.items()}}))
+                for a in range(len(values)):
+                    for b in range(len(values)):
+                        cov[start + a][start + b] = c[a][b]
+                start += len(values)
+            lines += [f'<cov-mat dim="{size}" band="{max(0, size - 1)}">', _band(cov, size - 1), "</cov-mat>",
+                      "</coordinates>"]
+        lines += ["</points-observations>", "</network>", "</gama-local>", ""]
+        return "\n".join(lines)
+
+    def point(self, i: int, p: Dict[str, Any], axes: str, observed: list) -> str:
+        attrs: Dict[str, Any] = {"id": p["id"]}
+        for k in axes:
+            if p.get(f"{k}_mm") is not None:
+                attrs[k] = _m(p[f"{k}_mm"])
+        sigma = {k: p.get("sigma_mm") if p.get(f"sigma_{k}_mm") is None else p[f"sigma_{k}_mm"] for k in axes}
+        if p.get("role") != "control":
+            sigma = {k: None for k in axes}
+        fixed = "".join(k for k in axes if sigma[k] == 0)
+        weighted = "".join(k for k in axes if sigma[k])
+        if fixed and fixed not in ("xy", "z", "xyz"):
+            self.refuse("points", i, "sigma_x_mm", "gama-local fixes x and y together (fix=\"xy\")")
+        adjusted = "".join(k for k in axes if k not in fixed)
+        if adjusted and adjusted not in ("xy", "z", "xyz"):
+            self.refuse("points", i, "sigma_x_mm", "gama-local adjusts x and y together")
+        if fixed:
+            attrs["fix"] = fixed
+        if adjusted:
+            # A datum point's coordinates are gama-local's constrained ones.
+            attrs["adj"] = adjusted.upper() if p.get("datum") else adjusted
+        if weighted:
+            c = _covariance(p) if "sigma_xy_mm2" in p and p["sigma_xy_mm2"] is not None else [
+                [float(sigma[a] or 0.0) ** 2 if a == b else 0.0 for b in weighted] for a in weighted]
+            observed.append((p["id"], {k: p[f"{k}_mm"] for k in weighted}, c))
+        return _element("point", attrs)
+
+    def reading(self, k: int, r: Dict[str, Any], station: Dict[str, Any], flip: bool) -> List[str]:
+        out = []
+        target = {"to": r["point"]}
+        raised = dict(target)
+        if station.get("instrument_height_mm"):
+            raised["from_dh"] = _m(station["instrument_height_mm"])
+        if r.get("target_height_mm"):
+            raised["to_dh"] = _m(r["target_height_mm"])
+        for comp, tag in (("hz", "direction"), ("v", "z-angle")):
+            value = next(((u, r[f"{comp}_{u}"]) for u in ("gon", "dms", "deg") if r.get(f"{comp}_{u}") is not None),
+                          None)
+            if value is None:
+                continue
+            sigma = self.weights[(k, comp)] * 180.0 / math.pi * 3600.0
+            unit, v = value
+            if unit == "dms":
+                text, stdev = str(v), _num(sigma)
+                if flip:
+                    self.refuse("observations", k, f"{comp}_dms", "a d-m-s direction of an instrument turning the "
+                                                                  "other way than the network's: give it in gon")
+            else:
+                gon = v if unit == "gon" else v * 400.0 / 360.0
+                if flip and comp == "hz":
+                    gon = (-gon) % 400.0
+                text, stdev = f"{gon:.15g}", _num(sigma / ARCSEC_PER_CC)
+            out.append(_element(tag, {**(target if comp == "hz" else raised), "val": text, "stdev": stdev}))
+        for comp, tag in (("sd", "s-distance"), ("hd", "distance")):
+            if r.get(f"{comp}_mm") is not None:
+                attrs = raised if comp == "sd" else target
+                out.append(_element(tag, {**attrs, "val": _m(r[f"{comp}_mm"]), "stdev": _num(self.weights[(k, comp)])}))
+        if any(r.get(f"{c}_mm") is not None for c in "xyz"):
+            self.refuse("observations", k, "x_mm", "gama-local has no Cartesian readings")
+        return out
+
+
+def _covariance(r: Dict[str, Any]) -> List[List[float]]:
+    """The 3x3 covariance of a row's sigma_x_mm .. and sigma_xy_mm2 ..."""
+    s = [r[f"sigma_{k}_mm"] for k in "xyz"]
+    c = [[s[a] * s[b] if a == b else 0.0 for b in range(3)] for a in range(3)]
+    for (a, b), key in (((0, 1), "sigma_xy_mm2"), ((0, 2), "sigma_xz_mm2"), ((1, 2), "sigma_yz_mm2")):
+        c[a][b] = c[b][a] = r.get(key) or 0.0
+    return c
+
+
+def write(network: Any, doc: Any) -> Tuple[str, List[str]]:
+    """A network document `doc` (io.tables.Document) and its network
+    (`metronet.network.Network`, checked by the core) as gama-local input
+    text, and the warnings met; InputError with every problem (what
+    gama-local cannot say), located in the document."""
+    weights = network._core.weights(doc.settings())
+    keys = zip(weights.column("observation"), weights.column("component"), weights.column("sigma"))
+    w = _Writer(doc, {(int(o), c): s for o, c, s in keys})
+    text = w.text(doc.resolved("network"))
+    if w.problems:
+        raise InputError(f"{doc.file}: {len(w.problems)} problem(s): gama-local cannot say them", w.problems)
+    return text, w.warnings

@@ -1,0 +1,349 @@
+"""GNU Gama interoperability (docs/datamodel.md, "GNU Gama"): `metronet import
+IN.gkf` and `metronet export gama`.
+
+The reference cases are GNU Gama's own test networks with the results
+gama-local stored for them (../shared/reference/datasets/gama: the input
+*.gkf and the adjustment *.xml, gama-local 1.13a). They are GPL, so they are
+read where this machine keeps them, not copied into the project; without
+them those tests skip. The round trips run on networks written here."""
+
+import json
+import math
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from metronet import cli
+
+#: Where GNU Gama's test networks are kept (not in the project: GPL).
+GAMA = next((p for p in (Path(os.environ.get("METRONET_GAMA_CASES", "/nonexistent")),
+                         Path(__file__).resolve().parents[2] / "shared" / "reference" / "datasets" / "gama",
+                         Path("/work/shared/reference/datasets/gama")) if (p / "gama_local_cases.json").is_file()),
+            None)
+needs_gama = pytest.mark.skipif(GAMA is None, reason="GNU Gama's test networks (GPL) are not on this machine")
+NS = {"g": "http://www.gnu.org/software/gama/gama-local-adjustment"}
+#: metronet's (x, y) from gama-local's (x, y), by axes-xy (io/gama.py's AXES,
+#: written out again here from the manual: x east, y north).
+EAST_NORTH = {"ne": lambda x, y: (y, x), "sw": lambda x, y: (-y, -x)}
+
+
+def run(*argv):
+    return cli.main([str(a) for a in argv])
+
+
+def cases():
+    if GAMA is None:
+        return []
+    return json.loads((GAMA / "gama_local_cases.json").read_text())["cases"]
+
+
+def gama_results(path: Path):
+    """gama-local's adjustment XML: the adjusted coordinates (m, its axes)
+    in the order it lists them, the standard deviations of its unknowns (mm
+    for coordinates, cc for orientations) from the diagonal of its
+    covariance (rows: the adjusted coordinates in that order, then the
+    orientation shifts), the orientation ids, dof and m0."""
+    root = ET.parse(path).getroot()
+    adjusted = []
+    for p in root.find("g:coordinates/g:adjusted", NS):
+        pid = p.find("g:id", NS).text
+        for c in p:
+            if c.tag.endswith("}id"):
+                continue
+            adjusted.append((pid, c.tag.split("}")[1].lower(), float(c.text)))
+    cov = root.find("g:coordinates/g:cov-mat", NS)
+    dim, band = int(cov.find("g:dim", NS).text), int(cov.find("g:band", NS).text)
+    values = iter(float(f.text) for f in cov.findall("g:flt", NS))
+    sd = []
+    for i in range(dim):
+        row = [next(values) for _ in range(i, min(i + band, dim - 1) + 1)]
+        sd.append(math.sqrt(row[0]))
+    orientations = [o.find("g:id", NS).text for o in root.find(".//g:orientation-shifts", NS)]
+    summary = root.find("g:network-processing-summary", NS)
+    dof = int(summary.find("g:project-equations/g:degrees-of-freedom", NS).text)
+    m0 = float(summary.find("g:standard-deviation/g:aposteriori", NS).text)
+    apriori = float(summary.find("g:standard-deviation/g:apriori", NS).text)
+    return adjusted, sd, orientations, dof, m0 / apriori
+
+
+@needs_gama
+@pytest.mark.parametrize("case", cases(), ids=lambda c: c["input"])
+def test_gama_networks_adjust_to_gamas_results(case, tmp_path, capsys):
+    # Imported and adjusted, each of Gama's networks gives gama-local's
+    # coordinates (1e-3 mm), standard deviations of coordinates and
+    # orientations (1e-4 relative: the XML prints 8 digits), degrees of
+    # freedom and m0 / sigma_apr. gama-local.gkf is a plan network held by
+    # two fixed points; tst-tetrahedron-2 a 3-D one whose height only its
+    # constrained coordinates hold (the minimum-norm datum) and whose
+    # blunder gama-local leaves out by tol-abs.
+    doc, res = tmp_path / "doc.json", tmp_path / "res.json"
+    assert run("import", GAMA.parent / case["input"], "-o", doc) == 0
+    assert run("adjust", doc, "-o", res) == 0
+    out = json.loads(res.read_text())
+    points = {p["id"]: p for p in out["points"]}
+    stations = {s["id"]: s for s in out["stations"]}
+    adjusted, sd, orientations, dof, sigma0 = gama_results(GAMA.parent / case["expected_output"])
+    assert out["summary"]["dof"] == dof == case["dof"]
+    assert out["summary"]["sigma0"] == pytest.approx(sigma0, rel=1e-5)
+    to_metronet = EAST_NORTH[case["axes_xy"]]
+    for k, (pid, axis, value) in enumerate(adjusted):
+        p = points[pid]
+        if axis == "z":
+            mine, sigma = p["z_mm"], p["sz_mm"]
+        else:
+            # The other gama axis is the same point's: unit vectors mapped.
+            ex, ey = to_metronet(1.0, 0.0) if axis == "x" else to_metronet(0.0, 1.0)
+            k_m = 0 if ex else 1
+            mine = (p["x_mm"], p["y_mm"])[k_m] * (ex or ey)
+            sigma = (p["sx_mm"], p["sy_mm"])[k_m]
+        assert mine == pytest.approx(value * 1000.0, abs=1e-3), (pid, axis)
+        assert sigma == pytest.approx(sd[k], rel=1e-4), (pid, axis)
+    for k, sid in enumerate(orientations):
+        s_cc = sd[len(adjusted) + k]
+        assert stations[sid]["s_orientation_arcsec"][0] == pytest.approx(s_cc * 0.324, rel=1e-4), sid
+    if case["dof"] == 37:  # the plan network leaves heights out of its results
+        assert all(p["z_mm"] is None and p["sz_mm"] is None for p in out["points"])
+        assert out["summary"]["dimension"] == "2d"
+    capsys.readouterr()
+
+
+@needs_gama
+@pytest.mark.parametrize("case", cases(), ids=lambda c: c["input"])
+def test_gama_networks_export_and_import_to_the_same_document(case, tmp_path):
+    first, gkf, again = tmp_path / "a.json", tmp_path / "a.gkf", tmp_path / "b.json"
+    assert run("import", GAMA.parent / case["input"], "-o", first) == 0
+    assert run("export", "gama", first, "-o", gkf) == 0
+    assert run("import", gkf, "-o", again) == 0
+    assert json.loads(first.read_text()) == json.loads(again.read_text())
+
+
+def _plan_and_height_network():
+    """A network written here: four levelled stations over points of a
+    400 m quadrilateral and a fifth point, two fixed in plan and one in
+    height, read in hz, v, sd (one in hd), with a height difference and a
+    coordinate difference, angles in degrees, gon and d-m-s, the instrument
+    model weighting them (no stated sigma), centred as the import centres
+    (0.001 mm, one sigma): the readings from the geometry
+    and a fixed pattern of small errors."""
+    pts = {"A": (0.0, 0.0, 100.0), "B": (400_000.0, 10_000.0, 1_200.0), "C": (390_000.0, 380_000.0, -800.0),
+           "D": (-20_000.0, 410_000.0, 500.0), "E": (200_000.0, 190_000.0, 2_000.0)}
+    instrument = {"id": "ts", "kind": "total_station", "distance_a_mm": 2.0, "distance_b_ppm": 2.0,
+                  "angle_arcsec": 2.0, "coverage_k": 2, "hz_direction": "cw", "station_centring_mm": 0.002}
+    stations, observations = [], []
+    for n, (s, turn) in enumerate((("A", 10.0), ("B", 200.0), ("C", 33.0), ("D", 290.0))):
+        stations.append({"id": f"S{s}", "instrument": "ts", "levelled": True, "point": s,
+                         "instrument_height_mm": 1_500.0 + 10 * n})
+        t = (pts[s][0], pts[s][1], pts[s][2] + 1_500.0 + 10 * n)
+        for k, (q, x) in enumerate(pts.items()):
+            if q == s:
+                continue
+            err = 0.3 * math.sin(7 * n + 3 * k)
+            d = [x[i] - t[i] for i in range(3)]
+            hd = math.hypot(d[0], d[1])
+            azimuth = math.degrees(math.atan2(d[0], d[1]))  # clockwise from north
+            hz = (azimuth - turn + err / 3600) % 360.0
+            v = math.degrees(math.atan2(hd, d[2])) + err / 3600
+            row = {"station": f"S{s}", "point": q}
+            if k % 3 == 0:
+                row["hz_gon"], row["v_gon"] = hz / 0.9, v / 0.9
+            elif k % 3 == 1:
+                row["hz_deg"], row["v_deg"] = hz, v
+            else:
+                deg = int(hz)
+                minutes = int((hz - deg) * 60)
+                row["hz_dms"] = f"{deg}-{minutes}-{(hz - deg - minutes / 60) * 3600:.6f}"
+                row["v_deg"] = v
+            if n == 2 and k == 0:
+                row["hd_mm"] = hd + err
+            else:
+                row["sd_mm"] = math.dist(x, t) + err
+            observations.append(row)
+    points = [{"id": p, "role": "marker", "x_mm": x[0], "y_mm": x[1], "z_mm": x[2]} for p, x in pts.items()]
+    points[0].update(role="control", sigma_mm=0.0)
+    points[1].update(role="control", sigma_x_mm=0.0, sigma_y_mm=0.0)
+    return {"instruments": [instrument], "stations": stations, "points": points, "observations": observations,
+            "height_differences": [{"from": "A", "to": "E", "dh_mm": 1_900.4, "sigma_mm": 0.5}],
+            "coordinate_differences": [{"from": "B", "to": "E", "dx_mm": -200_000.2, "dy_mm": 180_000.3,
+                                        "dz_mm": 800.1, "sigma_x_mm": 1.0, "sigma_y_mm": 1.2, "sigma_z_mm": 2.0,
+                                        "sigma_xy_mm2": 0.3, "sigma_xz_mm2": -0.2, "sigma_yz_mm2": 0.1}],
+            "settings": {"datum": "control", "earth_model": "flat"}}
+
+
+def test_a_network_exported_to_gama_adjusts_the_same_once_imported_again(tmp_path, capsys):
+    # A metronet network (angles in three units, the instrument model
+    # weighting it) written as gama-local input and read back: the same
+    # adjustment, to 1e-6 mm and 1e-9 in sigma0; every observation now
+    # states the sigma the instrument model gave it.
+    doc = tmp_path / "net.json"
+    doc.write_text(json.dumps(_plan_and_height_network()))
+    gkf, back = tmp_path / "net.gkf", tmp_path / "back.json"
+    assert run("export", "gama", doc, "-o", gkf) == 0
+    text = gkf.read_text()
+    assert '<point id="A" x="0" y="0" z="0.1" fix="xyz" />' in text
+    assert "<vectors>" in text and "<height-differences>" in text
+    assert run("import", gkf, "-o", back) == 0
+    imported = json.loads(back.read_text())
+    assert all("sigma_hz_arcsec" in r for r in imported["observations"])
+    # Both solved to convergence, so that the comparison sees the documents.
+    for d, net in ((doc, _plan_and_height_network()), (back, imported)):
+        net["settings"]["tolerance"] = 1e-9
+        d.write_text(json.dumps(net))
+    results = []
+    for d in (doc, back):
+        res = tmp_path / f"{d.stem}-res.json"
+        assert run("adjust", d, "-o", res) == 0
+        results.append(json.loads(res.read_text()))
+    a, b = results
+    assert b["summary"]["sigma0"] == pytest.approx(a["summary"]["sigma0"], rel=1e-9)
+    assert b["summary"]["dof"] == a["summary"]["dof"]
+    for p, q in zip(a["points"], b["points"]):
+        for k in ("x_mm", "y_mm", "z_mm"):
+            assert q[k] == pytest.approx(p[k], abs=1e-6)
+        for k in ("sx_mm", "sy_mm", "sz_mm"):
+            assert q[k] == pytest.approx(p[k], rel=1e-9, abs=1e-12)
+    capsys.readouterr()
+
+
+def test_a_plan_network_round_trips_and_leaves_heights_out(tmp_path, capsys):
+    # The same quadrilateral in plan (directions and horizontal distances,
+    # dimension 2d): exported as gama-local, with no heights, and imported
+    # back as a plan network; its results give no z.
+    net = _plan_and_height_network()
+    for r in net["observations"]:
+        for k in [k for k in r if k.startswith("v_")]:
+            del r[k]
+        if "sd_mm" in r:
+            r["hd_mm"] = r.pop("sd_mm") * 0.999999  # near enough a horizontal distance for this test
+    for s in net["stations"]:
+        del s["instrument_height_mm"]
+    del net["height_differences"], net["coordinate_differences"]
+    net["points"][0].update(sigma_x_mm=0.0, sigma_y_mm=0.0)
+    del net["points"][0]["sigma_mm"]
+    net["settings"]["dimension"] = "2d"
+    # A station over E with directions alone: its backsights turn it.
+    net["stations"].append({"id": "SE", "instrument": "ts", "levelled": True, "point": "E"})
+    for q, hz in (("A", 12.5), ("B", 140.25), ("C", 217.0)):
+        net["observations"].append({"station": "SE", "point": q, "hz_deg": hz})
+    doc, gkf, back, res = (tmp_path / n for n in ("plan.json", "plan.gkf", "back.json", "res.json"))
+    doc.write_text(json.dumps(net))
+    assert run("export", "gama", doc, "-o", gkf) == 0
+    assert " z=" not in gkf.read_text()
+    assert run("import", gkf, "-o", back) == 0
+    imported = json.loads(back.read_text())
+    assert imported["settings"]["dimension"] == "2d"
+    assert run("adjust", back, "-o", res) == 0
+    out = json.loads(res.read_text())
+    assert all(p["z_mm"] is None for p in out["points"]) and all(s["z_mm"] is None for s in out["stations"])
+    capsys.readouterr()
+
+
+def test_a_plan_network_refuses_what_needs_heights(tmp_path, capsys):
+    # dimension 2d with a slope distance, a zenith angle, a height
+    # difference and a station not over a point: every one located, exit 2.
+    net = _plan_and_height_network()
+    net["settings"]["dimension"] = "2d"
+    net["stations"].append({"id": "free", "instrument": "ts", "levelled": True})
+    net["observations"].append({"station": "free", "point": "A", "hz_deg": 1.0, "hd_mm": 5_000.0})
+    doc = tmp_path / "plan.json"
+    doc.write_text(json.dumps(net))
+    assert run("adjust", doc, "-o", tmp_path / "res.json") == 2
+    err = capsys.readouterr().err
+    assert "column 'sd_mm'" in err and "zenith angles" in err and "table 'height_differences'" in err
+    assert "table 'stations', record 5, column 'point'" in err
+    assert not (tmp_path / "res.json").exists()
+
+
+BAD = """<?xml version="1.0" ?>
+<gama-local xmlns="http://www.gnu.org/software/gama/gama-local">
+<network axes-xy="ne">
+<parameters sigma-act="aposteriori" />
+<points-observations direction-stdev="10" distance-stdev="5">
+<point id="1" x="0" y="0" fix="xy" />
+<point id="2" x="100" y="0" fix="xy" colour="red" />
+<point id="3" adj="xy" />
+<obs from="1">
+  <direction to="2" val="0" />
+  <direction to="3" val="50.x" />
+  <angle bs="2" fs="3" val="50" />
+  <distance to="3" val="70.71" />
+</obs>
+<obs>
+  <distance from="2" to="3" val="70.71" />
+</obs>
+</points-observations>
+</network>
+</gama-local>
+"""
+
+
+def test_a_gama_document_with_problems_is_refused_every_one_located(tmp_path, capsys):
+    source, out = tmp_path / "bad.gkf", tmp_path / "out.json"
+    source.write_text(BAD)
+    assert run("import", source, "-o", out) == 2
+    err = capsys.readouterr().err
+    assert "line 7, column 'colour'" in err
+    assert "line 11, column 'val': <direction>: val '50.x' is not a number" in err
+    assert "line 12: <angle>: an angle between two targets is not a metronet observation yet" in err
+    assert "line 15: <obs>: a set without a standpoint" in err
+    assert not out.exists()
+
+
+def _adjusted(tmp_path, net, name):
+    doc, res = tmp_path / f"{name}.json", tmp_path / f"{name}-res.json"
+    doc.write_text(json.dumps(net))
+    code = run("adjust", doc, "-o", res)
+    return code, (json.loads(res.read_text()) if code == 0 else None)
+
+
+def _without_height_control():
+    net = _plan_and_height_network()
+    del net["points"][0]["sigma_mm"]
+    net["points"][0].update(sigma_x_mm=0.0, sigma_y_mm=0.0)
+    del net["height_differences"]
+    net["settings"]["tolerance"] = 1e-9
+    return net
+
+
+def test_datum_points_hold_the_height_the_control_leaves_free(tmp_path, capsys):
+    # Two points known in plan, none in height: the height is free (exit
+    # 3). One datum point holds it as holding that point's height would (the
+    # S-transformation onto one point's z is fixing it): the same
+    # coordinates and standard deviations. Two hold their mean height at the
+    # mean of their given heights, and that mean has no variance.
+    net = _without_height_control()
+    assert _adjusted(tmp_path, net, "free")[0] == 3
+    assert "the height of the network" in capsys.readouterr().err
+    one = _without_height_control()
+    one["points"][2]["datum"] = True
+    held = _without_height_control()
+    held["points"][2].update(role="control", sigma_z_mm=0.0)
+    (code_a, a), (code_b, b) = _adjusted(tmp_path, one, "one"), _adjusted(tmp_path, held, "held")
+    assert code_a == code_b == 0
+    assert a["summary"]["dof"] == b["summary"]["dof"]
+    assert a["summary"]["sigma0"] == pytest.approx(b["summary"]["sigma0"], rel=1e-9)
+    for p, q in zip(a["points"], b["points"]):
+        for k in ("x_mm", "y_mm", "z_mm"):
+            assert p[k] == pytest.approx(q[k], abs=1e-6), (p["id"], k)
+        for k in ("sx_mm", "sy_mm", "sz_mm"):
+            assert p[k] == pytest.approx(q[k], rel=1e-6, abs=1e-9), (p["id"], k)
+    two = _without_height_control()
+    for p in two["points"][2:4]:
+        p["datum"] = True
+    code, c = _adjusted(tmp_path, two, "two")
+    assert code == 0
+    given = [p["z_mm"] for p in two["points"][2:4]]
+    got = [p for p in c["points"] if p["id"] in ("C", "D")]
+    assert sum(p["z_mm"] for p in got) == pytest.approx(sum(given), abs=1e-6)
+    # var(zC + zD) = szC^2 + szD^2 + 2 cov = 0: with szC = szD, cov = -sz^2.
+    assert got[0]["sz_mm"] == pytest.approx(got[1]["sz_mm"], rel=1e-6)
+    capsys.readouterr()
+
+
+def test_a_datum_point_needs_its_coordinates(tmp_path, capsys):
+    net = _without_height_control()
+    del net["points"][2]["z_mm"]
+    net["points"][2]["datum"] = True
+    assert _adjusted(tmp_path, net, "bad")[0] == 2
+    assert "table 'points', record 3, column 'datum'" in capsys.readouterr().err

@@ -203,19 +203,7 @@ fn hold_datum(
                     fixed[p][k] |= f[k];
                 }
             }
-            let mut approx = state.points.clone();
-            for p in &datum {
-                approx[*p] = net.points[*p]
-                    .approx
-                    .expect("datum points have coordinates");
-            }
-            let free = FreeDatum {
-                datum,
-                approx,
-                levelled: any_levelled,
-                scale_free,
-                open,
-            };
+            let free = FreeDatum::over(net, state, datum, any_levelled, scale_free, open);
             free.check(&state.points, "the datum points")?;
             Ok(Held {
                 fixed,
@@ -256,17 +244,7 @@ fn hold_datum(
                 height: !plan,
             };
             let fixed = minimal_fixing(&datum, &state.points, any_levelled, scale_free, open);
-            let mut approx = state.points.clone();
-            for p in datum.iter().filter(|p| net.points[**p].datum) {
-                approx[*p] = given(*p);
-            }
-            let free = FreeDatum {
-                datum,
-                approx,
-                levelled: any_levelled,
-                scale_free,
-                open,
-            };
+            let free = FreeDatum::over(net, state, datum, any_levelled, scale_free, open);
             free.check(&state.points, "the markers")?;
             Ok(Held {
                 fixed,
@@ -430,6 +408,31 @@ pub(super) struct Motion {
 }
 
 impl FreeDatum {
+    /// Over `datum`, kept near the state's coordinates, or near their
+    /// given ones for points flagged `datum`.
+    fn over(
+        net: &Network,
+        state: &State,
+        datum: Vec<usize>,
+        levelled: bool,
+        scale_free: bool,
+        open: Open,
+    ) -> FreeDatum {
+        let mut approx = state.points.clone();
+        for p in datum.iter().filter(|p| net.points[**p].datum) {
+            approx[*p] = net.points[*p]
+                .approx
+                .expect("datum points have coordinates");
+        }
+        FreeDatum {
+            datum,
+            approx,
+            levelled,
+            scale_free,
+            open,
+        }
+    }
+
     /// The free motions at `x`, about `centre`; one column each.
     fn columns(&self, centre: &Vector3<f64>, x: &Vector3<f64>) -> DMatrix<f64> {
         let d = x - centre;

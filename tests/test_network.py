@@ -344,11 +344,21 @@ def test_pre_analysis_of_a_planned_layout(tmp_path, capsys):
     for o in plan["observations"]:
         for k in ("hz_deg", "v_deg", "sd_mm", "s_hz_arcsec", "s_v_arcsec", "s_sd_mm"):
             o.pop(k, None)
-    assert run("plan", write(tmp_path, plan, "plan.json"), "-o", tmp_path / "plan-results.json") == 0
+    report = tmp_path / "plan.html"
+    assert run("plan", write(tmp_path, plan, "plan.json"), "-o", tmp_path / "plan-results.json",
+               "--report", report) == 0
     out = capsys.readouterr().out
     assert "pre-analysis:" in out and "expected point sd" in out
     got = json.loads((tmp_path / "plan-results.json").read_text())
     assert got["summary"]["pre_analysis"] and "sigma0" not in got["summary"]
+    # The report of a pre-analysis: its a-priori precision, no test, no w.
+    from test_report import check_page
+
+    text = check_page(tmp_path, report)
+    assert "pre-analysis: the precision the planned observations are expected to give" in text
+    assert "sigma0" not in text and "normalised residuals" not in text
+    worst = max(got["points"], key=lambda p: max(p["sx_mm"], p["sy_mm"], p["sz_mm"]))
+    assert f"of {worst['id']})" in text
     s0 = res["summary"]["sigma0"]
     ratios = [p[k] / (a[k] / s0) for p, a in zip(got["points"], res["points"]) for k in ("sx_mm", "sy_mm", "sz_mm")
               if a[k] > 0]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import cad_arguments, choices, document_command, paths, save, warn
+from .common import cad_arguments, choices, document_command, paths, report_argument, save, warn
 
 
 def run(args: argparse.Namespace) -> int:
@@ -17,7 +17,7 @@ def run(args: argparse.Namespace) -> int:
     net = network.load_network(path, planned=True)
     warn(net.warnings)
     result = net.plan(datum=args.datum, earth_model=args.earth_model)
-    save(args, path, out, step, result.results(), document.sheets, document.charts)
+    save(args, path, out, step, result.results(), document.sheets, document.charts, kind="plan")
     s = result.summary
     points = result.points_table()
     largest = [max(p["sx_mm"], p["sy_mm"], p["sz_mm"]) for p in points]
@@ -48,8 +48,9 @@ def variants(args: argparse.Namespace, path, out) -> int:
     from ..io.tables import table_from_rows
     from ..studies.variants import COLUMNS, layouts
 
-    if args.step:
-        raise InputError("--step goes with one pre-analysis, not with --variants (export a layout's own plan)")
+    if args.step or args.report:
+        raise InputError(f"{'--step' if args.step else '--report'} goes with one pre-analysis, not with --variants "
+                         "(export a layout's own plan)")
     studies.check_scheduler(args.scheduler)
     net = network.load_network(path, planned=True)
     warn(net.warnings)
@@ -80,3 +81,4 @@ def register(sub) -> None:
     p.add_argument("--scheduler", metavar="none|local|local:K|tcp://HOST:PORT",
                    help="where the layouts' pre-analyses run (as for adjust --scheduler)")
     cad_arguments(p)
+    report_argument(p)

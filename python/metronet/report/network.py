@@ -29,22 +29,31 @@ BAR_COLUMNS = [("id", "scale bar", ""), ("use", "use", ""), ("length_mm", "lengt
 
 
 def page(res: Dict[str, Any], title: str) -> Page:
+    """The page of a network adjustment, or of a pre-analysis (a-priori
+    precision: no residuals, so no test, no w and no histogram)."""
     s = res["summary"].record()
+    planned = bool(s.get("pre_analysis"))
     p = Page(title, res.get("provenance"))
-    p.verdict(document.verdict(s), s.get("global_test_passed"))
+    if planned:
+        p.verdict("pre-analysis: the precision the planned observations are expected to give, a priori (the "
+                  "instruments' specifications taken as right)", None)
+    else:
+        p.verdict(document.verdict(s), s.get("global_test_passed"))
     obs = res["observations"]
     largest = document.largest_sigma(res["points"])
+    tested = [] if planned else [
+        ("sigma0", s["sigma0"], "sigma0"),
+        ("chi-square", f"{s['chi2']:.1f} in [{s['chi2_lower']:.1f}, {s['chi2_upper']:.1f}]"),
+        ("confidence", f"{s['confidence']:.0%}"), ("critical |w|", s["critical_w"], "critical_w"),
+        ("solver", f"{s['termination']}, {s['iterations']} iterations")]
     p.fields([("stations", len(res["stations"])), ("points", len(res["points"])),
               ("observations", f"{len(obs)} rows, {s['observations']} components"), ("unknowns", s["unknowns"]),
               ("redundancy", s["dof"]), ("datum", s["datum"]), ("weighting", s["weighting"]),
-              ("earth model", s["earth_model"]), ("sigma0", s["sigma0"], "sigma0"),
-              ("chi-square", f"{s['chi2']:.1f} in [{s['chi2_lower']:.1f}, {s['chi2_upper']:.1f}]"),
-              ("confidence", f"{s['confidence']:.0%}"), ("critical |w|", s["critical_w"], "critical_w"),
-              ("solver", f"{s['termination']}, {s['iterations']} iterations"),
+              ("earth model", s["earth_model"]), *tested,
               ("largest point sigma", "" if largest is None else f"{largest[0]:.4f} mm ({largest[2]} of {largest[1]})"),
               ("warnings", len(res.get("warnings", [])))])
     critical = s["critical_w"]
-    worst = document.largest_w(obs, WORST)
+    worst = [] if planned else document.largest_w(obs, WORST)
     if worst:
         p.heading("The observations most likely to blame" if not s["global_test_passed"]
                   else "The largest normalised residuals")
@@ -65,7 +74,8 @@ def page(res: Dict[str, Any], title: str) -> Page:
         p.figure(*figures.along_track(chain))
     if len(res["points"]):
         p.figure(*figures.plan(res["points"], res["stations"], s["confidence"]))
-    p.figure(*figures.histogram(document.histogram(obs)))
+    if not planned:
+        p.figure(*figures.histogram(document.histogram(obs)))
     p.heading("Stations")
     p.table(STATION_COLUMNS, res["stations"].rows())
     for name, heading in (("scale_bars", "Scale bars"), ("height_differences", "Height differences"),

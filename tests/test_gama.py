@@ -7,6 +7,7 @@ gama-local stored for them (../shared/reference/datasets/gama: the input
 read where this machine keeps them, not copied into the project; without
 them those tests skip. The round trips run on networks written here."""
 
+import copy
 import json
 import math
 import os
@@ -119,7 +120,7 @@ def test_gama_networks_export_and_import_to_the_same_document(case, tmp_path):
     assert json.loads(first.read_text()) == json.loads(again.read_text())
 
 
-def _plan_and_height_network():
+def _plan_and_height_network(noise=0.3):
     """A network written here: four levelled stations over points of a
     400 m quadrilateral and a fifth point, two fixed in plan and one in
     height, read in hz, v, sd (one in hd), with a height difference and a
@@ -139,7 +140,7 @@ def _plan_and_height_network():
         for k, (q, x) in enumerate(pts.items()):
             if q == s:
                 continue
-            err = 0.3 * math.sin(7 * n + 3 * k)
+            err = noise * math.sin(7 * n + 3 * k)
             d = [x[i] - t[i] for i in range(3)]
             hd = math.hypot(d[0], d[1])
             azimuth = math.degrees(math.atan2(d[0], d[1]))  # clockwise from north
@@ -347,3 +348,61 @@ def test_a_datum_point_needs_its_coordinates(tmp_path, capsys):
     net["points"][2]["datum"] = True
     assert _adjusted(tmp_path, net, "bad")[0] == 2
     assert "table 'points', record 3, column 'datum'" in capsys.readouterr().err
+
+
+def test_azimuths_of_the_lines_adjust_as_the_geometry_gives_them(tmp_path, capsys):
+    # Noise-free readings with the directions of station SC replaced by the
+    # lines' azimuths (clockwise from north, as a gyro-theodolite gives
+    # them; one direction kept, which the station's orientation needs): the
+    # adjustment gives the points as the noise-free directions do and the
+    # azimuths no residual. Exported to gama-local they are <azimuth>s and
+    # read back the same. Azimuths refused with the track datum, beside a
+    # direction in one row, and as a station's only horizontal readings.
+    net = _plan_and_height_network(noise=0.0)
+    del net["height_differences"], net["coordinate_differences"]  # (not noise-free)
+    geometry = {p["id"]: (p["x_mm"], p["y_mm"]) for p in net["points"]}
+    sc = [r for r in net["observations"] if r["station"] == "SC"]
+    for r in sc[1:]:
+        for k in [k for k in r if k.startswith("hz_")]:
+            del r[k]
+        dx, dy = (geometry[r["point"]][i] - geometry["C"][i] for i in range(2))
+        r["az_deg"] = math.degrees(math.atan2(dx, dy)) % 360.0
+    net["settings"]["tolerance"] = 1e-9
+    code, res = _adjusted(tmp_path, net, "az")
+    assert code == 0
+    residuals = [r["res_az_arcsec"] for r in res["observations"] if r.get("res_az_arcsec") is not None]
+    assert len(residuals) == 3 and max(map(abs, residuals)) < 1e-6
+    for p in res["points"]:
+        for k, v in zip(("x_mm", "y_mm"), geometry[p["id"]]):
+            assert p[k] == pytest.approx(v, abs=1e-5)
+    doc, gkf, back = tmp_path / "az.json", tmp_path / "az.gkf", tmp_path / "az-back.json"
+    assert run("export", "gama", doc, "-o", gkf) == 0
+    assert gkf.read_text().count("<azimuth ") == 3
+    assert run("import", gkf, "-o", back) == 0
+    imported = json.loads(back.read_text())
+    assert sum(1 for r in imported["observations"] if "az_gon" in r) == 3
+    imported["settings"]["tolerance"] = 1e-9
+    code, again = _adjusted(tmp_path, imported, "az-again")
+    assert code == 0 and again["summary"]["sigma0"] == pytest.approx(res["summary"]["sigma0"], abs=1e-9)
+    capsys.readouterr()
+    bad = copy.deepcopy(net)
+    bad["settings"]["datum"] = "track"
+    assert _adjusted(tmp_path, bad, "track")[0] == 2
+    assert "setting 'datum': azimuths (az) are of grid north" in capsys.readouterr().err
+    bad = copy.deepcopy(net)
+    bad["observations"][sc_index(bad)]["hz_deg"] = 1.0
+    assert _adjusted(tmp_path, bad, "both")[0] == 2
+    assert "column 'az_deg': give a direction (hz) or an azimuth (az), not both" in capsys.readouterr().err
+    bad = copy.deepcopy(net)
+    for r in bad["observations"]:
+        if r["station"] == "SC" and "az_deg" not in r:
+            for k in [k for k in r if k.startswith("hz_")]:
+                del r[k]
+            r["az_deg"] = 10.0
+    assert _adjusted(tmp_path, bad, "only")[0] == 2
+    assert "table 'stations', record 3: its readings are azimuths and no direction (hz)" in capsys.readouterr().err
+
+
+def sc_index(net):
+    """The first reading of station SC that has an azimuth."""
+    return next(i for i, r in enumerate(net["observations"]) if r["station"] == "SC" and "az_deg" in r)

@@ -63,7 +63,8 @@ def findings(res: Dict[str, Any], summary: Dict[str, Any]) -> Dict[str, Any]:
 
 #: The components of readings in the order a row lists them, and whether
 #: each is an angle.
-COMPONENTS = (("hz", True), ("v", True), ("sd", False), ("hd", False), ("x", False), ("y", False), ("z", False))
+COMPONENTS = (("hz", True), ("az", True), ("v", True), ("sd", False), ("hd", False), ("x", False), ("y", False),
+              ("z", False))
 #: An angle's value in degrees, its sigma, residual and MDB in arcsec; a
 #: length's all in mm.
 UNITS = {True: ("deg", "arcsec"), False: ("mm", "mm")}

@@ -68,7 +68,7 @@ PASSED_OVER = {"sigma-apr", "algorithm", "cov-band", "update-constrained-coordin
 TOL_ABS_MM = 1000.0
 DEFAULTS = {"direction-stdev", "angle-stdev", "zenith-angle-stdev", "azimuth-stdev", "distance-stdev"}
 OBSERVATION = {"from", "to", "val", "stdev", "from_dh", "to_dh", "extern"}
-NOT_YET = {"angle": "an angle between two targets", "azimuth": "an azimuth"}
+NOT_YET = {"angle": "an angle between two targets"}
 
 
 @dataclass
@@ -378,7 +378,7 @@ class _Document(_Reader):
             if c.tag == "cov-mat":
                 self.problem(c, "correlated observations of a set are not read; give each its stdev")
                 continue
-            if c.tag not in ("direction", "distance", "s-distance", "z-angle"):
+            if c.tag not in ("direction", "azimuth", "distance", "s-distance", "z-angle"):
                 self.problem(c, "not an observation gama-local's <obs> holds")
                 continue
             self.known(c, OBSERVATION)
@@ -396,14 +396,22 @@ class _Document(_Reader):
             if c.tag in ("s-distance", "z-angle"):
                 heights.add(self.number(c, "from_dh", required=False) or 0.0)
                 target = self.number(c, "to_dh", required=False) or 0.0
-            if c.tag in ("direction", "z-angle"):
+            if c.tag in ("direction", "azimuth", "z-angle"):
                 a = self.angle(c)
-                sd = self.sigma(c, "direction-stdev" if c.tag == "direction" else "zenith-angle-stdev", True)
+                default = {"direction": "direction-stdev", "azimuth": "azimuth-stdev"}.get(c.tag, "zenith-angle-stdev")
+                sd = self.sigma(c, default, True)
                 if a is None or sd is None:
                     continue
-                comp = "hz" if c.tag == "direction" else "v"
+                comp = {"direction": "hz", "azimuth": "az"}.get(c.tag, "v")
+                if comp == "az" and self.sense == "ccw":
+                    # metronet's azimuths turn clockwise from north.
+                    if a[0] == "dms":
+                        self.problem(c, "a counter-clockwise azimuth in d-m-s: give it in gon", "val")
+                        continue
+                    a = ("gon", (-a[1]) % 400.0)
                 values = {f"{comp}_{a[0]}": a[1], f"sigma_{comp}_arcsec": sd}
-                taken = [f"{comp}_gon", f"{comp}_dms"]
+                # A reading has one horizontal angle: a direction or an azimuth.
+                taken = ["hz_gon", "hz_dms", "az_gon", "az_dms"] if comp != "v" else ["v_gon", "v_dms"]
             else:
                 length = self.number(c, "val")
                 if length is None:
@@ -731,6 +739,8 @@ class _Writer:
         self.weights = weights
         self.problems: List[Problem] = []
         self.warnings: List[str] = []
+        #: the network's angle sense: cw (left-handed) or ccw
+        self.sense = "cw"
 
     def refuse(self, table: str, i: Optional[int], column: Optional[str], message: str) -> None:
         self.problems.append(self.doc.problem(table, i, column, message))
@@ -749,7 +759,7 @@ class _Writer:
             self.refuse("settings", None, "earth_model", "gama-local's local networks are flat: earth_model flat")
         instruments = {r["id"]: r for r in self.records("instruments")}
         senses = {r.get("hz_direction") or "ccw" for r in instruments.values()}
-        sense = "cw" if senses == {"cw"} or len(senses) > 1 else "ccw"
+        sense = self.sense = "cw" if senses == {"cw"} or len(senses) > 1 else "ccw"
         for i in range(len(self.records("scale_bars"))):
             self.refuse("scale_bars", i, None, "gama-local has no scale bars")
         stations = self.records("stations")
@@ -854,24 +864,28 @@ class _Writer:
             raised["from_dh"] = _m(station["instrument_height_mm"])
         if r.get("target_height_mm"):
             raised["to_dh"] = _m(r["target_height_mm"])
-        for comp, tag in (("hz", "direction"), ("v", "z-angle")):
+        for comp, tag in (("hz", "direction"), ("az", "azimuth"), ("v", "z-angle")):
             value = next(((u, r[f"{comp}_{u}"]) for u in ("gon", "dms", "deg") if r.get(f"{comp}_{u}") is not None),
                           None)
             if value is None:
                 continue
             sigma = self.weights[(k, comp)] * 180.0 / math.pi * 3600.0
             unit, v = value
+            # Turned into the network's sense: an instrument's directions
+            # read the other way, the azimuths (clockwise) in a
+            # counter-clockwise network.
+            turn = (flip and comp == "hz") or (comp == "az" and self.sense == "ccw")
             if unit == "dms":
                 text, stdev = str(v), _num(sigma)
-                if flip:
-                    self.refuse("observations", k, f"{comp}_dms", "a d-m-s direction of an instrument turning the "
-                                                                  "other way than the network's: give it in gon")
+                if turn:
+                    self.refuse("observations", k, f"{comp}_dms", "a d-m-s angle turning the other way than the "
+                                                                  "network's: give it in gon or degrees")
             else:
                 gon = v if unit == "gon" else v * 400.0 / 360.0
-                if flip and comp == "hz":
+                if turn:
                     gon = (-gon) % 400.0
                 text, stdev = f"{gon:.15g}", _num(sigma / ARCSEC_PER_CC)
-            out.append(_element(tag, {**(target if comp == "hz" else raised), "val": text, "stdev": stdev}))
+            out.append(_element(tag, {**(raised if comp == "v" else target), "val": text, "stdev": stdev}))
         for comp, tag in (("sd", "s-distance"), ("hd", "distance")):
             if r.get(f"{comp}_mm") is not None:
                 attrs = raised if comp == "sd" else target

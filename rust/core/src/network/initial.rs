@@ -121,6 +121,8 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     let ns = net.stations.len();
     let mut readings: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
     let mut directions: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
+    // (An azimuth places nothing: it is of grid north, which the chain's
+    // frame is not until the datum turns it.)
     for o in &net.observations {
         if let Some(x) = local_point(&o.reading) {
             // A levelled instrument's z is the vertical: the point is the

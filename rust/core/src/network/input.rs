@@ -475,6 +475,7 @@ impl NetworkInput {
             angle(&mut r, "v", &mut problems),
             r.numbers("sd_mm"),
             r.numbers("hd_mm"),
+            angle(&mut r, "az", &mut problems),
         ];
         let cartesian = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let repeats = r.numbers("n");
@@ -540,6 +541,7 @@ impl NetworkInput {
                         v_rad: Some(0.0),
                         sd_mm: Some(0.0),
                         hd_mm: None,
+                        az_rad: None,
                         s_hz_rad: None,
                         s_v_rad: None,
                         s_sd_mm: None,
@@ -566,6 +568,24 @@ impl NetworkInput {
                          (the instrument derives one from the other)",
                     ));
                 }
+                if sph[4].is_some() {
+                    if sph[0].is_some() {
+                        problems.push(InputProblem::at(
+                            "observations",
+                            i,
+                            Some("az_deg"),
+                            "give a direction (hz) or an azimuth (az), not both",
+                        ));
+                    }
+                    if stations.get(station).is_some_and(|s| !s.levelled) {
+                        problems.push(InputProblem::at(
+                            "observations",
+                            i,
+                            Some("az_deg"),
+                            "an azimuth is about the vertical: its station must be levelled",
+                        ));
+                    }
+                }
                 let cw = stations
                     .get(station)
                     .is_some_and(|s| clockwise.get(s.instrument).copied().unwrap_or(false));
@@ -582,6 +602,8 @@ impl NetworkInput {
                     v_rad: v.map(|v| v * DEG),
                     sd_mm: sph[2],
                     hd_mm: sph[3],
+                    // Of the line, whichever face read it.
+                    az_rad: sph[4].map(|az| az * DEG),
                     s_hz_rad: s[0].map(|s| s * ARCSEC),
                     s_v_rad: s[1].map(|s| s * ARCSEC),
                     s_sd_mm: s[2],
@@ -611,6 +633,24 @@ impl NetworkInput {
                 sigma,
                 target_height_mm: target_height[i].unwrap_or(0.0),
             });
+        }
+        // An azimuth does not see the station's orientation: a direction must.
+        let mut reads = vec![[false; 2]; stations.len()];
+        for o in observations.iter().filter(|o| o.station < stations.len()) {
+            for (k, c) in [Component::Az, Component::Hz].iter().enumerate() {
+                reads[o.station][k] |= o.reading.value(*c).is_some();
+            }
+        }
+        for (s, station) in stations.iter().enumerate() {
+            if reads[s] == [true, false] && station.levelled {
+                problems.push(InputProblem::at(
+                    "stations",
+                    s,
+                    None,
+                    "its readings are azimuths and no direction (hz): a station's orientation is seen \
+                     only by its directions; give one, or read the azimuths from a station that has some",
+                ));
+            }
         }
 
         let t = self.table("scale_bars");

@@ -194,6 +194,9 @@ pub fn vertical(t: &Vector3<f64>, earth: &EarthModel) -> (Matrix3<f64>, [Matrix3
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Component {
     Hz,
+    /// An azimuth: clockwise from north, `pi/2 - (hz + kappa)` of a
+    /// levelled station (the solver adds the station's part).
+    Az,
     V,
     Sd,
     /// Horizontal distance: in the instrument's xy plane (a levelled
@@ -209,6 +212,7 @@ impl Reading {
     pub fn value(&self, c: Component) -> Option<f64> {
         match (self, c) {
             (Reading::Spherical { hz_rad, .. }, Component::Hz) => *hz_rad,
+            (Reading::Spherical { az_rad, .. }, Component::Az) => *az_rad,
             (Reading::Spherical { v_rad, .. }, Component::V) => *v_rad,
             (Reading::Spherical { sd_mm, .. }, Component::Sd) => *sd_mm,
             (Reading::Spherical { hd_mm, .. }, Component::Hd) => *hd_mm,
@@ -220,8 +224,9 @@ impl Reading {
 
 impl Component {
     /// Every component, in the order results list them.
-    pub const ALL: [Component; 7] = [
+    pub const ALL: [Component; 8] = [
         Component::Hz,
+        Component::Az,
         Component::V,
         Component::Sd,
         Component::Hd,
@@ -234,7 +239,9 @@ impl Component {
     /// core's (radians, mm): angles in arc seconds, lengths in mm.
     pub fn unit(&self) -> (&'static str, f64) {
         match self {
-            Component::Hz | Component::V => ("arcsec", 1.0 / crate::conventions::ARCSEC),
+            Component::Hz | Component::Az | Component::V => {
+                ("arcsec", 1.0 / crate::conventions::ARCSEC)
+            }
             _ => ("mm", 1.0),
         }
     }
@@ -243,7 +250,7 @@ impl Component {
     /// from the core's: angles in degrees, lengths in mm.
     pub fn value_unit(&self) -> (&'static str, f64) {
         match self {
-            Component::Hz | Component::V => ("deg", 1.0 / crate::conventions::DEG),
+            Component::Hz | Component::Az | Component::V => ("deg", 1.0 / crate::conventions::DEG),
             _ => ("mm", 1.0),
         }
     }
@@ -252,15 +259,16 @@ impl Component {
     pub fn spherical(&self) -> bool {
         matches!(
             self,
-            Component::Hz | Component::V | Component::Sd | Component::Hd
+            Component::Hz | Component::Az | Component::V | Component::Sd | Component::Hd
         )
     }
 
-    /// Its place in its reading: hz, v, the distance (sd or hd: a reading
-    /// has one) in a spherical one; x, y, z in a Cartesian one.
+    /// Its place in its reading: the horizontal angle (hz or az: a reading
+    /// has one), v, the distance (sd or hd: a reading has one) in a
+    /// spherical one; x, y, z in a Cartesian one.
     pub fn slot(&self) -> usize {
         match self {
-            Component::Hz | Component::X => 0,
+            Component::Hz | Component::Az | Component::X => 0,
             Component::V | Component::Y => 1,
             Component::Sd | Component::Hd | Component::Z => 2,
         }
@@ -271,6 +279,7 @@ impl Component {
     pub fn sigma_column(&self) -> &'static str {
         match self {
             Component::Hz => "sigma_hz_arcsec",
+            Component::Az => "sigma_az_arcsec",
             Component::V => "sigma_v_arcsec",
             Component::Sd => "sigma_sd_mm",
             Component::Hd => "sigma_hd_mm",
@@ -283,6 +292,7 @@ impl Component {
     pub fn as_str(&self) -> &'static str {
         match self {
             Component::Hz => "hz",
+            Component::Az => "az",
             Component::V => "v",
             Component::Sd => "sd",
             Component::Hd => "hd",
@@ -292,12 +302,18 @@ impl Component {
         }
     }
 
-    /// The component's value from the instrument-frame point and its gradient.
+    /// The component's value from the instrument-frame point and its
+    /// gradient; an azimuth's less its station's part, `pi/2 - kappa`
+    /// ([`Component::station_part`]).
     pub fn predict(&self, x: &Vector3<f64>) -> (f64, RowVector3<f64>) {
         match self {
             Component::Hz => {
                 let h2 = x.x * x.x + x.y * x.y;
                 (x.y.atan2(x.x), RowVector3::new(-x.y / h2, x.x / h2, 0.0))
+            }
+            Component::Az => {
+                let (hz, g) = Component::Hz.predict(x);
+                (-hz, -g)
             }
             Component::V => {
                 let h = x.xy().norm();
@@ -321,10 +337,17 @@ impl Component {
         }
     }
 
+    /// What a levelled station's pose adds to the prediction beyond the
+    /// instrument-frame point, and its derivative by `kappa`: an azimuth is
+    /// `pi/2 - (hz + kappa)`, clockwise from north.
+    pub fn station_part(&self, pose: &Pose) -> Option<(f64, f64)> {
+        (*self == Component::Az).then(|| (std::f64::consts::FRAC_PI_2 - pose.kappa, -1.0))
+    }
+
     /// Measured minus predicted; horizontal angles wrapped to (-pi, pi].
     pub fn residual(&self, measured: f64, predicted: f64) -> f64 {
         let r = measured - predicted;
-        if *self == Component::Hz {
+        if matches!(self, Component::Hz | Component::Az) {
             let two_pi = std::f64::consts::TAU;
             r - two_pi * ((r + std::f64::consts::PI) / two_pi).floor()
         } else {

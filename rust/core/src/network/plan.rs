@@ -7,7 +7,7 @@
 //! too, and come out as in any adjustment.
 
 use super::adjust::adjust;
-use super::model::{raised, vertical, Pose};
+use super::model::{raised, vertical, Component, Pose};
 use super::result::Adjustment;
 use super::settings::{Settings, VarianceComponents};
 use super::types::{EarthModel, Network, Reading, SetUp};
@@ -69,6 +69,7 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
         o.reading = match &o.reading {
             Reading::Spherical {
                 hz_rad,
+                az_rad,
                 v_rad,
                 sd_mm,
                 hd_mm,
@@ -86,6 +87,13 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
                     v_rad: v_rad.map(|_| v),
                     sd_mm: sd_mm.map(|_| sd),
                     hd_mm: hd_mm.map(|_| x.xy().norm()),
+                    az_rad: az_rad.map(|_| {
+                        let (az, _) = Component::Az.predict(&x);
+                        let (part, _) = Component::Az
+                            .station_part(&poses[o.station])
+                            .expect("an azimuth's station part");
+                        az + part
+                    }),
                     s_hz_rad: None,
                     s_v_rad: None,
                     s_sd_mm: None,

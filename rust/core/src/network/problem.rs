@@ -34,6 +34,9 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let horizontal = (net.observations.iter().enumerate())
         .filter(|(_, o)| o.reading.value(Component::Hd).is_some())
         .map(|(i, _)| ("observations", i, "hd_mm"));
+    let azimuths = (net.observations.iter().enumerate())
+        .filter(|(_, o)| o.reading.value(Component::Az).is_some())
+        .map(|(i, _)| ("observations", i, "az_deg"));
     let over = (net.stations.iter().enumerate())
         .filter(|(_, s)| s.over.is_some())
         .map(|(i, _)| ("stations", i, "point"));
@@ -42,6 +45,7 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
         .map(|(i, _)| ("points", i, "sigma_xy_mm2"));
     let unmodelled: Vec<InputProblem> = raised
         .chain(horizontal)
+        .chain(azimuths)
         .chain((0..net.height_differences.len()).map(|i| ("height_differences", i, "dh_mm")))
         .chain(
             (0..net.coordinate_differences.len()).map(|i| ("coordinate_differences", i, "dx_mm")),

@@ -38,6 +38,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
         let c = inst.target_centring_mm;
         if let Reading::Spherical {
             hz_rad,
+            az_rad,
             v_rad,
             sd_mm: None,
             hd_mm: None,
@@ -48,11 +49,15 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                 settings.weighting,
                 Weighting::Instrument | Weighting::Combined
             );
-            let unstated: Vec<&str> = [(hz_rad, Component::Hz), (v_rad, Component::V)]
-                .iter()
-                .filter(|(x, a)| x.is_some() && o.sigma[a.slot()].is_none())
-                .map(|(_, a)| a.sigma_column())
-                .collect();
+            let unstated: Vec<&str> = [
+                (hz_rad, Component::Hz),
+                (az_rad, Component::Az),
+                (v_rad, Component::V),
+            ]
+            .iter()
+            .filter(|(x, a)| x.is_some() && o.sigma[a.slot()].is_none())
+            .map(|(_, a)| a.sigma_column())
+            .collect();
             if c > 0.0 && model && !unstated.is_empty() {
                 problems.push(InputProblem::at(
                     "observations",
@@ -113,6 +118,7 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
         match &o.reading {
             Reading::Spherical {
                 hz_rad,
+                az_rad,
                 v_rad,
                 sd_mm,
                 hd_mm,
@@ -132,6 +138,16 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                         *hz,
                         inst.sigma_hz_rad.hypot(centring(sin_v)),
                         *s_hz_rad,
+                        1.0 / (sd_for_units * sin_v),
+                    );
+                }
+                if let Some(az) = az_rad {
+                    // As a direction of the instrument; no Type A figure.
+                    push(
+                        Component::Az,
+                        *az,
+                        inst.sigma_hz_rad.hypot(centring(sin_v)),
+                        None,
                         1.0 / (sd_for_units * sin_v),
                     );
                 }

@@ -212,6 +212,14 @@ pub fn tables() -> Vec<TableSpec> {
                     "horizontal angle as d-m-s text (59-59-59.628 or 59°59'59.628\"), instead of hz_deg",
                 ),
                 column("v_dms", Kind::Text, false, "zenith angle as d-m-s text, instead of v_deg"),
+                number(
+                    "az_deg",
+                    Any,
+                    "azimuth of the line to the point, degrees clockwise from grid north (+y), instead \
+                     of hz (a gyro-theodolite's; levelled stations)",
+                ),
+                number("az_gon", Any, "azimuth in gon, instead of az_deg"),
+                column("az_dms", Kind::Text, false, "azimuth as d-m-s text, instead of az_deg"),
                 number("sd_mm", Positive, "slope distance, mm"),
                 number(
                     "hd_mm",
@@ -252,6 +260,11 @@ pub fn tables() -> Vec<TableSpec> {
                      weighting rule's",
                 ),
                 number("sigma_v_arcsec", Positive, "stated standard deviation of v, arcsec"),
+                number(
+                    "sigma_az_arcsec",
+                    Positive,
+                    "stated standard deviation of az, arcsec (default: the instrument's hz model)",
+                ),
                 number("sigma_sd_mm", Positive, "stated standard deviation of sd, mm"),
                 number("sigma_hd_mm", Positive, "stated standard deviation of hd, mm"),
                 number("sigma_x_mm", Positive, "stated standard deviation of x, mm"),
@@ -452,6 +465,7 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
                     v_rad,
                     sd_mm,
                     hd_mm: _,
+                    az_rad: _,
                     s_hz_rad,
                     s_v_rad,
                     s_sd_mm,

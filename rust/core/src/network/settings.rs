@@ -398,6 +398,18 @@ impl Settings {
             );
             s.problems.push(problem);
         }
+        let azimuths = net.is_some_and(|net| {
+            (net.observations.iter())
+                .any(|o| o.reading.value(super::model::Component::Az).is_some())
+        });
+        if azimuths && datum != Datum::Control {
+            let problem = s.problem(
+                "datum",
+                "setting 'datum': azimuths (az) are of grid north, which only the control datum's \
+                 points give; the track and free datums choose their own",
+            );
+            s.problems.push(problem);
+        }
         if dimension == Dimension::Plan {
             if let Some(net) = net {
                 s.problems.extend(super::dimension::plan_problems(net));

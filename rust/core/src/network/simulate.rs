@@ -398,6 +398,7 @@ impl RocketSled {
                         v_rad: Some(mv),
                         sd_mm: Some(ms),
                         hd_mm: None,
+                        az_rad: None,
                         s_hz_rad: sdev(0, mh),
                         s_v_rad: sdev(1, mv),
                         s_sd_mm: sdev(2, ms),

@@ -508,11 +508,16 @@ impl<'a> Solver<'a> {
                         let RowKind::Reading { component, .. } = self.rows[r].kind else {
                             unreachable!()
                         };
-                        let (value, g) = component.predict(&x);
-                        residual[r - offset] = component.residual(self.rows[r].value, value);
+                        let (mut value, g) = component.predict(&x);
                         let j = &mut jacobian[r - offset];
                         j[..np].copy_from_slice(&(g * js).as_slice()[..np]);
                         j[np..np + 3].copy_from_slice((g * jp).as_slice());
+                        if let Some((part, by_kappa)) = component.station_part(pose) {
+                            // A levelled station's kappa is its unknown 3.
+                            value += part;
+                            j[3] += by_kappa;
+                        }
+                        residual[r - offset] = component.residual(self.rows[r].value, value);
                     }
                 }
                 RowKind::Bar { bar } => {
@@ -1193,6 +1198,40 @@ mod tests {
             .rows
             .iter()
             .any(|r| matches!(r.kind, RowKind::Centring { .. })));
+        assert!(jacobians_checked(&net, &solver, &state) > 1000);
+    }
+
+    /// Azimuths in place of every fourth direction of the levelled
+    /// stations (on the sphere, so that the vertical turns with the
+    /// station): their Jacobians against central differences, kappa's -1
+    /// included.
+    #[test]
+    fn jacobians_of_azimuths_match_finite_differences() {
+        let (mut net, settings) = sled_with_set_ups();
+        let mut turned = 0;
+        // Of points another station reads in full (an azimuth places none).
+        let mut readers = vec![0; net.points.len()];
+        for o in &net.observations {
+            readers[o.point] += 1;
+        }
+        for (i, o) in net.observations.iter_mut().enumerate() {
+            if let Reading::Spherical { hz_rad, az_rad, .. } = &mut o.reading {
+                if net.stations[o.station].levelled && i % 4 == 1 && readers[o.point] > 1 {
+                    readers[o.point] -= 1;
+                    *az_rad = hz_rad.take().map(|hz| 1.0 - hz);
+                    turned += 1;
+                }
+            }
+        }
+        assert!(turned > 10);
+        let (solver, state) = started(&net, &settings);
+        assert!(solver.rows.iter().any(|r| matches!(
+            r.kind,
+            RowKind::Reading {
+                component: Component::Az,
+                ..
+            }
+        )));
         assert!(jacobians_checked(&net, &solver, &state) > 1000);
     }
 

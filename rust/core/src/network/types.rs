@@ -151,6 +151,11 @@ pub enum Reading {
         sd_mm: Option<f64>,
         /// A horizontal distance instead of the slope distance.
         hd_mm: Option<f64>,
+        /// An azimuth instead of hz (a gyro-theodolite's, a GNSS pair's):
+        /// the line's direction about the local vertical, clockwise from
+        /// grid north (+Y), rad; it does not turn with the station's
+        /// orientation (levelled stations).
+        az_rad: Option<f64>,
         /// Sample standard deviations of the repeats (Type A) of hz, v, sd.
         s_hz_rad: Option<f64>,
         s_v_rad: Option<f64>,

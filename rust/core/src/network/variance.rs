@@ -75,6 +75,7 @@ fn group(net: &Network, kind: RowKind) -> Option<(usize, &'static str)> {
         instrument,
         match component {
             Component::Hz => "hz",
+            Component::Az => "az",
             Component::V => "v",
             Component::Sd => "sd",
             Component::Hd => "hd",

@@ -237,7 +237,14 @@ def test_a_plan_network_round_trips_and_leaves_heights_out(tmp_path, capsys):
     assert run("adjust", back, "-o", res) == 0
     out = json.loads(res.read_text())
     assert all(p["z_mm"] is None for p in out["points"]) and all(s["z_mm"] is None for s in out["stations"])
+    # Its workbook (the chainage without heights) and report are written;
+    # CAD, which needs heights, is refused in one line.
+    book, page = tmp_path / "res.xlsx", tmp_path / "res.html"
+    assert run("adjust", back, "-o", book, "--report", page) == 0
+    assert book.stat().st_size > 0 and "Plan view" in page.read_text(encoding="utf-8")
     capsys.readouterr()
+    assert run("export", "step", res, "-o", tmp_path / "res.step") == 2
+    assert "a plan network's results (dimension 2d) have no heights" in capsys.readouterr().err
 
 
 def test_a_plan_network_refuses_what_needs_heights(tmp_path, capsys):

@@ -149,6 +149,9 @@ def _check(problems: List[Problem], source: str) -> None:
 
 
 def _network(res: Dict[str, Any], name: str, source: str) -> Scene:
+    if (res.get("summary") or {}).get("dimension") == "2d":
+        raise InputError(f"{source}: a plan network's results (dimension 2d) have no heights to place points, "
+                         "frames or ellipsoids in CAD; its coordinates are in the results' points table")
     problems: List[Problem] = []
     scene = Scene(name, "network", confidence=(res.get("summary") or {}).get("confidence"))
     scene.frames.append(_frame("global", "frames", np.zeros(3), np.eye(3)))

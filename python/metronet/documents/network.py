@@ -168,6 +168,7 @@ def chainage(points) -> Any:
     role = np.asarray(points.column("role"), dtype=object)
     keep = np.flatnonzero(role == "marker")
     xyz = np.column_stack([np.asarray(points.column(f"{a}_mm"), float)[keep] for a in "xyz"])
+    xyz = xyz[:, ~np.all(np.isnan(xyz), axis=0)]  # a plan network has no heights
     along = np.zeros(len(keep))
     if len(keep) > 1:
         centred = xyz - xyz.mean(axis=0)
@@ -188,9 +189,10 @@ def charts(res: Dict[str, Any]) -> List[Dict[str, Any]]:
     """The results workbook's charts: standard deviations of the markers by
     chainage (markers alone, no lines: a line would join points that are
     not neighbours) and the distribution of normalised residuals."""
+    given = [c for c in ("sx_mm", "sy_mm", "sz_mm") if not np.all(np.isnan(np.asarray(res["points"].column(c), float)))]
     return [
         {"title": "standard deviations of the markers along the track", "type": "markers",
-         "x": ("Chainage", "chainage_m"), "y": [("Chainage", c, c) for c in ("sx_mm", "sy_mm", "sz_mm")],
+         "x": ("Chainage", "chainage_m"), "y": [("Chainage", c, c) for c in given],
          "x_title": "chainage, m", "y_title": "mm"},
         {"title": "normalised residuals w", "type": "column", "x": ("Histogram", "w"),
          "y": [("Histogram", "count", "count"), ("Histogram", "expected", "N(0, 1)")], "x_title": "w",

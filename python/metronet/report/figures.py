@@ -25,7 +25,9 @@ def along_track(chainage: Any) -> Tuple[Any, str]:
     fig, ax = plt.subplots(figsize=(10, 3.8))
     x = np.asarray(chainage.column("chainage_m"), float)
     for name, colour in (("sx_mm", "tab:red"), ("sy_mm", "tab:green"), ("sz_mm", "tab:blue")):
-        ax.plot(x, np.asarray(chainage.column(name), float), ".", ms=3, color=colour, label=name[:2])
+        sd = np.asarray(chainage.column(name), float)
+        if not np.all(np.isnan(sd)):  # (a plan network has no sz)
+            ax.plot(x, sd, ".", ms=3, color=colour, label=name[:2])
     ax.set(xlabel="chainage, m", ylabel="standard deviation, mm")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", ncol=3)

@@ -4,25 +4,40 @@ IN.gkf` and `metronet export gama`.
 The reference cases are GNU Gama's own test networks with the results
 gama-local stored for them (../shared/reference/datasets/gama: the input
 *.gkf and the adjustment *.xml, gama-local 1.13a). They are GPL, so they are
-read where this machine keeps them, not copied into the project; without
-them those tests skip. The round trips run on networks written here."""
+read where the machine keeps them (beside the repository, or where
+METRONET_GAMA_CASES says), not copied into the project; without them those
+tests skip. The round trips run on networks written here."""
 
 import copy
 import json
 import math
 import os
+import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import List
 
 import pytest
 
 from metronet import cli
 
-#: Where GNU Gama's test networks are kept (not in the project: GPL).
-GAMA = next((p for p in (Path(os.environ.get("METRONET_GAMA_CASES", "/nonexistent")),
-                         Path(__file__).resolve().parents[2] / "shared" / "reference" / "datasets" / "gama",
-                         Path("/work/shared/reference/datasets/gama")) if (p / "gama_local_cases.json").is_file()),
-            None)
+
+def _beside(repo: Path) -> List[Path]:
+    """The reference data beside `repo`, and beside the repository a clone
+    of it was made from (a CI run's clean clone of a local one)."""
+    out = [repo.parent]
+    origin = subprocess.run(["git", "-C", str(repo), "remote", "get-url", "origin"], capture_output=True, text=True)
+    if origin.returncode == 0 and Path(origin.stdout.strip()).is_dir():
+        out.append(Path(origin.stdout.strip()).resolve().parent)
+    return [p / "shared" / "reference" / "datasets" / "gama" for p in out]
+
+
+#: Where GNU Gama's test networks are kept (not in the project: GPL): the
+#: directory METRONET_GAMA_CASES names, or the reference data beside the
+#: repository (../shared/reference/datasets/gama).
+GAMA = next((p for p in [Path(os.environ.get("METRONET_GAMA_CASES", "/nonexistent")),
+                         *_beside(Path(__file__).resolve().parents[1])]
+             if (p / "gama_local_cases.json").is_file()), None)
 needs_gama = pytest.mark.skipif(GAMA is None, reason="GNU Gama's test networks (GPL) are not on this machine")
 NS = {"g": "http://www.gnu.org/software/gama/gama-local-adjustment"}
 #: metronet's (x, y) from gama-local's (x, y), by axes-xy (io/gama.py's AXES,

@@ -428,3 +428,53 @@ def test_azimuths_of_the_lines_adjust_as_the_geometry_gives_them(tmp_path, capsy
 def sc_index(net):
     """The first reading of station SC that has an azimuth."""
     return next(i for i, r in enumerate(net["observations"]) if r["station"] == "SC" and "az_deg" in r)
+
+
+SPREAD = """<?xml version="1.0" ?>
+<gama-local xmlns="http://www.gnu.org/software/gama/gama-local">
+<network>
+<parameters sigma-apr="4" />
+<points-observations direction-stdev="10" distance-stdev="2" zenith-angle-stdev="10">
+<point id="A" x="0" y="0" z="0" />
+<point id="A" fix="xyz" />
+<point id="B" x="100" y="0" fix="xy" />
+<point id="B" z="1" fix="z" />
+<point id="C" adj="xyz" />
+<obs from="A">
+  <direction to="B" val="0" />
+  <s-distance to="B" val="100.005" />
+  <direction to="X" val="50" />
+  <s-distance to="X" val="70" />
+</obs>
+<height-differences>
+  <dh from="A" to="B" val="1.002" dist="0.25" />
+</height-differences>
+<coordinates>
+  <point id="D" x="1" y="2" z="3" />
+  <cov-mat dim="3" band="0"> 4 9 16 </cov-mat>
+</coordinates>
+</points-observations>
+</network>
+</gama-local>
+"""
+
+
+def test_gama_points_spread_over_elements_and_what_gama_drops(tmp_path, capsys):
+    # A point's attributes over two <point>s make one point; a point only in
+    # <coordinates> is a control point weighted by its covariance; readings
+    # of an undeclared point are left out with a warning naming the line
+    # (gama-local drops them); a height difference without stdev has
+    # sigma-apr sqrt(dist in km) = 4 sqrt(0.25) = 2 mm.
+    source, out = tmp_path / "spread.gkf", tmp_path / "spread.json"
+    source.write_text(SPREAD)
+    assert run("import", source, "-o", out) == 0
+    err = capsys.readouterr().err
+    assert "line 14: a reading A -> X of undeclared point X: left out" in err
+    assert "points without observations, left out: C\n" in err
+    doc = json.loads(out.read_text())
+    points = {p["id"]: p for p in doc["points"]}
+    assert points["A"]["sigma_x_mm"] == points["A"]["sigma_z_mm"] == 0.0
+    assert (points["B"]["x_mm"], points["B"]["z_mm"], points["B"]["sigma_z_mm"]) == (0.0, 1000.0, 0.0)
+    assert points["D"]["role"] == "control" and points["D"]["sigma_y_mm"] == 2.0  # gama's x: metronet's y
+    assert [r["point"] for r in doc["observations"]] == ["B"]
+    assert doc["height_differences"] == [{"from": "A", "to": "B", "dh_mm": 1002.0, "sigma_mm": 2.0}]

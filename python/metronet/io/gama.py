@@ -62,7 +62,6 @@ INSTRUMENT = "gama"
 NETWORK = {"axes-xy", "angles", "xmlns"}
 PARAMETERS = {"sigma-apr", "conf-pr", "tol-abs", "sigma-act", "algorithm", "cov-band",
               "update-constrained-coordinates", "latitude", "ellipsoid"}
-PASSED_OVER = {"sigma-apr", "algorithm", "cov-band", "update-constrained-coordinates"}
 #: gama-local's default tol-abs, mm: an observation whose absolute term
 #: (observed less computed from the coordinates) exceeds it is left out.
 TOL_ABS_MM = 1000.0
@@ -196,6 +195,9 @@ class _Document(_Reader):
         self.settings: Dict[str, Any] = {}
         self.three_d = False
         self.tol_abs = TOL_ABS_MM
+        #: gama-local's sigma-apr (mm): a height difference without stdev
+        #: has sigma-apr sqrt(dist in km)
+        self.sigma_apr = 10.0
         #: each observation's line, by id() of its row
         self.lines: Dict[Tuple[int, str], int] = {}
         gama = [e for e in root.children if e.tag == "gama-local"]
@@ -232,8 +234,9 @@ class _Document(_Reader):
         return a * gx + b * gy, c * gx + d * gy
 
     def turn(self, c: List[List[float]], axes: str) -> List[List[float]]:
-        """A covariance of gama-local coordinates `axes` (a subset of 'xyz',
-        in order) in metronet's axes: rows and columns permuted and signed."""
+        """A covariance of gama-local coordinates `axes` ('xy', 'z' or
+        'xyz': plan axes come together) in metronet's axes, the same set in
+        metronet's order: rows and columns permuted and signed."""
         rows = []
         for k in axes:
             if k == "z":
@@ -268,6 +271,9 @@ class _Document(_Reader):
         confidence = self.number(e, "conf-pr", required=False)
         if confidence is not None:
             self.settings["confidence"] = confidence
+        sigma_apr = self.number(e, "sigma-apr", required=False)
+        if sigma_apr is not None:
+            self.sigma_apr = sigma_apr
         tol = self.number(e, "tol-abs", required=False)
         if tol is not None:
             self.tol_abs = tol
@@ -303,30 +309,27 @@ class _Document(_Reader):
         if not pid:
             self.problem(e, "no id", "id")
             return
-        if pid in self.points:
-            self.problem(e, f"point {pid} again (first at line {self.points[pid].line})", "id")
-            return
-        p = _Point(pid, e.line, [self.number(e, k, required=False) for k in "xyz"])
+        # A point's attributes may be spread over several <point>s.
+        p = self.points.setdefault(pid, _Point(pid, e.line, [None, None, None]))
+        for k, value in zip("xyz", (self.number(e, k, required=False) for k in "xyz")):
+            before = p.xyz["xyz".index(k)]
+            if value is not None and before is not None and value != before:
+                self.problem(e, f"point {pid}: {k} {value:g}, and {before:g} before (line {p.line})", k)
+            elif value is not None:
+                p.xyz["xyz".index(k)] = value
         for key in ("fix", "adj"):
             value = e.attrs.get(key, "").strip()
             if value and value.lower() not in ("xy", "z", "xyz"):
                 self.problem(e, f"{key} '{value}': xy, z or xyz (capitals: constrained)", key)
                 continue
             if key == "fix":
-                p.fixed = value.lower()
+                p.fixed = "".join(k for k in "xyz" if k in p.fixed + value.lower())
             else:
-                p.adjusted = value.lower()
+                p.adjusted = "".join(k for k in "xyz" if k in p.adjusted + value.lower())
                 if value not in (value.lower(), value.upper()):
                     self.problem(e, f"adj '{value}': some coordinates constrained and some not; metronet's datum "
                                     "points take all of a point's", key)
-                p.constrained = value == value.upper()
-        # fix takes precedence over adj (gama-local).
-        p.adjusted = "".join(k for k in p.adjusted if k not in p.fixed)
-        for k in p.fixed:
-            if p.xyz["xyz".index(k)] is None:
-                self.problem(e, f"fix=\"{p.fixed}\" without {k}", k)
-        self.three_d |= "z" in p.fixed + p.adjusted
-        self.points[pid] = p
+                p.constrained |= bool(value) and value == value.upper()
 
     def sigma(self, e: Element, default: str, angle: bool, length_m: Optional[float] = None
               ) -> Optional[float]:
@@ -453,7 +456,13 @@ class _Document(_Reader):
                              if c.tag == "cov-mat" else "not an element gama-local's <height-differences> holds")
                 continue
             self.known(c, ("from", "to", "val", "stdev", "dist", "extern"))
-            value, stdev = self.number(c, "val"), self.number(c, "stdev")
+            value, stdev = self.number(c, "val"), self.number(c, "stdev", required=False)
+            if stdev is None:
+                dist = self.number(c, "dist", required=False)
+                if dist is None:
+                    self.problem(c, "no stdev and no dist (km) to give it sigma-apr sqrt(dist)", "stdev")
+                else:
+                    stdev = self.sigma_apr * math.sqrt(dist)
             ends = [c.attrs.get(k, "").strip() for k in ("from", "to")]
             if not all(ends):
                 self.problem(c, "a height difference needs from and to")
@@ -524,21 +533,26 @@ class _Document(_Reader):
         start = 0
         for c, ax in zip(given, axes):
             n = len(ax)
+            if ax not in ("xy", "z", "xyz"):
+                self.problem(c, f"observed coordinates {', '.join(ax)}: x and y come together (xy, z or xyz)")
+                start += n
+                continue
             block = [row[start:start + n] for row in cov[start:start + n]]
             if any(cov[i][j] for i in range(start, start + n) for j in range(len(cov)) if not start <= j < start + n):
                 self.problem(covs[0], f"covariances between point {c.attrs.get('id')} and the others: each "
                                       "point is read with its own covariance")
             start += n
             pid = c.attrs.get("id", "").strip()
-            p = self.points.get(pid)
-            if p is None:
-                self.problem(c, f"point {pid} is not among the <point>s", "id")
+            if not pid:
+                self.problem(c, "no id", "id")
                 continue
+            # A point may exist only here: its observed coordinates adjusted.
+            p = self.points.setdefault(pid, _Point(pid, c.line, [None, None, None], adjusted=ax))
             values = {k: self.number(c, k) for k in ax}
             if None in values.values():
                 continue
             xy = self.plan(values.get("x", 0.0), values.get("y", 0.0))  # type: ignore[arg-type]
-            mine = self.metronet_axes(ax)
+            mine = ax  # the same axes in metronet's frame, in its order (turn)
             turned = self.turn(block, ax)
             if min(turned[i][i] for i in range(n)) <= 0:
                 self.problem(covs[0], f"point {pid}: a variance <= 0")
@@ -609,15 +623,57 @@ class _Document(_Reader):
                 kept.append(v)
         self.coordinate_differences = kept
 
+    def settle_points(self) -> None:
+        """Each point as all its <point>s say: fix before adj (gama-local),
+        every fixed coordinate given."""
+        for p in self.points.values():
+            p.adjusted = "".join(k for k in p.adjusted if k not in p.fixed)
+            missing = [k for k in p.fixed if p.xyz["xyz".index(k)] is None]
+            if missing:
+                self.problems.append(Problem(f"point {p.id}: fix=\"{p.fixed}\" without {', '.join(missing)}",
+                                             file=self.name, row=p.line, row_label="line"))
+            self.three_d |= "z" in p.fixed + p.adjusted
+
+    def undeclared(self) -> None:
+        """Leave out, with a warning, what reads a point no <point> declares
+        (gama-local drops it too)."""
+        def known(*ids: str) -> bool:
+            return all(i in self.points for i in ids)
+
+        def dropped(line: int, what: str, ids) -> None:
+            missing = [i for i in ids if i not in self.points]
+            self.warnings.append(f"{self.name}, line {line}: {what} of undeclared point {', '.join(missing)}: left "
+                                 "out, as gama-local leaves it out")
+
+        sets = {s["id"]: s["point"] for s in self.stations}
+        kept = []
+        for r in self.observations:
+            ends = (sets[r["station"]], r["point"])
+            if known(*ends):
+                kept.append(r)
+            else:
+                line = min(v for (i, _), v in self.lines.items() if i == id(r))
+                dropped(line, f"a reading {ends[0]} -> {ends[1]}", ends)
+        self.observations = kept
+        used = {r["station"] for r in kept}
+        self.stations = [s for s in self.stations if s["id"] in used or known(s["point"])]
+        for name, key in (("height_differences", "dh"), ("coordinate_differences", "d")):
+            rows = []
+            for r in getattr(self, name):
+                if known(r["from"], r["to"]):
+                    rows.append(r)
+                else:
+                    dropped(self.lines[(id(r), key)], name.replace("_", " ")[:-1], (r["from"], r["to"]))
+            setattr(self, name, rows)
+
     def document(self) -> Dict[str, Any]:
+        self.settle_points()
+        self.undeclared()
         self.tolerance()
         read = {r["point"] for r in self.observations} | {s["point"] for s in self.stations}
         for t in (self.height_differences, self.coordinate_differences):
             read |= {r["from"] for r in t} | {r["to"] for r in t}
-        unknown = sorted(read - set(self.points))
-        if unknown:
-            self.problems.append(Problem(f"observations of points not among the <point>s: {', '.join(unknown)}",
-                                         file=self.name))
+        read |= {p.id for p in self.points.values() if p.observed}
         unread = [p for p in self.points if p not in read]
         if unread:
             self.warnings.append(f"{self.name}: points without observations, left out: {', '.join(unread)}")

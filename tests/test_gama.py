@@ -40,7 +40,7 @@ GAMA = next((p for p in [Path(os.environ.get("METRONET_GAMA_CASES", "/nonexisten
              if (p / "gama_local_cases.json").is_file()), None)
 needs_gama = pytest.mark.skipif(GAMA is None, reason="GNU Gama's test networks (GPL) are not on this machine")
 NS = {"g": "http://www.gnu.org/software/gama/gama-local-adjustment"}
-#: metronet's (x, y) from gama-local's (x, y), by axes-xy (io/gama.py's AXES,
+#: metronet's (x, y) from gama-local's (x, y), by axes-xy (io/gama's AXES,
 #: written out again here from the manual: x east, y north).
 EAST_NORTH = {"ne": lambda x, y: (y, x), "sw": lambda x, y: (-y, -x)}
 

@@ -14,7 +14,7 @@ KINDS = {"step": (".step", "STEP"), "dxf": (".dxf", "DXF"), "points": (".csv", "
 
 
 def gama(args: argparse.Namespace) -> int:
-    """A network document as gama-local input (io/gama.py)."""
+    """A network document as gama-local input (io/gama/writer.py)."""
     import sys
 
     from ..errors import InputError

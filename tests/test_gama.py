@@ -478,3 +478,67 @@ def test_gama_points_spread_over_elements_and_what_gama_drops(tmp_path, capsys):
     assert points["D"]["role"] == "control" and points["D"]["sigma_y_mm"] == 2.0  # gama's x: metronet's y
     assert [r["point"] for r in doc["observations"]] == ["B"]
     assert doc["height_differences"] == [{"from": "A", "to": "B", "dh_mm": 1002.0, "sigma_mm": 2.0}]
+
+
+def _levelling():
+    """A levelling network written here: benchmark BM1 held, three marks
+    P1-P3, a loop with a misclosure and a cross line."""
+    lines = [("BM1", "P1", 1234.5, 1.0), ("P1", "P2", -567.8, 1.5), ("P2", "P3", 890.1, 1.2),
+             ("P3", "BM1", -1556.3, 2.0), ("P1", "P3", 322.9, 1.1)]
+    return {"instruments": [], "stations": [], "observations": [],
+            "points": [{"id": "BM1", "role": "control", "z_mm": 100_000.0, "sigma_z_mm": 0.0},
+                       *({"id": p, "role": "marker"} for p in ("P1", "P2", "P3"))],
+            "height_differences": [{"from": a, "to": b, "dh_mm": d, "sigma_mm": s} for a, b, d, s in lines],
+            "settings": {"datum": "control", "earth_model": "flat", "dimension": "1d"}}, lines
+
+
+def test_a_height_network_adjusts_as_weighted_least_squares_of_its_levelling(tmp_path, capsys):
+    # dimension 1d: the heights by weighted least squares of the height
+    # differences, computed here independently with numpy (A z = dh, P =
+    # 1/sigma^2, BM1 held): the same heights, a-posteriori sigmas and dof;
+    # x and y null. Exported to gama-local and imported back: a height
+    # network again, adjusting the same.
+    import numpy as np
+
+    net, lines = _levelling()
+    code, res = _adjusted(tmp_path, net, "level")
+    assert code == 0
+    unknown = ["P1", "P2", "P3"]
+    a = np.zeros((len(lines), 3))
+    b = np.zeros(len(lines))
+    for i, (f, t, d, _) in enumerate(lines):
+        b[i] = d
+        for p, sign in ((f, -1.0), (t, 1.0)):
+            if p == "BM1":
+                b[i] -= sign * 100_000.0
+            else:
+                a[i, unknown.index(p)] += sign
+    w = np.diag([1 / s ** 2 for *_, s in lines])
+    n = a.T @ w @ a
+    z = np.linalg.solve(n, a.T @ w @ b)
+    v = b - a @ z
+    dof = len(lines) - 3
+    s0 = math.sqrt(v @ w @ v / dof)
+    cov = s0 ** 2 * np.linalg.inv(n)
+    points = {p["id"]: p for p in res["points"]}
+    assert res["summary"]["dof"] == dof and res["summary"]["sigma0"] == pytest.approx(s0, rel=1e-9)
+    assert res["summary"]["dimension"] == "1d"
+    for k, p in enumerate(unknown):
+        assert points[p]["z_mm"] == pytest.approx(z[k], abs=1e-9)
+        assert points[p]["sz_mm"] == pytest.approx(math.sqrt(cov[k, k]), rel=1e-9)
+        assert points[p]["x_mm"] is None and points[p]["sx_mm"] is None
+    doc, gkf, back = tmp_path / "level.json", tmp_path / "level.gkf", tmp_path / "back.json"
+    assert run("export", "gama", doc, "-o", gkf) == 0
+    assert run("import", gkf, "-o", back) == 0
+    imported = json.loads(back.read_text())
+    assert imported["settings"]["dimension"] == "1d"
+    code, again = _adjusted(tmp_path, imported, "again")
+    assert code == 0 and [p["z_mm"] for p in again["points"]] == pytest.approx([p["z_mm"] for p in res["points"]])
+    capsys.readouterr()
+    bad, _ = _levelling()
+    bad["points"][1].update(role="control", x_mm=0.0, y_mm=0.0, sigma_x_mm=0.0, sigma_y_mm=0.0)
+    bad["settings"]["datum"] = "track"
+    assert _adjusted(tmp_path, bad, "bad")[0] == 2
+    err = capsys.readouterr().err
+    assert "a height network (dimension = 1d) takes the control or free datum" in err
+    assert "table 'points', record 2, column 'sigma_x_mm'" in err

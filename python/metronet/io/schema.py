@@ -76,6 +76,8 @@ class Table:
     required: bool = True
     #: the column whose values must be unique, if any
     key: Optional[str] = "id"
+    #: settings (key, value) under which a required table may be empty or absent
+    optional_when: Tuple[Tuple[str, str], ...] = ()
 
     def column(self, name: str) -> Column:
         return next(c for c in self.columns if c.name == name)
@@ -115,11 +117,17 @@ def _settings(kind: str) -> Tuple[Setting, ...]:
                  for s in _core.settings_specs(kind))
 
 
+#: The network's tables of stations and their readings, which a height
+#: network (levelling: `dimension = 1d`) does without.
+STATION_TABLES = ("instruments", "stations", "observations")
+
+
 def _core_tables() -> Tuple[Table, ...]:
     return tuple(
         Table(t["name"], tuple(Column(c["name"], c["kind"], c["required"], c["help"], tuple(c["choices"]),
                                       _range(c["range"])) for c in t["columns"]),
-              t["help"], t["required"], t["key"])
+              t["help"], t["required"], t["key"],
+              (("dimension", "1d"),) if t["name"] in STATION_TABLES else ())
         for t in _core.network_tables())
 
 

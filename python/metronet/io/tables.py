@@ -412,7 +412,7 @@ def _cells(cells: Any, col: Column, decimal: str, clean: bool) -> Tuple[Any, Lis
 
 
 def _validate_table(doc: RawDocument, raw: RawTable, table: Table, decimal: str,
-                    problems: List[Problem]) -> Columns:
+                    problems: List[Problem], required: bool) -> Columns:
     label = raw.row_label
     mine: List[Problem] = []
     rows = np.asarray(raw.rows, dtype=np.int64)
@@ -422,7 +422,7 @@ def _validate_table(doc: RawDocument, raw: RawTable, table: Table, decimal: str,
 
     empty = Columns(table.name, np.zeros(0, dtype=np.int64), {}, {})
     if not len(rows):
-        if table.required:
+        if required:
             problem("the table has no rows")
         problems += mine
         return empty
@@ -575,16 +575,18 @@ def validate(doc: RawDocument, schema: DocumentSchema) -> Document:
     decimal = _decimal(doc, problems)
     _unread(doc, schema, problems, warnings)
     tables: Dict[str, Columns] = {}
+    given = _validate_settings(doc, schema.settings, decimal, problems)
     for table in schema.tables:
+        required = table.required and not any(g.key == k and g.value == v for g in given
+                                               for k, v in table.optional_when)
         raw = doc.tables.get(table.name)
         if raw is None:
-            if table.required:
+            if required:
                 found = f" (the file has {', '.join(doc.sheets)})" if doc.sheets else ""
                 problems.append(Problem(f"missing table '{table.name}'{found}", file=doc.file))
             tables[table.name] = Columns(table.name, np.zeros(0, dtype=np.int64), {}, {})
             continue
-        tables[table.name] = _validate_table(doc, raw, table, decimal, problems)
-    given = _validate_settings(doc, schema.settings, decimal, problems)
+        tables[table.name] = _validate_table(doc, raw, table, decimal, problems, required)
     if problems:
         raise InputError(f"{doc.file}: {len(problems)} problem(s) in the {schema.kind} document", problems)
     return Document(doc.file, tables, given, doc.row_label, doc.settings_row_label, schema, warnings)

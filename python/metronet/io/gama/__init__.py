@@ -20,7 +20,8 @@ gama-local). gama-local's stations stand exactly on their points; metronet
 ties a station to its mark within a centring, stated here as `CENTRING_MM`
 (1 um). A network with no zenith angle, slope distance, height difference,
 vector or height in its points' `fix`/`adj` is a plan network (`dimension =
-2d`). Constrained coordinates (`adj` in capitals) make their points datum
+2d`); one of height differences alone, with nothing in plan, a height
+network (`1d`). Constrained coordinates (`adj` in capitals) make their points datum
 points: gama-local's minimum-norm datum of what the fixed coordinates leave
 free.
 

@@ -632,7 +632,10 @@ class _Document(_Reader):
         unread = [p for p in self.points if p not in read]
         if unread:
             self.warnings.append(f"{self.name}: points without observations, left out: {', '.join(unread)}")
-        axes = "xyz" if self.three_d else "xy"
+        # No set, no vector and nothing in plan: a height network.
+        heights = not self.stations and not self.coordinate_differences and all(
+            set(p.fixed + p.adjusted + "".join(p.observed)) <= {"z"} for p in self.points.values() if p.id in read)
+        axes = "z" if heights else "xyz" if self.three_d else "xy"
         points = []
         for p in self.points.values():
             if p.id not in read:
@@ -643,7 +646,7 @@ class _Document(_Reader):
             self.problems.append(Problem("no fixed coordinates (fix) and no constrained ones (adj in capitals): "
                                          "nothing holds the network", file=self.name))
         settings = {"datum": "control" if fixed else "free", "earth_model": "flat",
-                    "dimension": "3d" if self.three_d else "2d",
+                    "dimension": {"z": "1d", "xy": "2d"}.get(axes, "3d"),
                     "confidence": 0.95, "covariance": "a_posteriori"}
         settings.update(self.settings)
         doc: Dict[str, Any] = {

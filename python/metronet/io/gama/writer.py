@@ -55,11 +55,11 @@ class _Writer:
         return [] if t is None else [r.values for r in t.records()]
 
     def text(self, settings: Dict[str, Any]) -> str:
-        plan = settings["dimension"] == "2d"
-        axes = "xy" if plan else "xyz"
-        if settings["datum"] != "control":
-            self.refuse("settings", None, "datum", "gama-local holds a network by fixed coordinates: the control "
-                                                   "datum")
+        axes = {"2d": "xy", "1d": "z"}.get(settings["dimension"], "xyz")
+        datum_points = any(p.get("datum") for p in self.records("points"))
+        if settings["datum"] == "track" or (settings["datum"] == "free" and not datum_points):
+            self.refuse("settings", None, "datum", "gama-local holds a network by fixed coordinates (the control "
+                                                   "datum) or by constrained ones (datum points)")
         if settings["earth_model"] != "flat":
             self.refuse("settings", None, "earth_model", "gama-local's local networks are flat: earth_model flat")
         instruments = {r["id"]: r for r in self.records("instruments")}

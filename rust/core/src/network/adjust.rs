@@ -76,7 +76,7 @@ pub(super) fn set_up(net: &Network, settings: &Settings) -> Result<(State, datum
         points: start.points,
         poses: start.poses,
     };
-    let held = datum::hold(net, &settings.datum, &earth, settings.plan(), &mut state)?;
+    let held = datum::hold(net, &settings.datum, &earth, settings.dimension, &mut state)?;
     Ok((state, held))
 }
 

@@ -5,7 +5,7 @@
 
 use super::initial;
 use super::model::{Pose, MAX_STATION_PARAMS};
-use super::settings::Datum;
+use super::settings::{Datum, Dimension};
 use super::solver::{Solver, State, NONE};
 use super::types::*;
 use crate::conventions::rot_z;
@@ -44,23 +44,24 @@ pub(super) struct Held {
 }
 
 /// Carry the initial `state` into the datum's frame and choose the
-/// coordinates it holds; in `plan` (`dimension.rs`) every height too, at 0,
-/// and the stations (each over its point) stand at 0.
+/// coordinates it holds; every coordinate the `dimension` does not adjust
+/// too, at 0 (`dimension.rs`: a plan network's heights, whose stations
+/// stand over their points; a height network's x and y).
 pub(super) fn hold(
     net: &Network,
     datum: &Datum,
     earth: &EarthModel,
-    plan: bool,
+    dimension: Dimension,
     state: &mut State,
 ) -> Result<Held> {
-    let mut held = hold_datum(net, datum, earth, plan, state)?;
-    if plan {
+    let mut held = hold_datum(net, datum, earth, dimension, state)?;
+    for axis in (0..3).filter(|k| !dimension.adjusts(*k)) {
         for (p, f) in state.points.iter_mut().zip(&mut held.fixed) {
-            p.z = 0.0;
-            f[2] = true;
+            p[axis] = 0.0;
+            f[axis] = true;
         }
         for pose in &mut state.poses {
-            pose.t.z = 0.0;
+            pose.t[axis] = 0.0;
         }
     }
     Ok(held)
@@ -70,10 +71,13 @@ fn hold_datum(
     net: &Network,
     datum: &Datum,
     earth: &EarthModel,
-    plan: bool,
+    dimension: Dimension,
     state: &mut State,
 ) -> Result<Held> {
-    let any_levelled = net.stations.iter().any(|s| s.levelled);
+    let plan = dimension == Dimension::Plan;
+    let heights_only = dimension == Dimension::Height;
+    // A height network is as levelled ones: its plan is not the datum's.
+    let any_levelled = net.stations.iter().any(|s| s.levelled) || heights_only;
     let scale_free = net.stations.iter().all(|s| s.free_scale)
         && !net.scale_bars.iter().any(|b| b.use_ == BarUse::Constraint);
     let mut fixed = vec![[false; 3]; net.points.len()];
@@ -107,7 +111,7 @@ fn hold_datum(
             let (in_plan, height, full) = (with(&[0, 1]), with(&[2]), with(&[0, 1, 2]));
             let mut missing = Vec::new();
             if any_levelled {
-                if in_plan.len() < 2 {
+                if in_plan.len() < 2 && !heights_only {
                     missing.push(format!(
                         "the position and azimuth of the network in plan: the control datum needs at least 2 \
                          control points known in plan (x and y), {} given",
@@ -132,7 +136,7 @@ fn hold_datum(
                 // What the control leaves free, held by inner constraints
                 // over the datum points where the control does not touch it.
                 let open = Open {
-                    plan: !any_levelled || in_plan.len() < 2,
+                    plan: !any_levelled || (in_plan.len() < 2 && !heights_only),
                     height: !any_levelled || (height.is_empty() && !plan),
                 };
                 let untouched = |axes: &[usize]| {
@@ -238,9 +242,9 @@ fn hold_datum(
                 // adjustment's corrections.
                 to_track_frame(state, datum[0], datum[datum.len() - 1], earth);
             }
-            // A plan network holds every height.
+            // A plan network holds every height, a height network its plan.
             let open = Open {
-                plan: true,
+                plan: !heights_only,
                 height: !plan,
             };
             let fixed = minimal_fixing(&datum, &state.points, any_levelled, scale_free, open);
@@ -322,7 +326,12 @@ fn move_to(
             .zip(&local)
             .map(|(p, l)| Vector3::new(known(*p, 0), known(*p, 1), l.z))
             .collect();
-        let (angle, mut t) = initial::levelled_fit(&local, &global);
+        // (No plan: a height network's.)
+        let (angle, mut t) = if plan.is_empty() {
+            (0.0, Vector3::zeros())
+        } else {
+            initial::levelled_fit(&local, &global)
+        };
         // Rz leaves heights alone: the mean of known minus chained (none
         // in a plan network).
         t.z = height

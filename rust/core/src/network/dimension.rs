@@ -1,14 +1,67 @@
-//! A plan network (`dimension = 2d`, as GNU Gama's and STAR*NET's 2-D
-//! networks): x and y from directions and horizontal distances in a plane
-//! (the earth model flat). Heights take no part: every point's z is held at
-//! 0 and a station over a point stands on it, so nothing the network reads
-//! may depend on a height. What would is refused here, located.
+//! Plan and height networks (GNU Gama's and STAR*NET's 2-D and 1-D
+//! networks), the earth model flat. A plan network (`dimension = 2d`): x and
+//! y from directions and horizontal distances in a plane; heights take no
+//! part: every point's z is held at 0 and a station over a point stands on
+//! it, so nothing the network reads may depend on a height. A height
+//! network (`dimension = 1d`, levelling): heights from height differences
+//! and control known in height; x and y take no part. What would need the
+//! coordinates left out is refused here, located.
 
+use super::settings::Dimension;
 use super::types::{Network, Reading};
 use crate::error::InputProblem;
 
-/// Why the network cannot be adjusted in plan, every row that says so.
-pub(super) fn plan_problems(net: &Network) -> Vec<InputProblem> {
+/// Why the network cannot be adjusted in `dimension`, every row that says so.
+pub(super) fn problems(net: &Network, dimension: Dimension) -> Vec<InputProblem> {
+    match dimension {
+        Dimension::Three => Vec::new(),
+        Dimension::Plan => plan_problems(net),
+        Dimension::Height => height_problems(net),
+    }
+}
+
+/// Why the network cannot be adjusted as a height network.
+fn height_problems(net: &Network) -> Vec<InputProblem> {
+    const WHY: &str = "a height network (dimension = 1d) adjusts heights from height differences";
+    let mut out = Vec::new();
+    for (table, rows) in [
+        ("stations", net.stations.len()),
+        ("observations", net.observations.len()),
+        ("coordinate_differences", net.coordinate_differences.len()),
+        ("scale_bars", net.scale_bars.len()),
+    ] {
+        out.extend((0..rows).map(|i| {
+            InputProblem::at(
+                table,
+                i,
+                None,
+                format!("{WHY}: no {}", table.replace('_', " ")),
+            )
+        }));
+    }
+    for (i, p) in net.points.iter().enumerate() {
+        if p.control_whitening.is_some() {
+            out.push(InputProblem::at(
+                "points",
+                i,
+                Some("sigma_xy_mm2"),
+                format!("{WHY}: a control point's covariances between axes are not taken"),
+            ));
+        }
+        if (p.control[0].is_some() || p.control[1].is_some()) && p.control[2].is_none() {
+            out.push(InputProblem::at(
+                "points",
+                i,
+                Some("sigma_x_mm"),
+                format!("{WHY}: a point known in plan only holds nothing (give sigma_z_mm)"),
+            ));
+        }
+    }
+    out
+}
+
+/// Why the network cannot be adjusted in plan.
+fn plan_problems(net: &Network) -> Vec<InputProblem> {
     const WHY: &str = "a plan network (dimension = 2d) adjusts no heights";
     let mut out = Vec::new();
     for (i, s) in net.stations.iter().enumerate() {

@@ -54,6 +54,76 @@ pub(crate) fn local_point(reading: &Reading) -> Option<Vector3<f64>> {
     }
 }
 
+/// The points `placed` so far, and those placed by nothing else but tied
+/// by a coordinate difference (turned by `turn` into the chain's frame
+/// where approximate coordinates give it) or a height difference to one
+/// placed: there. A difference is linear in the points, so a frame off by
+/// a turn costs an iteration, not convergence. Err naming the points still
+/// unplaced.
+fn by_differences(
+    net: &Network,
+    mut placed: Vec<Option<Vector3<f64>>>,
+    turn: &Matrix3<f64>,
+) -> Result<Vec<Vector3<f64>>> {
+    let steps = (net.coordinate_differences.iter())
+        .map(|d| (d.from, d.to, turn * d.d_mm))
+        .chain((net.height_differences.iter()).map(|d| (d.from, d.to, Vector3::z() * d.dh_mm)))
+        .collect::<Vec<_>>();
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for (from, to, step) in &steps {
+            match (placed[*from], placed[*to]) {
+                (Some(a), None) => placed[*to] = Some(a + step),
+                (None, Some(b)) => placed[*from] = Some(b - step),
+                _ => continue,
+            }
+            changed = true;
+        }
+    }
+    let mut missing = Vec::new();
+    let out: Vec<Vector3<f64>> = (0..placed.len())
+        .map(|i| {
+            placed[i].unwrap_or_else(|| {
+                missing.push(net.point_names[i].clone());
+                Vector3::zeros()
+            })
+        })
+        .collect();
+    if !missing.is_empty() {
+        return Err(Error::DatumDefect {
+            free_motions: vec![format!(
+                "the position of {}: no station has a full reading (hz, v and sd) of {}, no coordinate \
+                 or height difference ties {} to a placed point, and no approximate coordinates are given",
+                missing.join(", "),
+                if missing.len() > 1 { "them" } else { "it" },
+                if missing.len() > 1 { "them" } else { "it" }
+            )],
+        });
+    }
+    Ok(out)
+}
+
+/// A network without stations (a height network): its points where their
+/// approximate coordinates or their control put them (a coordinate not
+/// known: 0), and where the differences carry them from there.
+fn stationless(net: &Network) -> Result<Initial> {
+    let placed = net
+        .points
+        .iter()
+        .map(|p| {
+            p.approx.or_else(|| {
+                p.controls(2)
+                    .then(|| Vector3::from_fn(|k, _| p.control[k].map_or(0.0, |c| c.value_mm)))
+            })
+        })
+        .collect();
+    Ok(Initial {
+        poses: Vec::new(),
+        points: by_differences(net, placed, &Matrix3::identity())?,
+    })
+}
+
 /// Rotation about the vertical and translation, `X = Rz(kappa) x + t`, by
 /// least squares (horizontal Procrustes, mean height difference).
 pub(crate) fn levelled_fit(local: &[Vector3<f64>], global: &[Vector3<f64>]) -> (f64, Vector3<f64>) {
@@ -119,6 +189,9 @@ pub(crate) struct Initial {
 /// Chain the stations; `readings[s]` lists (point, local point) of station s.
 pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     let ns = net.stations.len();
+    if ns == 0 {
+        return stationless(net);
+    }
     let mut readings: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
     let mut directions: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
     // (An azimuth places nothing: it is of grid north, which the chain's
@@ -375,7 +448,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             .ok()
         })
         .flatten();
-    let mut placed: Vec<Option<Vector3<f64>>> = (0..points.len())
+    let placed: Vec<Option<Vector3<f64>>> = (0..points.len())
         .map(|i| match (points[i], net.points[i].approx) {
             (Some(x), _) => Some(x),
             (None, Some(a)) => Some(match &to_chain {
@@ -385,46 +458,10 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             (None, None) => None,
         })
         .collect();
-    // A point placed by nothing else, tied by a coordinate difference to
-    // one placed: there (the difference turned into the chain's frame where
-    // approximate coordinates give it; the difference is linear in the
-    // points, so a frame off by a turn costs an iteration, not convergence).
     let turn = to_chain
         .as_ref()
         .map_or(Matrix3::identity(), |f| f.transform.matrix());
-    let mut changed = true;
-    while changed {
-        changed = false;
-        for d in &net.coordinate_differences {
-            let step = turn * d.d_mm;
-            match (placed[d.from], placed[d.to]) {
-                (Some(a), None) => placed[d.to] = Some(a + step),
-                (None, Some(b)) => placed[d.from] = Some(b - step),
-                _ => continue,
-            }
-            changed = true;
-        }
-    }
-    let mut missing = Vec::new();
-    let out: Vec<Vector3<f64>> = (0..points.len())
-        .map(|i| {
-            placed[i].unwrap_or_else(|| {
-                missing.push(net.point_names[i].clone());
-                Vector3::zeros()
-            })
-        })
-        .collect();
-    if !missing.is_empty() {
-        return Err(Error::DatumDefect {
-            free_motions: vec![format!(
-                "the position of {}: no station has a full reading (hz, v and sd) of {}, no coordinate \
-                 difference ties {} to a placed point, and no approximate coordinates are given",
-                missing.join(", "),
-                if missing.len() > 1 { "them" } else { "it" },
-                if missing.len() > 1 { "them" } else { "it" }
-            )],
-        });
-    }
+    let out = by_differences(net, placed, &turn)?;
     Ok(Initial {
         poses: poses.into_iter().map(|p| p.expect("all placed")).collect(),
         points: out,

@@ -6,7 +6,7 @@
 
 use super::model::Component;
 use super::result::{Adjustment, RowKind};
-use super::settings::Settings;
+use super::settings::{Dimension, Settings};
 use super::types::*;
 use super::variance::VarianceEstimation;
 use crate::conventions::{fixed_xyz, fixed_xyz_rates, ARCSEC, DEG};
@@ -68,8 +68,8 @@ pub fn names(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<&'stat
 pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -> Option<Table> {
     Some(match name {
         "summary" => summary(net, settings, adj, unchecked(net, adj).rows()),
-        "points" => points(net, adj, settings.plan()),
-        "stations" => stations(net, adj, settings.plan()),
+        "points" => points(net, adj, settings.dimension),
+        "stations" => stations(net, adj, settings.dimension),
         "observations" => observations(net, settings, adj),
         "scale_bars" => scale_bars(net, settings, adj),
         "height_differences" => height_differences(net, adj),
@@ -148,8 +148,8 @@ fn sd<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(c: &Matrix<f64, R, C, S>, k: usi
     c[(k, k)].max(0.0).sqrt()
 }
 
-/// `v`, or NaN (none) for every row where `leave_out`: a plan network's
-/// heights.
+/// `v`, or NaN (none) for every row where `leave_out`: the coordinates a
+/// plan or height network does not adjust.
 fn kept(v: Vec<f64>, leave_out: bool) -> Vec<f64> {
     if leave_out {
         vec![f64::NAN; v.len()]
@@ -158,7 +158,8 @@ fn kept(v: Vec<f64>, leave_out: bool) -> Vec<f64> {
     }
 }
 
-fn points(net: &Network, adj: &Adjustment, plan: bool) -> Table {
+fn points(net: &Network, adj: &Adjustment, dimension: Dimension) -> Table {
+    let left_out = |k: usize| !dimension.adjusts(k);
     let n = net.points.len();
     let mut t = Table::new("points", Shape::Rows);
     t.text("id", net.point_names.iter().cloned().map(Some).collect())
@@ -171,11 +172,11 @@ fn points(net: &Network, adj: &Adjustment, plan: bool) -> Table {
         );
     for (k, name) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
         let v = adj.points.iter().map(|p| p[k]).collect();
-        t.number(name, "mm", kept(v, plan && k == 2));
+        t.number(name, "mm", kept(v, left_out(k)));
     }
     for (k, name) in ["sx_mm", "sy_mm", "sz_mm"].iter().enumerate() {
         let v = adj.point_covariance.iter().map(|c| sd(c, k)).collect();
-        t.number(name, "mm", kept(v, plan && k == 2));
+        t.number(name, "mm", kept(v, left_out(k)));
     }
     // The covariances between the axes, so that a point's full covariance
     // travels with it (a transformation document reads them).
@@ -185,7 +186,7 @@ fn points(net: &Network, adj: &Adjustment, plan: bool) -> Table {
         ("syz_mm2", (1, 2)),
     ] {
         let v = adj.point_covariance.iter().map(|c| c[(i, j)]).collect();
-        t.number(name, "mm2", kept(v, plan && j == 2));
+        t.number(name, "mm2", kept(v, left_out(i) || left_out(j)));
     }
     let e = &adj.point_ellipsoids;
     t.vectors(
@@ -220,19 +221,19 @@ fn points(net: &Network, adj: &Adjustment, plan: bool) -> Table {
 /// `conventions::fixed_xyz`), the hz orientation of a levelled station,
 /// scale, their standard deviations, the number of readings and (with
 /// residuals) the RMS of their normalised residuals.
-fn stations(net: &Network, adj: &Adjustment, plan: bool) -> Table {
+fn stations(net: &Network, adj: &Adjustment, dimension: Dimension) -> Table {
     let s = &adj.stations;
     let mut t = Table::new("stations", Shape::Rows);
     t.text("id", net.station_names.iter().cloned().map(Some).collect());
     for (k, name) in ["x_mm", "y_mm", "z_mm"].iter().enumerate() {
         let v = s.iter().map(|s| s.t[k]).collect();
-        t.number(name, "mm", kept(v, plan && k == 2));
+        t.number(name, "mm", kept(v, !dimension.adjusts(k)));
     }
     for (k, name) in ["sx_mm", "sy_mm", "sz_mm"].iter().enumerate() {
         let v = (0..s.len())
             .map(|i| sd(&adj.station_position_covariance(i), k))
             .collect();
-        t.number(name, "mm", kept(v, plan && k == 2));
+        t.number(name, "mm", kept(v, !dimension.adjusts(k)));
     }
     t.vectors(
         "rotation",

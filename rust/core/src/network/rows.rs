@@ -238,9 +238,12 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                 }
                 continue;
             }
-            // A plan network holds every height: no height control.
-            let axes = if settings.plan() { 2 } else { 3 };
-            for (axis, known) in point.control[..axes].iter().enumerate() {
+            // Control of the axes the network adjusts (a plan network's x
+            // and y, a height network's z).
+            for (axis, known) in point.control.iter().enumerate() {
+                if !settings.dimension.adjusts(axis) {
+                    continue;
+                }
                 if let Some(k) = known.filter(|k| k.sigma_mm > 0.0) {
                     out.push(Row {
                         kind: RowKind::Control { point: p, axis },

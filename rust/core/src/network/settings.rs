@@ -42,6 +42,20 @@ choice! {
         /// A plan network: x and y from directions and horizontal
         /// distances; heights neither adjusted nor reported.
         Plan = "2d",
+        /// A height network: heights from height differences (levelling);
+        /// x and y neither adjusted nor reported.
+        Height = "1d",
+    }
+}
+
+impl Dimension {
+    /// Whether the network adjusts coordinate `axis` (0 x, 1 y, 2 z).
+    pub fn adjusts(&self, axis: usize) -> bool {
+        match self {
+            Dimension::Three => true,
+            Dimension::Plan => axis < 2,
+            Dimension::Height => axis == 2,
+        }
     }
 }
 
@@ -214,8 +228,9 @@ fn declared() -> Vec<Spec> {
         Spec::choice(
             "dimension",
             Dimension::Three,
-            "3d, or 2d: a plan network (x and y from directions and horizontal distances; heights \
-             neither adjusted nor reported; the earth model flat)",
+            "3d; 2d: a plan network (x and y from directions and horizontal distances; heights \
+             neither adjusted nor reported); 1d: a height network (heights from height differences; \
+             x and y neither); either with the earth model flat",
         ),
         Spec::choice("earth_model", EarthKind::Sphere, "sphere or flat"),
         Spec::number(
@@ -358,12 +373,12 @@ impl Settings {
         };
         let dimension = s.choice::<Dimension>("dimension");
         let earth = match s.choice::<EarthKind>("earth_model") {
-            EarthKind::Sphere if dimension == Dimension::Plan => {
+            EarthKind::Sphere if dimension != Dimension::Three => {
                 if s.given("earth_model") {
                     let problem = s.problem(
                         "earth_model",
-                        "setting 'earth_model': a plan network (dimension = 2d) lies in a plane: \
-                         earth_model flat",
+                        "setting 'earth_model': a plan or height network (dimension = 2d or 1d) takes \
+                         the earth model flat",
                     );
                     s.problems.push(problem);
                 }
@@ -410,10 +425,16 @@ impl Settings {
             );
             s.problems.push(problem);
         }
-        if dimension == Dimension::Plan {
-            if let Some(net) = net {
-                s.problems.extend(super::dimension::plan_problems(net));
-            }
+        if dimension == Dimension::Height && matches!(datum, Datum::Track { .. }) {
+            let problem = s.problem(
+                "datum",
+                "setting 'datum': a height network (dimension = 1d) takes the control or free datum",
+            );
+            s.problems.push(problem);
+        }
+        if let Some(net) = net {
+            s.problems
+                .extend(super::dimension::problems(net, dimension));
         }
         s.check()?;
         let samples = s.int("monte_carlo_samples") as usize;
@@ -456,11 +477,6 @@ impl Settings {
             Datum::Control => DatumKind::Control,
             Datum::Free => DatumKind::Free,
         }
-    }
-
-    /// A plan network: heights are neither adjusted nor reported.
-    pub fn plan(&self) -> bool {
-        self.dimension == Dimension::Plan
     }
 
     pub fn earth_kind(&self) -> EarthKind {

@@ -20,22 +20,18 @@ pub(super) fn problems(net: &Network, dimension: Dimension) -> Vec<InputProblem>
     }
 }
 
-/// Why the network cannot be adjusted as a height network.
-fn height_problems(net: &Network) -> Vec<InputProblem> {
-    const WHY: &str = "a height network (dimension = 1d) adjusts heights from height differences";
+/// Every row of the `tables` (name, rows) refused, and every control point
+/// with a covariance between its axes: neither is taken in plan or in
+/// height alone (`why`).
+fn refused(net: &Network, why: &str, tables: &[(&str, usize)]) -> Vec<InputProblem> {
     let mut out = Vec::new();
-    for (table, rows) in [
-        ("stations", net.stations.len()),
-        ("observations", net.observations.len()),
-        ("coordinate_differences", net.coordinate_differences.len()),
-        ("scale_bars", net.scale_bars.len()),
-    ] {
-        out.extend((0..rows).map(|i| {
+    for (table, rows) in tables {
+        out.extend((0..*rows).map(|i| {
             InputProblem::at(
                 table,
                 i,
                 None,
-                format!("{WHY}: no {}", table.replace('_', " ")),
+                format!("{why}: no {}", table.replace('_', " ")),
             )
         }));
     }
@@ -45,9 +41,27 @@ fn height_problems(net: &Network) -> Vec<InputProblem> {
                 "points",
                 i,
                 Some("sigma_xy_mm2"),
-                format!("{WHY}: a control point's covariances between axes are not taken"),
+                format!("{why}: a control point's covariances between axes are not taken"),
             ));
         }
+    }
+    out
+}
+
+/// Why the network cannot be adjusted as a height network.
+fn height_problems(net: &Network) -> Vec<InputProblem> {
+    const WHY: &str = "a height network (dimension = 1d) adjusts heights from height differences";
+    let mut out = refused(
+        net,
+        WHY,
+        &[
+            ("stations", net.stations.len()),
+            ("observations", net.observations.len()),
+            ("coordinate_differences", net.coordinate_differences.len()),
+            ("scale_bars", net.scale_bars.len()),
+        ],
+    );
+    for (i, p) in net.points.iter().enumerate() {
         if (p.control[0].is_some() || p.control[1].is_some()) && p.control[2].is_none() {
             out.push(InputProblem::at(
                 "points",
@@ -115,29 +129,16 @@ fn plan_problems(net: &Network) -> Vec<InputProblem> {
             refuse(Some("target_height_mm"), "target heights");
         }
     }
-    for (table, rows) in [
-        ("height_differences", net.height_differences.len()),
-        ("coordinate_differences", net.coordinate_differences.len()),
-        ("scale_bars", net.scale_bars.len()),
-    ] {
-        out.extend((0..rows).map(|i| {
-            InputProblem::at(
-                table,
-                i,
-                None,
-                format!("{WHY}: no {}", table.replace('_', " ")),
-            )
-        }));
-    }
+    out.extend(refused(
+        net,
+        WHY,
+        &[
+            ("height_differences", net.height_differences.len()),
+            ("coordinate_differences", net.coordinate_differences.len()),
+            ("scale_bars", net.scale_bars.len()),
+        ],
+    ));
     for (i, p) in net.points.iter().enumerate() {
-        if p.control_whitening.is_some() {
-            out.push(InputProblem::at(
-                "points",
-                i,
-                Some("sigma_xy_mm2"),
-                format!("{WHY}: a control point's covariances between axes are not taken in plan"),
-            ));
-        }
         // sigma_mm gives all three axes one sigma: in plan, x and y's.
         let same_as_plan = p.control[..2]
             .iter()

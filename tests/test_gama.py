@@ -311,6 +311,13 @@ def test_a_gama_document_with_problems_is_refused_every_one_located(tmp_path, ca
     assert "line 12: <angle>: an angle between two targets is not a metronet observation yet" in err
     assert "line 15: <obs>: a set without a standpoint" in err
     assert not out.exists()
+    # Out-of-range parameters and a levelling line of negative length.
+    source.write_text(SPREAD.replace('sigma-apr="4"', 'sigma-apr="-4" tol-abs="-1"').replace('dist="0.25"',
+                                                                                            'dist="-0.25"'))
+    assert run("import", source, "-o", out) == 2
+    err = capsys.readouterr().err
+    assert "column 'sigma-apr'" in err and "column 'tol-abs'" in err and "column 'dist'" in err
+    assert "Traceback" not in err and not out.exists()
 
 
 def _adjusted(tmp_path, net, name):

@@ -227,10 +227,14 @@ class _Document(_Reader):
         if confidence is not None:
             self.settings["confidence"] = confidence
         sigma_apr = self.number(e, "sigma-apr", required=False)
-        if sigma_apr is not None:
+        if sigma_apr is not None and sigma_apr <= 0:
+            self.problem(e, f"sigma-apr {sigma_apr:g}: a standard deviation is > 0", "sigma-apr")
+        elif sigma_apr is not None:
             self.sigma_apr = sigma_apr
         tol = self.number(e, "tol-abs", required=False)
-        if tol is not None:
+        if tol is not None and tol < 0:
+            self.problem(e, f"tol-abs {tol:g}: a tolerance is >= 0", "tol-abs")
+        elif tol is not None:
             self.tol_abs = tol
         act = e.attrs.get("sigma-act", "aposteriori").strip()
         if act not in ("aposteriori", "apriori"):
@@ -296,7 +300,8 @@ class _Document(_Reader):
             if not model:
                 self.problem(e, f"no stdev and no {default} in <points-observations>", "stdev")
                 return None
-            a, b, c = (model + [0.0, 1.0][len(model) - 1:])[:3]
+            # a, or a b, or a b c; b defaults to 0 and c to 1.
+            a, b, c = model[0], (model[1:2] or [0.0])[0], (model[2:3] or [1.0])[0]
             stdev = a + b * (length_m / 1000.0) ** c if length_m is not None else a
         if stdev <= 0:
             self.problem(e, f"stdev {stdev}: a standard deviation is > 0", "stdev")
@@ -416,6 +421,8 @@ class _Document(_Reader):
                 dist = self.number(c, "dist", required=False)
                 if dist is None:
                     self.problem(c, "no stdev and no dist (km) to give it sigma-apr sqrt(dist)", "stdev")
+                elif dist <= 0:
+                    self.problem(c, f"dist {dist:g}: a levelling line's length is > 0", "dist")
                 else:
                     stdev = self.sigma_apr * math.sqrt(dist)
             ends = [c.attrs.get(k, "").strip() for k in ("from", "to")]

@@ -1,9 +1,12 @@
-"""The STEP files as a CAD user gets them: imported by FreeCAD (headless
-`freecadcmd`, Debian's freecad package, which .ci/run installs), every
+"""The STEP files as a CAD user gets them: imported by FreeCAD 0.20
+(Debian's freecad package, which .ci/run installs with Xvfb), every
 object's label, group, placement and vertices against the results file.
-FreeCAD 0.20's headless import needs its legacy importer (the newer one
-crashes without a GUI); in the GUI both give the same objects. Under CI
-(CI=true) a missing FreeCAD fails the test instead of skipping it."""
+FreeCAD runs as a user runs it, in its GUI (on a virtual display,
+`xvfb-run`), with the legacy importer and STEP compound merge off:
+headless (`freecadcmd`) its importer crashes on a file of more than one
+shape on some machines (SIGSEGV in Import::Module::importer, a box
+alone imports). Under CI (CI=true) a missing FreeCAD fails the test
+instead of skipping it."""
 
 import json
 import os
@@ -17,47 +20,69 @@ from metronet import cli, simulate
 from metronet.io import templates
 from metronet.io.files import save_document
 
-FREECAD = shutil.which("freecadcmd")
-pytestmark = pytest.mark.skipif(FREECAD is None and not os.environ.get("CI"),
-                                reason="FreeCAD (freecadcmd) is not installed (CI installs it)")
+FREECAD, XVFB = shutil.which("freecad"), shutil.which("xvfb-run")
+pytestmark = pytest.mark.skipif((FREECAD is None or XVFB is None) and not os.environ.get("CI"),
+                                reason="FreeCAD (freecad) and Xvfb (xvfb-run) are not installed (CI installs them)")
 if not os.environ.get("CI"):
     pytest.importorskip("cadquery", reason="the cad extra is not installed")
 
+#: The objects a shape becomes: a part's first instance a feature, each
+#: further one a link to it (a sphere at every point: one sphere part).
+FEATURES = ("Part::Feature", "App::Link")
 GROUPS = {"marker": "markers", "temporary": "temporary", "scalebar": "scale_bars", "control": "control"}
 
-#: Run inside FreeCAD: import each STEP file into its own document and dump
-#: every object (label, type, placement as a 4x4 matrix, vertices, parents).
+#: A FreeCAD macro: import each STEP file into its own document and dump
+#: every object (label, type, placement as a 4x4 matrix, vertices, parents);
+#: then leave FreeCAD, whatever happened.
 SCRIPT = """
-import json
+import json, os, traceback
 import FreeCAD
-FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Import").SetBool("UseLegacyImporter", True)
-import Import
-out = {}
-for k, path in enumerate(PATHS):
-    doc = FreeCAD.newDocument("d%d" % k)
-    Import.insert(path, doc.Name)
-    objects = []
-    for o in doc.Objects:
-        d = {"label": o.Label, "type": o.TypeId, "parents": [p.Label for p in o.InList]}
-        if hasattr(o, "Placement"):
-            d["placement"] = list(o.Placement.toMatrix().A)
-        if o.TypeId == "Part::Feature":
-            d["vertices"] = [[v.X, v.Y, v.Z] for v in o.Shape.Vertexes]
-        objects.append(d)
-    out[path] = objects
-json.dump(out, open(OUT, "w", encoding="utf-8"), ensure_ascii=False)
+options = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Import")
+options.SetBool("UseLegacyImporter", True)
+options.SetBool("ReduceObjects", False)  # an object per instance
+options.SetBool("ExpandCompound", True)
+FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Import/hSTEP").SetBool("ReadShapeCompoundMode", False)
+import ImportGui
+import Part
+try:
+    out = {}
+    for k, path in enumerate(PATHS):
+        doc = FreeCAD.newDocument("d%d" % k)
+        ImportGui.insert(path, doc.Name)
+        objects = []
+        for o in doc.Objects:
+            # (its groups: a part's first instance is also in the InList of its links)
+            d = {"label": o.Label, "type": o.TypeId,
+                 "parents": [p.Label for p in o.InList if p.TypeId in ("App::LinkGroup", "App::Part")]}
+            if hasattr(o, "Placement"):
+                d["placement"] = list(o.Placement.toMatrix().A)
+            if o.TypeId in FEATURES:
+                d["vertices"] = [[v.X, v.Y, v.Z] for v in Part.getShape(o).Vertexes]
+            objects.append(d)
+        out[path] = objects
+    json.dump(out, open(OUT, "w", encoding="utf-8"), ensure_ascii=False)
+except Exception:
+    open(OUT + ".error", "w", encoding="utf-8").write(traceback.format_exc())
+finally:
+    os._exit(0)
 """
 
 
 def freecad_objects(tmp_path, paths):
     """What FreeCAD makes of each STEP file: {path: [object, ...]}."""
-    assert FREECAD, "FreeCAD (freecadcmd) is not installed"
+    assert FREECAD and XVFB, "FreeCAD (freecad) or Xvfb (xvfb-run) is not installed"
     out = tmp_path / "objects.json"
-    script = tmp_path / "dump.py"
-    script.write_text(f"PATHS = {[str(p) for p in paths]!r}\nOUT = {str(out)!r}\n{SCRIPT}", encoding="utf-8")
-    done = subprocess.run([FREECAD, "-c", f"exec(open({str(script)!r}, encoding='utf-8').read())"],
-                          capture_output=True, text=True, timeout=600)
-    assert out.exists(), done.stdout[-2000:] + done.stderr[-2000:]
+    macro = tmp_path / "dump.FCMacro"
+    macro.write_text(f"PATHS = {[str(p) for p in paths]!r}\nOUT = {str(out)!r}\nFEATURES = {FEATURES!r}\n{SCRIPT}",
+                     encoding="utf-8")
+    # FreeCAD's own Python, not the test's venv; its web view without a
+    # sandbox (which refuses root).
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH", "PYTHONHOME")}
+    env.update(QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox", HOME=str(tmp_path))
+    done = subprocess.run([XVFB, "-a", FREECAD, str(macro)], capture_output=True, text=True, timeout=900,
+                          env=env, cwd=tmp_path)
+    error = tmp_path / "objects.json.error"
+    assert out.exists(), (error.read_text() if error.exists() else "") + done.stdout[-2000:] + done.stderr[-2000:]
     return {p: json.loads(out.read_text(encoding="utf-8"))[str(p)] for p in paths}
 
 
@@ -66,7 +91,7 @@ def matrix(o):
 
 
 def features(objects, group):
-    return [o for o in objects if o["type"] == "Part::Feature" and o["parents"] == [group]]
+    return [o for o in objects if o["type"] in FEATURES and o["parents"] == [group]]
 
 
 def test_freecad_imports_every_kind_of_step_file(tmp_path):

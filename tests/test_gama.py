@@ -308,7 +308,7 @@ def test_a_gama_document_with_problems_is_refused_every_one_located(tmp_path, ca
     err = capsys.readouterr().err
     assert "line 7, column 'colour'" in err
     assert "line 11, column 'val': <direction>: val '50.x' is not a number" in err
-    assert "line 12: <angle>: an angle between two targets is not a metronet observation yet" in err
+    assert "line 12, column 'stdev': <angle>: no stdev and no angle-stdev in <points-observations>" in err
     assert "line 15: <obs>: a set without a standpoint" in err
     assert not out.exists()
     # Out-of-range parameters and a levelling line of negative length.
@@ -387,8 +387,7 @@ def test_azimuths_of_the_lines_adjust_as_the_geometry_gives_them(tmp_path, capsy
     # azimuths no residual. Exported to gama-local they are <azimuth>s and
     # read back the same. Azimuths refused with the track datum, beside a
     # direction in one row, and as a station's only horizontal readings.
-    net = _plan_and_height_network(noise=0.0)
-    del net["height_differences"], net["coordinate_differences"]  # (not noise-free)
+    net = _noise_free()
     geometry = {p["id"]: (p["x_mm"], p["y_mm"]) for p in net["points"]}
     sc = [r for r in net["observations"] if r["station"] == "SC"]
     for r in sc[1:]:
@@ -396,7 +395,6 @@ def test_azimuths_of_the_lines_adjust_as_the_geometry_gives_them(tmp_path, capsy
             del r[k]
         dx, dy = (geometry[r["point"]][i] - geometry["C"][i] for i in range(2))
         r["az_deg"] = math.degrees(math.atan2(dx, dy)) % 360.0
-    net["settings"]["tolerance"] = 1e-9
     code, res = _adjusted(tmp_path, net, "az")
     assert code == 0
     residuals = [r["res_az_arcsec"] for r in res["observations"] if r.get("res_az_arcsec") is not None]
@@ -430,6 +428,15 @@ def test_azimuths_of_the_lines_adjust_as_the_geometry_gives_them(tmp_path, capsy
             r["az_deg"] = 10.0
     assert _adjusted(tmp_path, bad, "only")[0] == 2
     assert "table 'stations', record 3: its readings are azimuths and no direction (hz)" in capsys.readouterr().err
+
+
+def _noise_free():
+    """The quadrilateral's readings without errors, without the
+    differences (which are not), solved to convergence."""
+    net = _plan_and_height_network(noise=0.0)
+    del net["height_differences"], net["coordinate_differences"]
+    net["settings"]["tolerance"] = 1e-9
+    return net
 
 
 def sc_index(net):
@@ -549,3 +556,126 @@ def test_a_height_network_adjusts_as_weighted_least_squares_of_its_levelling(tmp
     err = capsys.readouterr().err
     assert "a height network (dimension = 1d) takes the control or free datum" in err
     assert "table 'points', record 2, column 'sigma_x_mm'" in err
+
+
+def test_direction_sets_turned_by_their_offsets_adjust_as_the_geometry_gives_them(tmp_path, capsys):
+    # Noise-free readings, every other direction of stations SA and SC in a
+    # second set whose circle is turned by 37.5 deg (clockwise, as the
+    # instrument counts): the adjustment gives the points as one set does,
+    # the offsets 37.5 deg and no residual, at the cost of one degree of
+    # freedom per set. Exported to gama-local a set is an <obs> of its own,
+    # read back as the station's second set: the same again.
+    net = _noise_free()
+    code, one = _adjusted(tmp_path, copy.deepcopy(net), "one-set")
+    assert code == 0
+    turned = 0
+    for r in net["observations"]:
+        if r["station"] in ("SA", "SC") and "hz_dms" not in r and turned % 2 == 0:
+            r["set"] = "II"
+            if "hz_deg" in r:
+                r["hz_deg"] = (r["hz_deg"] - 37.5) % 360.0
+            else:
+                r["hz_gon"] = (r["hz_gon"] - 37.5 / 0.9) % 400.0
+        turned += r["station"] in ("SA", "SC")
+    geometry = {p["id"]: (p["x_mm"], p["y_mm"], p["z_mm"]) for p in net["points"]}
+    code, res = _adjusted(tmp_path, net, "sets")
+    assert code == 0
+    assert res["summary"]["dof"] == one["summary"]["dof"] - 2
+    sets = {(s["station"], s["set"]): s for s in res["sets"]}
+    assert set(sets) == {("SA", "II"), ("SC", "II")}
+    for s in sets.values():
+        assert s["offset_deg"] == pytest.approx(37.5, abs=1e-8) and s["s_offset_arcsec"] > 0 and s["readings"] >= 1
+    assert max(abs(r["res_hz_arcsec"]) for r in res["observations"] if r.get("res_hz_arcsec") is not None) < 1e-5
+    assert {r.get("set") for r in res["observations"] if r["station"] == "SA"} == {None, "II"}
+    for p in res["points"]:
+        for k, v in zip(("x_mm", "y_mm", "z_mm"), geometry[p["id"]]):
+            assert p[k] == pytest.approx(v, abs=1e-5)
+    doc, gkf, back = tmp_path / "sets.json", tmp_path / "sets.gkf", tmp_path / "sets-back.json"
+    assert run("export", "gama", doc, "-o", gkf) == 0
+    assert gkf.read_text().count("<obs ") == 6
+    assert run("import", gkf, "-o", back) == 0
+    imported = json.loads(back.read_text())
+    assert len(imported["stations"]) == 4
+    assert sum(1 for r in imported["observations"] if r.get("set") == "2") == sum(
+        1 for r in net["observations"] if r.get("set") == "II")
+    imported["settings"]["tolerance"] = 1e-9
+    code, again = _adjusted(tmp_path, imported, "sets-again")
+    assert code == 0 and again["summary"]["dof"] == res["summary"]["dof"]
+    assert sorted(s["offset_deg"] for s in again["sets"]) == pytest.approx([37.5, 37.5], abs=1e-8)
+    capsys.readouterr()
+    bad = copy.deepcopy(net)
+    bad["instruments"].append({"id": "scanner", "kind": "generic", "point_a_mm": 0.1})
+    bad["stations"].append({"id": "SG", "instrument": "scanner"})
+    bad["observations"] += [{"station": "SG", "point": p, "x_mm": x, "y_mm": y, "z_mm": z, "set": "1"}
+                            for p, (x, y, z) in geometry.items()]
+    assert _adjusted(tmp_path, bad, "cartesian")[0] == 2
+    err = capsys.readouterr().err
+    assert "column 'set': a set is of directions (hz): a Cartesian reading has none" in err
+    assert err.count("a Cartesian reading has none") == len(geometry)
+
+
+def test_angles_between_two_targets_adjust_as_the_geometry_gives_them(tmp_path, capsys):
+    # Noise-free angles at SB and SD from each target to the next (in the
+    # instrument's clockwise sense, from the geometry), in degrees, gon
+    # and d-m-s, beside the directions: the adjustment gives the points as
+    # the geometry and the angles no residual; each angle is one degree of
+    # freedom more. Exported to gama-local they are <angle>s
+    # (bs, fs), read back the same.
+    net = _noise_free()
+    code, one = _adjusted(tmp_path, copy.deepcopy(net), "no-angles")
+    assert code == 0
+    geometry = {p["id"]: (p["x_mm"], p["y_mm"]) for p in net["points"]}
+
+    def bearing(at, p):  # clockwise from north, degrees
+        return math.degrees(math.atan2(geometry[p][0] - geometry[at][0], geometry[p][1] - geometry[at][1]))
+
+    angles = []
+    for s, at in (("SB", "B"), ("SD", "D")):
+        targets = [q for q in geometry if q != at]
+        for k, (a, b) in enumerate(zip(targets, targets[1:])):
+            value = (bearing(at, b) - bearing(at, a)) % 360.0
+            row = {"station": s, "from": a, "to": b}
+            if k % 3 == 0:
+                row["angle_deg"] = value
+            elif k % 3 == 1:
+                row["angle_gon"] = value / 0.9
+            else:
+                d, m = int(value), int((value - int(value)) * 60)
+                row["angle_dms"] = f"{d}-{m}-{(value - d - m / 60) * 3600:.7f}"
+            angles.append(row)
+    net["angles"] = angles
+    code, res = _adjusted(tmp_path, net, "angles")
+    assert code == 0
+    assert res["summary"]["dof"] == one["summary"]["dof"] + len(angles)
+    assert len(res["angles"]) == len(angles)
+    for r, a in zip(res["angles"], angles):
+        assert (r["from"], r["to"]) == (a["from"], a["to"])
+        assert abs(r["res_arcsec"]) < 1e-4 and r["r"] > 0
+        # sqrt(2) times the instrument's hz sigma (2 arcsec at k = 2)
+        assert r["sigma_arcsec"] == pytest.approx(math.sqrt(2.0), rel=1e-12)
+    assert res["angles"][0]["angle_deg"] == pytest.approx(angles[0]["angle_deg"], abs=1e-9)
+    for p in res["points"]:
+        for k, v in zip(("x_mm", "y_mm"), geometry[p["id"]]):
+            assert p[k] == pytest.approx(v, abs=1e-5)
+    doc, gkf, back = tmp_path / "angles.json", tmp_path / "angles.gkf", tmp_path / "angles-back.json"
+    assert run("export", "gama", doc, "-o", gkf) == 0
+    assert gkf.read_text().count("<angle ") == len(angles)
+    assert run("import", gkf, "-o", back) == 0
+    imported = json.loads(back.read_text())
+    assert len(imported["angles"]) == len(angles)
+    imported["settings"]["tolerance"] = 1e-9
+    code, again = _adjusted(tmp_path, imported, "angles-again")
+    assert code == 0 and again["summary"]["dof"] == res["summary"]["dof"]
+    for p, q in zip(res["points"], again["points"]):
+        assert q["x_mm"] == pytest.approx(p["x_mm"], abs=1e-6) and q["y_mm"] == pytest.approx(p["y_mm"], abs=1e-6)
+    capsys.readouterr()
+    bad = copy.deepcopy(net)
+    del bad["angles"][0]["angle_deg"]
+    bad["angles"][1]["to"] = bad["angles"][1]["from"]
+    bad["instruments"][0]["target_centring_mm"] = 1.0
+    bad["angles"][2]["sigma_angle_arcsec"] = 2.0
+    assert _adjusted(tmp_path, bad, "bad")[0] == 2
+    err = capsys.readouterr().err
+    assert "table 'angles', record 1, column 'angle_deg': no angle" in err
+    assert "table 'angles', record 2, column 'to': an angle needs two different points" in err
+    assert err.count("target_centring_mm needs the distances to the two targets") == len(angles) - 2

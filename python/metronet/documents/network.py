@@ -17,7 +17,7 @@ from ..io.schema import unit_of
 SHEETS = (("Summary", "summary"), ("Points", "points"), ("Stations", "stations"), ("Observations", "observations"),
           ("ScaleBars", "scale_bars"), ("HeightDifferences", "height_differences"), ("Rejected", "rejected"),
           ("Downweighted", "downweighted"), ("VarianceComponents", "variance_components"),
-          ("CoordinateDifferences", "coordinate_differences"))
+          ("CoordinateDifferences", "coordinate_differences"), ("Sets", "sets"), ("Angles", "angles"))
 
 
 def sheets(res: Dict[str, Any]) -> list:
@@ -100,6 +100,9 @@ def components(observations, critical: Optional[float]) -> Any:
         "station": list(np.asarray(observations.column("station"), dtype=object)[at[0]]),
         "point": list(np.asarray(observations.column("point"), dtype=object)[at[0]]),
         "component": [present[k][0] for k in at[1]]}
+    if "set" in names:  # the direction set of each hz
+        sets = np.asarray(observations.column("set"), dtype=object)[at[0]]
+        columns["set"] = [s if c == "hz" else None for s, c in zip(sets, columns["component"])]
     kinds = [a for a in (True, False) if (angle == a).any()]
     for name, value in values.items():
         for a in kinds:

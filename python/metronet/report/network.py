@@ -78,8 +78,9 @@ def page(res: Dict[str, Any], title: str) -> Page:
         p.figure(*figures.histogram(document.histogram(obs)))
     p.heading("Stations")
     p.table(STATION_COLUMNS, res["stations"].rows())
-    for name, heading in (("scale_bars", "Scale bars"), ("height_differences", "Height differences"),
-                          ("coordinate_differences", "Coordinate differences")):
+    for name, heading in (("sets", "Direction sets"), ("scale_bars", "Scale bars"),
+                          ("height_differences", "Height differences"),
+                          ("coordinate_differences", "Coordinate differences"), ("angles", "Angles")):
         if name in res and len(res[name]):
             table = res[name]
             columns = BAR_COLUMNS if name == "scale_bars" else [(c, c, u) for c, u in zip(table.columns, table.units)]

@@ -69,6 +69,7 @@ fn dense_normal(net: &Network, adj: &Adjustment) -> (DMatrix<f64>, DMatrix<f64>)
                 s: r.scale,
                 levelled: st.levelled,
                 free_scale: st.free_scale,
+                sets: Vec::new(),
             }
         })
         .collect();

@@ -107,6 +107,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
             n: 1,
             sigma: [None; 3],
             target_height_mm: 0.0,
+            set: 0,
         })
         .collect();
     let net = Network {
@@ -119,6 +120,8 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
                 levelled: false,
                 free_scale: false,
                 over: None,
+                sets: Vec::new(),
+                clockwise: false,
             })
             .collect(),
         points: names
@@ -277,6 +280,7 @@ fn resection(rounded: bool) -> (Network, Value) {
             n: 1,
             sigma: [None; 3],
             target_height_mm: 0.0,
+            set: 0,
         })
         .collect();
     let net = Network {
@@ -296,6 +300,8 @@ fn resection(rounded: bool) -> (Network, Value) {
             levelled: true,
             free_scale: false,
             over: None,
+            sets: Vec::new(),
+            clockwise: false,
         }],
         points: names
             .iter()

@@ -11,8 +11,11 @@ choices, four of them left-handed) and its angles turn clockwise
 is x east, y north, z up (`AXES` maps one into the other) and its one
 instrument, `gama`, reads hz in the sense gama-local's angles turn.
 
-Each `<obs>` set is one station over its `from` point (a second set from one
-point a second station, `<id>-2`, with its own orientation): its directions
+Each `<obs>` set is one station over its `from` point; a later set from the
+same point at the same instrument height is a direction set of that station
+(`set` 2, 3, ...: an orientation of its own, its readings without
+directions the station's), at another height a station of its own
+(`<id>-2`). A set's directions
 (or azimuths), horizontal and slope distances and zenith angles to one
 target are one reading, its `from_dh` the instrument height, `to_dh` the
 target height (which moves slope distances and zenith angles only, as in
@@ -25,9 +28,12 @@ network (`1d`). Constrained coordinates (`adj` in capitals) make their points da
 points: gama-local's minimum-norm datum of what the fixed coordinates leave
 free.
 
-Refused, located by line: what metronet does not model yet (angles between
-two targets, correlated observations of a set, covariances between
-different vectors or points, a set without directions), anything gama-local
+An `<angle>` (bs, fs) is a row of the angles table at its set's station.
+
+Refused, located by line: what metronet does not model yet (correlated
+observations of a set, covariances between
+different vectors or points, a standpoint's first set without directions),
+anything gama-local
 does not define, and what cannot be read.
 """
 

@@ -22,7 +22,9 @@ PARAMETERS = {"sigma-apr", "conf-pr", "tol-abs", "sigma-act", "algorithm", "cov-
 TOL_ABS_MM = 1000.0
 DEFAULTS = {"direction-stdev", "angle-stdev", "zenith-angle-stdev", "azimuth-stdev", "distance-stdev"}
 OBSERVATION = {"from", "to", "val", "stdev", "from_dh", "to_dh", "extern"}
-NOT_YET = {"angle": "an angle between two targets"}
+#: gama-local's <angle> attributes: read at `from`, from `bs` to `fs`
+#: (horizontal: the heights move nothing).
+ANGLE = {"from", "bs", "fs", "val", "stdev", "from_dh", "bs_dh", "fs_dh", "extern"}
 
 
 @dataclass
@@ -144,8 +146,12 @@ class _Document(_Reader):
         self.points: Dict[str, _Point] = {}
         self.defaults: Dict[str, List[float]] = {}
         self.stations: List[Dict[str, Any]] = []
+        # How many direction sets each station has read.
+        self.sets: Dict[str, int] = {}
         self.observations: List[Dict[str, Any]] = []
         self.height_differences: List[Dict[str, Any]] = []
+        self.angles: List[Dict[str, Any]] = []
+        self.control_covariances: List[Dict[str, Any]] = []
         self.coordinate_differences: List[Dict[str, Any]] = []
         self.settings: Dict[str, Any] = {}
         self.three_d = False
@@ -325,18 +331,20 @@ class _Document(_Reader):
                          "orientation")
         station = e.attrs.get("from", "").strip()
         kinds = [c.tag for c in e.children]
-        if not station or "direction" not in kinds:
-            self.problem(e, "a set without a standpoint (from) or without directions: each metronet station "
-                            "carries an orientation, which only directions see")
+        standing = any(t["point"] == station for t in self.stations)
+        if not station or ("direction" not in kinds and not standing):
+            self.problem(e, "a set without a standpoint (from), or a standpoint's first set without directions: "
+                            "each metronet station carries an orientation, which only directions see")
             return
         seen = sum(1 for s in self.stations if s["point"] == station)
         sid = station if not seen else f"{station}-{seen + 1}"
         heights = set()
         rows: List[Dict[str, Any]] = []
+        angles: List[Dict[str, Any]] = []
         latest: Dict[Tuple[str, float], List[Dict[str, Any]]] = {}
         for c in e.children:
-            if c.tag in NOT_YET:
-                self.problem(c, f"{NOT_YET[c.tag]} is not a metronet observation yet")
+            if c.tag == "angle":
+                self.read_angle(c, station, sid, angles)
                 continue
             if c.tag == "cov-mat":
                 self.problem(c, "correlated observations of a set are not read; give each its stdev")
@@ -400,12 +408,46 @@ class _Document(_Reader):
         if len(heights) > 1:
             self.problem(e, f"instrument heights (from_dh) {', '.join(map(str, sorted(heights)))} in one set: "
                             "a station has one")
-        s: Dict[str, Any] = {"id": sid, "instrument": INSTRUMENT, "levelled": True, "point": station}
-        height = next(iter(heights), 0.0)
-        if height:
-            s["instrument_height_mm"] = height * 1000.0
-        self.stations.append(s)
+        height = next(iter(heights), 0.0) * 1000.0
+        # Another set from a standpoint already read, at the same height: a
+        # direction set of that station, with an orientation of its own.
+        same = [t for t in self.stations if t["point"] == station and t.get("instrument_height_mm", 0.0) == height]
+        if same:
+            t = same[0]
+            # (a set without directions turns nothing: its readings are the station's)
+            self.sets[t["id"]] = self.sets.get(t["id"], 1) + ("direction" in kinds)
+            for row in rows:
+                row.update(station=t["id"], **({"set": str(self.sets[t["id"]])} if "direction" in kinds else {}))
+            for a in angles:
+                a["station"] = t["id"]
+        elif "direction" not in kinds:
+            self.problem(e, f"a set without directions from {station} at an instrument height of its own: each "
+                            "metronet station carries an orientation, which only directions see")
+        else:
+            s: Dict[str, Any] = {"id": sid, "instrument": INSTRUMENT, "levelled": True, "point": station}
+            if height:
+                s["instrument_height_mm"] = height
+            self.stations.append(s)
         self.observations.extend(rows)
+        self.angles.extend(angles)
+
+    def read_angle(self, c: Element, station: str, sid: str, angles: List[Dict[str, Any]]) -> None:
+        """An <angle> of the set from `station` (metronet station `sid`):
+        a row of the angles table."""
+        self.known(c, ANGLE)
+        if c.attrs.get("from", station).strip() != station:
+            self.problem(c, f"from {c.attrs['from']} in a set from {station}: give it a set of its own", "from")
+            return
+        ends = [c.attrs.get(k, "").strip() for k in ("bs", "fs")]
+        for k, v in zip(("bs", "fs"), ends):
+            if not v:
+                self.problem(c, f"no {k}", k)
+        a, sd = self.angle(c), self.sigma(c, "angle-stdev", True)
+        if not all(ends) or a is None or sd is None:
+            return
+        row = {"station": sid, "from": ends[0], "to": ends[1], f"angle_{a[0]}": a[1], "sigma_angle_arcsec": sd}
+        angles.append(row)
+        self.lines[(id(row), "angle")] = c.line
 
     def dh(self, e: Element) -> None:
         self.known(e, ())
@@ -492,18 +534,27 @@ class _Document(_Reader):
         cov = _cov(self, covs[0], sum(map(len, axes)))
         if cov is None:
             return
-        start = 0
-        for c, ax in zip(given, axes):
+        starts = [sum(map(len, axes[:k])) for k in range(len(axes))]
+        ids = [c.attrs.get("id", "").strip() for c in given]
+        # Covariances between two points known in x, y and z: a control_covariances row each.
+        for a in range(len(given)):
+            for b in range(a + 1, len(given)):
+                cross = [row[starts[b]:starts[b] + len(axes[b])] for row in cov[starts[a]:starts[a] + len(axes[a])]]
+                if not any(v for row in cross for v in row):
+                    continue
+                if axes[a] != "xyz" or axes[b] != "xyz":
+                    self.problem(covs[0], f"covariances between points {ids[a]} and {ids[b]}: read only between "
+                                          "points observed in x, y and z")
+                    continue
+                turned = self.turn(cross, "xyz")
+                self.control_covariances.append({"point_a": ids[a], "point_b": ids[b], **{
+                    f"{k}{m}_mm2": turned[i][j] for i, k in enumerate("xyz") for j, m in enumerate("xyz")}})
+        for c, ax, start in zip(given, axes, starts):
             n = len(ax)
             if ax not in ("xy", "z", "xyz"):
                 self.problem(c, f"observed coordinates {', '.join(ax)}: x and y come together (xy, z or xyz)")
-                start += n
                 continue
             block = [row[start:start + n] for row in cov[start:start + n]]
-            if any(cov[i][j] for i in range(start, start + n) for j in range(len(cov)) if not start <= j < start + n):
-                self.problem(covs[0], f"covariances between point {c.attrs.get('id')} and the others: each "
-                                      "point is read with its own covariance")
-            start += n
             pid = c.attrs.get("id", "").strip()
             if not pid:
                 self.problem(c, "no id", "id")
@@ -617,7 +668,15 @@ class _Document(_Reader):
                 line = min(v for (i, _), v in self.lines.items() if i == id(r))
                 dropped(line, f"a reading {ends[0]} -> {ends[1]}", ends)
         self.observations = kept
-        used = {r["station"] for r in kept}
+        angles = []
+        for a in self.angles:
+            ends = (sets[a["station"]], a["from"], a["to"])
+            if known(*ends):
+                angles.append(a)
+            else:
+                dropped(self.lines[(id(a), "angle")], f"an angle at {ends[0]}", ends)
+        self.angles = angles
+        used = {r["station"] for r in kept} | {a["station"] for a in self.angles}
         self.stations = [s for s in self.stations if s["id"] in used or known(s["point"])]
         for name, key in (("height_differences", "dh"), ("coordinate_differences", "d")):
             rows = []
@@ -633,6 +692,7 @@ class _Document(_Reader):
         self.undeclared()
         self.tolerance()
         read = {r["point"] for r in self.observations} | {s["point"] for s in self.stations}
+        read |= {a["from"] for a in self.angles} | {a["to"] for a in self.angles}
         for t in (self.height_differences, self.coordinate_differences):
             read |= {r["from"] for r in t} | {r["to"] for r in t}
         read |= {p.id for p in self.points.values() if p.observed}
@@ -648,10 +708,12 @@ class _Document(_Reader):
             if p.id not in read:
                 continue
             points.append(self.point_row(p, axes))
-        fixed = any(p.fixed for p in self.points.values())
+        # Fixed coordinates, or observed ones (weighted control), hold it.
+        fixed = any(p.fixed or p.observed for p in self.points.values() if p.id in read)
         if not fixed and not any(p.constrained for p in self.points.values()):
-            self.problems.append(Problem("no fixed coordinates (fix) and no constrained ones (adj in capitals): "
-                                         "nothing holds the network", file=self.name))
+            self.problems.append(Problem("no fixed coordinates (fix), no observed ones (<coordinates>) and no "
+                                         "constrained ones (adj in capitals): nothing holds the network",
+                                         file=self.name))
         settings = {"datum": "control" if fixed else "free", "earth_model": "flat",
                     "dimension": {"z": "1d", "xy": "2d"}.get(axes, "3d"),
                     "confidence": 0.95, "covariance": "a_posteriori"}
@@ -664,6 +726,10 @@ class _Document(_Reader):
             doc["height_differences"] = self.height_differences
         if self.coordinate_differences:
             doc["coordinate_differences"] = self.coordinate_differences
+        if self.angles:
+            doc["angles"] = self.angles
+        if self.control_covariances:
+            doc["control_covariances"] = self.control_covariances
         doc["settings"] = settings
         return doc
 

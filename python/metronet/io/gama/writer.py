@@ -97,10 +97,26 @@ class _Writer:
             inst = instruments.get(s["instrument"], {})
             flip = (inst.get("hz_direction") or "ccw") != sense
             rows = [(k, r) for k, r in enumerate(readings) if r["station"] == sid]
-            lines.append(f"<obs {_attrs({'from': s.get('point') or sid})}>")
-            for k, r in rows:
-                lines.extend(self.reading(k, r, s, flip))
-            lines.append("</obs>")
+            # One <obs> per direction set (the readings without hz in the first).
+            turned = [any(r.get(f"hz_{u}") is not None for u in ("deg", "gon", "dms")) for _, r in rows]
+            # The readings given no set first: the station's first set.
+            sets: Dict[Any, List[Tuple[int, Dict[str, Any]]]] = {"": []}
+            for (k, r), hz in zip(rows, turned):
+                if hz:
+                    sets.setdefault(r.get("set") or "", []).append((k, r))
+            if not sets[""] and len(sets) > 1:
+                del sets[""]
+            first = next(iter(sets.values()))
+            first.extend(row for row, hz in zip(rows, turned) if not hz)
+            first.sort(key=lambda row: row[0])
+            for n, members in enumerate(sets.values()):
+                lines.append(f"<obs {_attrs({'from': s.get('point') or sid})}>")
+                for k, r in members:
+                    lines.extend(self.reading(k, r, s, flip))
+                if n == 0:  # the station's angles, which no set's orientation sees
+                    lines += [self.angle(k, a, flip) for k, a in enumerate(self.records("angles"))
+                              if a["station"] == sid]
+                lines.append("</obs>")
         dh = self.records("height_differences")
         if dh:
             lines.append("<height-differences>")
@@ -123,13 +139,24 @@ class _Writer:
             lines.append("<coordinates>")
             size = sum(len(v) for _, v, _ in observed)
             cov = [[0.0] * size for _ in range(size)]
-            start = 0
+            start, at = 0, {}
             for pid, values, c in observed:
                 lines.append(_element("point", {"id": pid, **{k: _m(x) for k, x in values.items()}}))
                 for a in range(len(values)):
                     for b in range(len(values)):
                         cov[start + a][start + b] = c[a][b]
+                at[pid] = (start, "".join(values))
                 start += len(values)
+            # Between control points known together (axes-xy "en": metronet's axes).
+            for i, r in enumerate(self.records("control_covariances")):
+                (a, axes_a), (b, axes_b) = at.get(r["point_a"], (0, "")), at.get(r["point_b"], (0, ""))
+                if axes_a != "xyz" or axes_b != "xyz":
+                    self.refuse("control_covariances", i, "point_a", "gama-local's observed coordinates take "
+                                                                     "covariances between points weighted in x, y, z")
+                    continue
+                for j, k in enumerate("xyz"):
+                    for m, n in enumerate("xyz"):
+                        cov[a + j][b + m] = cov[b + m][a + j] = r[f"{k}{n}_mm2"]
             lines += [f'<cov-mat dim="{size}" band="{max(0, size - 1)}">', _band(cov, size - 1), "</cov-mat>",
                       "</coordinates>"]
         lines += ["</points-observations>", "</network>", "</gama-local>", ""]
@@ -160,6 +187,20 @@ class _Writer:
                 [float(sigma[a] or 0.0) ** 2 if a == b else 0.0 for b in weighted] for a in weighted]
             observed.append((p["id"], {k: p[f"{k}_mm"] for k in weighted}, c))
         return _element("point", attrs)
+
+    def angle(self, k: int, a: Dict[str, Any], flip: bool) -> str:
+        """An angles row as an <angle> (bs: from, fs: to) in the network's sense."""
+        sigma = self.weights[(k, "angle")] * 180.0 / math.pi * 3600.0
+        unit, v = next((u, a[f"angle_{u}"]) for u in ("gon", "dms", "deg") if a.get(f"angle_{u}") is not None)
+        if unit == "dms":
+            if flip:
+                self.refuse("angles", k, "angle_dms", "a d-m-s angle turning the other way than the network's: give "
+                                                     "it in gon or degrees")
+            text, stdev = str(v), _num(sigma)
+        else:
+            gon = v if unit == "gon" else v * 400.0 / 360.0
+            text, stdev = f"{((-gon) % 400.0 if flip else gon):.15g}", _num(sigma / ARCSEC_PER_CC)
+        return _element("angle", {"bs": a["from"], "fs": a["to"], "val": text, "stdev": stdev})
 
     def reading(self, k: int, r: Dict[str, Any], station: Dict[str, Any], flip: bool) -> List[str]:
         out = []

@@ -179,7 +179,7 @@ pub(super) fn adjust_rows(
         .enumerate()
         .map(|(s, pose)| {
             let first = solver.layout.station[s];
-            let idx: Vec<usize> = (first..first + pose.param_count()).collect();
+            let idx: Vec<usize> = (first..first + pose.unknowns()).collect();
             Unknowns::new(&idx, Subject::Station(pose.clone()))
         })
         .collect();
@@ -258,6 +258,7 @@ pub(super) fn adjust_rows(
             rotation: p.rotation(&earth),
             kappa: p.levelled.then_some(p.kappa),
             scale: p.s,
+            sets: p.sets.clone(),
         })
         .collect();
     Ok(Adjustment {

@@ -45,6 +45,14 @@ fn refused(net: &Network, why: &str, tables: &[(&str, usize)]) -> Vec<InputProbl
             ));
         }
     }
+    for i in net.control_groups.iter().flat_map(|g| g.rows.clone()) {
+        out.push(InputProblem::at(
+            "control_covariances",
+            i,
+            None,
+            format!("{why}: covariances between control points are not taken"),
+        ));
+    }
     out
 }
 

@@ -186,6 +186,67 @@ pub(crate) struct Initial {
     pub points: Vec<Vector3<f64>>,
 }
 
+/// The offsets of a station's later direction sets (`pose.sets`, NaN where
+/// not yet known) from the placed points their hz readings (`later`: the
+/// observations of those sets) see, as the mean turn of the circle; then
+/// the points those sets' full readings are first to see, placed. Returns
+/// the points placed.
+fn set_offsets(
+    net: &Network,
+    earth: &EarthModel,
+    later: &[usize],
+    pose: &mut Pose,
+    points: &mut [Option<Vector3<f64>>],
+) -> Vec<usize> {
+    let target =
+        |o: &super::types::Observation, x: &Vector3<f64>| raised(earth, x, o.target_height_mm).0;
+    for k in 1..=pose.sets.len() {
+        if !pose.sets[k - 1].is_nan() {
+            continue;
+        }
+        let (mut c, mut s) = (0.0, 0.0);
+        for o in later.iter().map(|i| &net.observations[*i]) {
+            let (
+                Reading::Spherical {
+                    hz_rad: Some(hz), ..
+                },
+                Some(x),
+            ) = (&o.reading, points[o.point])
+            else {
+                continue;
+            };
+            if o.set != k {
+                continue;
+            }
+            let (local, _, _) = pose.local(earth, &target(o, &x));
+            let turn = local.y.atan2(local.x) - hz;
+            (c, s) = (c + turn.cos(), s + turn.sin());
+        }
+        if c != 0.0 || s != 0.0 {
+            pose.sets[k - 1] = s.atan2(c);
+        }
+    }
+    let r = pose.rotation(earth);
+    let mut new = Vec::new();
+    for o in later.iter().map(|i| &net.observations[*i]) {
+        let delta = pose.offset(o.set);
+        if points[o.point].is_some() || delta.is_nan() {
+            continue;
+        }
+        if let Some(x) = local_point(&o.reading) {
+            let down = if pose.levelled {
+                o.target_height_mm
+            } else {
+                0.0
+            };
+            let x = rot_z(delta) * x - Vector3::z() * down;
+            points[o.point] = Some(pose.s * r * x + pose.t);
+            new.push(o.point);
+        }
+    }
+    new
+}
+
 /// Chain the stations; `readings[s]` lists (point, local point) of station s.
 pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     let ns = net.stations.len();
@@ -196,7 +257,14 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
     let mut directions: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); ns];
     // (An azimuth places nothing: it is of grid north, which the chain's
     // frame is not until the datum turns it.)
-    for o in &net.observations {
+    // Readings of a station's later direction sets: placed once the set's
+    // offset is known, from points already placed.
+    let mut later: Vec<Vec<usize>> = vec![Vec::new(); ns];
+    for (i, o) in net.observations.iter().enumerate() {
+        if o.set > 0 {
+            later[o.station].push(i);
+            continue;
+        }
         if let Some(x) = local_point(&o.reading) {
             // A levelled instrument's z is the vertical: the point is the
             // target's height below it (others: near enough to start from).
@@ -239,7 +307,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         })?;
     // Place a station and the points it is first to see; returns those points.
     let place = |s: usize,
-                 pose: Pose,
+                 mut pose: Pose,
                  points: &mut Vec<Option<Vector3<f64>>>,
                  poses: &mut Vec<Option<Pose>>| {
         let r = pose.rotation(earth);
@@ -258,6 +326,8 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 new.push(over.point);
             }
         }
+        pose.sets = vec![f64::NAN; net.stations[s].offsets()];
+        new.extend(set_offsets(net, earth, &later[s], &mut pose, points));
         poses[s] = Some(pose);
         new
     };
@@ -271,6 +341,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             s: 1.0,
             levelled: st.levelled,
             free_scale: st.free_scale,
+            sets: Vec::new(),
         },
         &mut points,
         &mut poses,
@@ -378,6 +449,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 s: 1.0,
                 levelled: true,
                 free_scale: st.free_scale,
+                sets: Vec::new(),
             }
         } else if st.levelled {
             // Flat first, then once more in the vertical frame at that place.
@@ -392,6 +464,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 s: 1.0,
                 levelled: true,
                 free_scale: st.free_scale,
+                sets: Vec::new(),
             }
         } else {
             let model = if st.free_scale {
@@ -418,10 +491,27 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 s: fit.transform.scale(),
                 levelled: false,
                 free_scale: st.free_scale,
+                sets: Vec::new(),
             }
         };
         let new = place(s, pose, &mut points, &mut poses);
         count_new(&new, &mut placed_count, &mut frontier);
+    }
+    // Sets that saw no placed point when their station was placed: from
+    // the points placed since.
+    for s in 0..ns {
+        let mut pose = poses[s].take().expect("all placed");
+        set_offsets(net, earth, &later[s], &mut pose, &mut points);
+        if let Some(k) = pose.sets.iter().position(|d| d.is_nan()) {
+            return Err(Error::DatumDefect {
+                free_motions: vec![format!(
+                    "the orientation of set {} of station {}: none of the points it reads in hz is \
+                     placed by the station's first set or by other stations",
+                    net.stations[s].sets[k + 1], net.station_names[s]
+                )],
+            });
+        }
+        poses[s] = Some(pose);
     }
     // Approximate coordinates are in the global frame, the chain in the
     // first station's: carried across by a rigid fit over the points that

@@ -12,7 +12,7 @@ use super::types::*;
 use crate::conventions::{ARCSEC, DEG};
 use crate::table::{Reader, Table};
 use crate::{Error, InputProblem, Result};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -92,7 +92,12 @@ impl Refs<'_> {
 /// `{c}_deg`, `{c}_gon` and `{c}_dms` a row gives (`crate::angles`); more
 /// than one, or a d-m-s text that is not one (or a zenith angle beyond 0 to
 /// 360 deg), is a problem of that row.
-fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<Option<f64>> {
+fn angle(
+    r: &mut Reader<'_>,
+    table: &str,
+    c: &str,
+    problems: &mut Vec<InputProblem>,
+) -> Vec<Option<f64>> {
     let names = [format!("{c}_deg"), format!("{c}_gon"), format!("{c}_dms")];
     let (deg, gon, dms) = (
         r.numbers(&names[0]),
@@ -108,7 +113,7 @@ fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<O
                 .collect();
             if given.len() > 1 {
                 problems.push(InputProblem::at(
-                    "observations",
+                    table,
                     i,
                     Some(given[1]),
                     format!("{c} is given as {}: give one", given.join(" and ")),
@@ -119,7 +124,7 @@ fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<O
             match crate::angles::dms_to_deg(text) {
                 Ok(d) if c == "v" && !(0.0..=360.0).contains(&d) => {
                     problems.push(InputProblem::at(
-                        "observations",
+                        table,
                         i,
                         Some(&names[2]),
                         format!("'{text}': a zenith angle lies from 0 to 360 deg"),
@@ -128,7 +133,7 @@ fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<O
                 }
                 Ok(d) => Some(d),
                 Err(e) => {
-                    problems.push(InputProblem::at("observations", i, Some(&names[2]), e));
+                    problems.push(InputProblem::at(table, i, Some(&names[2]), e));
                     None
                 }
             }
@@ -140,7 +145,7 @@ fn angle(r: &mut Reader<'_>, c: &str, problems: &mut Vec<InputProblem>) -> Vec<O
 
 /// Each row's two points of `table` (the ids in columns `columns`),
 /// resolved; the same point at both ends is a problem of the second column
-/// (`what`, each row, needs two).
+/// (`what`, each row with its article, needs two).
 fn point_pairs(
     table: &str,
     what: &str,
@@ -157,7 +162,7 @@ fn point_pairs(
                     table,
                     i,
                     Some(columns[1]),
-                    format!("a {what} needs two different points"),
+                    format!("{what} needs two different points"),
                 ));
             }
             pair
@@ -227,6 +232,188 @@ const COVARIANCE_COLUMNS: [(&str, (usize, usize)); 3] = [
     ("sigma_xz_mm2", (0, 2)),
     ("sigma_yz_mm2", (1, 2)),
 ];
+
+/// The direction sets of each station (the observations' `set` column):
+/// its first set (the readings given none, else the first named in the
+/// order its hz readings come) is the station's orientation; each later
+/// one has an offset of its own. A reading without hz is of no set (a set turns
+/// nothing else); a Cartesian reading has none.
+fn sets(
+    stations: &mut [Station],
+    observations: &mut [Observation],
+    set: &[Option<&str>],
+    clockwise: &[bool],
+    problems: &mut Vec<InputProblem>,
+) {
+    for st in stations.iter_mut() {
+        st.clockwise = clockwise.get(st.instrument).copied().unwrap_or(false);
+    }
+    // Readings given no set are of the station's first.
+    for (i, o) in observations.iter().enumerate() {
+        let hz = o.reading.value(Component::Hz).is_some();
+        if let (true, None, Some(st)) = (hz, set[i], stations.get_mut(o.station)) {
+            if st.sets.is_empty() {
+                st.sets.push(String::new());
+            }
+        }
+    }
+    for (i, o) in observations.iter_mut().enumerate() {
+        let Some(st) = stations.get_mut(o.station) else {
+            continue;
+        };
+        if matches!(o.reading, Reading::Cartesian { .. }) {
+            if set[i].is_some() {
+                problems.push(InputProblem::at(
+                    "observations",
+                    i,
+                    Some("set"),
+                    "a set is of directions (hz): a Cartesian reading has none",
+                ));
+            }
+            continue;
+        }
+        if o.reading.value(Component::Hz).is_none() {
+            continue;
+        }
+        let id = set[i].unwrap_or("");
+        o.set = st.sets.iter().position(|s| s == id).unwrap_or_else(|| {
+            st.sets.push(id.to_string());
+            st.sets.len() - 1
+        });
+    }
+}
+
+/// The covariance columns of `control_covariances`: cov(a's axis, b's axis).
+pub(super) const CROSS_COLUMNS: [&str; 9] = [
+    "xx_mm2", "xy_mm2", "xz_mm2", "yx_mm2", "yy_mm2", "yz_mm2", "zx_mm2", "zy_mm2", "zz_mm2",
+];
+
+/// The control points known together (table `control_covariances`, each
+/// row the 3x3 covariance between the coordinates of two control points):
+/// the groups its rows join, each at most [`GROUP_POINTS`] points known in
+/// x, y and z with sigmas > 0, whose whole covariance (each point's own,
+/// from its sigmas and covariances, and the rows') is positive definite.
+fn control_groups(
+    t: &Table,
+    points: &[Point],
+    refs: &Refs<'_>,
+    problems: &mut Vec<InputProblem>,
+) -> Vec<ControlGroup> {
+    const TABLE: &str = "control_covariances";
+    let mut r = Reader::new(t);
+    let ends = ["point_a", "point_b"].map(|c| r.required_texts(c));
+    let cross = CROSS_COLUMNS.map(|c| r.required_numbers(c));
+    problems.append(&mut r.problems);
+    let pairs = point_pairs(
+        TABLE,
+        "a covariance",
+        ["point_a", "point_b"],
+        &ends,
+        refs,
+        problems,
+    );
+    let mut groups: Vec<(Vec<usize>, Vec<usize>)> = Vec::new();
+    for (i, pair) in pairs.iter().enumerate() {
+        if pair.contains(&usize::MAX) {
+            continue;
+        }
+        for (k, p) in pair.iter().enumerate() {
+            let point = &points[*p];
+            if point.role != Role::Control
+                || point
+                    .control
+                    .iter()
+                    .any(|c| !c.is_some_and(|c| c.sigma_mm > 0.0))
+            {
+                problems.push(InputProblem::at(
+                    TABLE,
+                    i,
+                    Some(["point_a", "point_b"][k]),
+                    "a covariance between control points needs each known in x, y and z with sigmas > 0",
+                ));
+            }
+        }
+        // The groups either end is in, and this row, merged.
+        let (mut joined, rest): (Vec<_>, Vec<_>) = groups
+            .into_iter()
+            .partition(|(g, _)| g.contains(&pair[0]) || g.contains(&pair[1]));
+        groups = rest;
+        let mut merged = (Vec::new(), vec![i]);
+        for (g, rows) in joined.drain(..) {
+            merged.0.extend(g);
+            merged.1.extend(rows);
+        }
+        for p in pair {
+            if !merged.0.contains(p) {
+                merged.0.push(*p);
+            }
+        }
+        groups.push(merged);
+    }
+    let mut out = Vec::new();
+    for (members, mut rows) in groups {
+        rows.sort_unstable();
+        if members.len() > GROUP_POINTS {
+            problems.push(InputProblem::at(
+                TABLE,
+                rows[0],
+                Some("point_a"),
+                format!(
+                    "these covariances join {} control points: at most {GROUP_POINTS} can be known together",
+                    members.len()
+                ),
+            ));
+            continue;
+        }
+        let n = 3 * members.len();
+        let mut c = DMatrix::zeros(n, n);
+        let mut values = DVector::zeros(n);
+        for (j, p) in members.iter().enumerate() {
+            let point = &points[*p];
+            let own = match &point.control_whitening {
+                Some(w) => (w.transpose() * w)
+                    .try_inverse()
+                    .unwrap_or_else(Matrix3::zeros),
+                None => Matrix3::from_diagonal(&Vector3::from_fn(|k, _| {
+                    point.control[k].map_or(0.0, |c| c.sigma_mm.powi(2))
+                })),
+            };
+            c.view_mut((3 * j, 3 * j), (3, 3)).copy_from(&own);
+            for k in 0..3 {
+                values[3 * j + k] = point.control[k].map_or(0.0, |c| c.value_mm);
+            }
+        }
+        for &i in &rows {
+            let at = |p: usize| 3 * members.iter().position(|m| *m == p).expect("a member");
+            let (a, b) = (at(pairs[i][0]), at(pairs[i][1]));
+            for (k, column) in cross.iter().enumerate() {
+                c[(a + k / 3, b + k % 3)] = column[i];
+                c[(b + k % 3, a + k / 3)] = column[i];
+            }
+        }
+        let Some(l) = c.clone().cholesky() else {
+            problems.push(InputProblem::at(
+                TABLE,
+                rows[0],
+                Some("xx_mm2"),
+                "the covariance of these control points (their own with these rows') is not positive definite",
+            ));
+            continue;
+        };
+        let whitening = l
+            .l()
+            .try_inverse()
+            .expect("a Cholesky factor is invertible");
+        out.push(ControlGroup {
+            points: members,
+            rows,
+            values_mm: values,
+            covariance: c,
+            whitening,
+        });
+    }
+    out
+}
 
 fn xyz(c: [&Option<f64>; 3]) -> Option<Vector3<f64>> {
     Some(Vector3::new((*c[0])?, (*c[1])?, (*c[2])?))
@@ -324,6 +511,8 @@ impl NetworkInput {
                 levelled: levelled[i].unwrap_or(false),
                 free_scale: free_scale[i].unwrap_or(false),
                 over: None,
+                sets: Vec::new(),
+                clockwise: false,
             })
             .collect();
         let station_index = index("stations", &station_names, &mut problems);
@@ -470,12 +659,13 @@ impl NetworkInput {
         let mut r = Reader::new(&t);
         let obs_station = r.required_texts("station");
         let obs_point = r.required_texts("point");
+        let obs_set = r.texts("set");
         let spherical = [
-            angle(&mut r, "hz", &mut problems),
-            angle(&mut r, "v", &mut problems),
+            angle(&mut r, "observations", "hz", &mut problems),
+            angle(&mut r, "observations", "v", &mut problems),
             r.numbers("sd_mm"),
             r.numbers("hd_mm"),
-            angle(&mut r, "az", &mut problems),
+            angle(&mut r, "observations", "az", &mut problems),
         ];
         let cartesian = ["x_mm", "y_mm", "z_mm"].map(|c| r.numbers(c));
         let repeats = r.numbers("n");
@@ -632,8 +822,16 @@ impl NetworkInput {
                 n: repeats[i].map_or(1, |n| n as u32),
                 sigma,
                 target_height_mm: target_height[i].unwrap_or(0.0),
+                set: 0,
             });
         }
+        sets(
+            &mut stations,
+            &mut observations,
+            &obs_set,
+            &clockwise,
+            &mut problems,
+        );
         // An azimuth does not see the station's orientation: a direction must.
         let mut reads = vec![[false; 2]; stations.len()];
         for o in observations.iter().filter(|o| o.station < stations.len()) {
@@ -664,7 +862,7 @@ impl NetworkInput {
         index("scale_bars", &bar_names, &mut problems);
         let ends = point_pairs(
             "scale_bars",
-            "scale bar",
+            "a scale bar",
             ["point_a", "point_b"],
             &ends,
             &point_refs,
@@ -688,7 +886,7 @@ impl NetworkInput {
         problems.append(&mut r.problems);
         let ends = point_pairs(
             "height_differences",
-            "height difference",
+            "a height difference",
             ["from", "to"],
             &ends,
             &point_refs,
@@ -712,7 +910,7 @@ impl NetworkInput {
         problems.append(&mut r.problems);
         let ends = point_pairs(
             "coordinate_differences",
-            "coordinate difference",
+            "a coordinate difference",
             ["from", "to"],
             &ends,
             &point_refs,
@@ -736,6 +934,84 @@ impl NetworkInput {
                 })
             })
             .collect();
+
+        let control_groups = control_groups(
+            &self.table("control_covariances"),
+            &points,
+            &point_refs,
+            &mut problems,
+        );
+
+        let t = self.table("angles");
+        let mut r = Reader::new(&t);
+        let angle_station = r.required_texts("station");
+        let ends = ["from", "to"].map(|c| r.required_texts(c));
+        let value = angle(&mut r, "angles", "angle", &mut problems);
+        let stated = r.numbers("sigma_angle_arcsec");
+        problems.append(&mut r.problems);
+        let ends = point_pairs(
+            "angles",
+            "an angle",
+            ["from", "to"],
+            &ends,
+            &point_refs,
+            &mut problems,
+        );
+        let mut angles = Vec::with_capacity(t.rows());
+        for i in 0..t.rows() {
+            let station = station_refs.get("angles", i, "station", angle_station[i], &mut problems);
+            let inst = stations
+                .get(station)
+                .and_then(|s| instruments.get(s.instrument));
+            let Some(deg) = value[i] else {
+                if (problems.iter()).all(|p| p.table != "angles" || p.row != Some(i)) {
+                    problems.push(InputProblem::at(
+                        "angles",
+                        i,
+                        Some("angle_deg"),
+                        "no angle: give angle_deg, angle_gon or angle_dms",
+                    ));
+                }
+                continue;
+            };
+            let Some(inst) = inst else { continue };
+            // Two directions' worth of the instrument's hz model, without
+            // the centring (which needs the distances).
+            let sigma = match stated[i] {
+                Some(s) => s * ARCSEC,
+                None if inst.target_centring_mm > 0.0 => {
+                    problems.push(InputProblem::at(
+                        "angles",
+                        i,
+                        Some("sigma_angle_arcsec"),
+                        "the instrument's target_centring_mm needs the distances to the two targets: \
+                         state the angle's sigma_angle_arcsec",
+                    ));
+                    continue;
+                }
+                None => std::f64::consts::SQRT_2 * inst.sigma_hz_rad,
+            };
+            if sigma <= 0.0 {
+                problems.push(InputProblem::at(
+                    "angles",
+                    i,
+                    Some("sigma_angle_arcsec"),
+                    "no standard deviation: the instrument's angle_arcsec is 0; state sigma_angle_arcsec",
+                ));
+                continue;
+            }
+            let cw = clockwise
+                .get(stations[station].instrument)
+                .copied()
+                .unwrap_or(false);
+            angles.push(Angle {
+                station,
+                from: ends[i][0],
+                to: ends[i][1],
+                angle_rad: if cw { -deg } else { deg } * DEG,
+                sigma_rad: sigma,
+            });
+        }
 
         let mut setups = None;
         if self.planned {
@@ -784,6 +1060,8 @@ impl NetworkInput {
         }
         Error::check(problems)?;
         Ok(Network {
+            angles,
+            control_groups,
             instruments,
             stations,
             points,

@@ -7,7 +7,10 @@
 //! ([LiQuLi2020] eq. 1 inverted).
 //!
 //! Station unknowns, in this order: `t` (3), then the rotation, then `s` if the
-//! station has a free scale:
+//! station has a free scale, then the offsets `delta` of its direction sets
+//! after the first (a set's circle turned by `delta` about the instrument's
+//! z axis reads `hz - delta`; its zenith angles and distances are the
+//! pose's):
 //! * not levelled: `R <- exp([w]x) R`, `w` a rotation vector in the global
 //!   frame (3 unknowns);
 //! * levelled: `R = V(t) Rz(kappa)`, one unknown `kappa`, with `V(t)` the
@@ -42,11 +45,28 @@ pub struct Pose {
     pub s: f64,
     pub levelled: bool,
     pub free_scale: bool,
+    /// The offsets of the station's direction sets after its first, rad.
+    pub sets: Vec<f64>,
 }
 
 impl Pose {
+    /// The unknowns of the pose: position, rotation, scale.
     pub fn param_count(&self) -> usize {
         3 + if self.levelled { 1 } else { 3 } + usize::from(self.free_scale)
+    }
+
+    /// All the station's unknowns: the pose's, then its sets' offsets.
+    pub fn unknowns(&self) -> usize {
+        self.param_count() + self.sets.len()
+    }
+
+    /// The offset of direction set `set` ([`super::types::Observation::set`]).
+    pub fn offset(&self, set: usize) -> f64 {
+        if set == 0 {
+            0.0
+        } else {
+            self.sets[set - 1]
+        }
     }
 
     /// `R` of `X = s R x + t`.
@@ -71,6 +91,10 @@ impl Pose {
         };
         if self.free_scale {
             self.s += delta[next];
+        }
+        let next = self.param_count();
+        for (k, d) in self.sets.iter_mut().enumerate() {
+            *d += delta[next + k];
         }
     }
 
@@ -371,6 +395,7 @@ mod tests {
                     s: 1.00003,
                     levelled,
                     free_scale,
+                    sets: Vec::new(),
                 });
             }
         }

@@ -59,6 +59,8 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
                 s: 1.0,
                 levelled: st.levelled,
                 free_scale: st.free_scale,
+                // A planned set's circle reads as the first's.
+                sets: vec![0.0; st.offsets()],
             }
         })
         .collect();
@@ -104,6 +106,11 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
                 s_xyz_mm: None,
             },
         };
+    }
+    for a in planned.angles.iter_mut() {
+        let pose = &poses[a.station];
+        let [from, to] = [a.from, a.to].map(|p| pose.local(earth, &approx(p)).0);
+        a.angle_rad = to.y.atan2(to.x) - from.y.atan2(from.x);
     }
     Ok(planned)
 }

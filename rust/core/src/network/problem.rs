@@ -22,8 +22,8 @@ use crate::{InputProblem, Result};
 ///
 /// The tables carry readings of the points themselves in hz, v, sd, x, y,
 /// z: a network with target heights, horizontal distances, stations set
-/// up over points or control points with a full covariance is refused
-/// (located).
+/// up over points, direction sets after a station's first or control
+/// points with a full covariance is refused (located).
 pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let raised = net
         .observations
@@ -40,6 +40,9 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let over = (net.stations.iter().enumerate())
         .filter(|(_, s)| s.over.is_some())
         .map(|(i, _)| ("stations", i, "point"));
+    let sets = (net.observations.iter().enumerate())
+        .filter(|(_, o)| o.set > 0)
+        .map(|(i, _)| ("observations", i, "set"));
     let correlated = (net.points.iter().enumerate())
         .filter(|(_, p)| p.control_whitening.is_some())
         .map(|(i, _)| ("points", i, "sigma_xy_mm2"));
@@ -51,6 +54,12 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
             (0..net.coordinate_differences.len()).map(|i| ("coordinate_differences", i, "dx_mm")),
         )
         .chain(over)
+        .chain((0..net.angles.len()).map(|i| ("angles", i, "angle_deg")))
+        .chain(
+            (net.control_groups.iter().flat_map(|g| g.rows.clone()))
+                .map(|i| ("control_covariances", i, "point_a")),
+        )
+        .chain(sets)
         .chain(correlated)
         .map(|(table, i, column)| {
             InputProblem::at(
@@ -133,7 +142,9 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
                 let d = &net.height_differences[index];
                 ("height_difference", d.from, d.to, "dh")
             }
-            RowKind::CoordinateDifference { .. } => unreachable!("refused above"),
+            RowKind::CoordinateDifference { .. }
+            | RowKind::Angle { .. }
+            | RowKind::ControlGroup { .. } => unreachable!("refused above"),
             RowKind::Centring { station, axis } => {
                 let over = net.stations[station].over.expect("set up over a point");
                 ("centring", station, over.point, ["x", "y", "z"][axis])
@@ -157,22 +168,25 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
 }
 
 /// The standard deviation the settings' weighting gives every component of
-/// every reading: the table `weights` (`observation`, its row in the
-/// observations table; `component` hz, v, sd, hd, x, y, z; `sigma` in rad or
+/// every reading and of every angle: the table `weights` (`observation`, its
+/// row in the observations table, or in the angles table for `component`
+/// angle; `component` hz, v, sd, hd, x, y, z or angle; `sigma` in rad or
 /// mm), for writing the network where each observation states its own
 /// (`metronet export gama`).
 pub fn weights(net: &Network, settings: &Settings) -> Result<Table> {
     let (mut obs, mut component, mut sigma) = (Vec::new(), Vec::new(), Vec::new());
     for row in rows(net, settings)? {
-        if let RowKind::Reading {
-            obs: o,
-            component: c,
-        } = row.kind
-        {
-            obs.push(o as i64);
-            component.push(Some(c.as_str().to_string()));
-            sigma.push(row.sigma);
-        }
+        let (o, c) = match row.kind {
+            RowKind::Reading {
+                obs: o,
+                component: c,
+            } => (o, c.as_str()),
+            RowKind::Angle { index } => (index, "angle"),
+            _ => continue,
+        };
+        obs.push(o as i64);
+        component.push(Some(c.to_string()));
+        sigma.push(row.sigma);
     }
     let mut table = Table::new("weights", Shape::Rows);
     table

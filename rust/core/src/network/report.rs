@@ -41,11 +41,17 @@ pub fn names(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<&'stat
         "observations",
         "scale_bars",
     ];
+    if net.stations.iter().any(|s| s.offsets() > 0) {
+        out.insert(3, "sets");
+    }
     if !net.height_differences.is_empty() {
         out.push("height_differences");
     }
     if !net.coordinate_differences.is_empty() {
         out.push("coordinate_differences");
+    }
+    if !net.angles.is_empty() {
+        out.push("angles");
     }
     if settings.snooping.is_some() && !adj.pre_analysis {
         out.push("rejected");
@@ -70,10 +76,12 @@ pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -
         "summary" => summary(net, settings, adj, unchecked(net, adj).rows()),
         "points" => points(net, adj, settings.dimension),
         "stations" => stations(net, adj, settings.dimension),
+        "sets" => sets(net, adj),
         "observations" => observations(net, settings, adj),
         "scale_bars" => scale_bars(net, settings, adj),
         "height_differences" => height_differences(net, adj),
         "coordinate_differences" => coordinate_differences(net, adj),
+        "angles" => angles(net, adj),
         "rejected" => rejected(net, adj),
         "downweighted" => downweighted(net, adj),
         "variance_components" => variance_components(net, adj.variance.as_ref()?),
@@ -270,7 +278,7 @@ fn stations(net: &Network, adj: &Adjustment, dimension: Dimension) -> Table {
                 .map(|i| {
                     let c = &adj.station_covariance[i];
                     if net.stations[i].free_scale {
-                        sd(c, c.nrows() - 1) * 1e6
+                        sd(c, c.nrows() - net.stations[i].offsets() - 1) * 1e6
                     } else {
                         f64::NAN
                     }
@@ -282,6 +290,39 @@ fn stations(net: &Network, adj: &Adjustment, dimension: Dimension) -> Table {
     if !adj.pre_analysis {
         t.number("rms_w", "", rms_w);
     }
+    t
+}
+
+/// One row per direction set after a station's first: the offset of its
+/// circle from the first set's, degrees in the instrument's sense of hz
+/// (clockwise where it counts so), its standard deviation and the number
+/// of its hz readings.
+fn sets(net: &Network, adj: &Adjustment) -> Table {
+    let (mut station, mut set, mut offset, mut sigma, mut readings) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (i, st) in net.stations.iter().enumerate() {
+        let sense = if st.clockwise { -1.0 } else { 1.0 };
+        let c = &adj.station_covariance[i];
+        let first = c.nrows() - st.offsets();
+        for k in 1..st.sets.len() {
+            station.push(Some(net.station_names[i].clone()));
+            set.push(Some(st.sets[k].clone()));
+            offset.push((sense * adj.stations[i].sets[k - 1] / DEG).rem_euclid(360.0));
+            sigma.push(sd(c, first + k - 1) / ARCSEC);
+            readings.push(
+                (net.observations.iter())
+                    .filter(|o| o.station == i && o.set == k)
+                    .filter(|o| o.reading.value(Component::Hz).is_some())
+                    .count() as i64,
+            );
+        }
+    }
+    let mut t = Table::new("sets", Shape::Rows);
+    t.text("station", station)
+        .text("set", set)
+        .number("offset_deg", "deg", offset)
+        .number("s_offset_arcsec", "arcsec", sigma)
+        .integer("readings", readings);
     t
 }
 
@@ -382,6 +423,12 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
         .unzip();
     let mut t = Table::new("observations", Shape::Rows);
     t.text("station", stations).text("point", points);
+    if net.stations.iter().any(|s| s.offsets() > 0) {
+        t.text(
+            "set",
+            (net.observations.iter()).map(|o| set_of(net, o)).collect(),
+        );
+    }
     let adjusted = !adj.pre_analysis;
     if adjusted {
         t.number("w", "", w_max);
@@ -410,6 +457,15 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
         }
     }
     t
+}
+
+/// The id of the direction set a reading is of (None without hz, or in
+/// the set of the readings given none).
+pub(super) fn set_of(net: &Network, o: &Observation) -> Option<String> {
+    (o.reading.value(Component::Hz).is_some())
+        .then(|| net.stations[o.station].sets.get(o.set).cloned())
+        .flatten()
+        .filter(|s| !s.is_empty())
 }
 
 fn scale_bars(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
@@ -488,6 +544,64 @@ fn height_differences(net: &Network, adj: &Adjustment) -> Table {
             .number("w", "", w);
     }
     t.number("r", "", r).number("mdb_mm", "mm", mdb);
+    t
+}
+
+/// One row per angle (input order): measured and adjusted (degrees, in the
+/// instrument's sense of hz), its sigma, residual, w, redundancy and MDB
+/// (arc seconds; a pre-analysis: no residuals).
+fn angles(net: &Network, adj: &Adjustment) -> Table {
+    let angles = &net.angles;
+    let m = angles.len();
+    let [mut adjusted, mut res, mut w, mut r, mut mdb]: [Vec<f64>; 5] =
+        std::array::from_fn(|_| vec![f64::NAN; m]);
+    let sense = |a: &Angle| {
+        if net.stations[a.station].clockwise {
+            -1.0
+        } else {
+            1.0
+        }
+    };
+    for row in &adj.rows {
+        if let RowKind::Angle { index } = row.kind {
+            let s = sense(&angles[index]);
+            adjusted[index] = (s * (row.measured - row.residual) / DEG).rem_euclid(360.0);
+            res[index] = s * row.residual / ARCSEC;
+            w[index] = s * row.w.unwrap_or(f64::NAN);
+            r[index] = row.redundancy;
+            mdb[index] = row.mdb.unwrap_or(f64::NAN) / ARCSEC;
+        }
+    }
+    let name = |p: usize| Some(net.point_names[p].clone());
+    let mut t = Table::new("angles", Shape::Rows);
+    t.text(
+        "station",
+        angles
+            .iter()
+            .map(|a| Some(net.station_names[a.station].clone()))
+            .collect(),
+    )
+    .text("from", angles.iter().map(|a| name(a.from)).collect())
+    .text("to", angles.iter().map(|a| name(a.to)).collect())
+    .number(
+        "angle_deg",
+        "deg",
+        angles
+            .iter()
+            .map(|a| (sense(a) * a.angle_rad / DEG).rem_euclid(360.0))
+            .collect(),
+    )
+    .number(
+        "sigma_arcsec",
+        "arcsec",
+        angles.iter().map(|a| a.sigma_rad / ARCSEC).collect(),
+    );
+    if !adj.pre_analysis {
+        t.number("adjusted_deg", "deg", adjusted)
+            .number("res_arcsec", "arcsec", res)
+            .number("w", "", w);
+    }
+    t.number("r", "", r).number("mdb_arcsec", "arcsec", mdb);
     t
 }
 
@@ -637,6 +751,27 @@ fn rejected(net: &Network, adj: &Adjustment) -> Table {
                     )),
                     None,
                     Some(r.subject.residual),
+                )
+            }
+            RowKind::ControlGroup { group, row } => (
+                ["x", "y", "z"][row % 3],
+                None,
+                Some(net.point_names[net.control_groups[group].points[row / 3]].clone()),
+                None,
+                Some(r.subject.residual),
+            ),
+            RowKind::Angle { index } => {
+                let a = &net.angles[index];
+                arcsec[i] = r.subject.residual / ARCSEC;
+                (
+                    "angle",
+                    Some(net.station_names[a.station].clone()),
+                    Some(format!(
+                        "{} to {}",
+                        net.point_names[a.from], net.point_names[a.to]
+                    )),
+                    None,
+                    None,
                 )
             }
             RowKind::Centring { station, axis } => (

@@ -25,6 +25,11 @@ pub enum RowKind {
     /// Station `station`'s centre less its mark raised by the instrument
     /// height, along global `axis`: 0 to within the centring.
     Centring { station: usize, axis: usize },
+    /// Angle `index` (table `angles`).
+    Angle { index: usize },
+    /// Whitened row `row` of control group `group` (table
+    /// `control_covariances`): of coordinate `row % 3` of its point `row / 3`.
+    ControlGroup { group: usize, row: usize },
 }
 
 /// The result of one scalar observation.
@@ -63,6 +68,9 @@ pub struct StationResult {
     /// A levelled station's hz orientation, `kappa` of `model.rs`.
     pub kappa: Option<f64>,
     pub scale: f64,
+    /// The offsets of its direction sets after the first, rad, in the
+    /// core's sense (counter-clockwise).
+    pub sets: Vec<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -121,7 +129,7 @@ pub struct Adjustment {
     /// The covariance of every station's parameters, in the datum's frame
     /// and the order of `model.rs`: position (3), then `kappa` (levelled)
     /// or the rotation vector `w` in the global frame (3), then the scale
-    /// where it is free.
+    /// where it is free, then the offsets of its later direction sets.
     pub station_covariance: Vec<DMatrix<f64>>,
     pub stations: Vec<StationResult>,
     pub rows: Vec<RowResult>,

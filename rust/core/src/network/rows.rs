@@ -210,6 +210,13 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
             });
         }
     }
+    for (index, a) in net.angles.iter().enumerate() {
+        out.push(Row {
+            kind: RowKind::Angle { index },
+            value: a.angle_rad,
+            sigma: a.sigma_rad,
+        });
+    }
     for (st, station) in net.stations.iter().enumerate() {
         if station.over.is_some() {
             let sigma = net.instruments[station.instrument].station_centring_mm;
@@ -223,7 +230,25 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
         }
     }
     if settings.datum == Datum::Control {
+        for (group, g) in net.control_groups.iter().enumerate() {
+            let white = &g.whitening * &g.values_mm;
+            for (row, value) in white.iter().enumerate() {
+                out.push(Row {
+                    kind: RowKind::ControlGroup { group, row },
+                    value: *value,
+                    sigma: 1.0,
+                });
+            }
+        }
+        let grouped: Vec<usize> = net
+            .control_groups
+            .iter()
+            .flat_map(|g| g.points.clone())
+            .collect();
         for (p, point) in net.points.iter().enumerate() {
+            if grouped.contains(&p) {
+                continue;
+            }
             if let Some(w) = &point.control_whitening {
                 // A full covariance: the whitened rows W v, sigma 1 each.
                 let v =
@@ -326,6 +351,14 @@ pub(super) fn station_point(net: &Network, kind: RowKind) -> Option<(usize, usiz
     }
 }
 
+/// The station a row is read at: a reading's, a centring's or an angle's.
+pub(super) fn station_of(net: &Network, kind: RowKind) -> Option<usize> {
+    match kind {
+        RowKind::Angle { index } => Some(net.angles[index].station),
+        _ => station_point(net, kind).map(|(s, _)| s),
+    }
+}
+
 /// The two points a scale bar's length, a height difference or a
 /// coordinate difference joins.
 pub(super) fn point_pair(net: &Network, kind: RowKind) -> Option<(usize, usize)> {
@@ -345,10 +378,12 @@ pub(super) fn point_pair(net: &Network, kind: RowKind) -> Option<(usize, usize)>
 
 /// The points a row measures.
 pub(super) fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Item = usize> {
+    let mut out = [None; GROUP_POINTS];
     let (a, b) = match kind {
         RowKind::Reading { .. } | RowKind::Centring { .. } => {
             (station_point(net, kind).expect("a station's row").1, None)
         }
+        RowKind::Angle { index } => (net.angles[index].from, Some(net.angles[index].to)),
         RowKind::Bar { .. }
         | RowKind::HeightDifference { .. }
         | RowKind::CoordinateDifference { .. } => {
@@ -356,6 +391,13 @@ pub(super) fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Ite
             (a, Some(b))
         }
         RowKind::Control { point, .. } => (point, None),
+        RowKind::ControlGroup { group, .. } => {
+            for (o, p) in out.iter_mut().zip(&net.control_groups[group].points) {
+                *o = Some(*p);
+            }
+            return out.into_iter().flatten();
+        }
     };
-    std::iter::once(a).chain(b)
+    (out[0], out[1]) = (Some(a), b);
+    out.into_iter().flatten()
 }

@@ -192,6 +192,14 @@ pub fn tables() -> Vec<TableSpec> {
             columns: vec![
                 column("station", Kind::Text, true, "a stations id"),
                 column("point", Kind::Text, true, "a points id"),
+                column(
+                    "set",
+                    Kind::Text,
+                    false,
+                    "the direction set of the reading's hz (any id): a station's first set (its \
+                     readings without a set, else the first named) is its orientation, each later one \
+                     turns the circle by an offset of its own; default: one set",
+                ),
                 number(
                     "hz_deg",
                     Any,
@@ -270,6 +278,49 @@ pub fn tables() -> Vec<TableSpec> {
                 number("sigma_x_mm", Positive, "stated standard deviation of x, mm"),
                 number("sigma_y_mm", Positive, "stated standard deviation of y, mm"),
                 number("sigma_z_mm", Positive, "stated standard deviation of z, mm"),
+            ],
+        },
+        TableSpec {
+            name: "control_covariances",
+            required: false,
+            key: None,
+            help: "covariances between the coordinates of two control points (the control datum)",
+            columns: vec![
+                column("point_a", Kind::Text, true, "a points id: a control point known in x, y and z"),
+                column("point_b", Kind::Text, true, "a points id: another"),
+                required(number("xx_mm2", Any, "covariance of a's x and b's x, mm^2")),
+                required(number("xy_mm2", Any, "of a's x and b's y, mm^2")),
+                required(number("xz_mm2", Any, "of a's x and b's z, mm^2")),
+                required(number("yx_mm2", Any, "of a's y and b's x, mm^2")),
+                required(number("yy_mm2", Any, "of a's y and b's y, mm^2")),
+                required(number("yz_mm2", Any, "of a's y and b's z, mm^2")),
+                required(number("zx_mm2", Any, "of a's z and b's x, mm^2")),
+                required(number("zy_mm2", Any, "of a's z and b's y, mm^2")),
+                required(number("zz_mm2", Any, "of a's z and b's z, mm^2")),
+            ],
+        },
+        TableSpec {
+            name: "angles",
+            required: false,
+            key: None,
+            help: "horizontal angles read at a station from one target to another",
+            columns: vec![
+                column("station", Kind::Text, true, "a stations id"),
+                column("from", Kind::Text, true, "a points id: the target the angle starts at"),
+                column("to", Kind::Text, true, "a points id: the target it ends at"),
+                number(
+                    "angle_deg",
+                    Any,
+                    "the angle from `from` to `to`, degrees, in the sense the instrument's hz counts",
+                ),
+                number("angle_gon", Any, "the angle in gon, instead of angle_deg"),
+                column("angle_dms", Kind::Text, false, "the angle as d-m-s text, instead of angle_deg"),
+                number(
+                    "sigma_angle_arcsec",
+                    Positive,
+                    "its standard deviation, arcsec; default sqrt(2) times the instrument's hz model \
+                     (no target centring: with one, state it)",
+                ),
             ],
         },
         TableSpec {
@@ -503,6 +554,12 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
                 .map(|o| name(&net.point_names, o.point))
                 .collect(),
         );
+    if net.stations.iter().any(|s| s.offsets() > 0) {
+        observations.text(
+            "set",
+            obs.iter().map(|o| super::report::set_of(net, o)).collect(),
+        );
+    }
     let columns = [
         ("hz_deg", "deg"),
         ("v_deg", "deg"),
@@ -638,6 +695,74 @@ pub fn document(net: &Network, k: f64) -> Vec<Table> {
         ] {
             t.number(c, "mm2", cov.iter().map(|m| m[(a, b)]).collect());
         }
+        out.push(t);
+    }
+    let groups = &net.control_groups;
+    if !groups.is_empty() {
+        // Each pair of a group's points whose covariance block is not zero.
+        let mut pairs = Vec::new();
+        for g in groups {
+            for a in 0..g.points.len() {
+                for b in a + 1..g.points.len() {
+                    let block = g.covariance.view((3 * a, 3 * b), (3, 3)).into_owned();
+                    if block.iter().any(|v| *v != 0.0) {
+                        pairs.push((g.points[a], g.points[b], block));
+                    }
+                }
+            }
+        }
+        let mut t = Table::new("control_covariances", Rows);
+        t.text(
+            "point_a",
+            pairs.iter().map(|p| name(&net.point_names, p.0)).collect(),
+        )
+        .text(
+            "point_b",
+            pairs.iter().map(|p| name(&net.point_names, p.1)).collect(),
+        );
+        for (k, c) in super::input::CROSS_COLUMNS.iter().enumerate() {
+            t.number(
+                c,
+                "mm2",
+                pairs.iter().map(|p| p.2[(k / 3, k % 3)]).collect(),
+            );
+        }
+        out.push(t);
+    }
+    let angles = &net.angles;
+    if !angles.is_empty() {
+        let mut t = Table::new("angles", Rows);
+        t.text(
+            "station",
+            angles
+                .iter()
+                .map(|a| name(&net.station_names, a.station))
+                .collect(),
+        )
+        .text(
+            "from",
+            angles
+                .iter()
+                .map(|a| name(&net.point_names, a.from))
+                .collect(),
+        )
+        .text(
+            "to",
+            angles
+                .iter()
+                .map(|a| name(&net.point_names, a.to))
+                .collect(),
+        )
+        .number(
+            "angle_deg",
+            "deg",
+            angles.iter().map(|a| a.angle_rad / DEG).collect(),
+        )
+        .number(
+            "sigma_angle_arcsec",
+            "arcsec",
+            angles.iter().map(|a| a.sigma_rad / ARCSEC).collect(),
+        );
         out.push(t);
     }
     out

@@ -306,12 +306,15 @@ impl RocketSled {
                 s: 1.0,
                 levelled: true,
                 free_scale: false,
+                sets: Vec::new(),
             });
             net.stations.push(Station {
                 instrument: 0,
                 levelled: true,
                 free_scale: false,
                 over: None,
+                sets: Vec::new(),
+                clockwise: false,
             });
             net.station_names.push(format!("TS{j}"));
             ranges.push(self.total_station_range_m * 1000.0);
@@ -333,12 +336,15 @@ impl RocketSled {
                 s: 1.0,
                 levelled: false,
                 free_scale: false,
+                sets: Vec::new(),
             });
             net.stations.push(Station {
                 instrument: 1,
                 levelled: false,
                 free_scale: false,
                 over: None,
+                sets: Vec::new(),
+                clockwise: false,
             });
             net.station_names.push(format!("LT{j:02}"));
             ranges.push(self.tracker_range_m * 1000.0);
@@ -406,6 +412,7 @@ impl RocketSled {
                     n: reads as u32,
                     sigma: [None; 3],
                     target_height_mm: 0.0,
+                    set: 0,
                 });
             }
         }
@@ -416,6 +423,7 @@ impl RocketSled {
                 rotation: p.rotation(&earth),
                 kappa: p.levelled.then_some(p.kappa),
                 scale: 1.0,
+                sets: Vec::new(),
             })
             .collect();
         Simulation {

@@ -7,9 +7,9 @@
 //! The unknowns are the free coordinates of every point and the pose
 //! parameters of every station (`model.rs`); [`Layout`] says where each lives.
 
-use super::model::{level, raised, Pose, MAX_STATION_PARAMS};
+use super::model::{level, raised, Component, Pose, MAX_STATION_PARAMS};
 use super::result::RowKind;
-use super::rows::{point_pair, station_point, Row};
+use super::rows::{point_pair, station_of, station_point, Row};
 use super::sparse::{ix, Ix, SparseSpd};
 use super::types::*;
 use crate::solve::{SolveReport, Termination};
@@ -23,7 +23,8 @@ pub(super) const NONE: usize = usize::MAX;
 /// The damping beyond which a step no longer changes the solution.
 const MAX_DAMPING: f64 = 1e12;
 /// Most unknowns in one block: a station and a point.
-pub(super) const MAX_BLOCK: usize = MAX_STATION_PARAMS + 3;
+/// Most unknowns a block touches: a station's and two points' (an angle).
+pub(super) const MAX_BLOCK: usize = MAX_STATION_PARAMS + 6;
 
 /// A pivot below this share of N's diagonal flags its unknown: below it
 /// the normal equations' rounding (some 1e-13 of the diagonal) is a tenth
@@ -75,7 +76,7 @@ impl Layout {
         let mut station = Vec::with_capacity(poses.len());
         for p in poses {
             station.push(n);
-            n += p.param_count();
+            n += p.unknowns();
         }
         Layout { point, station, n }
     }
@@ -92,11 +93,16 @@ impl Layout {
         }
         for (s, start) in self.station.iter().enumerate() {
             let k = i.wrapping_sub(*start);
-            if k < poses[s].param_count() {
-                let what = match (k, poses[s].levelled) {
+            let pose = &poses[s];
+            if k < pose.unknowns() {
+                let what = match (k, pose.levelled) {
                     (0..=2, _) => format!("the {} position", ["x", "y", "z"][k]),
                     (3, true) => "the azimuth".to_string(),
                     (3..=5, false) => format!("the rotation about {}", ["x", "y", "z"][k - 3]),
+                    _ if k >= pose.param_count() => format!(
+                        "the orientation of set {}",
+                        net.stations[s].sets[k - pose.param_count() + 1]
+                    ),
                     _ => "the scale".to_string(),
                 };
                 return format!("{what} of station {}", net.station_names[s]);
@@ -111,6 +117,8 @@ impl Layout {
 pub(super) struct Block {
     pub idx: [usize; MAX_BLOCK],
     pub k: usize,
+    /// How many of its unknowns are a station's: they come first.
+    pub lead: usize,
     pub rows: std::ops::Range<usize>,
 }
 
@@ -192,7 +200,7 @@ fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>,
             }
         } else {
             let first = layout.station[g - points];
-            first..first + poses[g - points].param_count()
+            first..first + poses[g - points].unknowns()
         }
     };
     // Each group's neighbours, both ways, sorted and once.
@@ -318,7 +326,7 @@ impl<'a> Solver<'a> {
         while r < rows.len() {
             let start = r;
             let mut idx = [NONE; MAX_BLOCK];
-            let k;
+            let (k, lead);
             // A block: the rows of one observation, one set-up, one bar or
             // one control point.
             let same = |a: RowKind, b: RowKind| match (a, b) {
@@ -330,6 +338,10 @@ impl<'a> Solver<'a> {
                 (
                     RowKind::CoordinateDifference { index: x, .. },
                     RowKind::CoordinateDifference { index: y, .. },
+                ) => x == y,
+                (
+                    RowKind::ControlGroup { group: x, .. },
+                    RowKind::ControlGroup { group: y, .. },
                 ) => x == y,
                 _ => false,
             };
@@ -346,8 +358,28 @@ impl<'a> Solver<'a> {
                     for (j, slot) in idx.iter_mut().take(np).enumerate() {
                         *slot = layout.station[station] + j;
                     }
-                    idx[np..np + 3].copy_from_slice(&layout.point[point]);
-                    k = np + 3;
+                    // A later set's readings: its offset, after the pose
+                    // (the station's unknowns come before the point's).
+                    let set = match kind {
+                        RowKind::Reading { obs, .. } => net.observations[obs].set,
+                        _ => 0,
+                    };
+                    let ns = np + usize::from(set > 0);
+                    if set > 0 {
+                        idx[np] = layout.station[station] + np + set - 1;
+                    }
+                    idx[ns..ns + 3].copy_from_slice(&layout.point[point]);
+                    (k, lead) = (ns + 3, ns);
+                }
+                RowKind::Angle { index } => {
+                    let a = &net.angles[index];
+                    let np = poses[a.station].param_count();
+                    for (j, slot) in idx.iter_mut().take(np).enumerate() {
+                        *slot = layout.station[a.station] + j;
+                    }
+                    idx[np..np + 3].copy_from_slice(&layout.point[a.from]);
+                    idx[np + 3..np + 6].copy_from_slice(&layout.point[a.to]);
+                    (k, lead) = (np + 6, np);
                 }
                 RowKind::Bar { .. }
                 | RowKind::HeightDifference { .. }
@@ -355,16 +387,24 @@ impl<'a> Solver<'a> {
                     let (a, b) = point_pair(net, kind).expect("two points");
                     idx[0..3].copy_from_slice(&layout.point[a]);
                     idx[3..6].copy_from_slice(&layout.point[b]);
-                    k = 6;
+                    (k, lead) = (6, 0);
                 }
                 RowKind::Control { point, .. } => {
                     idx[0..3].copy_from_slice(&layout.point[point]);
-                    k = 3;
+                    (k, lead) = (3, 0);
+                }
+                RowKind::ControlGroup { group, .. } => {
+                    let points = &net.control_groups[group].points;
+                    for (j, p) in points.iter().enumerate() {
+                        idx[3 * j..3 * j + 3].copy_from_slice(&layout.point[*p]);
+                    }
+                    (k, lead) = (3 * points.len(), 0);
                 }
             }
             blocks.push(Block {
                 idx,
                 k,
+                lead,
                 rows: start..r,
             });
         }
@@ -382,6 +422,16 @@ impl<'a> Solver<'a> {
                 joins.push((point as u32, (points + station) as u32));
             }
         }
+        for g in &net.control_groups {
+            for (i, a) in g.points.iter().enumerate() {
+                joins.extend(g.points[i + 1..].iter().map(|b| (*a as u32, *b as u32)));
+            }
+        }
+        for a in &net.angles {
+            let station = (points + a.station) as u32;
+            joins.extend([(a.from as u32, station), (a.to as u32, station)]);
+            joins.push((a.from as u32, a.to as u32));
+        }
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
         joins.extend((net.height_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
         joins.extend((net.coordinate_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
@@ -393,7 +443,7 @@ impl<'a> Solver<'a> {
         }
         let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
         let mut station_first = vec![0; poses.len() + 1];
-        let station_of = |b: &Block| station_point(net, rows[b.rows.start].kind).map(|sp| sp.0);
+        let station_of = |b: &Block| station_of(net, rows[b.rows.start].kind);
         for b in &blocks {
             if let Some(s) = station_of(b) {
                 station_first[s + 1] += 1;
@@ -492,6 +542,8 @@ impl<'a> Solver<'a> {
                     let o = &self.net.observations[obs];
                     let pose = &s.poses[o.station];
                     let np = pose.param_count();
+                    // The point's unknowns after the pose's and the set's.
+                    let ns = np + usize::from(o.set > 0);
                     if frame.as_ref().is_none_or(|(st, _)| *st != o.station) {
                         frame = Some((o.station, pose.frame(&self.earth)));
                     }
@@ -511,14 +563,37 @@ impl<'a> Solver<'a> {
                         let (mut value, g) = component.predict(&x);
                         let j = &mut jacobian[r - offset];
                         j[..np].copy_from_slice(&(g * js).as_slice()[..np]);
-                        j[np..np + 3].copy_from_slice((g * jp).as_slice());
+                        j[ns..ns + 3].copy_from_slice((g * jp).as_slice());
                         if let Some((part, by_kappa)) = component.station_part(pose) {
                             // A levelled station's kappa is its unknown 3.
                             value += part;
                             j[3] += by_kappa;
                         }
+                        if o.set > 0 && component == Component::Hz {
+                            // The set's circle, turned by its offset.
+                            value -= pose.offset(o.set);
+                            j[np] = -1.0;
+                        }
                         residual[r - offset] = component.residual(self.rows[r].value, value);
                     }
+                }
+                RowKind::Angle { index } => {
+                    // hz(to) - hz(from): the station's part the difference
+                    // of the two directions' (its orientation cancels).
+                    let a = &self.net.angles[index];
+                    let pose = &s.poses[a.station];
+                    let np = pose.param_count();
+                    let f = pose.frame(&self.earth);
+                    let [(xf, jsf, jpf), (xt, jst, jpt)] =
+                        [a.from, a.to].map(|p| f.local(pose, &s.points[p]));
+                    let ((hf, gf), (ht, gt)) =
+                        (Component::Hz.predict(&xf), Component::Hz.predict(&xt));
+                    let r = b.rows.start;
+                    let j = &mut jacobian[r - offset];
+                    j[..np].copy_from_slice(&(gt * jst - gf * jsf).as_slice()[..np]);
+                    j[np..np + 3].copy_from_slice((-gf * jpf).as_slice());
+                    j[np + 3..np + 6].copy_from_slice((gt * jpt).as_slice());
+                    residual[r - offset] = Component::Hz.residual(self.rows[r].value, ht - hf);
                 }
                 RowKind::Bar { bar } => {
                     let bar = &self.net.scale_bars[bar];
@@ -551,6 +626,23 @@ impl<'a> Solver<'a> {
                                 jacobian[r - offset][axis] = 1.0;
                             }
                         }
+                    }
+                }
+                RowKind::ControlGroup { group, .. } => {
+                    // Row k: (W X)[k] over the group's points in turn.
+                    let g = &self.net.control_groups[group];
+                    let x: Vec<f64> = (g.points.iter())
+                        .flat_map(|p| s.points[*p].iter().copied().collect::<Vec<_>>())
+                        .collect();
+                    for r in b.rows.clone() {
+                        let RowKind::ControlGroup { row, .. } = self.rows[r].kind else {
+                            unreachable!()
+                        };
+                        let w = g.whitening.row(row);
+                        let predicted: f64 = w.iter().zip(&x).map(|(a, b)| a * b).sum();
+                        residual[r - offset] = self.rows[r].value - predicted;
+                        jacobian[r - offset][..x.len()]
+                            .copy_from_slice(&w.iter().copied().collect::<Vec<_>>());
                     }
                 }
                 RowKind::CoordinateDifference { index, .. } => {
@@ -663,22 +755,18 @@ impl<'a> Solver<'a> {
             for &(b, offset) in blocks {
                 let b = &self.blocks[b as usize];
                 let add = |p: usize, x: f64| v[p - v0] += x;
-                self.add_block(lin, b, offset as usize, 0..b.k - 3, add, |i, x| {
+                self.add_block(lin, b, offset as usize, 0..b.lead, add, |i, x| {
                     gs[i - g0] += x
                 });
             }
         });
         let mut offset = 0;
         for b in &self.blocks {
-            let from = match station_point(self.net, self.rows[b.rows.start].kind) {
-                Some(_) => b.k - 3,
-                None => 0,
-            };
             self.add_block(
                 lin,
                 b,
                 offset,
-                from..b.k,
+                b.lead..b.k,
                 |p, x| values[p] += x,
                 |i, x| g[i] += x,
             );
@@ -738,7 +826,7 @@ impl<'a> Solver<'a> {
             }
         }
         for (st, start) in self.layout.station.iter().enumerate() {
-            let np = next.poses[st].param_count();
+            let np = next.poses[st].unknowns();
             next.poses[st].update(&delta[*start..start + np]);
         }
         next
@@ -1048,7 +1136,6 @@ impl<'a> Solver<'a> {
 #[cfg(test)]
 mod tests {
     use super::super::adjust::set_up;
-    use super::super::model::Component;
     use super::super::rows::rows;
     use super::super::settings::{Datum, Settings};
     use super::super::simulate::RocketSled;
@@ -1235,6 +1322,164 @@ mod tests {
         assert!(jacobians_checked(&net, &solver, &state) > 1000);
     }
 
+    /// The offset the second direction set of station `s` is read with.
+    fn offset(s: usize) -> f64 {
+        0.4 + 0.1 * s as f64
+    }
+
+    /// `net` with every third reading that has hz in a second direction
+    /// set of its station, whose circle is turned by [`offset`].
+    fn in_two_sets(net: &Network) -> Network {
+        let mut net = net.clone();
+        for st in &mut net.stations {
+            st.sets = vec!["I".into(), "II".into()];
+        }
+        for (i, o) in net.observations.iter_mut().enumerate() {
+            if let Reading::Spherical {
+                hz_rad: Some(hz), ..
+            } = &mut o.reading
+            {
+                if i % 3 == 1 {
+                    o.set = 1;
+                    *hz -= offset(o.station);
+                }
+            }
+        }
+        net
+    }
+
+    /// Direction sets on levelled stations over marks and on free
+    /// trackers: their Jacobians (-1 by the offset, on hz alone) against
+    /// central differences; initial offsets from the placed points.
+    #[test]
+    fn jacobians_of_direction_sets_match_finite_differences() {
+        let (net, settings) = sled_with_set_ups();
+        let net = in_two_sets(&net);
+        let (solver, state) = started(&net, &settings);
+        for (s, p) in state.poses.iter().enumerate() {
+            assert!((p.sets[0] - offset(s)).abs() < 1e-3, "{s}");
+        }
+        assert!(jacobians_checked(&net, &solver, &state) > 1000);
+    }
+
+    /// The simulated sled read in two sets: the adjustment finds each
+    /// offset to within 4 of its standard deviations; the points, one
+    /// orientation per station freer, are no better determined than with
+    /// one set and within 3 of their standard deviations of its.
+    #[test]
+    fn direction_sets_recover_their_offsets() {
+        let one_set = RocketSled {
+            markers: 60,
+            ..Default::default()
+        }
+        .simulate()
+        .network;
+        let settings = Settings {
+            datum: Datum::Track {
+                first: Some(0),
+                last: Some(59),
+            },
+            ..Default::default()
+        };
+        let adjusted = super::super::adjust::adjust(&in_two_sets(&one_set), &settings).unwrap();
+        let reference = super::super::adjust::adjust(&one_set, &settings).unwrap();
+        assert!(adjusted.sigma0 < 2.0 && reference.sigma0 < 2.0);
+        assert_eq!(adjusted.dof + one_set.stations.len(), reference.dof);
+        for (s, st) in adjusted.stations.iter().enumerate() {
+            let c = &adjusted.station_covariance[s];
+            let sigma = c[(c.nrows() - 1, c.nrows() - 1)].sqrt();
+            assert!(sigma > 0.0 && sigma < 1e-4, "{s}: {sigma}");
+            assert!((st.sets[0] - offset(s)).abs() < 4.0 * sigma, "{s}");
+        }
+        for (p, x) in adjusted.points.iter().enumerate() {
+            let (a, b) = (adjusted.point_covariance[p], reference.point_covariance[p]);
+            assert!(a.trace() >= b.trace() * (1.0 - 1e-9) - 1e-12, "{p}");
+            assert!(
+                (x - reference.points[p]).norm() < 3.0 * a.trace().sqrt() + 1e-9,
+                "{p}"
+            );
+        }
+    }
+
+    /// Angles between two targets at levelled stations over marks and at
+    /// free trackers (every station, between consecutive points it reads):
+    /// their Jacobians against central differences, kappa's parts
+    /// cancelling; the rows join both points to the station.
+    #[test]
+    fn jacobians_of_angles_match_finite_differences() {
+        let (mut net, settings) = sled_with_set_ups();
+        let mut last: Vec<Option<usize>> = vec![None; net.stations.len()];
+        for o in &net.observations {
+            if let Some(from) = last[o.station] {
+                net.angles.push(Angle {
+                    station: o.station,
+                    from,
+                    to: o.point,
+                    angle_rad: 0.3,
+                    sigma_rad: 1e-5,
+                });
+            }
+            last[o.station] = Some(o.point);
+        }
+        assert!(net.angles.len() > 50);
+        let (solver, state) = started(&net, &settings);
+        let angles = (solver.blocks.iter())
+            .filter(|b| matches!(solver.rows[b.rows.start].kind, RowKind::Angle { .. }))
+            .inspect(|b| assert_eq!(b.k - b.lead, 6))
+            .count();
+        assert_eq!(angles, net.angles.len());
+        assert!(jacobians_checked(&net, &solver, &state) > 1000);
+    }
+
+    /// Three control points known together (a 9x9 covariance): the
+    /// group's whitened rows, one block over the three points, against
+    /// central differences; the points' own rows left to the group.
+    #[test]
+    fn jacobians_of_a_control_group_match_finite_differences() {
+        let sim = RocketSled {
+            markers: 30,
+            ..Default::default()
+        }
+        .simulate();
+        let mut net = sim.network;
+        let members = vec![0, 12, 25];
+        let mut c = nalgebra::DMatrix::<f64>::identity(9, 9) * 0.04;
+        for (a, b, v) in [(0, 3, 0.01), (1, 4, -0.015), (2, 8, 0.012), (5, 6, 0.005)] {
+            c[(a, b)] = v;
+            c[(b, a)] = v;
+        }
+        let mut values = nalgebra::DVector::zeros(9);
+        for (j, p) in members.iter().enumerate() {
+            let x = sim.truth_points[*p] + Vector3::new(0.1, -0.2, 0.05);
+            net.points[*p].role = Role::Control;
+            net.points[*p].approx = Some(x);
+            net.points[*p].control = Known::all(&x, 0.2);
+            values.rows_mut(3 * j, 3).copy_from(&x);
+        }
+        let whitening = c.clone().cholesky().unwrap().l().try_inverse().unwrap();
+        net.control_groups.push(ControlGroup {
+            points: members,
+            rows: vec![0],
+            values_mm: values,
+            covariance: c,
+            whitening,
+        });
+        let settings = Settings {
+            datum: Datum::Control,
+            ..Default::default()
+        };
+        let (solver, state) = started(&net, &settings);
+        assert!(!solver
+            .rows
+            .iter()
+            .any(|r| matches!(r.kind, RowKind::Control { .. })));
+        let group: Vec<&Block> = (solver.blocks.iter())
+            .filter(|b| matches!(solver.rows[b.rows.start].kind, RowKind::ControlGroup { .. }))
+            .collect();
+        assert_eq!((group.len(), group[0].k, group[0].rows.len()), (1, 9, 9));
+        assert!(jacobians_checked(&net, &solver, &state) > 1000);
+    }
+
     /// Control points known with a full covariance and a coordinate
     /// difference: their whitened rows' Jacobians against central
     /// differences, as every other row's.
@@ -1290,7 +1535,7 @@ mod tests {
         // smaller steps than coordinates (mm).
         let mut step = vec![1e-2; n];
         for (s, first) in solver.layout.station.iter().enumerate() {
-            for h in &mut step[first + 3..first + state.poses[s].param_count()] {
+            for h in &mut step[first + 3..first + state.poses[s].unknowns()] {
                 *h = 1e-8;
             }
         }

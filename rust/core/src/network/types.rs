@@ -6,7 +6,7 @@
 
 use crate::choice;
 use crate::InputProblem;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 choice! {
     /// What kind of instrument a station is.
@@ -85,6 +85,14 @@ pub struct Station {
     /// the instrument height along the local vertical, to within the
     /// instrument's `station_centring_mm`.
     pub over: Option<SetUpOver>,
+    /// The ids of the station's direction sets (the `set` column): the
+    /// first ("" for the readings given none) is the station's orientation,
+    /// each later one turns the horizontal circle by an unknown offset of
+    /// its own ([`Observation::set`]).
+    pub sets: Vec<String>,
+    /// Whether the instrument's horizontal circle counts clockwise (read
+    /// as `hz -> -hz`): the sense the sets' offsets are reported in.
+    pub clockwise: bool,
 }
 
 /// The mark a station is set up over.
@@ -131,6 +139,13 @@ impl Known {
                 sigma_mm,
             })
         })
+    }
+}
+
+impl Station {
+    /// How many set offsets the station has: one per set after its first.
+    pub fn offsets(&self) -> usize {
+        self.sets.len().saturating_sub(1)
     }
 }
 
@@ -182,6 +197,10 @@ pub struct Observation {
     pub sigma: [Option<f64>; 3],
     /// The target's centre above the point, along the local vertical, mm.
     pub target_height_mm: f64,
+    /// The station's direction set the reading is of, `Station::sets[set]`:
+    /// 0 its first (the station's orientation); a later one's circle is
+    /// turned by its offset `delta`: `hz = hz(pose) - delta`.
+    pub set: usize,
 }
 
 #[derive(Clone, Debug)]
@@ -202,6 +221,37 @@ pub struct HeightDifference {
     pub to: usize,
     pub dh_mm: f64,
     pub sigma_mm: f64,
+}
+
+/// Control points known together: covariances between their coordinates
+/// (table `control_covariances`), up to [`GROUP_POINTS`] of them. Their
+/// 3m known coordinates (x, y, z of each point in turn) and W = L^-1 of
+/// their 3m x 3m covariance C = L L^T, which whitens their 3m control rows.
+#[derive(Clone, Debug)]
+pub struct ControlGroup {
+    pub points: Vec<usize>,
+    /// The rows of `control_covariances` that join it.
+    pub rows: Vec<usize>,
+    pub values_mm: DVector<f64>,
+    pub covariance: DMatrix<f64>,
+    pub whitening: DMatrix<f64>,
+}
+
+/// Most points a control group joins (its rows are one block of the solver).
+pub const GROUP_POINTS: usize = 4;
+
+/// A horizontal angle read at a station from one target to another (a
+/// theodolite's angle between two directions): `hz(to) - hz(from)` in
+/// the core's sense (counter-clockwise), which no orientation or set of
+/// the station sees.
+#[derive(Clone, Debug)]
+pub struct Angle {
+    pub station: usize,
+    pub from: usize,
+    pub to: usize,
+    pub angle_rad: f64,
+    /// Its standard deviation, rad.
+    pub sigma_rad: f64,
 }
 
 /// A coordinate difference between two points, `to` less `from` in the
@@ -285,6 +335,8 @@ pub struct Network {
     pub scale_bars: Vec<ScaleBar>,
     pub height_differences: Vec<HeightDifference>,
     pub coordinate_differences: Vec<CoordinateDifference>,
+    pub angles: Vec<Angle>,
+    pub control_groups: Vec<ControlGroup>,
     pub instrument_names: Vec<String>,
     pub station_names: Vec<String>,
     pub point_names: Vec<String>,

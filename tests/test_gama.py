@@ -17,6 +17,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import List
 
+import numpy as np
 import pytest
 
 from metronet import cli
@@ -679,3 +680,58 @@ def test_angles_between_two_targets_adjust_as_the_geometry_gives_them(tmp_path, 
     assert "table 'angles', record 1, column 'angle_deg': no angle" in err
     assert "table 'angles', record 2, column 'to': an angle needs two different points" in err
     assert err.count("target_centring_mm needs the distances to the two targets") == len(angles) - 2
+
+
+TRILATERATION = """<?xml version="1.0" ?>
+<gama-local xmlns="http://www.gnu.org/software/gama/gama-local">
+<network axes-xy="en">
+<parameters sigma-act="apriori" />
+<points-observations distance-stdev="2">
+<point id="1" x="0" y="0" fix="xy" />
+<point id="2" x="400" y="20" fix="xy" />
+<point id="3" x="380" y="390" adj="xy" />
+<point id="4" x="-10" y="410" adj="xy" />
+<obs from="1"> <distance to="3" val="544.8728" /> <distance to="4" val="410.2255" /> </obs>
+<obs from="2"> <distance to="3" val="370.7246" /> <distance to="4" val="566.0735" /> </obs>
+<obs from="3"> <distance to="4" val="391.0098" stdev="3" /> </obs>
+</points-observations>
+</network>
+</gama-local>
+"""
+
+
+def test_a_trilateration_adjusts_as_weighted_least_squares_of_its_distances(tmp_path, capsys):
+    # gama-local sets of distances alone (no directions): stations no
+    # reading orients, their orientation held. The adjusted points and their
+    # sigmas (a priori) as weighted least squares of the five distances,
+    # computed here independently (numpy, Gauss-Newton).
+    gkf, doc, res = tmp_path / "tri.gkf", tmp_path / "tri.json", tmp_path / "tri-res.json"
+    gkf.write_text(TRILATERATION)
+    assert run("import", gkf, "-o", doc) == 0
+    net = json.loads(doc.read_text())
+    assert net["settings"]["dimension"] == "2d" and len(net["stations"]) == 3
+    net["settings"]["tolerance"] = 1e-10
+    doc.write_text(json.dumps(net))
+    assert run("adjust", doc, "-o", res) == 0
+    out = json.loads(res.read_text())
+    assert all(s["hz_orientation_deg"] is None for s in out["stations"])
+    known = {"1": (0.0, 0.0), "2": (400_000.0, 20_000.0)}
+    lines = [("1", "3", 544_872.8, 2.0), ("1", "4", 410_225.5, 2.0), ("2", "3", 370_724.6, 2.0),
+             ("2", "4", 566_073.5, 2.0), ("3", "4", 391_009.8, 3.0)]
+    q = np.array([380_000.0, 390_000.0, -10_000.0, 410_000.0])
+
+    def residuals(q):
+        xy = {**known, "3": q[0:2], "4": q[2:4]}
+        return np.array([(d - math.dist(xy[a], xy[b])) / s for a, b, d, s in lines])
+
+    for _ in range(10):
+        jac = np.column_stack([(residuals(q + h) - residuals(q - h)) / 2e-3 for h in np.eye(4) * 1e-3])
+        q = q - np.linalg.lstsq(jac, residuals(q), rcond=None)[0]
+    sd = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)))
+    r = residuals(q)
+    assert out["summary"]["sigma0"] == pytest.approx(math.sqrt(r @ r / 1), rel=1e-5)
+    points = {p["id"]: p for p in out["points"]}
+    for k, pid in enumerate(("3", "4")):
+        assert [points[pid]["x_mm"], points[pid]["y_mm"]] == pytest.approx(q[2 * k:2 * k + 2].tolist(), abs=1e-4)
+        assert [points[pid]["sx_mm"], points[pid]["sy_mm"]] == pytest.approx(sd[2 * k:2 * k + 2].tolist(), rel=1e-4)
+    capsys.readouterr()

@@ -122,6 +122,7 @@ fn tracker_network() -> (Network, Vec<Vector3<f64>>) {
                 over: None,
                 sets: Vec::new(),
                 clockwise: false,
+                oriented: true,
             })
             .collect(),
         points: names
@@ -302,6 +303,7 @@ fn resection(rounded: bool) -> (Network, Value) {
             over: None,
             sets: Vec::new(),
             clockwise: false,
+            oriented: true,
         }],
         points: names
             .iter()

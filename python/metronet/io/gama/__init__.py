@@ -30,11 +30,13 @@ free.
 
 An `<angle>` (bs, fs) is a row of the angles table at its set's station.
 
+A standpoint whose sets have no directions (distances and zenith angles
+alone) is a station no reading orients: its orientation is held.
+
 Refused, located by line: what metronet does not model yet (correlated
-observations of a set, covariances between
-different vectors or points, a standpoint's first set without directions),
-anything gama-local
-does not define, and what cannot be read.
+observations of a set, covariances between different vectors or between
+points not observed in x, y and z), anything gama-local does not define,
+and what cannot be read.
 """
 
 from __future__ import annotations

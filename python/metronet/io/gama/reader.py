@@ -331,10 +331,8 @@ class _Document(_Reader):
                          "orientation")
         station = e.attrs.get("from", "").strip()
         kinds = [c.tag for c in e.children]
-        standing = any(t["point"] == station for t in self.stations)
-        if not station or ("direction" not in kinds and not standing):
-            self.problem(e, "a set without a standpoint (from), or a standpoint's first set without directions: "
-                            "each metronet station carries an orientation, which only directions see")
+        if not station:
+            self.problem(e, "a set without a standpoint (from)")
             return
         seen = sum(1 for s in self.stations if s["point"] == station)
         sid = station if not seen else f"{station}-{seen + 1}"
@@ -420,10 +418,8 @@ class _Document(_Reader):
                 row.update(station=t["id"], **({"set": str(self.sets[t["id"]])} if "direction" in kinds else {}))
             for a in angles:
                 a["station"] = t["id"]
-        elif "direction" not in kinds:
-            self.problem(e, f"a set without directions from {station} at an instrument height of its own: each "
-                            "metronet station carries an orientation, which only directions see")
         else:
+            # (without directions: a station no reading orients)
             s: Dict[str, Any] = {"id": sid, "instrument": INSTRUMENT, "levelled": True, "point": station}
             if height:
                 s["instrument_height_mm"] = height

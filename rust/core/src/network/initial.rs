@@ -299,12 +299,7 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
             // Ties go to the first station by id, whatever the table order.
             let name = std::cmp::Reverse(&net.station_names[*s]);
             (net.stations[*s].levelled, readings[*s].len(), name)
-        })
-        .ok_or_else(|| Error::DatumDefect {
-            free_motions: vec![
-                "everything: no station has a reading with hz, v and sd (or x, y, z)".into(),
-            ],
-        })?;
+        });
     // Place a station and the points it is first to see; returns those points.
     let place = |s: usize,
                  mut pose: Pose,
@@ -331,21 +326,45 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         poses[s] = Some(pose);
         new
     };
-    let st = &net.stations[reference];
-    let first = place(
-        reference,
-        Pose {
-            t: Vector3::zeros(),
-            r: Matrix3::identity(),
-            kappa: 0.0,
-            s: 1.0,
-            levelled: st.levelled,
-            free_scale: st.free_scale,
-            sets: Vec::new(),
-        },
-        &mut points,
-        &mut poses,
-    );
+    let first = match reference {
+        Some(reference) => {
+            let st = &net.stations[reference];
+            place(
+                reference,
+                Pose {
+                    t: Vector3::zeros(),
+                    r: Matrix3::identity(),
+                    kappa: 0.0,
+                    s: 1.0,
+                    levelled: st.levelled,
+                    free_scale: st.free_scale,
+                    sets: Vec::new(),
+                },
+                &mut points,
+                &mut poses,
+            )
+        }
+        // No station reads a point in full (a trilateration): the chain
+        // starts from the approximate coordinates, in the global frame.
+        None => {
+            let given: Vec<usize> = (0..points.len())
+                .filter(|p| net.points[*p].approx.is_some())
+                .collect();
+            if given.is_empty() {
+                return Err(Error::DatumDefect {
+                    free_motions: vec![
+                        "everything: no station has a reading with hz, v and sd (or x, y, z), and no \
+                         point has approximate coordinates"
+                            .into(),
+                    ],
+                });
+            }
+            for p in &given {
+                points[*p] = net.points[*p].approx;
+            }
+            given
+        }
+    };
     // Stations seeing each point, and every station's count of placed points.
     let mut seen_by: Vec<Vec<usize>> = vec![Vec::new(); net.points.len()];
     for (s, list) in readings.iter().zip(&directions).enumerate() {
@@ -390,8 +409,10 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
                 .filter_map(|(p, _)| points[*p])
                 .collect();
             let sighted = directions[*s].iter().any(|(p, _)| points[*p].is_some());
+            // (one that no reading orients stands there in any azimuth)
             well_spread(&common, net.stations[*s].levelled)
-                || (on_mark(*s, &points).is_some() && (sighted || !common.is_empty()))
+                || (on_mark(*s, &points).is_some()
+                    && (sighted || !common.is_empty() || !net.stations[*s].oriented))
         });
         let Some(s) = chosen else {
             let mut order: Vec<usize> = (0..ns).filter(|s| poses[*s].is_none()).collect();

@@ -513,6 +513,7 @@ impl NetworkInput {
                 over: None,
                 sets: Vec::new(),
                 clockwise: false,
+                oriented: true,
             })
             .collect();
         let station_index = index("stations", &station_names, &mut problems);
@@ -832,6 +833,14 @@ impl NetworkInput {
             &clockwise,
             &mut problems,
         );
+        for (s, st) in stations.iter_mut().enumerate() {
+            st.oriented = !st.levelled
+                || (observations.iter()).any(|o| {
+                    o.station == s
+                        && (matches!(o.reading, Reading::Cartesian { .. })
+                            || o.reading.value(Component::Hz).is_some())
+                });
+        }
         // An azimuth does not see the station's orientation: a direction must.
         let mut reads = vec![[false; 2]; stations.len()];
         for o in observations.iter().filter(|o| o.station < stations.len()) {

@@ -40,6 +40,9 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
     let over = (net.stations.iter().enumerate())
         .filter(|(_, s)| s.over.is_some())
         .map(|(i, _)| ("stations", i, "point"));
+    let unoriented = (net.stations.iter().enumerate())
+        .filter(|(_, s)| !s.oriented)
+        .map(|(i, _)| ("stations", i, "levelled"));
     let sets = (net.observations.iter().enumerate())
         .filter(|(_, o)| o.set > 0)
         .map(|(i, _)| ("observations", i, "set"));
@@ -54,6 +57,7 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
             (0..net.coordinate_differences.len()).map(|i| ("coordinate_differences", i, "dx_mm")),
         )
         .chain(over)
+        .chain(unoriented)
         .chain((0..net.angles.len()).map(|i| ("angles", i, "angle_deg")))
         .chain(
             (net.control_groups.iter().flat_map(|g| g.rows.clone()))
@@ -144,7 +148,8 @@ pub fn problem(net: &Network, settings: &Settings) -> Result<Vec<Table>> {
             }
             RowKind::CoordinateDifference { .. }
             | RowKind::Angle { .. }
-            | RowKind::ControlGroup { .. } => unreachable!("refused above"),
+            | RowKind::ControlGroup { .. }
+            | RowKind::Orientation { .. } => unreachable!("refused above"),
             RowKind::Centring { station, axis } => {
                 let over = net.stations[station].over.expect("set up over a point");
                 ("centring", station, over.point, ["x", "y", "z"][axis])

@@ -259,15 +259,21 @@ fn stations(net: &Network, adj: &Adjustment, dimension: Dimension) -> Table {
     t.number(
         "hz_orientation_deg",
         "deg",
-        s.iter()
-            .map(|s| s.kappa.map_or(f64::NAN, |k| (k / DEG).rem_euclid(360.0)))
+        (s.iter().zip(&net.stations))
+            .map(|(s, st)| match s.kappa {
+                Some(k) if st.oriented => (k / DEG).rem_euclid(360.0),
+                _ => f64::NAN,
+            })
             .collect(),
     );
     t.lists(
         "s_orientation_arcsec",
         "arcsec",
         (0..s.len())
-            .map(|i| orientation_sd(&adj.station_covariance[i], levelled(i), &angles[i]))
+            .map(|i| match net.stations[i].oriented {
+                true => orientation_sd(&adj.station_covariance[i], levelled(i), &angles[i]),
+                false => vec![f64::NAN],
+            })
             .collect(),
     );
     t.number("scale", "", s.iter().map(|s| s.scale).collect())
@@ -753,6 +759,13 @@ fn rejected(net: &Network, adj: &Adjustment) -> Table {
                     Some(r.subject.residual),
                 )
             }
+            RowKind::Orientation { station } => (
+                "orientation",
+                Some(net.station_names[station].clone()),
+                None,
+                None,
+                Some(r.subject.residual),
+            ),
             RowKind::ControlGroup { group, row } => (
                 ["x", "y", "z"][row % 3],
                 None,

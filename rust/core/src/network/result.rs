@@ -27,6 +27,10 @@ pub enum RowKind {
     Centring { station: usize, axis: usize },
     /// Angle `index` (table `angles`).
     Angle { index: usize },
+    /// The orientation of a levelled station that no reading orients
+    /// (`Station::oriented`), held: `kappa`, value 0, sigma 1 rad; no other
+    /// row sees it, so it is met exactly and changes nothing else.
+    Orientation { station: usize },
     /// Whitened row `row` of control group `group` (table
     /// `control_covariances`): of coordinate `row % 3` of its point `row / 3`.
     ControlGroup { group: usize, row: usize },

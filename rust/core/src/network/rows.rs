@@ -217,6 +217,15 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
             sigma: a.sigma_rad,
         });
     }
+    for (station, st) in net.stations.iter().enumerate() {
+        if !st.oriented {
+            out.push(Row {
+                kind: RowKind::Orientation { station },
+                value: 0.0,
+                sigma: 1.0,
+            });
+        }
+    }
     for (st, station) in net.stations.iter().enumerate() {
         if station.over.is_some() {
             let sigma = net.instruments[station.instrument].station_centring_mm;
@@ -355,6 +364,7 @@ pub(super) fn station_point(net: &Network, kind: RowKind) -> Option<(usize, usiz
 pub(super) fn station_of(net: &Network, kind: RowKind) -> Option<usize> {
     match kind {
         RowKind::Angle { index } => Some(net.angles[index].station),
+        RowKind::Orientation { station } => Some(station),
         _ => station_point(net, kind).map(|(s, _)| s),
     }
 }
@@ -397,6 +407,7 @@ pub(super) fn observed_points(net: &Network, kind: RowKind) -> impl Iterator<Ite
             }
             return out.into_iter().flatten();
         }
+        RowKind::Orientation { .. } => return out.into_iter().flatten(),
     };
     (out[0], out[1]) = (Some(a), b);
     out.into_iter().flatten()

@@ -315,6 +315,7 @@ impl RocketSled {
                 over: None,
                 sets: Vec::new(),
                 clockwise: false,
+                oriented: true,
             });
             net.station_names.push(format!("TS{j}"));
             ranges.push(self.total_station_range_m * 1000.0);
@@ -345,6 +346,7 @@ impl RocketSled {
                 over: None,
                 sets: Vec::new(),
                 clockwise: false,
+                oriented: true,
             });
             net.station_names.push(format!("LT{j:02}"));
             ranges.push(self.tracker_range_m * 1000.0);

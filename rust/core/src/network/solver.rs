@@ -393,6 +393,13 @@ impl<'a> Solver<'a> {
                     idx[0..3].copy_from_slice(&layout.point[point]);
                     (k, lead) = (3, 0);
                 }
+                RowKind::Orientation { station } => {
+                    let np = poses[station].param_count();
+                    for (j, slot) in idx.iter_mut().take(np).enumerate() {
+                        *slot = layout.station[station] + j;
+                    }
+                    (k, lead) = (np, np);
+                }
                 RowKind::ControlGroup { group, .. } => {
                     let points = &net.control_groups[group].points;
                     for (j, p) in points.iter().enumerate() {
@@ -627,6 +634,12 @@ impl<'a> Solver<'a> {
                             }
                         }
                     }
+                }
+                RowKind::Orientation { station } => {
+                    // A levelled station's kappa is its unknown 3.
+                    let r = b.rows.start;
+                    residual[r - offset] = self.rows[r].value - s.poses[station].kappa;
+                    jacobian[r - offset][3] = 1.0;
                 }
                 RowKind::ControlGroup { group, .. } => {
                     // Row k: (W X)[k] over the group's points in turn.
@@ -1429,6 +1442,41 @@ mod tests {
             .count();
         assert_eq!(angles, net.angles.len());
         assert!(jacobians_checked(&net, &solver, &state) > 1000);
+    }
+
+    /// A levelled station whose directions are dropped (its zenith angles
+    /// and distances kept): its orientation held by its one row of kind
+    /// orientation, the Jacobians against central differences, from the
+    /// state of the network with its directions.
+    #[test]
+    fn a_station_no_reading_orients_is_held() {
+        let (net, settings) = sled_with_set_ups();
+        let (_, state) = started(&net, &settings);
+        let mut unoriented = net.clone();
+        let s = (0..net.stations.len())
+            .find(|s| net.stations[*s].levelled)
+            .unwrap();
+        unoriented.stations[s].oriented = false;
+        for o in unoriented
+            .observations
+            .iter_mut()
+            .filter(|o| o.station == s)
+        {
+            if let Reading::Spherical { hz_rad, .. } = &mut o.reading {
+                *hz_rad = None;
+            }
+        }
+        let (_, held) = set_up(&net, &settings).unwrap();
+        let layout = Layout::new(&held.fixed, &state.poses);
+        let rows = rows(&unoriented, &settings).unwrap();
+        assert_eq!(
+            (rows.iter())
+                .filter(|r| matches!(r.kind, RowKind::Orientation { station } if station == s))
+                .count(),
+            1
+        );
+        let solver = Solver::new(&unoriented, settings.earth, rows, layout, &state.poses);
+        assert!(jacobians_checked(&unoriented, &solver, &state) > 1000);
     }
 
     /// Three control points known together (a 9x9 covariance): the

@@ -93,6 +93,12 @@ pub struct Station {
     /// Whether the instrument's horizontal circle counts clockwise (read
     /// as `hz -> -hz`): the sense the sets' offsets are reported in.
     pub clockwise: bool,
+    /// Whether a reading sees its orientation: false for a levelled station
+    /// with no direction (hz) and no Cartesian reading (distances and
+    /// zenith angles alone, as gama-local's sets without directions):
+    /// its orientation is then held where the initial values put it
+    /// (`RowKind::Orientation`) and reported as none.
+    pub oriented: bool,
 }
 
 /// The mark a station is set up over.

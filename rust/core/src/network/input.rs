@@ -833,13 +833,14 @@ impl NetworkInput {
             &clockwise,
             &mut problems,
         );
-        for (s, st) in stations.iter_mut().enumerate() {
-            st.oriented = !st.levelled
-                || (observations.iter()).any(|o| {
-                    o.station == s
-                        && (matches!(o.reading, Reading::Cartesian { .. })
-                            || o.reading.value(Component::Hz).is_some())
-                });
+        // What orients a station: a direction or a Cartesian reading.
+        let mut orients = vec![false; stations.len()];
+        for o in observations.iter().filter(|o| o.station < stations.len()) {
+            orients[o.station] |= matches!(o.reading, Reading::Cartesian { .. })
+                || o.reading.value(Component::Hz).is_some();
+        }
+        for (st, orients) in stations.iter_mut().zip(orients) {
+            st.oriented = !st.levelled || orients;
         }
         // An azimuth does not see the station's orientation: a direction must.
         let mut reads = vec![[false; 2]; stations.len()];

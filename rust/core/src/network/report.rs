@@ -306,21 +306,25 @@ fn stations(net: &Network, adj: &Adjustment, dimension: Dimension) -> Table {
 fn sets(net: &Network, adj: &Adjustment) -> Table {
     let (mut station, mut set, mut offset, mut sigma, mut readings) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // Each station's directions per set.
+    let mut count: Vec<Vec<i64>> = (net.stations.iter())
+        .map(|s| vec![0; s.sets.len()])
+        .collect();
+    for o in &net.observations {
+        if o.reading.value(Component::Hz).is_some() {
+            count[o.station][o.set] += 1;
+        }
+    }
     for (i, st) in net.stations.iter().enumerate() {
         let sense = if st.clockwise { -1.0 } else { 1.0 };
         let c = &adj.station_covariance[i];
         let first = c.nrows() - st.offsets();
-        for k in 1..st.sets.len() {
+        for (k, (id, n)) in st.sets.iter().zip(&count[i]).enumerate().skip(1) {
             station.push(Some(net.station_names[i].clone()));
-            set.push(Some(st.sets[k].clone()));
+            set.push(Some(id.clone()));
             offset.push((sense * adj.stations[i].sets[k - 1] / DEG).rem_euclid(360.0));
             sigma.push(sd(c, first + k - 1) / ARCSEC);
-            readings.push(
-                (net.observations.iter())
-                    .filter(|o| o.station == i && o.set == k)
-                    .filter(|o| o.reading.value(Component::Hz).is_some())
-                    .count() as i64,
-            );
+            readings.push(*n);
         }
     }
     let mut t = Table::new("sets", Shape::Rows);

@@ -249,13 +249,12 @@ pub(super) fn rows(net: &Network, settings: &Settings) -> Result<Vec<Row>> {
                 });
             }
         }
-        let grouped: Vec<usize> = net
-            .control_groups
-            .iter()
-            .flat_map(|g| g.points.clone())
-            .collect();
+        let mut grouped = vec![false; net.points.len()];
+        for p in net.control_groups.iter().flat_map(|g| &g.points) {
+            grouped[*p] = true;
+        }
         for (p, point) in net.points.iter().enumerate() {
-            if grouped.contains(&p) {
+            if grouped[p] {
                 continue;
             }
             if let Some(w) = &point.control_whitening {

@@ -644,18 +644,17 @@ impl<'a> Solver<'a> {
                 RowKind::ControlGroup { group, .. } => {
                     // Row k: (W X)[k] over the group's points in turn.
                     let g = &self.net.control_groups[group];
-                    let x: Vec<f64> = (g.points.iter())
-                        .flat_map(|p| s.points[*p].iter().copied().collect::<Vec<_>>())
-                        .collect();
+                    let x = |k: usize| s.points[g.points[k / 3]][k % 3];
                     for r in b.rows.clone() {
                         let RowKind::ControlGroup { row, .. } = self.rows[r].kind else {
                             unreachable!()
                         };
-                        let w = g.whitening.row(row);
-                        let predicted: f64 = w.iter().zip(&x).map(|(a, b)| a * b).sum();
+                        let mut predicted = 0.0;
+                        for (k, w) in g.whitening.row(row).iter().enumerate() {
+                            predicted += w * x(k);
+                            jacobian[r - offset][k] = *w;
+                        }
                         residual[r - offset] = self.rows[r].value - predicted;
-                        jacobian[r - offset][..x.len()]
-                            .copy_from_slice(&w.iter().copied().collect::<Vec<_>>());
                     }
                 }
                 RowKind::CoordinateDifference { index, .. } => {

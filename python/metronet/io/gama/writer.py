@@ -190,17 +190,24 @@ class _Writer:
 
     def angle(self, k: int, a: Dict[str, Any], flip: bool) -> str:
         """An angles row as an <angle> (bs: from, fs: to) in the network's sense."""
-        sigma = self.weights[(k, "angle")] * 180.0 / math.pi * 3600.0
-        unit, v = next((u, a[f"angle_{u}"]) for u in ("gon", "dms", "deg") if a.get(f"angle_{u}") is not None)
-        if unit == "dms":
-            if flip:
-                self.refuse("angles", k, "angle_dms", "a d-m-s angle turning the other way than the network's: give "
-                                                     "it in gon or degrees")
-            text, stdev = str(v), _num(sigma)
-        else:
-            gon = v if unit == "gon" else v * 400.0 / 360.0
-            text, stdev = f"{((-gon) % 400.0 if flip else gon):.15g}", _num(sigma / ARCSEC_PER_CC)
+        value = next((u, a[f"angle_{u}"]) for u in ("gon", "dms", "deg") if a.get(f"angle_{u}") is not None)
+        text, stdev = self.angle_text("angles", k, "angle", value, self.weights[(k, "angle")], flip)
         return _element("angle", {"bs": a["from"], "fs": a["to"], "val": text, "stdev": stdev})
+
+    def angle_text(self, table: str, k: int, comp: str, value: Tuple[str, Any], sigma_rad: float,
+                   turn: bool) -> Tuple[str, str]:
+        """An angle (unit, value) and its sigma as gama-local's val and stdev:
+        gon and cc, or d-m-s text and arc seconds; `turn`ed into the
+        network's sense (refused for d-m-s text, row `k` of `table`)."""
+        sigma = sigma_rad * 180.0 / math.pi * 3600.0
+        unit, v = value
+        if unit == "dms":
+            if turn:
+                self.refuse(table, k, f"{comp}_dms", "a d-m-s angle turning the other way than the network's: give "
+                                                    "it in gon or degrees")
+            return str(v), _num(sigma)
+        gon = v if unit == "gon" else v * 400.0 / 360.0
+        return f"{((-gon) % 400.0 if turn else gon):.15g}", _num(sigma / ARCSEC_PER_CC)
 
     def reading(self, k: int, r: Dict[str, Any], station: Dict[str, Any], flip: bool) -> List[str]:
         out = []
@@ -215,22 +222,11 @@ class _Writer:
                           None)
             if value is None:
                 continue
-            sigma = self.weights[(k, comp)] * 180.0 / math.pi * 3600.0
-            unit, v = value
             # Turned into the network's sense: an instrument's directions
             # read the other way, the azimuths (clockwise) in a
             # counter-clockwise network.
             turn = (flip and comp == "hz") or (comp == "az" and self.sense == "ccw")
-            if unit == "dms":
-                text, stdev = str(v), _num(sigma)
-                if turn:
-                    self.refuse("observations", k, f"{comp}_dms", "a d-m-s angle turning the other way than the "
-                                                                  "network's: give it in gon or degrees")
-            else:
-                gon = v if unit == "gon" else v * 400.0 / 360.0
-                if turn:
-                    gon = (-gon) % 400.0
-                text, stdev = f"{gon:.15g}", _num(sigma / ARCSEC_PER_CC)
+            text, stdev = self.angle_text("observations", k, comp, value, self.weights[(k, comp)], turn)
             out.append(_element(tag, {**(raised if comp == "v" else target), "val": text, "stdev": stdev}))
         for comp, tag in (("sd", "s-distance"), ("hd", "distance")):
             if r.get(f"{comp}_mm") is not None:

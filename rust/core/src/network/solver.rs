@@ -322,6 +322,14 @@ impl<'a> Solver<'a> {
         poses: &[Pose],
     ) -> Solver<'a> {
         let mut blocks = Vec::new();
+        // A station's pose unknowns, first in a block; returns how many.
+        let pose_unknowns = |idx: &mut [usize; MAX_BLOCK], station: usize| {
+            let np = poses[station].param_count();
+            for (j, slot) in idx.iter_mut().take(np).enumerate() {
+                *slot = layout.station[station] + j;
+            }
+            np
+        };
         let mut r = 0;
         while r < rows.len() {
             let start = r;
@@ -354,10 +362,7 @@ impl<'a> Solver<'a> {
             match kind {
                 RowKind::Reading { .. } | RowKind::Centring { .. } => {
                     let (station, point) = station_point(net, kind).expect("a station's row");
-                    let np = poses[station].param_count();
-                    for (j, slot) in idx.iter_mut().take(np).enumerate() {
-                        *slot = layout.station[station] + j;
-                    }
+                    let np = pose_unknowns(&mut idx, station);
                     // A later set's readings: its offset, after the pose
                     // (the station's unknowns come before the point's).
                     let set = match kind {
@@ -373,10 +378,7 @@ impl<'a> Solver<'a> {
                 }
                 RowKind::Angle { index } => {
                     let a = &net.angles[index];
-                    let np = poses[a.station].param_count();
-                    for (j, slot) in idx.iter_mut().take(np).enumerate() {
-                        *slot = layout.station[a.station] + j;
-                    }
+                    let np = pose_unknowns(&mut idx, a.station);
                     idx[np..np + 3].copy_from_slice(&layout.point[a.from]);
                     idx[np + 3..np + 6].copy_from_slice(&layout.point[a.to]);
                     (k, lead) = (np + 6, np);
@@ -394,10 +396,7 @@ impl<'a> Solver<'a> {
                     (k, lead) = (3, 0);
                 }
                 RowKind::Orientation { station } => {
-                    let np = poses[station].param_count();
-                    for (j, slot) in idx.iter_mut().take(np).enumerate() {
-                        *slot = layout.station[station] + j;
-                    }
+                    let np = pose_unknowns(&mut idx, station);
                     (k, lead) = (np, np);
                 }
                 RowKind::ControlGroup { group, .. } => {

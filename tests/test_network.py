@@ -513,10 +513,16 @@ def test_variance_components_reweight_the_groups_to_sigma0_one(tmp_path, capsys,
     groups = res["variance_components"]
     assert {(g["instrument"], g["component"]) for g in groups} == {
         (i["id"], c) for i in sled["instruments"] for c in ("hz", "v", "sd")}
-    assert all(set(g) == {"instrument", "component", "factor", "redundancy", "rows"} for g in groups)
+    assert all(set(g) == {"instrument", "component", "factor", "sd_factor", "passed", "redundancy", "rows"}
+               for g in groups)
+    # Each estimated factor has its standard deviation (Helmert's, checked
+    # against simulations in rust/core/tests/network_simulated.rs) and test.
+    estimated_groups = [g for g in groups if g["factor"] is not None]
+    assert estimated_groups and all(0 < g["sd_factor"] < g["factor"] and isinstance(g["passed"], bool)
+                                    for g in estimated_groups)
     assert res["summary"]["sigma0"] == pytest.approx(1.0, abs=2e-3)
     assert sum(g["redundancy"] for g in groups) == pytest.approx(res["summary"]["dof"], rel=1e-6)
-    assert "variance components (apply, " in out and "TM50 hz: x " in out
+    assert "variance components (apply, " in out and "TM50 hz: x " in out and ", test " in out
     # The results workbook has them on a sheet of their own.
     import openpyxl
 

@@ -16,6 +16,7 @@ import numpy as np
 import openpyxl
 import pytest
 
+import metronet
 from metronet import _core, cli
 from metronet.documents import network as network_document
 from metronet.io import numbers
@@ -171,6 +172,30 @@ def test_ellipsoid_shadows_against_sampled_outlines():
         phi = np.radians(angle[k])
         support = np.sqrt((major[k] * np.cos(theta - phi)) ** 2 + (minor[k] * np.sin(theta - phi)) ** 2)
         np.testing.assert_allclose(sampled, support, rtol=2e-4)
+
+
+def test_residual_vectors_against_their_spherical_parts(demo, tmp_path):
+    """A polar reading's residual vector has, to first order, the length of
+    its residuals' displacements along the three orthogonal spherical
+    directions: sd's radial, sd sin(v) hz across, sd v along the meridian
+    (computed here from the results' columns, whatever the angle sense);
+    the plan view draws one arrow per reading."""
+    out = tmp_path / "r.json"
+    assert run("adjust", demo / "rocket-sled.xlsx", "-o", out) == 0
+    rows = json.loads(out.read_text())["observations"]
+    polar = [r for r in rows if r.get("res_sd_mm") is not None and r.get("res_hz_arcsec") is not None
+             and r.get("res_v_arcsec") is not None]
+    assert len(polar) > 100
+    for r in polar:
+        sd, v = r["measured_sd_mm"], math.radians(r["measured_v_deg"])
+        hz, zen = math.radians(r["res_hz_arcsec"] / 3600), math.radians(r["res_v_arcsec"] / 3600)
+        expected = math.sqrt(r["res_sd_mm"] ** 2 + (sd * math.sin(v) * hz) ** 2 + (sd * zen) ** 2)
+        length = math.sqrt(sum(r[f"vector_{a}_mm"] ** 2 for a in "xyz"))
+        assert length == pytest.approx(expected, rel=1e-4, abs=1e-9), r["point"]
+    res = metronet.load_network(demo / "rocket-sled.xlsx").adjust()
+    fig, caption = figures.plan(res.tables["points"], res.tables["stations"], 0.95, res.tables["observations"])
+    (arrows,) = [c for c in fig.axes[0].collections if type(c).__name__ == "Quiver"]
+    assert arrows.N == len(rows) and "residual vector" in caption
 
 
 def test_chainage_orders_the_markers_along_their_line():

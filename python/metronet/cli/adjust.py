@@ -88,7 +88,9 @@ def summarise(net, result) -> None:
         print(f"  variance components ({s['variance_components']}, {s['variance_component_rounds']} adjustments"
               f"{settled}): the factor on each group's stated sigmas")
         for row in result.tables["variance_components"].rows():
-            factor = "not estimated" if row["factor"] is None else f"x {row['factor']:.3f}"
+            factor = ("not estimated" if row["factor"] is None else
+                      f"x {row['factor']:.3f} +- {row['sd_factor']:.3f}, test "
+                      f"{'passed' if row['passed'] else 'FAILED'}")
             print(f"    {row['instrument']} {row['component']}: {factor} ({row['rows']} rows, redundancy "
                   f"{row['redundancy']:.1f})")
     for row in result.rejected_table():

@@ -42,11 +42,13 @@ def nice(x: float) -> float:
     return max(m * power for m in (1, 2, 5) if m * power <= x * (1 + 1e-12))
 
 
-def plan(points: Any, stations: Any, confidence: float) -> Tuple[Any, str]:
+def plan(points: Any, stations: Any, confidence: float, observations: Any = None) -> Tuple[Any, str]:
     """A plan view (x, y, m): every point's confidence ellipsoid seen from
     above (its outline projected on the plane), magnified by a round
     factor so the largest spans about 3 % of the network, with a scale bar
-    in true millimetres; stations as triangles."""
+    in true millimetres; stations as triangles; with `observations` that
+    have them, each reading's residual vector from its point (where the
+    reading puts it), magnified as the ellipses."""
     plt = _pyplot()
     from matplotlib.collections import EllipseCollection
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
@@ -67,8 +69,14 @@ def plan(points: Any, stations: Any, confidence: float) -> Tuple[Any, str]:
                                         offsets=xyz[:, :2], offset_transform=ax.transData, facecolors="none",
                                         edgecolors="tab:blue", linewidths=0.6))
     ax.plot(xyz[:, 0], xyz[:, 1], ".", ms=1.5, color="0.3")
+    vectors = residual_vectors(points, observations, xyz)
+    if vectors is not None:
+        at, v = vectors
+        ax.quiver(at[:, 0], at[:, 1], v[:, 0] * scale / 1000.0, v[:, 1] * scale / 1000.0, angles="xy",
+                  scale_units="xy", scale=1.0, width=0.0015, color="tab:red", label="residual vectors")
     if len(station_xy):
         ax.plot(station_xy[:, 0], station_xy[:, 1], "^", ms=6, color="tab:orange", label="stations")
+    if len(station_xy) or vectors is not None:
         ax.legend(loc="upper right")
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
@@ -78,8 +86,22 @@ def plan(points: Any, stations: Any, confidence: float) -> Tuple[Any, str]:
     ax.add_artist(AnchoredSizeBar(ax.transData, bar_mm * scale / 1000.0, f"{bar_mm:g} mm "
                                   f"(ellipses x {scale:g})", "lower left", frameon=True, size_vertical=0))
     fig.tight_layout()
+    shown = ("; in red each reading's residual vector from its point (where the reading puts the point), "
+             "magnified as the ellipses" if vectors is not None else "")
     return fig, (f"Plan view: each point's {confidence:.0%} confidence ellipsoid seen from above, magnified "
-                 f"{scale:g} times (the bar is the length in true millimetres); stations as triangles.")
+                 f"{scale:g} times (the bar is the length in true millimetres); stations as triangles{shown}.")
+
+
+def residual_vectors(points: Any, observations: Any, xyz: np.ndarray) -> Any:
+    """Where each reading's residual vector starts (its point, m) and its x
+    and y, mm; None without them (a pre-analysis)."""
+    if observations is None or "vector_x_mm" not in observations.columns or not len(observations):
+        return None
+    where = {p: i for i, p in enumerate(points.column("id"))}
+    v = np.column_stack([np.asarray(observations.column(f"vector_{a}_mm"), float) for a in "xy"])
+    at = xyz[[where[p] for p in observations.column("point")], :2]
+    keep = np.all(np.isfinite(v), axis=1)
+    return (at[keep], v[keep]) if keep.any() else None
 
 
 def shadows(semi_mm: np.ndarray, axes: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -73,7 +73,7 @@ def page(res: Dict[str, Any], title: str) -> Page:
     if len(chain) > 1:
         p.figure(*figures.along_track(chain))
     if len(res["points"]):
-        p.figure(*figures.plan(res["points"], res["stations"], s["confidence"]))
+        p.figure(*figures.plan(res["points"], res["stations"], s["confidence"], None if planned else obs))
     if not planned:
         p.figure(*figures.histogram(document.histogram(obs)))
     p.heading("Stations")

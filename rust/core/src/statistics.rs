@@ -16,15 +16,21 @@ pub struct GlobalTest {
 /// The two-sided chi-square test of `chi2` with `dof` (> 0) degrees of
 /// freedom at `confidence` (in (0, 1)).
 pub fn global_test(chi2: f64, dof: usize, confidence: f64) -> GlobalTest {
-    let d = ChiSquared::new(dof as f64).expect("dof > 0");
-    let alpha = 1.0 - confidence;
-    let (lower, upper) = (d.inverse_cdf(alpha / 2.0), d.inverse_cdf(1.0 - alpha / 2.0));
+    let (lower, upper) = chi_square_interval(dof as f64, confidence);
     GlobalTest {
         chi2,
         lower,
         upper,
         passed: (lower..=upper).contains(&chi2),
     }
+}
+
+/// The two-sided interval of the chi-square distribution of `dof` (> 0,
+/// not necessarily whole) degrees of freedom at `confidence`.
+pub fn chi_square_interval(dof: f64, confidence: f64) -> (f64, f64) {
+    let d = ChiSquared::new(dof).expect("dof > 0");
+    let alpha = 1.0 - confidence;
+    (d.inverse_cdf(alpha / 2.0), d.inverse_cdf(1.0 - alpha / 2.0))
 }
 
 /// The seed of sample `k` of a Monte Carlo with root `seed`: SplitMix64's

@@ -544,10 +544,18 @@ fn variance_components_recover_mis_stated_sigmas() {
     // stated half what its noise is (factor 2) and its distance sigmas
     // twice (factor 0.5); the trackers' as they are (1). Every group's mean
     // factor must be its truth within three standard errors of the mean
-    // (from the factors' own spread), and the spread small.
+    // (from the factors' own spread), and the spread small. The stated
+    // standard deviations (Helmert's, linear) must tell the spread: (factor
+    // - truth) / sd has an RMS within 0.8 to 1.3 (measured 0.97 to 1.22;
+    // the group-alone figure gave 1.3 to 1.5) and the truth is inside
+    // factor +- 1.96 sd in 85 % or more of the surveys (90 % expected at
+    // 1.2; binomial sd 3 %). Each group's test at 95 % must fail the
+    // mis-stated groups nearly always, and pass the trackers' hz and v
+    // (stated right) in 85 % or more.
     use metronet_core::network::settings::VarianceComponents;
+    use metronet_core::network::variance::VarianceComponent;
     use std::collections::BTreeMap;
-    let mut found: BTreeMap<(bool, &str), Vec<f64>> = BTreeMap::new();
+    let mut found: BTreeMap<(bool, &str), Vec<VarianceComponent>> = BTreeMap::new();
     for seed in 0..100 {
         let mut sim = RocketSled {
             markers: 100,
@@ -578,26 +586,45 @@ fn variance_components_recover_mis_stated_sigmas() {
                 found
                     .entry((c.instrument == ts, c.component))
                     .or_default()
-                    .push(c.factor);
+                    .push(c.clone());
             }
         }
     }
     found.retain(|_, f| f.len() >= 90);
     assert_eq!(found.len(), 5, "{:?}", found.keys());
-    for (&(total_station, group), f) in &found {
+    for (&(total_station, group), found) in &found {
         let truth = match (total_station, group) {
             (true, "sd") => 0.5,
             (true, _) => 2.0,
             _ => 1.0,
         };
+        let f: Vec<f64> = found.iter().map(|c| c.factor).collect();
+        let z: Vec<f64> = found.iter().map(|c| (c.factor - truth) / c.sd).collect();
         let n = f.len() as f64;
         let mean = f.iter().sum::<f64>() / n;
         let spread = (f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        eprintln!("{group}, total station {total_station}: {n} factors, mean {mean:.4}, spread {spread:.4}");
+        let z_spread = (z.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+        let covered = z.iter().filter(|z| z.abs() < 1.96).count() as f64 / n;
+        let passed = found.iter().filter(|c| c.passed == Some(true)).count() as f64 / n;
+        let sd = found.iter().map(|c| c.sd).sum::<f64>() / n;
+        eprintln!(
+            "{group}, total station {total_station}: {n} factors, mean {mean:.4}, spread {spread:.4}, \
+             mean sd {sd:.4}, z spread {z_spread:.3}, covered {covered:.2}, passed {passed:.2}"
+        );
         assert!(
             (mean - truth).abs() < 3.0 * spread / n.sqrt(),
             "{group}: mean {mean}, truth {truth}"
         );
         assert!(spread < 0.2 * truth, "{group}: spread {spread}");
+        assert!(
+            (0.8..1.25).contains(&z_spread),
+            "{group}: z spread {z_spread}"
+        );
+        assert!(covered >= 0.85, "{group}: covered {covered}");
+        if truth == 1.0 {
+            assert!(passed >= 0.85, "{group}: passed {passed}");
+        } else {
+            assert!(passed <= 0.05, "{group}: passed {passed}");
+        }
     }
 }

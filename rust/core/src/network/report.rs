@@ -466,7 +466,48 @@ fn observations(net: &Network, settings: &Settings, adj: &Adjustment) -> Table {
             t.number(&format!("f_{name}"), "", column(&f, k));
         }
     }
+    if adjusted {
+        let v = residual_vectors(net, adj);
+        for (axis, name) in ["vector_x_mm", "vector_y_mm", "vector_z_mm"]
+            .iter()
+            .enumerate()
+        {
+            t.number(name, "mm", v.iter().map(|v| v[axis]).collect());
+        }
+    }
     t
+}
+
+/// Each reading's residual vector: the move of its point, in the network's
+/// axes, that the reading's residuals amount to, to first order. In the
+/// instrument's frame it is the `d` with `G d = r` (least-norm where the
+/// reading has fewer than three components), `G` the gradients of its
+/// components at the adjusted point, `r` their residuals (measured minus
+/// adjusted); then `s R d`. NaN for a reading without residuals.
+fn residual_vectors(net: &Network, adj: &Adjustment) -> Vec<Vector3<f64>> {
+    let mut read: Vec<Vec<(Component, f64)>> = vec![Vec::new(); net.observations.len()];
+    for row in &adj.rows {
+        if let RowKind::Reading { obs, component } = row.kind {
+            read[obs].push((component, row.residual));
+        }
+    }
+    (net.observations.iter().zip(read))
+        .map(|(o, read)| {
+            let st = &adj.stations[o.station];
+            let x = st.rotation.transpose() * (adj.points[o.point] - st.t) / st.scale;
+            let g = DMatrix::from_fn(read.len(), 3, |i, j| read[i].0.predict(&x).1[j]);
+            let r = nalgebra::DVector::from_iterator(read.len(), read.iter().map(|c| c.1));
+            let d = (&g * g.transpose())
+                .try_inverse()
+                .map(|gg| g.transpose() * gg * r);
+            match d {
+                Some(d) if !read.is_empty() => {
+                    st.rotation * Vector3::new(d[0], d[1], d[2]) * st.scale
+                }
+                _ => Vector3::repeat(f64::NAN),
+            }
+        })
+        .collect()
 }
 
 /// The id of the direction set a reading is of (None without hz, or in
@@ -837,8 +878,8 @@ fn rejected(net: &Network, adj: &Adjustment) -> Table {
 }
 
 /// One row per group of the variance component estimation: instrument,
-/// component kind, the factor on its stated sigmas, its redundancy share
-/// and rows.
+/// component kind, the factor on its stated sigmas with its standard
+/// deviation and test, its redundancy share and rows.
 fn variance_components(net: &Network, v: &VarianceEstimation) -> Table {
     let c = &v.components;
     let mut t = Table::new("variance_components", Shape::Rows);
@@ -853,6 +894,8 @@ fn variance_components(net: &Network, v: &VarianceEstimation) -> Table {
         c.iter().map(|c| Some(c.component.to_string())).collect(),
     )
     .number("factor", "", c.iter().map(|c| c.factor).collect())
+    .number("sd_factor", "", c.iter().map(|c| c.sd).collect())
+    .bool("passed", c.iter().map(|c| c.passed).collect())
     .number("redundancy", "", c.iter().map(|c| c.redundancy).collect())
     .integer("rows", c.iter().map(|c| c.rows as i64).collect());
     t
@@ -900,4 +943,71 @@ fn unchecked(net: &Network, adj: &Adjustment) -> Table {
     let mut t = Table::new("unchecked", Shape::List);
     t.text("observation", list);
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::adjust;
+    use crate::network::simulate::RocketSled;
+
+    /// Moved by its residual vector, a reading's point is predicted with
+    /// the reading's measured values to first order: within 1e-3 of the
+    /// residual and the second-order term |d|^2 / rho (over rho again for
+    /// an angle; rho the distance); a wrong sign or turn misses by the
+    /// whole residual. A Cartesian reading's vector is its residuals turned
+    /// by the station, exactly.
+    #[test]
+    fn residual_vectors_move_the_point_onto_the_reading() {
+        let sim = RocketSled {
+            markers: 40,
+            ..Default::default()
+        }
+        .simulate();
+        let mut net = sim.network;
+        // The free stations' readings as points in their frames.
+        for o in net.observations.iter_mut() {
+            if !net.stations[o.station].levelled {
+                let xyz_mm = crate::network::initial::local_point(&o.reading).unwrap();
+                o.reading = Reading::Cartesian {
+                    xyz_mm,
+                    s_xyz_mm: None,
+                };
+            }
+        }
+        let adj = adjust(&net, &Settings::default()).unwrap();
+        let vectors = residual_vectors(&net, &adj);
+        let (mut polar, mut cartesian) = (0, 0);
+        for row in &adj.rows {
+            let RowKind::Reading { obs, component } = row.kind else {
+                continue;
+            };
+            let o = &net.observations[obs];
+            let st = &adj.stations[o.station];
+            let local = |x: Vector3<f64>| st.rotation.transpose() * (x - st.t) / st.scale;
+            let x = adj.points[o.point];
+            let moved = component.predict(&local(x + vectors[obs])).0;
+            let change = component.residual(moved, component.predict(&local(x)).0);
+            let rho = local(x).norm() * st.scale;
+            let angle = matches!(component, Component::Hz | Component::V | Component::Az);
+            let second = vectors[obs].norm_squared() / rho / if angle { rho } else { 1.0 };
+            assert!(
+                (change - row.residual).abs() <= 1e-3 * row.residual.abs() + second,
+                "{component:?}: {change} for {}",
+                row.residual
+            );
+            if matches!(component, Component::X) {
+                let r: Vec<f64> = (adj.rows.iter())
+                    .filter(|r| matches!(r.kind, RowKind::Reading { obs: o, .. } if o == obs))
+                    .map(|r| r.residual)
+                    .collect();
+                let turned = st.rotation * Vector3::new(r[0], r[1], r[2]) * st.scale;
+                assert!((turned - vectors[obs]).norm() < 1e-12 * (1.0 + turned.norm()));
+                cartesian += 1;
+            } else {
+                polar += 1;
+            }
+        }
+        assert!(polar > 100 && cartesian > 30, "{polar} {cartesian}");
+    }
 }

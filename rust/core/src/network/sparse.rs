@@ -178,13 +178,16 @@ impl SparseSpd {
     pub fn solve(&mut self, b: &mut [f64]) {
         assert!(self.factored);
         let ldlt = LdltRef::new(&self.symbolic, &self.l_values);
-        let stack = MemStack::new(&mut self.mem);
-        ldlt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(b, self.n, 1),
-            Par::Seq,
-            stack,
-        );
+        solve_in_place(ldlt, b, &mut self.mem);
+    }
+
+    /// Solve `A x = b` in place with scratch of its own, so that threads
+    /// may share the factor.
+    pub fn solve_shared(&self, b: &mut [f64]) {
+        assert!(self.factored);
+        let ldlt = LdltRef::new(&self.symbolic, &self.l_values);
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
+        solve_in_place(ldlt, b, &mut mem);
     }
 
     /// The permutation, as the permuted position of each original index.
@@ -232,4 +235,14 @@ impl SparseSpd {
             perm_inv: self.perm_inv(),
         }
     }
+}
+
+fn solve_in_place(ldlt: LdltRef<'_, Ix, f64>, b: &mut [f64], mem: &mut MemBuffer) {
+    let n = b.len();
+    ldlt.solve_in_place_with_conj(
+        Conj::No,
+        MatMut::from_column_major_slice_mut(b, n, 1),
+        Par::Seq,
+        MemStack::new(mem),
+    );
 }

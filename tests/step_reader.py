@@ -95,3 +95,69 @@ def read(path):
     for i in range(1, roots.Length() + 1):
         walk(roots.Value(i), (_name(roots.Value(i)),), np.eye(4))
     return out
+
+
+def metadata(path):
+    """{part name: {attribute: value}}: the user-defined attributes Open
+    CASCADE's reader finds (its metadata mode: TDataStd_NamedData on each
+    part's label), strings and reals."""
+    from OCP.TDataStd import TDataStd_NamedData
+
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
+    reader = STEPCAFControl_Reader()
+    reader.SetNameMode(True)
+    reader.SetMetaMode(True)
+    assert reader.ReadFile(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
+    reader.Transfer(doc)
+    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    labels = TDF_LabelSequence()
+    tool.GetShapes(labels)
+    out = {}
+    for i in range(1, labels.Length() + 1):
+        label = labels.Value(i)
+        data = TDataStd_NamedData()
+        if not label.FindAttribute(TDataStd_NamedData.GetID_s(), data):
+            continue
+        data.LoadDeferredData()
+        values = {}
+        for key in ("role", "sx_mm", "sy_mm", "sz_mm"):
+            k = TCollection_ExtendedString(key)
+            if data.HasString(k):
+                values[key] = data.GetString(k).ToExtString()
+            elif data.HasReal(k):
+                values[key] = data.GetReal(k)
+        out[_name(label)] = values
+    return out
+
+
+def coordinate_systems(path):
+    """{name: (the product whose shape representation it supplements, its
+    location, axis, ref_direction)}: every AXIS2_PLACEMENT_3D in a
+    CONSTRUCTIVE_GEOMETRY_REPRESENTATION related to a part's shape
+    representation, read from the file's entities by Open CASCADE's STEP
+    parser."""
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.StepRepr import StepRepr_ConstructiveGeometryRepresentationRelationship
+    from OCP.StepShape import StepShape_ShapeDefinitionRepresentation
+
+    reader = STEPControl_Reader()
+    assert reader.ReadFile(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
+    model = reader.StepModel()
+    entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]  # kept: one wrapper per entity
+    product = {}
+    for e in entities:
+        if isinstance(e, StepShape_ShapeDefinitionRepresentation):
+            pd = e.Definition().PropertyDefinition().Definition().ProductDefinition()
+            product[id(e.UsedRepresentation())] = pd.Formation().OfProduct().Name().ToCString()
+    out = {}
+    for e in entities:
+        if not isinstance(e, StepRepr_ConstructiveGeometryRepresentationRelationship):
+            continue
+        assert e.Name().ToCString() == "supplemental geometry"
+        supplemental = e.Rep2()
+        for k in range(1, supplemental.NbItems() + 1):
+            a = supplemental.ItemsValue(k)
+            ratios = [[d.DirectionRatiosValue(j) for j in (1, 2, 3)] for d in (a.Axis(), a.RefDirection())]
+            location = [a.Location().CoordinatesValue(j) for j in (1, 2, 3)]
+            out[a.Name().ToCString()] = (product[id(e.Rep1())], location, *ratios)
+    return out

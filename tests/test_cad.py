@@ -278,6 +278,28 @@ def test_names_are_unique_meaningful_and_read_back_exactly(tmp_path):
     assert len(products) == len(set(products)), "duplicate part names"
 
 
+def test_points_carry_their_attributes_and_frames_their_coordinate_systems(sled, tmp_path):
+    """Every point part carries its role and standard deviations as
+    user-defined attributes, read back by Open CASCADE's metadata reader
+    equal to the results (sigmas to the last bit); every frame (AP242) has
+    a coordinate system named by it, at its part's origin with its part's
+    axes, in supplemental geometry of that part; AP214 has none."""
+    d, res, _ = sled
+    meta = step_reader.metadata(d / "sled.step")
+    for p in res["points"]:
+        assert meta[p["id"]] == {"role": p["role"], "sx_mm": p["sx_mm"], "sy_mm": p["sy_mm"],
+                                 "sz_mm": p["sz_mm"]}, p["id"]
+    systems = step_reader.coordinate_systems(d / "sled.step")
+    frames = ["global"] + [s["id"] for s in res["stations"]]
+    assert sorted(systems) == sorted(frames)
+    for name in frames:
+        assert systems[name] == (name, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]), name
+    out = tmp_path / "ap214.step"
+    assert cli.main(["export", "step", str(d / "sled-results.json"), "-o", str(out), "--schema", "AP214"]) == 0
+    assert step_reader.coordinate_systems(out) == {}
+    assert step_reader.metadata(out)[res["points"][5]["id"]]["role"] == res["points"][5]["role"]
+
+
 def test_step_header_says_what_the_file_holds(sled):
     """The header names metronet, the input, the datum, sigma0, the
     confidence and the ellipsoids' magnification; the ellipsoids are
@@ -403,3 +425,61 @@ def test_nominal_points_from_a_cad_file(tmp_path, capsys):
                      "-o", str(tmp_path / "twice.json")]) == 2
     assert "gives the source points; the document has a table 'source' too" in capsys.readouterr().err
     assert not (tmp_path / "twice.json").exists()
+
+
+def _named_faces(text, names):
+    """The STEP text with the cylindrical faces named, in the file's order,
+    as a CAD system names hole features (ADVANCED_FACE's name)."""
+    surfaces = re.findall(r"#(\d+) = CYLINDRICAL_SURFACE", text)
+    assert len(surfaces) == len(names)
+    for surface, name in zip(surfaces, names):
+        text, n = re.subn(rf"ADVANCED_FACE\(''(,\([^)]*\),#{surface},)", rf"ADVANCED_FACE('{name}'\1", text)
+        assert n == 1
+    return text
+
+
+def test_nominal_feature_centres_from_a_cad_file(sled, tmp_path, capsys):
+    """Hole centres and a tooling ball from a CAD part built with cadquery:
+    a plate of holes at random places (their cylindrical faces named as a
+    CAD system names features), in a sub-assembly placed by a translation,
+    and a tooling ball part placed in it: each hole's centre is on its axis
+    at mid-plate, the ball's its sphere's centre, all carried by the
+    placement (exact to 1e-9 mm). Faces of one name that share no axis are
+    refused with the feature's name. metronet's own STEP with spheres
+    gives each point once, at its coordinates."""
+    import cadquery as cq
+
+    from metronet.cad import nominal
+
+    rng = np.random.default_rng(8)
+    holes = rng.uniform([-90, -40], [90, 40], (5, 2))
+    plate = cq.Workplane("XY").box(200, 100, 12).faces(">Z").workplane().pushPoints(
+        [tuple(h) for h in holes]).hole(8)
+    offset = np.array([250.0, -40.0, 1000.0])
+    part = cq.Assembly(name="fixture", loc=cq.Location(cq.Vector(*offset)))
+    part.add(plate, name="plate")
+    part.add(cq.Solid.makeSphere(6.35, angleDegrees1=-90), name="TB1", loc=cq.Location(cq.Vector(10, 20, 40)))
+    root = cq.Assembly(name="cell")
+    root.add(part)
+    root.save(str(tmp_path / "fixture.step"))
+    text = (tmp_path / "fixture.step").read_text()
+    # Which hole a name is: any (the file's order); each centre must be one hole's.
+    names = [f"H{k}" for k in range(1, 6)]
+    (tmp_path / "named.step").write_text(_named_faces(text, names))
+    found = dict(nominal.read_points(tmp_path / "named.step"))
+    assert set(found) == set(names) | {"TB1"}
+    expected = {tuple(np.round(np.r_[h, 0.0] + offset, 6)) for h in holes}
+    assert {tuple(np.round(found[n], 6)) for n in names} == expected
+    for n in names:
+        assert any(_close(found[n], np.r_[h, 0.0] + offset, 1e-9) for h in holes), n
+    assert _close(found["TB1"], offset + [10, 20, 40], 1e-9)
+    # Two holes given one name: no common axis.
+    (tmp_path / "twice.step").write_text(_named_faces(text, ["H1", "H1", "H3", "H4", "H5"]))
+    with pytest.raises(Exception) as refused:
+        nominal.read_points(tmp_path / "twice.step")
+    assert "the feature 'H1': its 2 cylindrical faces have no common axis" in str(refused.value.problems[0])
+    # metronet's own STEP: a vertex and a sphere of every point's name, one point each.
+    d, res, _ = sled
+    own = dict(nominal.read_points(d / "sled.step"))
+    for p in res["points"]:
+        assert _close(own[p["id"]], [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9), p["id"]

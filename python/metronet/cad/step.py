@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
 from ..errors import MetronetError, require_extra
-from .scene import Scene
+from . import step_properties
+from .scene import GROUPS, Point, Scene
+from .step_properties import Value
 
 SCHEMAS = {"AP242": "AP242DIS", "AP214": "AP214IS"}
 #: The ellipsoids' opacity: see-through, so that they do not hide their points.
@@ -84,7 +86,7 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         triad = cq.Compound.makeCompound([cq.Edge.makeLine(cq.Vector(0, 0, 0), cq.Vector(*e) * axis_mm)
                                           for e in ((1, 0, 0), (0, 1, 0), (0, 0, 1))])
         parent = root if f.group == "frames" else group(f.group)
-        parent.add(triad, name=names.key(f.name), loc=_location(cq, f.origin, f.rotation),
+        parent.add(triad, name=names.key(f.name, frame=True), loc=_location(cq, f.origin, f.rotation),
                    color=cq.Color(*COLOURS[f.group]))
     if light:
         for kind in dict.fromkeys(p.group for p in scene.points):
@@ -94,7 +96,7 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
                             color=cq.Color(*COLOURS.get(kind, (0.2, 0.2, 0.2))))
     for p in scene.points if not light else ():
         group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]),
-                           name=names.key(p.id, vertices=[p.id]),
+                           name=names.key(p.id, vertices=[p.id], attributes=_attributes(p)),
                            color=cq.Color(*COLOURS.get(p.group, (0.2, 0.2, 0.2))))
     if sphere_mm:
         # One sphere, instanced at every point (apart from the vertex: Open CASCADE drops a free vertex written
@@ -145,14 +147,33 @@ class _Names:
         self.instance: Dict[str, str] = {}
         #: a part of points: the names of its vertices, in order
         self.vertices: Dict[str, List[str]] = {}
+        #: a point part's user-defined attributes (step_properties)
+        self.attributes: Dict[str, List[Tuple[str, Value]]] = {}
+        #: a frame's part: its name, as a STEP string
+        self.frames: Dict[str, str] = {}
 
-    def key(self, part: str, instance: Optional[str] = None, vertices: Optional[List[str]] = None) -> str:
+    def key(self, part: str, instance: Optional[str] = None, vertices: Optional[List[str]] = None,
+            attributes: Optional[List[Tuple[str, Value]]] = None, frame: bool = False) -> str:
         key = f"k{len(self.part)}"
         self.part[key] = part
         self.instance[key] = part if instance is None else instance
         if vertices is not None:
             self.vertices[key] = vertices
+        if attributes:
+            self.attributes[key] = attributes
+        if frame:
+            self.frames[key] = step_string(part)
         return key
+
+
+def _attributes(p: Point) -> List[Tuple[str, Value]]:
+    """A point part's user-defined attributes: its role (the network's, or
+    its group) and its standard deviations where the results give them."""
+    roles = {group: role for role, group in GROUPS.items()}
+    out: List[Tuple[str, Value]] = [("role", roles.get(p.group, p.group))]
+    if p.sigma is not None:
+        out += [(f"s{axis}_mm", float(s)) for axis, s in zip("xyz", p.sigma) if np.isfinite(s)]
+    return out
 
 
 def step_string(text: str) -> str:
@@ -208,14 +229,17 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
     if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
         raise MetronetError("Open CASCADE could not translate the assembly to STEP")
-    _name_entities(writer.Writer().Model(), names)
+    model = writer.Writer().Model()
+    properties = step_properties.Properties(names.attributes, names.frames, schema == SCHEMAS["AP242"])
+    properties.gather(model)  # (by the keys, before the names replace them)
+    _name_entities(model, names)
     _header(writer.Writer().Model(), name, description)
     step = StepData_StepWriter(writer.Writer().Model())
     step.FloatWriter().SetFormat("%.16E")
     step.SendModel(session.Protocol())
     out = io.BytesIO()
     step.Print(out)
-    return out.getvalue()
+    return step_properties.insert(out.getvalue(), properties.entities(model.NbEntities() + 1))
 
 
 def _header(model, name: str, description) -> None:

@@ -230,9 +230,10 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
         raise MetronetError("Open CASCADE could not translate the assembly to STEP")
     model = writer.Writer().Model()
+    entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
     properties = step_properties.Properties(names.attributes, names.frames, schema == SCHEMAS["AP242"])
-    properties.gather(model)  # (by the keys, before the names replace them)
-    _name_entities(model, names)
+    properties.gather(entities)  # (by the keys, before the names replace them)
+    _name_entities(entities, names)
     _header(writer.Writer().Model(), name, description)
     step = StepData_StepWriter(writer.Writer().Model())
     step.FloatWriter().SetFormat("%.16E")
@@ -263,8 +264,9 @@ def _header(model, name: str, description) -> None:
     header.Apply(model)
 
 
-def _name_entities(model, names: _Names) -> None:
-    """Put the names the keys stand for on the STEP entities: every
+def _name_entities(entities: list, names: _Names) -> None:
+    """Put the names the keys stand for on the STEP entities (the model's,
+    in order): every
     point's CARTESIAN_POINT (after its part, so that the name survives a CAD
     system that flattens the assembly), then each PRODUCT (id and name) and
     each instance (NEXT_ASSEMBLY_USAGE_OCCURRENCE; a group's, which Open
@@ -274,7 +276,6 @@ def _name_entities(model, names: _Names) -> None:
     from OCP.StepShape import StepShape_GeometricCurveSet, StepShape_ShapeDefinitionRepresentation
     from OCP.TCollection import TCollection_HAsciiString
 
-    entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
     for entity in entities:
         if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
             continue

@@ -44,13 +44,13 @@ class Properties:
         self.parts: List[Tuple[int, int, List[Tuple[str, Value]]]] = []
         self.systems: List[Tuple[int, int, str]] = []
 
-    def gather(self, model) -> None:
+    def gather(self, entities: list) -> None:
+        """From the model's entities, in order (their wrappers kept alive)."""
         from OCP.StepShape import StepShape_ShapeDefinitionRepresentation
 
         # An entity's number is its place in the model. (OCP's Number gives
         # 0; pybind11 hands back the wrapper already alive for an entity, so
         # the wrappers, kept, tell the entities apart.)
-        entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
         number = {id(e): i for i, e in enumerate(entities, start=1)}
         for entity in entities:
             if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):

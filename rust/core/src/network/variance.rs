@@ -112,15 +112,7 @@ pub(super) fn estimate(net: &Network, settings: &Settings, all: Vec<Row>) -> Res
         groups.iter().flatten().map(|g| (*g, 1.0)).collect();
     let mut first: Option<Adjustment> = None;
     for round in 1..=MAX_ROUNDS {
-        let rows: Vec<Row> = all
-            .iter()
-            .zip(&groups)
-            .map(|(r, g)| Row {
-                sigma: r.sigma * g.map_or(1.0, |g| factor[&g]),
-                ..r.clone()
-            })
-            .collect();
-        let adj = adjust_rows(net, settings, rows)?;
+        let adj = adjust_rows(net, settings, weighted(&all, &groups, &factor))?;
         // Per group: v^T P v and the redundancy, at the current weights.
         let mut sums: BTreeMap<(usize, &'static str), (f64, f64, usize)> = BTreeMap::new();
         for (r, g) in adj.rows.iter().zip(&groups) {
@@ -187,6 +179,20 @@ pub(super) fn estimate(net: &Network, settings: &Settings, all: Vec<Row>) -> Res
     unreachable!("MAX_ROUNDS >= 1")
 }
 
+/// The rows with each group's sigmas multiplied by its factor.
+fn weighted(
+    all: &[Row],
+    groups: &[Option<(usize, &'static str)>],
+    factor: &BTreeMap<(usize, &'static str), f64>,
+) -> Vec<Row> {
+    (all.iter().zip(groups))
+        .map(|(r, g)| Row {
+            sigma: r.sigma * g.map_or(1.0, |g| factor[&g]),
+            ..r.clone()
+        })
+        .collect()
+}
+
 /// Each estimated group's factor's relative standard deviation and whether
 /// its test passed, from Helmert's matrix at the estimated weights (one
 /// more solve, whose factor the probes use).
@@ -198,18 +204,11 @@ fn tested(
     factor: &BTreeMap<(usize, &'static str), f64>,
     estimated: &[(usize, &'static str)],
 ) -> Result<Vec<(f64, bool)>> {
-    let rows: Vec<Row> = (all.iter().zip(groups))
-        .map(|(r, g)| Row {
-            sigma: r.sigma * g.map_or(1.0, |g| factor[&g]),
-            ..r.clone()
-        })
-        .collect();
     let of_row: Vec<Option<usize>> = (groups.iter())
         .map(|g| g.and_then(|g| estimated.iter().position(|e| *e == g)))
         .collect();
-    let solved = solve(net, settings, rows)?;
-    let h = helmert(&solved.solver, &solved.lin, &of_row, estimated.len());
-    let inverse = h.clone().try_inverse();
+    let solved = solve(net, settings, weighted(all, groups, factor))?;
+    let inverse = helmert(&solved.solver, &solved.lin, &of_row, estimated.len()).try_inverse();
     Ok((0..estimated.len())
         .map(|e| {
             let f = factor[&estimated[e]];

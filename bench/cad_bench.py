@@ -1,9 +1,10 @@
 """Benchmark: exporting 10 000 adjusted points with their station frames to
 STEP (target 10 s, importing cadquery included), against building the same
 assembly with cadquery and writing it with its own Assembly.export in the
-same run (Open CASCADE's default writer, 13 significant digits); and to
-DXF. The 10 000 markers are a simulated 30 km rocket-sled
-survey, adjusted first (not timed).
+same run (Open CASCADE's default writer, 13 significant digits); the light
+STEP (target 1 s), with every point's ellipsoid (target 5 s); and to DXF.
+The 10 000 markers are a simulated 30 km rocket-sled survey, adjusted
+first (not timed).
 
     make bench   (or: python bench/cad_bench.py)
 """
@@ -50,6 +51,7 @@ def main() -> None:
         t_step = timed(export, ".step")
         t_smr = timed(export, "-smr.step", cad.Options(sphere_mm=38.1))
         t_light = timed(export, "-light.step", cad.Options(light=True))
+        t_light_ell = timed(export, "-light-ell.step", cad.Options(light=True, ellipsoid_scale=100.0))
         t_dxf = timed(export, ".dxf")
 
         def baseline():
@@ -58,10 +60,10 @@ def main() -> None:
             root = cq.Assembly(name="sled")
             groups = {}
             for f in sc.frames:
-                triad = cq.Compound.makeCompound([cq.Edge.makeLine(cq.Vector(0, 0, 0), cq.Vector(*e) * 100.0)
-                                                  for e in ((1, 0, 0), (0, 1, 0), (0, 0, 1))])
-                groups.setdefault(f.group, cq.Assembly(name=f.group)).add(
-                    triad, name=f.name, loc=step._location(cq, f.origin, f.rotation))
+                frame = cq.Assembly(name=f.name, loc=step._location(cq, f.origin, f.rotation))
+                for k, axis in enumerate("XYZ"):
+                    frame.add(step._arrow(cq, k, 100.0), name=f"{f.name}_{axis}")
+                groups.setdefault(f.group, cq.Assembly(name=f.group)).add(frame)
             for p in sc.points:
                 groups.setdefault(p.group, cq.Assembly(name=p.group)).add(
                     cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]), name=p.id)
@@ -80,12 +82,14 @@ def main() -> None:
           f"{sizes['baseline']:.1f} MB; ratio metronet / cadquery {t_step / t_base:.2f}")
     print(f"  STEP with a 38.1 mm sphere at every point: {t_smr:.2f} s")
     print(f"  light STEP (a part per group of named vertices): {t_light:.2f} s (target 1 s)")
+    print(f"  light STEP with every point's ellipsoid (one part of named solids): {t_light_ell:.2f} s (target 5 s)")
     print(f"  DXF: {t_dxf:.2f} s, {sizes['dxf']:.1f} MB")
     out = Path(__file__).parent / "out"
     out.mkdir(exist_ok=True)
     (out / "cad.json").write_text(json.dumps({"points": points, "frames": stations + 1, "step_s": t_step,
                                               "import_s": t_import, "cadquery_export_s": t_base,
                                               "step_spheres_s": t_smr, "step_light_s": t_light,
+                                              "step_light_ellipsoids_s": t_light_ell,
                                               "dxf_s": t_dxf}, indent=1))
 
 

@@ -1,7 +1,7 @@
 """An independent reader for the round-trip tests: a STEP file read with
 Open CASCADE's XCAF reader (OCP), every leaf part by its path of instance
 names, with its placement (4x4, the product of the locations down the tree),
-its vertices and its bounding box in its own frame."""
+its vertices and its bounding box in its own frame, and its colour."""
 
 from dataclasses import dataclass
 
@@ -11,15 +11,16 @@ from OCP.BRep import BRep_Tool
 from OCP.BRepAdaptor import BRepAdaptor_Surface
 from OCP.BRepBndLib import BRepBndLib
 from OCP.IFSelect import IFSelect_ReturnStatus
+from OCP.Quantity import Quantity_Color
 from OCP.STEPCAFControl import STEPCAFControl_Reader
 from OCP.TCollection import TCollection_ExtendedString
 from OCP.TDataStd import TDataStd_Name
 from OCP.TDF import TDF_Label, TDF_LabelSequence
 from OCP.TDocStd import TDocStd_Document
-from OCP.TopAbs import TopAbs_FACE, TopAbs_VERTEX
+from OCP.TopAbs import TopAbs_FACE, TopAbs_SOLID, TopAbs_VERTEX
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS
-from OCP.XCAFDoc import XCAFDoc_DocumentTool
+from OCP.XCAFDoc import XCAFDoc_ColorTool, XCAFDoc_ColorType, XCAFDoc_DocumentTool
 
 
 @dataclass
@@ -29,20 +30,37 @@ class Part:
     #: [[xmin, ymin, zmin], [xmax, ymax, zmax]] in the part's own frame
     box: np.ndarray
     shape: object
+    #: (r, g, b) of its curves (edges), or of its surfaces, or None
+    colour: object = None
 
     def surface_samples(self, n: int = 12) -> np.ndarray:
         """Points of every face on an n x n grid of its parameters, in the
         part's own frame."""
-        out = []
-        explorer = TopExp_Explorer(self.shape, TopAbs_FACE)
-        while explorer.More():
-            surface = BRepAdaptor_Surface(TopoDS.Face_s(explorer.Current()))
-            for u in np.linspace(surface.FirstUParameter(), surface.LastUParameter(), n):
-                for v in np.linspace(surface.FirstVParameter(), surface.LastVParameter(), n):
-                    p = surface.Value(u, v)
-                    out.append((p.X(), p.Y(), p.Z()))
-            explorer.Next()
-        return np.array(out)
+        return surface_samples(self.shape, n)
+
+
+def surface_samples(shape, n: int = 12) -> np.ndarray:
+    """Points of every face of a shape on an n x n grid of its parameters."""
+    out = []
+    explorer = TopExp_Explorer(shape, TopAbs_FACE)
+    while explorer.More():
+        surface = BRepAdaptor_Surface(TopoDS.Face_s(explorer.Current()))
+        for u in np.linspace(surface.FirstUParameter(), surface.LastUParameter(), n):
+            for v in np.linspace(surface.FirstVParameter(), surface.LastVParameter(), n):
+                p = surface.Value(u, v)
+                out.append((p.X(), p.Y(), p.Z()))
+        explorer.Next()
+    return np.array(out)
+
+
+def solids(shape) -> list:
+    """The solids of a shape, in order."""
+    out = []
+    explorer = TopExp_Explorer(shape, TopAbs_SOLID)
+    while explorer.More():
+        out.append(explorer.Current())
+        explorer.Next()
+    return out
 
 
 def _name(label):
@@ -57,6 +75,24 @@ def _matrix(location):
         for b in range(4):
             m[a, b] = t.Value(a + 1, b + 1)
     return m
+
+
+def _colour(label, tool):
+    """The colour of a part's curves or surfaces, or of its sub-shapes
+    (where Open CASCADE's reader puts a colour styled on the edges of a
+    compound) when they all have one: linear RGB."""
+    subs = TDF_LabelSequence()
+    tool.GetSubShapes_s(label, subs)
+    found = set()
+    for lab in [label] + [subs.Value(i) for i in range(1, subs.Length() + 1)]:
+        colour = Quantity_Color()
+        for kind in (XCAFDoc_ColorType.XCAFDoc_ColorCurv, XCAFDoc_ColorType.XCAFDoc_ColorSurf):
+            if XCAFDoc_ColorTool.GetColor_s(lab, kind, colour):
+                found.add((colour.Red(), colour.Green(), colour.Blue()))
+                break
+        if lab == label and found:
+            break
+    return found.pop() if len(found) == 1 else None
 
 
 def read(path):
@@ -88,7 +124,7 @@ def read(path):
             explorer.Next()
         box = Bnd_Box()
         BRepBndLib.AddOptimal_s(shape, box, False, False)
-        out[names] = Part(placement, vertices, np.array(box.Get()).reshape(2, 3), shape)
+        out[names] = Part(placement, vertices, np.array(box.Get()).reshape(2, 3), shape, _colour(label, tool))
 
     roots = TDF_LabelSequence()
     tool.GetFreeShapes(roots)

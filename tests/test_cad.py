@@ -46,10 +46,16 @@ def _close(a, b, tol):
     return np.max(np.abs(np.asarray(a, float) - np.asarray(b, float))) <= tol
 
 
+def _frame(parts, *path):
+    """A frame's placement: its X arrow's (the triad's parts sit at the
+    frame's origin)."""
+    return parts[(*path, f"{path[-1]}_X")].placement
+
+
 def test_rocket_sled_step_round_trip(sled):
     d, res, parts = sled
     root = "sled"
-    assert (root, "global") in parts and _close(parts[(root, "global")].placement, np.eye(4), 0)
+    assert _close(_frame(parts, root, "global"), np.eye(4), 0)
     for p in res["points"]:
         part = parts[(root, GROUPS[p["role"]], p["id"])]
         # One vertex at the point's coordinates, in a part at the identity.
@@ -59,17 +65,25 @@ def test_rocket_sled_step_round_trip(sled):
         sphere = parts[(root, "spheres", p["id"])]
         assert _close(sphere.placement[:3, 3], [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
         assert _close(sphere.box, [[-19.05] * 3, [19.05] * 3], 1e-6)
-    for s in res["stations"]:
-        m = parts[(root, "stations", s["id"])].placement
-        assert _close(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9), s["id"]
-        assert _close(m[:3, :3], np.reshape(s["rotation"], (3, 3)), 1e-14), s["id"]
+    frames = [("global", (root, "global"), np.eye(4))] + [
+        (s["id"], (root, "stations", s["id"]), np.block([[np.reshape(s["rotation"], (3, 3)),
+                                                         np.c_[[s["x_mm"], s["y_mm"], s["z_mm"]]]], [0, 0, 0, 1]]))
+        for s in res["stations"]]
+    for name, path, placement in frames:
+        # The triad: three arrows of 100 mm, X red, Y green, Z blue, each named after the frame and its axis.
+        for k, axis in enumerate("XYZ"):
+            arrow = parts[(*path, f"{name}_{axis}")]
+            assert _close(arrow.placement[:3, 3], placement[:3, 3], 1e-9), name
+            assert _close(arrow.placement[:3, :3], placement[:3, :3], 1e-14), name
+            assert _close(arrow.box[1], 100 * np.eye(3)[k] + 4 * (1 - np.eye(3)[k]), 1e-6), name
+            assert int(np.argmax(arrow.colour)) == k and max(arrow.colour) > 2 * sorted(arrow.colour)[1]
     # Scale bars: an edge between the ends.
     coords = {p["id"]: [p["x_mm"], p["y_mm"], p["z_mm"]] for p in res["points"]}
     for b in res["scale_bars"]:
         ends = parts[(root, "scale_bars", "bars", b["id"])].vertices
         assert _close(sorted(ends), sorted([coords[b["point_a"]], coords[b["point_b"]]]), 1e-9)
     n = len(res["points"])
-    assert len(parts) == 1 + len(res["stations"]) + 3 * n - 1 + len(res["scale_bars"])
+    assert len(parts) == 3 * (1 + len(res["stations"])) + 3 * n - 1 + len(res["scale_bars"])
 
 
 def test_ellipsoids_are_the_points_confidence_ellipsoids(sled):
@@ -110,7 +124,7 @@ def test_export_from_the_results_workbook(sled, tmp_path):
         assert _close(parts[("sled-results", GROUPS[p["role"]], p["id"])].vertices[0],
                       [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9)
     for s in res["stations"]:
-        m = parts[("sled-results", "stations", s["id"])].placement
+        m = _frame(parts, "sled-results", "stations", s["id"])
         assert _close(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], 1e-9)
         assert _close(m[:3, :3], np.reshape(s["rotation"], (3, 3)), 1e-14)
     # The ellipsoids, from the workbook's ellipsoid_axes_1 .. _9, placed as from the JSON.
@@ -177,8 +191,8 @@ def test_transformation_and_pose_frames(tmp_path, capsys):
                      "--step", str(tmp_path / "t.step")]) == 0
     fit = json.loads((tmp_path / "t.json").read_text())
     parts = step_reader.read(tmp_path / "t.step")
-    source = parts[("t", "source")].placement
-    assert _close(parts[("t", "target")].placement, np.eye(4), 0)
+    source = _frame(parts, "t", "source")
+    assert _close(_frame(parts, "t", "target"), np.eye(4), 0)
     assert _close(source[:3, :3], np.reshape(fit["rotation"], (3, 3)), 1e-14)
     assert _close(source[:3, 3], fit["translation"], 1e-9)
     assert fit["applied"]
@@ -192,7 +206,7 @@ def test_transformation_and_pose_frames(tmp_path, capsys):
     parts = step_reader.read(tmp_path / "p.step")
     d = math.pi / 180
     for r in poses["readings"]:
-        m = parts[("p", "poses", r["id"])].placement
+        m = _frame(parts, "p", "poses", r["id"])
         y, p, g = r["yaw_deg"] * d, r["pitch_deg"] * d, r["roll_deg"] * d
         rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
         rx = np.array([[1, 0, 0], [0, math.cos(p), -math.sin(p)], [0, math.sin(p), math.cos(p)]])
@@ -344,9 +358,9 @@ def test_alignment_of_a_cad_part(tmp_path):
     fit = json.loads((tmp_path / "fit.json").read_text())
     assert fit["frames"] == {"source": "bracket", "target": "tracker"}
     parts = step_reader.read(tmp_path / "fit.step")
-    placement = parts[("align", "bracket")].placement
+    placement = _frame(parts, "align", "bracket")
     assert _close(placement[:3, :3], rotation, 1e-4) and _close(placement[:3, 3], shift, 0.1)
-    assert _close(parts[("align", "tracker")].placement, np.eye(4), 0)
+    assert _close(_frame(parts, "align", "tracker"), np.eye(4), 0)
     for p in fit["points"]:
         assert _close(parts[("align", "target_points", p["id"])].vertices[0], p["target_mm"], 1e-9)
         assert _close(parts[("align", "source_points", p["id"])].vertices[0], p["source_in_target_mm"], 1e-9)
@@ -378,6 +392,34 @@ def test_light_step_names_every_vertex(sled, tmp_path):
         if members:
             assert len(parts[("sled-results", group, f"{group}_points")].vertices) == len(members)
     assert not any(key[-1] == res["points"][0]["id"] for key in parts)
+
+
+def test_light_step_ellipsoids(sled, tmp_path):
+    """--light --ellipsoids: one part of solids, each named by its point
+    and on its confidence ellipsoid (semi-axes times 100) to 1e-9 mm,
+    found by its centre; none for the point the datum holds."""
+    d, res, _ = sled
+    out = tmp_path / "light-ellipsoids.step"
+    assert cli.main(["export", "step", str(d / "sled-results.json"), "-o", str(out), "--light",
+                     "--ellipsoids", "100"]) == 0
+    names = re.findall(r"MANIFOLD_SOLID_BREP\('([^']*)'", out.read_text(encoding="ascii"))
+    held = [p for p in res["points"] if max(p["ellipsoid_mm"]) == 0]
+    assert len(held) == 1
+    assert sorted(names) == sorted(f"{p['id']}_ell95_x100" for p in res["points"] if p not in held)
+    (part,) = [v for k, v in step_reader.read(out).items() if k[-2] == "ellipsoids"]
+    assert part.colour is not None and _close(part.placement, np.eye(4), 0)
+    solids = step_reader.solids(part.shape)
+    assert len(solids) == len(names)
+    expected = {p["id"]: p for p in res["points"]}
+    for solid in solids[::25]:
+        q = step_reader.surface_samples(solid, 31)
+        centre = (q.max(axis=0) + q.min(axis=0)) / 2
+        p = min(res["points"], key=lambda p: np.linalg.norm(np.subtract([p["x_mm"], p["y_mm"], p["z_mm"]], centre)))
+        p = expected[p["id"]]
+        axes, semi = np.reshape(p["ellipsoid_axes"], (3, 3)), 100 * np.array(p["ellipsoid_mm"])
+        local = (q - [p["x_mm"], p["y_mm"], p["z_mm"]]) @ axes.T
+        assert np.allclose(((local / semi) ** 2).sum(axis=1), 1.0, rtol=0, atol=1e-9), p["id"]
+        assert np.allclose(np.abs(local).max(axis=0), semi, rtol=3e-3, atol=0)
 
 
 def test_nominal_points_from_a_cad_file(tmp_path, capsys):

@@ -52,12 +52,13 @@ try:
         objects = []
         for o in doc.Objects:
             # (its groups: a part's first instance is also in the InList of its links)
-            d = {"label": o.Label, "type": o.TypeId,
-                 "parents": [p.Label for p in o.InList if p.TypeId in ("App::LinkGroup", "App::Part")]}
+            groups = ("App::LinkGroup", "App::Part", "Part::Compound2")
+            d = {"label": o.Label, "type": o.TypeId, "parents": [p.Label for p in o.InList if p.TypeId in groups]}
             if hasattr(o, "Placement"):
                 d["placement"] = list(o.Placement.toMatrix().A)
             if o.TypeId in FEATURES:
                 d["vertices"] = [[v.X, v.Y, v.Z] for v in Part.getShape(o).Vertexes]
+                d["solids"] = len(Part.getShape(o).Solids)
             objects.append(d)
         out[path] = objects
     json.dump(out, open(OUT, "w", encoding="utf-8"), ensure_ascii=False)
@@ -94,6 +95,23 @@ def features(objects, group):
     return [o for o in objects if o["type"] in FEATURES and o["parents"] == [group]]
 
 
+def frames(objects, group):
+    """{label: placement} of a group's frames: each a group of its own
+    holding its triad, the arrows `<frame>_X`, `_Y`, `_Z` along its axes
+    (100 mm, from its origin), and nothing else."""
+    out = {}
+    for o in objects:
+        arrows = {a["label"]: a for a in features(objects, o["label"])}
+        if o["parents"] == [group] and o["type"] not in FEATURES and f"{o['label']}_X" in arrows:
+            assert sorted(arrows) == [f"{o['label']}_{axis}" for axis in "XYZ"], o["label"]
+            for k, axis in enumerate("XYZ"):
+                a = arrows[f"{o['label']}_{axis}"]
+                assert np.allclose(matrix(a), np.eye(4), atol=0) and [0, 0, 0] in a["vertices"]
+                assert list(100 * np.eye(3)[k]) in a["vertices"]
+            out[o["label"]] = matrix(o)
+    return out
+
+
 def test_freecad_imports_every_kind_of_step_file(tmp_path):
     # A network with names a CAD user has (umlaut, diameter sign, hash), spheres and ellipsoids.
     doc = simulate.rocket_sled_tables(markers=60, seed=3)
@@ -118,7 +136,8 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
     assert cli.main(["pose", str(tmp_path / "p.json"), "-o", str(tmp_path / "p-res.json"),
                      "--step", str(pose_step)]) == 0
     light = tmp_path / "light.step"
-    assert cli.main(["export", "step", str(tmp_path / "sled-results.json"), "-o", str(light), "--light"]) == 0
+    assert cli.main(["export", "step", str(tmp_path / "sled-results.json"), "-o", str(light), "--light",
+                     "--ellipsoids", "100"]) == 0
     got = freecad_objects(tmp_path, [net, fit_step, pose_step, light])
 
     res = json.loads((tmp_path / "sled-results.json").read_text(encoding="utf-8"))
@@ -135,9 +154,10 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
             worst = max(worst, float(np.abs(np.subtract(o["vertices"][0], [p["x_mm"], p["y_mm"], p["z_mm"]])).max()))
     assert worst <= 1e-9, worst
     assert {"Punkt-ä", "Bohrung Ø12 #1"} <= {o["label"] for o in objects}
+    placed = frames(objects, "stations")
+    assert sorted(placed) == sorted(s["id"] for s in res["stations"])
     for s in res["stations"]:
-        (o,) = [o for o in features(objects, "stations") if o["label"] == s["id"]]
-        m = matrix(o)
+        m = placed[s["id"]]
         np.testing.assert_allclose(m[:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], atol=1e-9)
         np.testing.assert_allclose(m[:3, :3], np.reshape(s["rotation"], (3, 3)), atol=1e-12)
     # A sphere at every point; an ellipsoid named <id>_ell95_x100 for every point the datum does not hold.
@@ -146,7 +166,12 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
     assert {o["label"] for o in features(objects, "ellipsoids")} == {
         f"{p['id']}_ell95_x100" for p in res["points"] if max(p["sx_mm"], p["sy_mm"], p["sz_mm"]) > 0}
 
-    # The light file: an object per group, holding its points' vertices.
+    # The light file: an object per group, holding its points' vertices; one of the ellipsoids, which FreeCAD
+    # expands into a solid each (labelled Solid, Solid001, ...: it reads no names of a compound's members).
+    (o,) = [o for o in got[light] if o["label"] == "ellipsoids_ell95_x100"]
+    assert o["parents"] == ["ellipsoids"]
+    solids = [s for s in got[light] if s["parents"] == ["ellipsoids_ell95_x100"]]
+    assert len(solids) == len(res["points"]) - 1 and all(s["solids"] == 1 for s in solids)
     for role, group in GROUPS.items():
         members = [p for p in res["points"] if p["role"] == role]
         if members:
@@ -155,16 +180,16 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
                                sorted((p["x_mm"], p["y_mm"], p["z_mm"]) for p in members), atol=1e-9, rtol=0)
 
     fit = json.loads((tmp_path / "t.json").read_text())
-    (source,) = [o for o in got[fit_step] if o["type"] == "Part::Feature" and o["label"] == "source"]
-    np.testing.assert_allclose(matrix(source)[:3, :3], np.reshape(fit["rotation"], (3, 3)), atol=1e-12)
-    np.testing.assert_allclose(matrix(source)[:3, 3], fit["translation"], atol=1e-9)
+    source = frames(got[fit_step], "t")["source"]
+    np.testing.assert_allclose(source[:3, :3], np.reshape(fit["rotation"], (3, 3)), atol=1e-12)
+    np.testing.assert_allclose(source[:3, 3], fit["translation"], atol=1e-9)
     applied = {o["label"]: o for o in features(got[fit_step], "applied")}
     for a in fit["applied"]:
         np.testing.assert_allclose(applied[a["id"]]["vertices"][0], [a["x_mm"], a["y_mm"], a["z_mm"]], atol=1e-9)
 
     poses = json.loads((tmp_path / "p-res.json").read_text())
-    frames = {o["label"]: o for o in features(got[pose_step], "poses")}
-    assert sorted(frames) == sorted(r["id"] for r in poses["readings"])
+    placed = frames(got[pose_step], "poses")
+    assert sorted(placed) == sorted(r["id"] for r in poses["readings"])
     for r in poses["readings"]:
-        np.testing.assert_allclose(matrix(frames[r["id"]])[:3, :3], np.reshape(r["rotation"], (3, 3)), atol=1e-12)
-        np.testing.assert_allclose(matrix(frames[r["id"]])[:3, 3], [r["x_mm"], r["y_mm"], r["z_mm"]], atol=1e-9)
+        np.testing.assert_allclose(placed[r["id"]][:3, :3], np.reshape(r["rotation"], (3, 3)), atol=1e-12)
+        np.testing.assert_allclose(placed[r["id"]][:3, 3], [r["x_mm"], r["y_mm"], r["z_mm"]], atol=1e-9)

@@ -9,10 +9,11 @@ vertex's CARTESIAN_POINT carries the name as well. Spheres (an SMR's
 diameter, say: one part `SMR_D38.1` instanced at every point) and
 confidence ellipsoids (a part `<id>_ell95_x100` each: confidence 95 %,
 semi-axes times 100) sit in their own groups, every instance named by its
-point's id. Every frame is a part instance named by the frame, placed by
-the frame's origin and axes (its AXIS2_PLACEMENT_3D), holding a triad of
-three edges along its x, y and z axes. Scale bars are edges between their
-ends.
+point's id. Every frame is an assembly named by the frame, placed by the
+frame's origin and axes (its AXIS2_PLACEMENT_3D; in AP242 also a named
+coordinate system, step_properties), holding its triad: the parts
+`<frame>_X`, `<frame>_Y`, `<frame>_Z`, each an arrow of edges (`axis_mm`
+long) coloured red, green and blue. Scale bars are edges between their ends.
 
 Names are written as ISO 10303-21 strings: printable ASCII as it is (the
 writer doubles apostrophes), everything else, and the backslash, in
@@ -34,18 +35,33 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ..errors import MetronetError, require_extra
-from . import step_properties
+from . import step_ellipsoids, step_properties
 from .scene import GROUPS, Point, Scene
+from .step_ellipsoids import Ellipsoid
 from .step_properties import Value
 
 SCHEMAS = {"AP242": "AP242DIS", "AP214": "AP214IS"}
+#: A frame's axes as CAD systems colour them: x red, y green, z blue.
+AXIS_COLOURS = {"X": (0.9, 0.1, 0.1), "Y": (0.1, 0.7, 0.1), "Z": (0.1, 0.2, 0.9)}
+#: An axis's arrowhead: its length and half-width, in parts of the axis's length.
+ARROWHEAD = (0.12, 0.04)
 #: The ellipsoids' opacity: see-through, so that they do not hide their points.
 ELLIPSOID_ALPHA = 0.35
 COLOURS = {"markers": (0.1, 0.3, 0.9), "temporary": (0.95, 0.55, 0.1), "scale_bars": (0.1, 0.7, 0.2),
            "control": (0.85, 0.1, 0.1), "applied": (0.1, 0.3, 0.9), "stations": (0.3, 0.3, 0.3),
-           "poses": (0.5, 0.1, 0.6), "frames": (0.0, 0.0, 0.0), "ellipsoids": (0.9, 0.8, 0.1),
+           "poses": (0.5, 0.1, 0.6), "ellipsoids": (0.9, 0.8, 0.1),
            "spheres": (0.75, 0.75, 0.8), "target_points": (0.1, 0.3, 0.9), "source_points": (0.5, 0.5, 0.5),
            "residuals": (0.85, 0.1, 0.1)}
+
+
+def _arrow(cq, k: int, length: float):
+    """The frame's axis k (0, 1, 2: x, y, z) as an arrow of edges: a shaft
+    of `length` from the origin and four barbs back from its tip, so that
+    its direction reads from any side."""
+    e, u, w = (np.roll(np.eye(3), -k, axis=0)[j] * length for j in range(3))
+    tip, back = cq.Vector(*e), e * (1 - ARROWHEAD[0])
+    barbs = [cq.Edge.makeLine(tip, cq.Vector(*(back + s * ARROWHEAD[1] * v))) for v in (u, w) for s in (1, -1)]
+    return cq.Compound.makeCompound([cq.Edge.makeLine(cq.Vector(0, 0, 0), tip), *barbs])
 
 
 def _location(cq, origin, rotation):
@@ -67,7 +83,7 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
     named vertices (each CARTESIAN_POINT named by its point), not a part
     each: for big networks, which CAD systems import in seconds."""
     cq = require_extra("cadquery", "STEP export")
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform, BRepBuilderAPI_NurbsConvert
     from OCP.gp import gp_GTrsf, gp_Mat, gp_XYZ
 
     if schema not in SCHEMAS:
@@ -81,13 +97,14 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
             groups[name] = cq.Assembly(name=names.key(name))
         return groups[name]
 
+    colours = {axis: cq.Color(*rgb) for axis, rgb in AXIS_COLOURS.items()}
     for f in scene.frames:
-        # A triad of its own for every frame: a shared shape would be one product, named after the first frame.
-        triad = cq.Compound.makeCompound([cq.Edge.makeLine(cq.Vector(0, 0, 0), cq.Vector(*e) * axis_mm)
-                                          for e in ((1, 0, 0), (0, 1, 0), (0, 0, 1))])
-        parent = root if f.group == "frames" else group(f.group)
-        parent.add(triad, name=names.key(f.name, frame=True), loc=_location(cq, f.origin, f.rotation),
-                   color=cq.Color(*COLOURS[f.group]))
+        # An assembly of its own for every frame, placed as the frame, holding its three axes: parts of their
+        # own (a shared shape would be one part, named after the first frame, and CAD systems label by parts).
+        frame = cq.Assembly(name=names.key(f.name, frame=True), loc=_location(cq, f.origin, f.rotation))
+        for k, axis in enumerate("XYZ"):
+            frame.add(_arrow(cq, k, axis_mm), name=names.key(f"{f.name}_{axis}"), color=colours[axis])
+        (root if f.group == "frames" else group(f.group)).add(frame)
     if light:
         for kind in dict.fromkeys(p.group for p in scene.points):
             members = [p for p in scene.points if p.group == kind]
@@ -117,11 +134,19 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
     if ellipsoids:
         level = f"{100 * scene.confidence:g}" if scene.confidence else ""
         unit = cq.Solid.makeSphere(1.0, angleDegrees1=-90).wrapped
-        for p in scene.points:
-            if p.semi_axes is None or not p.semi_axes.any():
-                continue  # held by the datum: no ellipsoid
+        placed = [p for p in scene.points if p.semi_axes is not None and p.semi_axes.any()]  # (none: held)
+        semi = {p.id: np.maximum(p.semi_axes * ellipsoid_scale, 1e-9) for p in placed}
+        if light and placed:
+            # One part of solids, written as copies of the unit sphere's (step_ellipsoids).
+            names.ellipsoid_part = names.key(f"ellipsoids_ell{level}_x{ellipsoid_scale:g}")
+            names.ellipsoids = [Ellipsoid(step_string(f"{p.id}_ell{level}_x{ellipsoid_scale:g}"), p.xyz,
+                                          p.axes.T * semi[p.id]) for p in placed]
+            group("ellipsoids").add(cq.Shape.cast(BRepBuilderAPI_NurbsConvert(unit, True).Shape()),
+                                    name=names.ellipsoid_part,
+                                    color=cq.Color(*COLOURS["ellipsoids"], ELLIPSOID_ALPHA))
+        for p in placed if not light else ():
             g = gp_GTrsf()
-            a, b, c = (max(s * ellipsoid_scale, 1e-9) for s in p.semi_axes)
+            a, b, c = semi[p.id]
             g.SetVectorialPart(gp_Mat(a, 0, 0, 0, b, 0, 0, 0, c))
             g.SetTranslationPart(gp_XYZ(0, 0, 0))
             shape = cq.Shape.cast(BRepBuilderAPI_GTransform(unit, g, True).Shape())
@@ -151,6 +176,9 @@ class _Names:
         self.attributes: Dict[str, List[Tuple[str, Value]]] = {}
         #: a frame's part: its name, as a STEP string
         self.frames: Dict[str, str] = {}
+        #: a light file's part of ellipsoids (its key) and the ellipsoids it holds
+        self.ellipsoid_part: Optional[str] = None
+        self.ellipsoids: List[Ellipsoid] = []
 
     def key(self, part: str, instance: Optional[str] = None, vertices: Optional[List[str]] = None,
             attributes: Optional[List[Tuple[str, Value]]] = None, frame: bool = False) -> str:
@@ -217,6 +245,7 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     from OCP.XSControl import XSControl_WorkSession
 
     _, doc = toCAF(assembly, True)
+    _curve_colours(doc)
     STEPControl_Controller.Init_s()
     session = XSControl_WorkSession()
     writer = STEPCAFControl_Writer(session, False)
@@ -233,6 +262,7 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
     properties = step_properties.Properties(names.attributes, names.frames, schema == SCHEMAS["AP242"])
     properties.gather(entities)  # (by the keys, before the names replace them)
+    template = step_ellipsoids.template_solid(entities, names.ellipsoid_part) if names.ellipsoids else None
     _name_entities(entities, names)
     _header(writer.Writer().Model(), name, description)
     step = StepData_StepWriter(writer.Writer().Model())
@@ -240,7 +270,35 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     step.SendModel(session.Protocol())
     out = io.BytesIO()
     step.Print(out)
-    return step_properties.insert(out.getvalue(), properties.entities(model.NbEntities() + 1))
+    text, lines = out.getvalue(), properties.entities(model.NbEntities() + 1)
+    if template is not None:
+        text, copies = step_ellipsoids.replicate(text, template, names.ellipsoids, model.NbEntities() + 1 + len(lines))
+        lines += copies
+    return step_properties.insert(text, lines)
+
+
+def _curve_colours(doc) -> None:
+    """A part of edges alone (a triad's axis, a scale bar, a residual
+    vector) coloured as curves, which CAD systems draw edges in (cadquery
+    colours every part's surfaces; Open CASCADE writes the colour on each
+    edge's curve set)."""
+    from OCP.Quantity import Quantity_Color
+    from OCP.TDF import TDF_LabelSequence
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+
+    shapes, colours = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main()), XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    labels = TDF_LabelSequence()
+    shapes.GetShapes(labels)
+    surface, curve = XCAFDoc_ColorType.XCAFDoc_ColorSurf, XCAFDoc_ColorType.XCAFDoc_ColorCurv
+    for i in range(1, labels.Length() + 1):
+        label, colour = labels.Value(i), Quantity_Color()
+        shape = shapes.GetShape_s(label)
+        if (colours.GetColor_s(label, surface, colour) and TopExp_Explorer(shape, TopAbs_EDGE).More()
+                and not TopExp_Explorer(shape, TopAbs_FACE).More()):
+            colours.UnSetColor(label, surface)
+            colours.SetColor(label, colour, curve)
 
 
 def _header(model, name: str, description) -> None:

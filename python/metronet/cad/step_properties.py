@@ -96,12 +96,13 @@ def _string(text: str) -> str:
 
 
 def real(x: float) -> str:
-    """`x` as an ISO 10303-21 real to the last bit (17 significant digits,
-    a decimal point always)."""
-    text = f"{x:.17G}"
-    if "." not in text:
-        mantissa, _, exponent = text.partition("E")
-        text = mantissa + "." + ("E" + exponent if exponent else "")
+    """`x` as an ISO 10303-21 real to the last bit: Python's shortest
+    decimal that reads back as the same double, with the decimal point and
+    the upper-case exponent the standard asks for."""
+    text = repr(x)
+    if "e" in text:
+        mantissa, exponent = text.split("e")
+        text = (mantissa if "." in mantissa else mantissa + ".") + "E" + exponent
     return text
 
 

@@ -7,9 +7,11 @@ covariances from a sparse LU of J^T J; then metronet on tracks of 10x and
 
 The baseline is given a head start: it begins at the truth displaced by
 1 mm and 1e-4 rad, where metronet begins from the readings alone (station
-chaining). Both must reach the same coordinates.
+chaining). Both must reach the same coordinates. The scaling runs' tracks have
+control every 10 km (1 mm in each axis) and the control datum, as a track
+of hundreds of kilometres would; `--million` adds one of 3 000 km.
 
-    make bench   (or: python bench/network_bench.py [--quick])
+    make bench   (or: python bench/network_bench.py [--quick] [--million])
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ from metronet.network import Network
 from metronet.units import ARCSEC, DEG
 
 HERE = Path(__file__).parent
+#: The tracks of the scaling runs have control every 10 km (1 mm), as a long one would.
+CONTROL_EVERY_M = 10_000.0
 
 
 def load(doc) -> Network:
@@ -202,7 +206,7 @@ def scaling_child(markers: int) -> None:
     """Run in a fresh process: simulate, adjust with covariance, print time
     and peak memory. The survey goes to the core as its tables, without a
     file."""
-    doc = simulate.rocket_sled_tables(markers=markers, seed=1)
+    doc = simulate.rocket_sled_tables(markers=markers, seed=1, control_every_m=CONTROL_EVERY_M)
     net = _core.Network([doc[t] for t in ("instruments", "stations", "points", "observations", "scale_bars")])
     t0 = time.perf_counter()
     core = net.adjust([(k, v) for k, v in doc["settings"].items()])
@@ -219,6 +223,7 @@ def scaling_child(markers: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="skip the 100x track")
+    ap.add_argument("--million", action="store_true", help="also the 1000x track (3 000 km; about 8 GB)")
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -252,7 +257,7 @@ def main() -> None:
     print(f"  point standard deviations against metronet's: scipy's own (2-point Jacobian at its end point) "
           f"{sd_diff:.1e};\n    the baseline model's with a 3-point Jacobian at metronet's solution {sd_check:.1e}")
     rows = []
-    sizes = [1000, 10000] + ([] if args.quick else [100000])
+    sizes = [1000, 10000] + ([] if args.quick else [100000]) + ([1_000_000] if args.million else [])
     for markers in sizes:
         out = subprocess.run([sys.executable, __file__, "--child", str(markers)], capture_output=True, text=True,
                              check=True)

@@ -77,6 +77,35 @@ def test_simulated_sled_against_its_truth(tmp_path, sled):
     assert np.abs(err).max() < 1.0
 
 
+def test_simulated_control_along_the_track(tmp_path, capsys):
+    """`simulate --control-every 300`: the first marker, every hundredth
+    (3 m spacing) and the last become control points known to 1 mm, the
+    datum the control; adjusted, every point within 5 sd of its truth
+    (the control's noise is in the sd), the control points' coordinates
+    as given (their own noise, 1 mm, at most 5 sd off) and their sds below
+    their 1 mm; nonsense refused, named."""
+    sim = tmp_path / "sled.json"
+    assert run("simulate", "rocket-sled", sim, "--markers", "301", "--control-every", "300") == 0
+    doc = json.loads(sim.read_text())
+    control = [p for p in doc["points"] if p["role"] == "control"]
+    assert [p["id"] for p in control] == ["M0001", "M0101", "M0201", "M0301"]
+    assert doc["settings"]["datum"] == "control" and all(p["sigma_mm"] == 1.0 for p in control)
+    truth = {t["id"]: np.array([t["x_mm"], t["y_mm"], t["z_mm"]]) for t in doc["truth"]}
+    for p in control:
+        assert 0 < np.abs(np.array([p["x_mm"], p["y_mm"], p["z_mm"]]) - truth[p["id"]]).max() < 5.0
+    result = metronet.load_network(sim).adjust()
+    assert result.summary["converged"] and result.summary["global_test_passed"]
+    sd = np.sqrt(np.diagonal(result.point_covariance, axis1=1, axis2=2))
+    ids = result.network.point_ids
+    err = result.points - np.array([truth[i] for i in ids])
+    assert np.all(np.abs(err) < 5 * sd) and np.all(sd > 0)
+    held = [ids.index(p["id"]) for p in control]
+    assert np.all(sd[held] < 1.0)
+    assert run("simulate", "rocket-sled", tmp_path / "bad.json", "--control-every", "-3") == 2
+    assert "control_every_m: -3.0: must be a finite number of at least 0" in capsys.readouterr().err
+    assert not (tmp_path / "bad.json").exists()
+
+
 def test_every_datum_gives_the_same_shape(tmp_path, sled):
     net = metronet.load_network(write(tmp_path, sled))
     track, free = net.adjust(datum="track"), net.adjust(datum="free")

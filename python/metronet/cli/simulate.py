@@ -16,7 +16,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"laser-target readings: {len(doc['readings'])} poses -> {args.output}")
         return 0
     doc = simulate.rocket_sled_tables(markers=args.markers, spacing_m=args.spacing, seed=args.seed, noise=args.noise,
-                                      repeats=args.repeats, temporary_offset_m=args.temporary_offset)
+                                      repeats=args.repeats, temporary_offset_m=args.temporary_offset,
+                                      control_every_m=args.control_every, control_sigma_mm=args.control_sigma)
     files.save_document(Path(args.output), doc, args.force)
     print(f"rocket-sled survey: {len(doc['stations'])} stations, {len(doc['points'])} points, "
           f"{len(doc['observations'])} observations -> {args.output}")
@@ -46,5 +47,10 @@ def register(sub) -> None:
     s.add_argument("--repeats", type=whole, default=10, help="readings averaged per point (default 10)")
     s.add_argument("--temporary-offset", type=float, default=60.0,
                    help="temporary markers' distance either side of the track, m (default 60)")
+    s.add_argument("--control-every", type=float, default=0.0, metavar="M",
+                   help="a control point every M metres along the track (and its ends), the control datum "
+                        "(default 0: none, the track datum)")
+    s.add_argument("--control-sigma", type=float, default=1.0, metavar="MM",
+                   help="the control points' standard deviation in each axis, mm (default 1)")
     s.add_argument("--force", action="store_true", help="overwrite an existing output file")
     s.set_defaults(run=run)

@@ -68,6 +68,43 @@ fn noise_free_rocket_sled_on_the_sphere_is_recovered() {
 }
 
 #[test]
+fn the_default_stopping_point_is_within_tolerance_of_every_sigma() {
+    // docs/datamodel.md: converged when no unknown moves by `tolerance` of
+    // its standard deviation. At the default 1e-3, every coordinate of a
+    // 6 km track (2 000 markers) is within 1e-3 of its standard deviation
+    // of the solution iterated to 1e-12.
+    let sim = RocketSled {
+        markers: 2000,
+        ..Default::default()
+    }
+    .simulate();
+    let base = settings(&sim, sphere(), Weighting::Instrument);
+    let default = adjust(&sim.network, &base).unwrap();
+    let tight = adjust(
+        &sim.network,
+        &Settings {
+            tolerance: 1e-12,
+            max_iterations: 100,
+            ..base
+        },
+    )
+    .unwrap();
+    let mut worst: f64 = 0.0;
+    for p in 0..default.points.len() {
+        for k in 0..3 {
+            let sd = default.point_covariance[p][(k, k)].sqrt();
+            if sd > 0.0 {
+                worst = worst.max((default.points[p][k] - tight.points[p][k]).abs() / sd);
+            }
+        }
+    }
+    assert!(
+        worst <= 1e-3,
+        "{worst} of a standard deviation from converged"
+    );
+}
+
+#[test]
 fn stated_covariance_matches_the_spread_over_many_surveys() {
     // 60 surveys of a 300 m track: the spread of each point's error against
     // the truth, against the mean stated variance. Sampling error of a

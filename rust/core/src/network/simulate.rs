@@ -205,11 +205,15 @@ impl RocketSled {
             ..Default::default()
         };
         let mut truth = Vec::new();
-        let add = |net: &mut Network,
-                   truth: &mut Vec<Vector3<f64>>,
-                   name: String,
-                   role: Role,
-                   x: Vector3<f64>| {
+        // Each point's arc length along the track, mm: which stations can see it.
+        let mut along = Vec::new();
+        let mut add = |net: &mut Network,
+                       truth: &mut Vec<Vector3<f64>>,
+                       name: String,
+                       role: Role,
+                       s_m: f64,
+                       x: Vector3<f64>| {
+            along.push(s_m * 1000.0);
             net.points.push(Point {
                 role,
                 approx: None,
@@ -228,6 +232,7 @@ impl RocketSled {
                 &mut truth,
                 format!("M{:04}", i + 1),
                 Role::Marker,
+                i as f64 * self.spacing_m,
                 self.on_track(i as f64 * self.spacing_m, 0.0, 0.0),
             );
         }
@@ -243,6 +248,7 @@ impl RocketSled {
                     &mut truth,
                     format!("T{k:03}"),
                     Role::Temporary,
+                    s,
                     self.on_track(s, side * self.temporary_offset_m, h),
                 );
             }
@@ -269,6 +275,7 @@ impl RocketSled {
                 &mut truth,
                 format!("B{bars:02}a"),
                 Role::ScaleBar,
+                s,
                 base,
             );
             let b = add(
@@ -276,6 +283,7 @@ impl RocketSled {
                 &mut truth,
                 format!("B{bars:02}b"),
                 Role::ScaleBar,
+                s,
                 end,
             );
             net.bar_names.push(format!("SB{bars:02}"));
@@ -294,6 +302,7 @@ impl RocketSled {
         };
         let mut poses = Vec::new();
         let mut ranges = Vec::new();
+        let mut stations_along = Vec::new();
         // At 0, 1, 2, 3 km for a 2997 m track: the last at the whole kilometre.
         let count = (length / self.total_station_every_m).round() as usize + 1;
         for j in 1..=count {
@@ -319,6 +328,7 @@ impl RocketSled {
             });
             net.station_names.push(format!("TS{j}"));
             ranges.push(self.total_station_range_m * 1000.0);
+            stations_along.push(s * 1000.0);
         }
         let mut s = self.tracker_first_m;
         let mut j = 0;
@@ -350,13 +360,26 @@ impl RocketSled {
             });
             net.station_names.push(format!("LT{j:02}"));
             ranges.push(self.tracker_range_m * 1000.0);
+            stations_along.push(s * 1000.0);
             s += self.tracker_every_m;
         }
 
         let n = self.repeats.max(1);
+        // The points by arc length: a station reads those within its range
+        // along the track (a chord is at least the arc's length less a part
+        // in 1e5 at these heights), in the order of the points.
+        let mut by_along: Vec<usize> = (0..truth.len()).collect();
+        by_along.sort_by(|a, b| along[*a].total_cmp(&along[*b]));
+        let sorted: Vec<f64> = by_along.iter().map(|&p| along[p]).collect();
         for (st, pose) in poses.iter().enumerate() {
             let inst = net.instruments[net.stations[st].instrument].clone();
-            for (p, x) in truth.iter().enumerate() {
+            let window = ranges[st] * 1.001 + 1000.0;
+            let low = sorted.partition_point(|&s| s < stations_along[st] - window);
+            let high = sorted.partition_point(|&s| s <= stations_along[st] + window);
+            let mut near = by_along[low..high].to_vec();
+            near.sort_unstable();
+            for p in near {
+                let x = &truth[p];
                 let d = (x - pose.t).norm();
                 if d > ranges[st] || d < 1000.0 {
                     continue;

@@ -22,6 +22,9 @@ use nalgebra::Vector3;
 pub(super) const NONE: usize = usize::MAX;
 /// The damping beyond which a step no longer changes the solution.
 const MAX_DAMPING: f64 = 1e12;
+/// The damping (a share of N's diagonal) the first failed undamped step
+/// brings in.
+const FIRST_DAMPING: f64 = 1e-8;
 /// Most unknowns in one block: a station and a point.
 /// Most unknowns a block touches: a station's and two points' (an angle).
 pub(super) const MAX_BLOCK: usize = MAX_STATION_PARAMS + 6;
@@ -891,10 +894,11 @@ impl<'a> Solver<'a> {
         } = start;
         let mut cost = self.cost(&lin);
         // Undamped (Gauss-Newton) while its steps lower the cost; damped
-        // from 1e-8 of the diagonal once one does not.
+        // from FIRST_DAMPING of the diagonal once one does not, until the
+        // damping falls below it again.
         let mut mu = 0.0;
         let mut nu = 2.0;
-        let more = |mu: f64, nu: f64| if mu == 0.0 { 1e-8 } else { mu * nu };
+        let more = |mu: f64, nu: f64| if mu == 0.0 { FIRST_DAMPING } else { mu * nu };
         let mut history = vec![cost];
         let mut iterations = 0;
         let mut termination = Termination::MaxIterations;
@@ -961,14 +965,24 @@ impl<'a> Solver<'a> {
                 .sum();
             let step = delta.iter().zip(&g).map(|(d, gi)| d * gi).sum::<f64>() - damped;
             let lowered = rho > 0.0 && trial_cost <= cost;
+            // Or, undamped, no unknown moved by `tolerance` of its standard
+            // deviation given the others (1/sqrt(N_ii), at most its own):
+            // the rule as stated, where the sum over millions of unknowns
+            // is the residuals' rounding (a 3 000 km track: 2e-4 after its
+            // third step, each unknown's share below 2e-4, the cost the same
+            // to 10 digits).
+            let still = damping == 0.0
+                && (delta.iter().enumerate())
+                    .all(|(i, d)| d.abs() * values[self.diag[i]].max(0.0).sqrt() <= tolerance);
+            let converged = |step: f64, cost: f64| still || small(step, cost);
             // A step that small, undamped, cannot lower the cost: rounding.
-            let rounding = !lowered && damping < 1e-3 && small(step, cost);
+            let rounding = !lowered && damping < 1e-3 && converged(step, cost);
             if lowered || rounding {
                 state = trial;
                 at_state = true;
                 cost = trial_cost;
                 history.push(cost);
-                if rounding || small(step, cost) {
+                if rounding || converged(step, cost) {
                     termination = Termination::Converged;
                     // An undamped step's factor serves the covariance, with
                     // the N it is of; after a damped one, N at the solution.
@@ -982,8 +996,15 @@ impl<'a> Solver<'a> {
                 // Nielsen (1999), with a faster fall (up to 10x) once steps are good:
                 // weakly determined directions (heights on the sphere over tens of
                 // km) otherwise creep under a damping they no longer need.
+                // Below the damping a failed step starts from, back to
+                // Gauss-Newton: a long track's bending, some 1e-12 of N's
+                // diagonal, creeps under any damping (31 iterations at a
+                // million markers, against 4).
                 if mu > 0.0 {
-                    mu = (mu * 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-16);
+                    mu *= 0.1_f64.max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    if mu < FIRST_DAMPING {
+                        mu = 0.0;
+                    }
                 }
                 nu = 2.0;
             } else {

@@ -30,7 +30,8 @@ def rocket_sled_tables(markers: int = 1000, spacing_m: float = 3.0, seed: int = 
     marker)."""
     problems = [f"{name}: {value}: must be a finite number of at least 0"
                 for name, value in (("control_every_m", control_every_m), ("control_sigma_mm", control_sigma_mm))
-                if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0)]
+                if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                                   and value >= 0)]
     if problems:
         raise InputError("simulation: " + "; ".join(problems))
     tables, truth, truth_stations = _core.simulate_rocket_sled(markers, spacing_m, seed, noise, repeats,

@@ -16,6 +16,8 @@ use crate::conventions::rot_z;
 use crate::transform::{self, Method, Model, Options};
 use crate::{Error, Result};
 use nalgebra::{Matrix3, Vector3};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 /// The instrument-frame point of a full reading.
 pub(crate) fn local_point(reading: &Reading) -> Option<Vector3<f64>> {
@@ -373,20 +375,35 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         }
     }
     // Every station's count of placed points it sees, and the stations
-    // that see some (the frontier: along a track, the few next to those
-    // placed; choosing among all stations would be quadratic in them).
+    // that see some or stand over a placed mark (the frontier), in a heap
+    // by that count, then by name: a track's trackers all see points its
+    // total stations placed, so sorting the frontier at every step would
+    // be quadratic in the stations. An entry whose count has grown since
+    // is stale, and skipped.
+    let mut by_name: Vec<usize> = (0..ns).collect();
+    by_name.sort_by_key(|s| &net.station_names[*s]);
+    let mut name_rank = vec![0; ns];
+    for (k, s) in by_name.into_iter().enumerate() {
+        name_rank[s] = k;
+    }
     let mut placed_count = vec![0usize; ns];
-    let mut frontier = Vec::new();
-    let count_new = |new: &[usize], placed_count: &mut Vec<usize>, frontier: &mut Vec<usize>| {
+    let mut frontier: BinaryHeap<(usize, Reverse<usize>, usize)> = BinaryHeap::new();
+    let count_new = |new: &[usize], placed_count: &mut Vec<usize>, frontier: &mut BinaryHeap<_>| {
+        let mut touched = Vec::new();
         for p in new {
             for s in &seen_by[*p] {
                 placed_count[*s] += 1;
-                if placed_count[*s] == 1 {
-                    frontier.push(*s);
-                }
+                touched.push(*s);
             }
-            frontier.extend(&over_by[*p]);
+            touched.extend(&over_by[*p]);
         }
+        touched.sort_unstable();
+        touched.dedup();
+        frontier.extend(
+            touched
+                .into_iter()
+                .map(|s| (placed_count[s], Reverse(name_rank[s]), s)),
+        );
     };
     // A levelled station over a placed mark: it stands there, and one
     // placed point it reads turns it.
@@ -394,32 +411,43 @@ pub(crate) fn chain(net: &Network, earth: &EarthModel) -> Result<Initial> {
         let over = net.stations[s].over.filter(|_| net.stations[s].levelled)?;
         Some(raised(earth, &points[over.point]?, over.height_mm).0)
     };
+    // Whether a station's placed points fix it: enough of them, and spread
+    // off a line (a station that sees only markers on the track would take
+    // a wrong rotation about it).
+    let fixes = |s: usize, points: &[Option<Vector3<f64>>]| {
+        let common: Vec<Vector3<f64>> =
+            readings[s].iter().filter_map(|(p, _)| points[*p]).collect();
+        let sighted = directions[s].iter().any(|(p, _)| points[*p].is_some());
+        // (one that no reading orients stands there in any azimuth)
+        well_spread(&common, net.stations[s].levelled)
+            || (on_mark(s, points).is_some()
+                && (sighted || !common.is_empty() || !net.stations[s].oriented))
+    };
     count_new(&first, &mut placed_count, &mut frontier);
     loop {
-        // The unplaced station whose placed points fix it best: enough of
-        // them, and spread off a line (a station that sees only markers on
-        // the track would take a wrong rotation about it), most first.
-        frontier.retain(|s| poses[*s].is_none());
-        let rank = |s: &usize| (std::cmp::Reverse(placed_count[*s]), &net.station_names[*s]);
-        frontier.sort_by_key(rank);
-        frontier.dedup();
-        let chosen = frontier.iter().copied().find(|s| {
-            let common: Vec<Vector3<f64>> = readings[*s]
-                .iter()
-                .filter_map(|(p, _)| points[*p])
-                .collect();
-            let sighted = directions[*s].iter().any(|(p, _)| points[*p].is_some());
-            // (one that no reading orients stands there in any azimuth)
-            well_spread(&common, net.stations[*s].levelled)
-                || (on_mark(*s, &points).is_some()
-                    && (sighted || !common.is_empty() || !net.stations[*s].oriented))
-        });
+        // The unplaced station with the most placed points that fix it.
+        let (mut unfit, mut last) = (Vec::new(), None);
+        let chosen = loop {
+            let Some(entry) = frontier.pop() else {
+                break None;
+            };
+            let (count, _, s) = entry;
+            if poses[s].is_some() || count != placed_count[s] || last == Some(entry) {
+                continue;
+            }
+            last = Some(entry);
+            if fixes(s, &points) {
+                break Some(s);
+            }
+            unfit.push(entry);
+        };
+        frontier.extend(unfit);
         let Some(s) = chosen else {
             let mut order: Vec<usize> = (0..ns).filter(|s| poses[*s].is_none()).collect();
             if order.is_empty() {
                 break;
             }
-            order.sort_by_key(rank);
+            order.sort_by_key(|s| (Reverse(placed_count[*s]), &net.station_names[*s]));
             let names: Vec<String> = order
                 .iter()
                 .map(|s| net.station_names[*s].clone())

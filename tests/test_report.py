@@ -75,12 +75,13 @@ def in_browser(tmp_path, page):
     return Image.open(shot).convert("RGB"), done.stderr
 
 
-def check_page(tmp_path, report):
-    """A self-contained page (no scripts, no links, every image inline)
-    that loads in Chromium without console messages and shows something."""
+def check_page(tmp_path, report, figures=True):
+    """A self-contained page (no scripts, no links, every image inline, and
+    some unless not `figures`) that loads in Chromium without console
+    messages and shows something."""
     page = Page(report.read_text(encoding="utf-8"))
     assert page.scripts == 0 and page.links == []
-    assert page.sources and all(s.startswith("data:image/png;base64,") for s in page.sources)
+    assert bool(page.sources) == figures and all(s.startswith("data:image/png;base64,") for s in page.sources)
     if CHROMIUM or os.environ.get("CI"):
         picture, log = in_browser(tmp_path, report)
         assert ":CONSOLE" not in log, log
@@ -301,3 +302,68 @@ def test_observations_sheet_one_row_per_component(demo, tmp_path):
         assert row[f"sigma_{unit}"] == o[f"sigma_{c}_{unit}"] and row["w"] == o[f"w_{c}"]
         w = o[f"w_{c}"]
         assert row["test"] == ("unchecked" if w is None else "FAILED" if abs(w) > critical else "passed")
+
+
+def test_coordinates_only_results(tmp_path, capsys):
+    """covariance = none (coordinates only): the same coordinates as the full
+    adjustment to the last bit; results, workbook and report without
+    standard deviations, ellipsoids or w (and not the tables' empty
+    columns); the API refuses the covariance; STEP ellipsoids refused
+    (exit 2). reliability = false keeps the sigmas, drops the w."""
+    from metronet import simulate
+    from metronet.io import jsonfile
+
+    doc = simulate.rocket_sled(markers=150, seed=3)
+    paths = {}
+    for name, extra in (("full", {}), ("none", {"covariance": "none"}), ("unreliable", {"reliability": False})):
+        doc["settings"] = {**{k: v for k, v in doc["settings"].items() if k not in ("covariance", "reliability")},
+                           **extra}
+        paths[name] = tmp_path / f"{name}.json"
+        paths[name].write_text(jsonfile.dumps(doc))
+    full_out = tmp_path / "full-results.json"
+    assert run("adjust", paths["full"], "-o", full_out) == 0
+    full = json.loads(full_out.read_text())
+    out, book, report = tmp_path / "none-results.json", tmp_path / "none.xlsx", tmp_path / "none.html"
+    assert run("adjust", paths["none"], "-o", out, "--report", report) == 0
+    assert run("adjust", paths["none"], "-o", book) == 0
+    res = json.loads(out.read_text())
+    assert [p["x_mm"] for p in res["points"]] == [p["x_mm"] for p in full["points"]]
+    assert res["summary"]["sigma0"] == full["summary"]["sigma0"]
+    assert res["summary"]["covariance"] == "none" and res["summary"]["reliability"] is False
+    gone = {"sx_mm", "sy_mm", "sz_mm", "sxy_mm2", "ellipsoid_mm", "ellipsoid_axes"}
+    assert not gone & set(res["points"][0]) and not {"sx_mm", "rms_w"} & set(res["stations"][0])
+    assert not [k for k in res["observations"][0] if k.startswith(("w_", "r_", "mdb_"))]
+    assert "res_sd_mm" in res["observations"][0] and "unchecked" not in res
+    sheets = openpyxl.load_workbook(book, read_only=True)
+    header = [c.value for c in next(sheets["Points"].iter_rows(max_row=1))]
+    assert "x_mm" in header and "sx_mm" not in header and "Histogram" not in sheets.sheetnames
+    text = check_page(tmp_path, report, figures=False)  # (they show sigmas, ellipses and w)
+    assert "not computed (covariance = none)" in text and f"sigma0 {res['summary']['sigma0']:.3f}" in text
+    net = metronet.load_network(paths["none"])
+    with pytest.raises(ValueError, match="covariance = none"):
+        _ = net.adjust().point_covariance
+    capsys.readouterr()
+    assert run("export", "step", out, "-o", tmp_path / "e.step", "--ellipsoids") == 2
+    assert "--ellipsoids" in capsys.readouterr().err and not (tmp_path / "e.step").exists()
+    kept = tmp_path / "unreliable-results.json"
+    assert run("adjust", paths["unreliable"], "-o", kept) == 0
+    kept = json.loads(kept.read_text())
+    assert [p["sx_mm"] for p in kept["points"]] == [p["sx_mm"] for p in full["points"]]
+    assert "w_sd" not in kept["observations"][0] and "critical_w" not in kept["summary"]
+
+
+def test_coordinates_only_refuse_what_needs_the_covariance(tmp_path, capsys):
+    """Reliability asked for with covariance = none, and data snooping without
+    reliability: both refused in one pass, located in the settings; exit 2,
+    nothing written."""
+    from metronet import simulate
+    from metronet.io import jsonfile
+
+    doc = simulate.rocket_sled(markers=60, seed=3)
+    doc["settings"].update(covariance="none", reliability=True, snooping=True)
+    path = tmp_path / "net.json"
+    path.write_text(jsonfile.dumps(doc))
+    assert run("adjust", path, "-o", tmp_path / "out.json") == 2
+    err = capsys.readouterr().err
+    assert "setting 'reliability'" in err and "setting 'snooping'" in err
+    assert not (tmp_path / "out.json").exists()

@@ -139,10 +139,16 @@ class NetworkResult:
         """Adjusted points (N, 3), mm, in the order of the points table."""
         return self._core.points
 
+    def _computed(self, covariance: Optional[np.ndarray], what: str) -> np.ndarray:
+        if covariance is None:
+            raise ValueError(f"{what}: the network was adjusted with covariance = none (coordinates only); "
+                             "set covariance to a_posteriori or a_priori for it")
+        return covariance
+
     @property
     def point_covariance(self) -> np.ndarray:
-        """Every point's covariance (N, 3, 3), mm^2."""
-        return self._core.point_covariance
+        """Every point's covariance (N, 3, 3), mm^2 (ValueError with covariance = none)."""
+        return self._computed(self._core.point_covariance, "point_covariance")
 
     @property
     def monte_carlo_covariance(self) -> Optional[np.ndarray]:
@@ -161,8 +167,8 @@ class NetworkResult:
 
     @property
     def station_position_covariance(self) -> np.ndarray:
-        """Every station position's covariance (S, 3, 3), mm^2."""
-        return self._core.station_position_covariance
+        """Every station position's covariance (S, 3, 3), mm^2 (ValueError with covariance = none)."""
+        return self._computed(self._core.station_position_covariance, "station_position_covariance")
 
     def points_table(self) -> List[Dict[str, Any]]:
         return self.tables["points"].rows()

@@ -57,6 +57,10 @@ def writer(out: Path, results: Dict[str, Any], name: str, options: Optional[Opti
     if kind == "point list" and not listed(scene):
         raise InputError(f"{source}: no points to list (these {scene.kind} results hold frames only; "
                          "export them as step or dxf)")
+    if (options and options.ellipsoid_scale is not None and kind == "STEP" and scene.kind == "network"
+            and scene.points and all(p.semi_axes is None for p in scene.points)):
+        raise InputError(f"{source}: --ellipsoids: these network results have no confidence ellipsoids (adjusted "
+                         "with covariance = none)")
     return lambda tmp: write(kind, scene, tmp, options or Options())
 
 

@@ -70,7 +70,7 @@ def summarise(net, result) -> None:
           f"{len(result.tables['observations'])} observations ({s['observations']} components), "
           f"{s['unknowns']} unknowns, redundancy {s['dof']}")
     print(f"  datum {s['datum']}, weighting {s['weighting']}, earth {s['earth_model']}: {r['brief']}")
-    dof, critical = s["dof"], s["critical_w"]
+    dof, critical = s["dof"], s.get("critical_w")  # (none with reliability = false)
     test = "passed" if s["global_test_passed"] else "FAILED"
     print(f"  sigma0 {s['sigma0']:.4f}, expected {math.sqrt(s['chi2_lower'] / dof):.4f} to "
           f"{math.sqrt(s['chi2_upper'] / dof):.4f} at {s['confidence']:.0%} (chi2 {s['chi2']:.1f} in "
@@ -104,12 +104,16 @@ def summarise(net, result) -> None:
         for row in sorted(down, key=lambda row: row["factor"])[:SHOWN]:
             print(f"    {row['station']} -> {row['point']} {row['component']}: weight x {row['factor']:.3g} "
                   f"(w {row['w']:.1f})")
+    if s.get("covariance") == "none":
+        print("  coordinates only (covariance = none): no standard deviations, ellipsoids or reliability")
+    elif s.get("reliability") is False:
+        print("  no reliability (reliability = false): no redundancy numbers, w-tests or MDBs")
     largest = document.largest_sigma(result.tables["points"])
     if largest:
         sd, point, axis = largest
         print(f"  largest point sigma: {sd:.4f} mm ({axis} of {point})")
     bars = result.scale_bars_table()
-    if bars:
+    if bars and critical is not None and s.get("covariance") != "none":
         failed = sum(1 for b in bars if b["passed"] is False)
         print(f"  scale bars: {len(bars)}, {failed} beyond |w| {critical:.2f}"
               + (f"; the {SHOWN} with the largest |w| (all in the results):" if len(bars) > SHOWN else ":"))

@@ -29,7 +29,8 @@ def sheets(res: Dict[str, Any]) -> list:
     out += [(sheet, res[name]) for sheet, name in SHEETS[1:3]]
     out.append(("Observations", components(res["observations"], critical)))
     out.append(("ScaleBars", res["scale_bars"]))
-    out.append(("Histogram", histogram(res["observations"])))
+    if tested(res["observations"]):
+        out.append(("Histogram", histogram(res["observations"])))
     out.append(("Chainage", chainage(res["points"])))
     out += [(sheet, res[name]) for sheet, name in SHEETS[5:] if name in res and len(res[name])]
     return out
@@ -108,6 +109,8 @@ def components(observations, critical: Optional[float]) -> Any:
         for a in kinds:
             columns[f"{name}_{UNITS[a][0 if name in ('measured', 'adjusted') else 1]}"] = np.where(
                 angle == a, value, np.nan)
+    if not any(c.startswith("r_") for c in names):  # (reliability = false)
+        return _core.Table("observations", columns, {c: unit_of(c) for c in columns})
     w = grid(lambda c, v, a: f"w_{c}")[at]
     columns["r"], columns["w"] = grid(lambda c, v, a: f"r_{c}")[at], w
     mdb = grid(lambda c, v, a: f"mdb_{c}_{a}")[at]
@@ -148,6 +151,18 @@ def with_warnings(summary: Dict[str, Any], res: Dict[str, Any]) -> Any:
                               **{f"warning_{k + 1}": w for k, w in enumerate(warnings)}})
 
 
+def tested(observations) -> bool:
+    """Whether the observations have normalised residuals (not a
+    pre-analysis, nor an adjustment with reliability = false)."""
+    return any(c.startswith("w_") for c in observations.columns)
+
+
+def precise(points) -> bool:
+    """Whether the points have standard deviations (not an adjustment with
+    covariance = none)."""
+    return "sx_mm" in points.columns
+
+
 def histogram(observations) -> Any:
     """Counts of the normalised residuals in bins of 0.25, and the counts
     N(0, 1) would give (a table: w, count, expected)."""
@@ -183,7 +198,7 @@ def chainage(points) -> Any:
     order = np.argsort(along, kind="stable")
     ids = np.asarray(points.column("id"), dtype=object)[keep][order]
     columns = {"id": list(ids), "chainage_m": along[order] / 1000.0}
-    for c in ("sx_mm", "sy_mm", "sz_mm"):
+    for c in ("sx_mm", "sy_mm", "sz_mm") if precise(points) else ():
         columns[c] = np.asarray(points.column(c), float)[keep][order]
     return _core.Table("chainage", columns)
 
@@ -192,15 +207,16 @@ def charts(res: Dict[str, Any]) -> List[Dict[str, Any]]:
     """The results workbook's charts: standard deviations of the markers by
     chainage (markers alone, no lines: a line would join points that are
     not neighbours) and the distribution of normalised residuals."""
-    given = [c for c in ("sx_mm", "sy_mm", "sz_mm") if not np.all(np.isnan(np.asarray(res["points"].column(c), float)))]
-    return [
-        {"title": "standard deviations of the markers along the track", "type": "markers",
-         "x": ("Chainage", "chainage_m"), "y": [("Chainage", c, c) for c in given],
-         "x_title": "chainage, m", "y_title": "mm"},
-        {"title": "normalised residuals w", "type": "column", "x": ("Histogram", "w"),
+    points = res["points"]
+    given = [c for c in ("sx_mm", "sy_mm", "sz_mm")
+             if precise(points) and not np.all(np.isnan(np.asarray(points.column(c), float)))]
+    sd = {"title": "standard deviations of the markers along the track", "type": "markers",
+          "x": ("Chainage", "chainage_m"), "y": [("Chainage", c, c) for c in given],
+          "x_title": "chainage, m", "y_title": "mm"}
+    w = {"title": "normalised residuals w", "type": "column", "x": ("Histogram", "w"),
          "y": [("Histogram", "count", "count"), ("Histogram", "expected", "N(0, 1)")], "x_title": "w",
-         "y_title": "count"},
-    ]
+         "y_title": "count"}
+    return [chart for chart, shown in ((sd, given), (w, tested(res["observations"]))) if shown]
 
 
 def largest_w(observations, count: int) -> List[Tuple[float, str, str, str, float, str]]:
@@ -227,6 +243,8 @@ def largest_w(observations, count: int) -> List[Tuple[float, str, str, str, floa
 
 def largest_sigma(points) -> Optional[Tuple[float, str, str]]:
     """The largest of the points' sx, sy, sz: (mm, point, axis), or None."""
+    if not precise(points):
+        return None
     sd = np.column_stack([np.asarray(points.column(f"s{a}_mm"), float) for a in "xyz"])
     if not sd.size or np.all(np.isnan(sd)):
         return None

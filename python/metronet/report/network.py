@@ -3,7 +3,7 @@ the observations most likely to blame, the figures, then the tables."""
 
 from __future__ import annotations
 
-from typing import Any, Dict
+from typing import Any, Dict, List, Tuple
 
 from ..documents import network as document
 from ..io import numbers
@@ -28,6 +28,12 @@ BAR_COLUMNS = [("id", "scale bar", ""), ("use", "use", ""), ("length_mm", "lengt
                ("sigma_mm", "sigma, mm", "mm"), ("w", "w", ""), ("passed", "passed", "")]
 
 
+def present(columns: List[Tuple[str, str, str]], table: Any) -> List[Tuple[str, str, str]]:
+    """Those of `columns` the table has (covariance = none: no sigmas;
+    reliability = false: no w)."""
+    return [c for c in columns if c[0] in table.columns]
+
+
 def page(res: Dict[str, Any], title: str) -> Page:
     """The page of a network adjustment, or of a pre-analysis (a-priori
     precision: no residuals, so no test, no w and no histogram)."""
@@ -41,18 +47,20 @@ def page(res: Dict[str, Any], title: str) -> Page:
         p.verdict(document.verdict(s), s.get("global_test_passed"))
     obs = res["observations"]
     largest = document.largest_sigma(res["points"])
+    critical = s.get("critical_w")  # (none with reliability = false)
     tested = [] if planned else [
         ("sigma0", s["sigma0"], "sigma0"),
         ("chi-square", f"{s['chi2']:.1f} in [{s['chi2_lower']:.1f}, {s['chi2_upper']:.1f}]"),
-        ("confidence", f"{s['confidence']:.0%}"), ("critical |w|", s["critical_w"], "critical_w"),
+        ("confidence", f"{s['confidence']:.0%}"),
+        *([("critical |w|", critical, "critical_w")] if critical is not None else []),
         ("solver", f"{s['termination']}, {s['iterations']} iterations")]
+    sigma = ("not computed (covariance = none)" if not document.precise(res["points"])
+             else "" if largest is None else f"{largest[0]:.4f} mm ({largest[2]} of {largest[1]})")
     p.fields([("stations", len(res["stations"])), ("points", len(res["points"])),
               ("observations", f"{len(obs)} rows, {s['observations']} components"), ("unknowns", s["unknowns"]),
               ("redundancy", s["dof"]), ("datum", s["datum"]), ("weighting", s["weighting"]),
               ("earth model", s["earth_model"]), *tested,
-              ("largest point sigma", "" if largest is None else f"{largest[0]:.4f} mm ({largest[2]} of {largest[1]})"),
-              ("warnings", len(res.get("warnings", [])))])
-    critical = s["critical_w"]
+              ("largest point sigma", sigma), ("warnings", len(res.get("warnings", [])))])
     worst = [] if planned else document.largest_w(obs, WORST)
     if worst:
         p.heading("The observations most likely to blame" if not s["global_test_passed"]
@@ -68,27 +76,30 @@ def page(res: Dict[str, Any], title: str) -> Page:
             table = res[name]
             p.heading(heading)
             p.table([(c, c, u) for c, u in zip(table.columns, table.units)], table.rows())
-    p.heading("Figures")
     chain = document.chainage(res["points"])
-    if len(chain) > 1:
-        p.figure(*figures.along_track(chain))
-    if len(res["points"]):
-        p.figure(*figures.plan(res["points"], res["stations"], s["confidence"], None if planned else obs))
-    if not planned:
-        p.figure(*figures.histogram(document.histogram(obs)))
+    precise = document.precise(res["points"])  # (the figures show sigmas, ellipses and w)
+    shown = [*([lambda: figures.along_track(chain)] if len(chain) > 1 and precise else []),
+             *([lambda: figures.plan(res["points"], res["stations"], s["confidence"], None if planned else obs)]
+               if len(res["points"]) and precise else []),
+             *([lambda: figures.histogram(document.histogram(obs))] if document.tested(obs) else [])]
+    if shown:
+        p.heading("Figures")
+    for figure in shown:
+        p.figure(*figure())
     p.heading("Stations")
-    p.table(STATION_COLUMNS, res["stations"].rows())
+    p.table(present(STATION_COLUMNS, res["stations"]), res["stations"].rows())
     for name, heading in (("sets", "Direction sets"), ("scale_bars", "Scale bars"),
                           ("height_differences", "Height differences"),
                           ("coordinate_differences", "Coordinate differences"), ("angles", "Angles")):
         if name in res and len(res[name]):
             table = res[name]
-            columns = BAR_COLUMNS if name == "scale_bars" else [(c, c, u) for c, u in zip(table.columns, table.units)]
+            columns = (present(BAR_COLUMNS, table) if name == "scale_bars"
+                       else [(c, c, u) for c, u in zip(table.columns, table.units)])
             p.heading(heading)
             p.table(columns, table.rows(), flag=critical)
     p.heading("Points")
     points = res["points"]
-    p.table(POINT_COLUMNS, [points.at(i) for i in range(min(len(points), ROWS))], total=len(points))
+    p.table(present(POINT_COLUMNS, points), [points.at(i) for i in range(min(len(points), ROWS))], total=len(points))
     if res.get("warnings"):
         p.heading("Warnings")
         for w in res["warnings"]:

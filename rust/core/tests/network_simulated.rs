@@ -665,3 +665,89 @@ fn variance_components_recover_mis_stated_sigmas() {
         }
     }
 }
+
+/// covariance = none and reliability = false leave the solve alone: the
+/// same coordinates, stations, sigma0 and residuals bit for bit as the full
+/// adjustment (track and free datums), without what they skip: no
+/// covariance (NaN), no redundancy, w or MDB, and the result tables
+/// without those columns.
+#[test]
+fn coordinates_only_are_those_of_the_full_adjustment() {
+    let sim = short_track(1.0, 5).simulate();
+    use metronet_core::options::Value;
+    for datum in ["track", "free"] {
+        let settings_of = |extra: Option<(&str, Value)>| {
+            let mut all = vec![("datum".to_string(), Value::Text(datum.into()))];
+            all.extend(extra.map(|(k, v)| (k.to_string(), v)));
+            Settings::from_values(Some(&sim.network), &all).unwrap()
+        };
+        let full = adjust(&sim.network, &settings_of(None)).unwrap();
+        for (extra, covariance) in [
+            (("covariance", Value::Text("none".into())), false),
+            (("reliability", Value::Bool(false)), true),
+        ] {
+            let settings = settings_of(Some(extra.clone()));
+            let adj = adjust(&sim.network, &settings).unwrap();
+            assert_eq!(adj.points, full.points, "{datum} {extra:?}");
+            assert_eq!(adj.sigma0.to_bits(), full.sigma0.to_bits());
+            for (a, b) in adj.stations.iter().zip(&full.stations) {
+                assert_eq!((a.t, a.rotation), (b.t, b.rotation));
+            }
+            for (a, b) in adj.rows.iter().zip(&full.rows) {
+                assert_eq!(a.residual.to_bits(), b.residual.to_bits());
+                assert!(a.redundancy.is_nan() && a.w.is_none() && a.mdb.is_none());
+            }
+            assert_eq!(adj.covariance, covariance);
+            assert!(!adj.reliability);
+            let nan = |c: &nalgebra::Matrix3<f64>| c.iter().all(|v| v.is_nan());
+            assert!(adj.point_covariance.iter().all(|c| nan(c) != covariance));
+            assert!(adj.bars.iter().all(|b| b.sigma_mm.is_nan() != covariance));
+            if covariance {
+                assert_eq!(adj.point_covariance, full.point_covariance);
+            }
+            let points = report::table(&sim.network, &settings, &adj, "points").unwrap();
+            let observations =
+                report::table(&sim.network, &settings, &adj, "observations").unwrap();
+            assert_eq!(points.column("sx_mm").is_some(), covariance);
+            assert_eq!(points.column("ellipsoid_mm").is_some(), covariance);
+            assert!(points.column("x_mm").is_some());
+            assert!(observations.column("res_sd_mm").is_some());
+            for gone in ["w", "w_sd", "r_sd", "mdb_sd_mm", "ext_sd_mm"] {
+                assert!(observations.column(gone).is_none(), "{gone}");
+            }
+            let names = report::names(&sim.network, &settings, &adj);
+            assert!(!names.contains(&"unchecked"));
+        }
+    }
+}
+
+/// What needs the covariance or the reliability is refused with them off,
+/// every problem in one pass, each at its setting.
+#[test]
+fn coordinates_only_refuse_what_needs_the_covariance() {
+    let sim = short_track(1.0, 5).simulate();
+    use metronet_core::options::Value;
+    let given = vec![
+        ("covariance".to_string(), Value::Text("none".into())),
+        ("reliability".to_string(), Value::Bool(true)),
+        ("snooping".to_string(), Value::Bool(true)),
+        ("robust".to_string(), Value::Text("huber".into())),
+        ("monte_carlo_samples".to_string(), Value::Int(10)),
+    ];
+    let err = Settings::from_values(Some(&sim.network), &given).unwrap_err();
+    let text = err.to_string();
+    for key in ["reliability", "snooping", "robust", "monte_carlo_samples"] {
+        assert!(text.contains(&format!("setting '{key}'")), "{key}: {text}");
+    }
+    let off = vec![
+        ("reliability".to_string(), Value::Bool(false)),
+        (
+            "variance_components".to_string(),
+            Value::Text("estimate".into()),
+        ),
+    ];
+    let text = Settings::from_values(Some(&sim.network), &off)
+        .unwrap_err()
+        .to_string();
+    assert!(text.contains("setting 'variance_components'"), "{text}");
+}

@@ -234,18 +234,18 @@ impl PyNetworkAdjustment {
     fn points<'py>(&self, py: Python<'py>) -> RowsPy<'py> {
         rows_to_numpy(py, &self.adj.points)
     }
-    /// Every point's 3x3 covariance (N, 3, 3), mm^2.
+    /// Every point's 3x3 covariance (N, 3, 3), mm^2; None with covariance = none.
     #[getter]
-    fn point_covariance<'py>(&self, py: Python<'py>) -> MatricesPy<'py> {
-        matrices_to_numpy(py, &self.adj.point_covariance)
+    fn point_covariance<'py>(&self, py: Python<'py>) -> Option<MatricesPy<'py>> {
+        (self.adj.covariance).then(|| matrices_to_numpy(py, &self.adj.point_covariance))
     }
-    /// Every station position's 3x3 covariance (S, 3, 3), mm^2.
+    /// Every station position's 3x3 covariance (S, 3, 3), mm^2; None with covariance = none.
     #[getter]
-    fn station_position_covariance<'py>(&self, py: Python<'py>) -> MatricesPy<'py> {
+    fn station_position_covariance<'py>(&self, py: Python<'py>) -> Option<MatricesPy<'py>> {
         let blocks: Vec<_> = (0..self.adj.stations.len())
             .map(|s| self.adj.station_position_covariance(s))
             .collect();
-        matrices_to_numpy(py, &blocks)
+        (self.adj.covariance).then(|| matrices_to_numpy(py, &blocks))
     }
     /// Monte Carlo point covariances (N, 3, 3), a priori, when asked for.
     #[getter]

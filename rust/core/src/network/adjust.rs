@@ -9,10 +9,10 @@ use super::datum::{self, Projection, Subject, Unknowns};
 use super::initial;
 use super::monte_carlo::{self, Sampler};
 use super::quality;
-use super::result::{Adjustment, StationResult};
+use super::result::{Adjustment, Ellipsoid, StationResult};
 use super::robust::robust_adjust;
 use super::rows::{rows, Row};
-use super::settings::{Settings, VarianceComponents};
+use super::settings::{CovarianceKind, Settings, VarianceComponents};
 use super::snooping::snoop;
 use super::solver::{Iterated, Layout, Solver, State, NONE};
 use super::types::*;
@@ -143,30 +143,41 @@ pub(super) fn adjust_rows(
     let nrows = solver.rows.len();
     // A free datum's projection solves with the factor: before the
     // inversion spends it.
+    let covariance = settings.covariance != CovarianceKind::None;
     let motion = held.free.as_ref().map(|free| free.motion(&state.points));
-    let free = (held.free.as_ref().zip(motion.as_ref())).map(|(free, motion)| {
+    let free = (held
+        .free
+        .as_ref()
+        .zip(motion.as_ref())
+        .filter(|_| covariance))
+    .map(|(free, motion)| {
         (
             motion,
             Projection::new(&mut solver, free, motion, &state.points),
         )
     });
-    let inverse = solver.normal.invert();
-    let z = solver.normal.inverse(inverse);
+    // The cofactors of the unknowns on the normal matrix's pattern, by
+    // selected inversion; with covariance = none, none (NaN).
+    let inverse = covariance.then(|| solver.normal.invert());
+    let z = inverse.map(|values| solver.normal.inverse(values));
     let dof = nrows - n;
     let sigma0 = (cost / dof as f64).sqrt();
-    let variance = if settings.a_priori {
-        1.0
-    } else {
-        sigma0 * sigma0
+    let variance = match settings.covariance {
+        CovarianceKind::APriori => 1.0,
+        _ => sigma0 * sigma0,
     };
     let q = |a: usize, b: usize| -> f64 {
-        if a == NONE || b == NONE {
-            0.0
-        } else {
-            z.get(a, b).expect("block on the pattern")
+        match &z {
+            None => f64::NAN,
+            Some(_) if a == NONE || b == NONE => 0.0,
+            Some(z) => z.get(a, b).expect("block on the pattern"),
         }
     };
-    let results = quality::row_results(net, &solver, &lin, &q, settings.reliability_delta0());
+    let results = if settings.reliability {
+        quality::row_results(net, &solver, &lin, &q, settings.reliability_delta0())
+    } else {
+        quality::residuals(&solver, &lin)
+    };
 
     // The unknowns whose covariance blocks the results carry: points (made
     // when needed: one each would be held through the projection),
@@ -201,6 +212,12 @@ pub(super) fn adjust_rows(
             quality::block(&q, &layout[b.point_a], &layout[b.point_b])
         })
         .collect();
+    if !covariance {
+        // None computed: NaN, a held coordinate's too.
+        point_cofactor.fill(Matrix3::repeat(f64::NAN));
+        bar_cofactor.fill(Matrix3::repeat(f64::NAN));
+        station_cofactor.iter_mut().for_each(|c| c.fill(f64::NAN));
+    }
 
     let monte_carlo_covariance = settings.monte_carlo.map(|mc| {
         let sampler = Sampler::new(
@@ -234,12 +251,17 @@ pub(super) fn adjust_rows(
         for (q, b) in bar_cofactor.iter_mut().zip(&net.scale_bars) {
             *q = project3(q, &point_unknowns(b.point_a), &point_unknowns(b.point_b));
         }
+    }
+    if let Some(motion) = &motion {
         motion.move_state(&mut state, &earth);
     }
 
     let bars = quality::bars(net, &state.points, &point_cofactor, &bar_cofactor, variance);
     let point_covariance: Vec<Matrix3<f64>> = point_cofactor.iter().map(|q| q * variance).collect();
-    let point_ellipsoids = quality::ellipsoids(&point_covariance, settings.confidence);
+    let point_ellipsoids = match covariance {
+        true => quality::ellipsoids(&point_covariance, settings.confidence),
+        false => vec![Ellipsoid::none(); point_covariance.len()],
+    };
     let heights = match earth {
         EarthModel::Sphere { .. } => Some(
             state
@@ -282,5 +304,7 @@ pub(super) fn adjust_rows(
         monte_carlo_covariance,
         variance: None,
         pre_analysis: false,
+        covariance,
+        reliability: settings.reliability,
     })
 }

@@ -9,7 +9,7 @@
 use super::adjust::adjust;
 use super::model::{raised, vertical, Component, Pose};
 use super::result::Adjustment;
-use super::settings::{Settings, VarianceComponents};
+use super::settings::{CovarianceKind, Settings, VarianceComponents};
 use super::types::{EarthModel, Network, Reading, SetUp};
 use crate::conventions::rot_z;
 use crate::{Error, InputProblem, Result};
@@ -116,12 +116,14 @@ pub fn planned_readings(net: &Network, earth: &EarthModel) -> Result<Network> {
 }
 
 /// The pre-analysis of a planned network: the adjustment of its planned
-/// readings with a-priori covariances, without data snooping, robust
-/// estimation or Monte Carlo.
+/// readings with a-priori covariances and reliability (whatever the
+/// settings `covariance` and `reliability` say), without data snooping,
+/// robust estimation or Monte Carlo.
 pub fn pre_analysis(net: &Network, settings: &Settings) -> Result<Adjustment> {
     let planned = planned_readings(net, &settings.earth)?;
     let settings = Settings {
-        a_priori: true,
+        covariance: CovarianceKind::APriori,
+        reliability: true,
         snooping: None,
         robust: None,
         monte_carlo: None,

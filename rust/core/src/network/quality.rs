@@ -38,6 +38,24 @@ pub(super) fn row_results(
     results
 }
 
+/// Every row's residual alone (reliability = false): no redundancy
+/// number (NaN), w or MDB.
+pub(super) fn residuals(solver: &Solver<'_>, lin: &Linearised) -> Vec<RowResult> {
+    (solver.rows.iter().zip(&lin.residual))
+        .map(|(row, &residual)| RowResult {
+            kind: row.kind,
+            measured: row.value,
+            residual,
+            sigma: row.sigma,
+            redundancy: f64::NAN,
+            w: None,
+            mdb: None,
+            mdb_effect_mm: None,
+            weight_factor: 1.0,
+        })
+        .collect()
+}
+
 /// The row results of a run of consecutive blocks.
 fn block_results(
     net: &Network,
@@ -121,7 +139,11 @@ pub(super) fn bars(
             BarResult {
                 adjusted_mm: d.norm(),
                 error_mm: d.norm() - bar.length_mm,
-                sigma_mm: (variance * u.dot(&(q * u))).max(0.0).sqrt(),
+                // (NaN: no covariance; rounding below 0: 0)
+                sigma_mm: match variance * u.dot(&(q * u)) {
+                    v if v.is_nan() => v,
+                    v => v.max(0.0).sqrt(),
+                },
             }
         })
         .collect()

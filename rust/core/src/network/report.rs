@@ -6,7 +6,7 @@
 
 use super::model::Component;
 use super::result::{Adjustment, RowKind};
-use super::settings::{Dimension, Settings};
+use super::settings::{CovarianceKind, Dimension, Settings};
 use super::types::*;
 use super::variance::VarianceEstimation;
 use crate::conventions::{fixed_xyz, fixed_xyz_rates, ARCSEC, DEG};
@@ -62,16 +62,73 @@ pub fn names(net: &Network, settings: &Settings, adj: &Adjustment) -> Vec<&'stat
     if adj.variance.is_some() {
         out.push("variance_components");
     }
-    out.push("unchecked");
+    if adj.reliability {
+        out.push("unchecked");
+    }
     if !adj.pre_analysis {
         out.push("solver");
     }
     out
 }
 
+/// The columns of result table `table` that come from the covariance:
+/// left out with covariance = none.
+fn of_covariance(table: &str, column: &str) -> bool {
+    let columns: &[&str] = match table {
+        "points" => &[
+            "sx_mm",
+            "sy_mm",
+            "sz_mm",
+            "sxy_mm2",
+            "sxz_mm2",
+            "syz_mm2",
+            "ellipsoid_mm",
+            "ellipsoid_axes",
+        ],
+        "stations" => &[
+            "sx_mm",
+            "sy_mm",
+            "sz_mm",
+            "s_orientation_arcsec",
+            "s_scale_ppm",
+        ],
+        "sets" => &["s_offset_arcsec"],
+        "scale_bars" => &["sigma_mm"],
+        _ => &[],
+    };
+    columns.contains(&column)
+}
+
+/// The columns of result table `table` that are reliability (w-tests,
+/// redundancy numbers, MDBs and their effect): left out with reliability =
+/// false.
+fn of_reliability(table: &str, column: &str) -> bool {
+    match table {
+        "observations" | "height_differences" | "angles" | "coordinate_differences" => {
+            ["w", "r"].contains(&column)
+                || ["w_", "r_", "mdb_", "ext_"]
+                    .iter()
+                    .any(|p| column.starts_with(p))
+        }
+        "stations" => column == "rms_w",
+        "scale_bars" => ["w", "passed"].contains(&column),
+        _ => false,
+    }
+}
+
 /// The result table `name` (one of [`names`]) of `adj`, an adjustment of
-/// `net` with `settings`.
+/// `net` with `settings`: without the columns of what was not computed
+/// (covariance = none, reliability = false).
 pub fn table(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -> Option<Table> {
+    let mut t = all_columns(net, settings, adj, name)?;
+    t.columns.retain(|c| {
+        (adj.covariance || !of_covariance(name, &c.name))
+            && (adj.reliability || !of_reliability(name, &c.name))
+    });
+    Some(t)
+}
+
+fn all_columns(net: &Network, settings: &Settings, adj: &Adjustment, name: &str) -> Option<Table> {
     Some(match name {
         "summary" => summary(net, settings, adj, unchecked(net, adj).rows()),
         "points" => points(net, adj, settings.dimension),
@@ -131,8 +188,14 @@ fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usiz
         .number("confidence", "", settings.confidence);
     if adj.pre_analysis {
         s.bool("pre_analysis", true).text("covariance", "a_priori");
+    } else if settings.covariance != CovarianceKind::APosteriori {
+        s.text("covariance", settings.covariance.as_str());
     }
-    s.number("critical_w", "", settings.critical_w());
+    if adj.reliability {
+        s.number("critical_w", "", settings.critical_w());
+    } else {
+        s.bool("reliability", false);
+    }
     if let Some(r) = settings.robust {
         s.text("robust", r.kind.as_str())
             .number("robust_k", "", r.k)
@@ -144,9 +207,11 @@ fn summary(net: &Network, settings: &Settings, adj: &Adjustment, unchecked: usiz
             .integer("variance_component_rounds", v.rounds as i64)
             .bool("variance_components_converged", v.converged);
     }
-    s.integer("face_two_reduced", net.face_two as i64)
-        .integer("unchecked_observations", unchecked as i64)
-        .integer("warnings", net.warnings.len() as i64);
+    s.integer("face_two_reduced", net.face_two as i64);
+    if adj.reliability {
+        s.integer("unchecked_observations", unchecked as i64);
+    }
+    s.integer("warnings", net.warnings.len() as i64);
     s.table()
 }
 

@@ -46,7 +46,8 @@ pub struct RowResult {
     /// Measured minus adjusted (radians for angles, mm for lengths).
     pub residual: f64,
     pub sigma: f64,
-    /// Redundancy number r = 1 - (J Q J^T)_ii / sigma_i^2.
+    /// Redundancy number r = 1 - (J Q J^T)_ii / sigma_i^2 (NaN without
+    /// reliability).
     pub redundancy: f64,
     /// Normalised residual (Baarda's w), a priori: v / (sigma sqrt(r)).
     pub w: Option<f64>,
@@ -96,6 +97,14 @@ pub struct Ellipsoid {
 }
 
 impl Ellipsoid {
+    /// None computed (covariance = none): NaN.
+    pub fn none() -> Self {
+        Ellipsoid {
+            semi_axes_mm: [f64::NAN; 3],
+            axes: Matrix3::repeat(f64::NAN),
+        }
+    }
+
     pub fn of(covariance: &Matrix3<f64>, k: f64) -> Self {
         let eig = covariance.symmetric_eigen();
         let mut order = [0usize, 1, 2];
@@ -158,6 +167,12 @@ pub struct Adjustment {
     pub variance: Option<super::variance::VarianceEstimation>,
     /// A pre-analysis: nothing measured, so no sigma0, test or residuals.
     pub pre_analysis: bool,
+    /// Whether the covariances were computed (setting `covariance` not
+    /// none); without, every covariance, ellipsoid and bar sigma is NaN.
+    pub covariance: bool,
+    /// Whether the rows' reliability was (setting `reliability`); without,
+    /// every redundancy number is NaN and no row has w or an MDB.
+    pub reliability: bool,
 }
 
 impl Adjustment {

@@ -85,6 +85,9 @@ choice! {
         APosteriori = "a_posteriori",
         /// Q: the stated uncertainties taken as right (sigma0 = 1).
         APriori = "a_priori",
+        /// None: the coordinates alone (no standard deviations, ellipsoids
+        /// or reliability; the solve without the selected inversion).
+        None = "none",
     }
 }
 
@@ -183,8 +186,12 @@ pub struct Settings {
     pub monte_carlo: Option<MonteCarlo>,
     /// Robust estimation instead of plain least squares, if any.
     pub robust: Option<Robust>,
-    /// Covariances a priori (sigma0 = 1) instead of a posteriori (sigma0^2 Q).
-    pub a_priori: bool,
+    /// Which covariance the results carry: a posteriori (sigma0^2 Q), a
+    /// priori (Q) or none.
+    pub covariance: CovarianceKind,
+    /// Redundancy numbers, w, MDBs and their effect per observation (they
+    /// need the covariance).
+    pub reliability: bool,
     pub variance_components: VarianceComponents,
     pub dimension: Dimension,
 }
@@ -310,7 +317,14 @@ fn declared() -> Vec<Spec> {
         Spec::choice(
             "covariance",
             CovarianceKind::APosteriori,
-            "a_posteriori (sigma0^2 Q) or a_priori (Q: the stated uncertainties taken as right)",
+            "a_posteriori (sigma0^2 Q), a_priori (Q: the stated uncertainties taken as right) or none \
+             (coordinates only: no standard deviations, ellipsoids or reliability)",
+        ),
+        Spec::bool(
+            "reliability",
+            true,
+            "redundancy numbers, w-tests, minimal detectable biases and their effect per observation \
+             (false: residuals only); none with covariance = none",
         ),
         Spec::choice(
             "variance_components",
@@ -436,8 +450,53 @@ impl Settings {
             s.problems
                 .extend(super::dimension::problems(net, dimension));
         }
-        s.check()?;
         let samples = s.int("monte_carlo_samples") as usize;
+        let covariance = s.choice::<CovarianceKind>("covariance");
+        let reliability = s.bool("reliability") && covariance != CovarianceKind::None;
+        if covariance == CovarianceKind::None && s.given("reliability") && s.bool("reliability") {
+            let problem = s.problem(
+                "reliability",
+                "setting 'reliability': redundancy numbers, w-tests and MDBs come from the covariance, \
+                 and covariance = none computes none",
+            );
+            s.problems.push(problem);
+        }
+        // What needs each observation's w and redundancy, or the covariance.
+        let needs = [
+            (
+                "snooping",
+                s.bool("snooping"),
+                "data snooping tests each observation's w",
+            ),
+            (
+                "robust",
+                robust.is_some(),
+                "robust estimation weights by each observation's w",
+            ),
+            (
+                "variance_components",
+                s.choice::<VarianceComponents>("variance_components") != VarianceComponents::None,
+                "variance component estimation needs the redundancy numbers",
+            ),
+        ];
+        for (key, wanted, why) in needs {
+            if wanted && !reliability {
+                let problem = s.problem(
+                    key,
+                    format!("setting '{key}': {why}; it needs reliability (reliability = true, covariance not none)"),
+                );
+                s.problems.push(problem);
+            }
+        }
+        if samples > 0 && covariance == CovarianceKind::None {
+            let problem = s.problem(
+                "monte_carlo_samples",
+                "setting 'monte_carlo_samples': Monte Carlo point covariances with covariance = none \
+                 (coordinates only); set covariance to a_posteriori or a_priori",
+            );
+            s.problems.push(problem);
+        }
+        s.check()?;
         Ok(Settings {
             datum,
             weighting: s.choice("weighting"),
@@ -453,7 +512,8 @@ impl Settings {
                 seed: s.int("monte_carlo_seed") as u64,
             }),
             robust,
-            a_priori: s.choice::<CovarianceKind>("covariance") == CovarianceKind::APriori,
+            covariance,
+            reliability,
             variance_components: s.choice("variance_components"),
             dimension,
         })

@@ -1194,7 +1194,7 @@ mod tests {
                 first: Some(0),
                 last: Some(59),
             },
-            a_priori: true,
+            covariance: crate::network::settings::CovarianceKind::APriori,
             ..Default::default()
         };
         let marker = (0..net.points.len())

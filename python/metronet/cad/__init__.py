@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any, Callable, Dict, Optional
 
 from ..errors import InputError, require_extra
-from ..io.tables import plain
 from .points import listed, write_point_list
 from .scene import Scene, from_results
 
@@ -53,7 +52,7 @@ def writer(out: Path, results: Dict[str, Any], name: str, options: Optional[Opti
            source: str = "results") -> Callable[[Path], None]:
     """What writes `results` (any results object) to `out`'s kind of file."""
     kind = kind_of(out)
-    scene = from_results(plain(results), name, source)
+    scene = from_results(results, name, source)
     if kind == "point list" and not listed(scene):
         raise InputError(f"{source}: no points to list (these {scene.kind} results hold frames only; "
                          "export them as step or dxf)")

@@ -22,6 +22,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import InputError, Problem
+from ..io.tables import plain
 
 #: Point roles of a network and the assembly groups they go to.
 GROUPS = {"marker": "markers", "temporary": "temporary", "scalebar": "scale_bars", "control": "control"}
@@ -80,8 +81,16 @@ def kind_of(results: Dict[str, Any]) -> Optional[str]:
     return None
 
 
+#: What of a results object a scene reads (the rest, a network's
+#: observations above all, is neither converted nor read).
+READS = ("summary", "provenance", "points", "stations", "scale_bars", "applied", "readings", "matrix", "translation",
+         "frames", "model", "method", "sigma0", "delta_alpha_deg")
+
+
 def from_results(results: Dict[str, Any], name: str, source: str = "results") -> Scene:
-    """The scene of a results object; `source` names it in messages."""
+    """The scene of a results object (the core's tables or plain, as a
+    results file has them); `source` names it in messages."""
+    results = {k: plain(v) if isinstance(v, _core.Table) else v for k, v in results.items() if k in READS}
     kind = kind_of(results)
     if kind is None:
         raise InputError(f"{source}: not a metronet results file (no stations and points, matrix, or readings)")

@@ -750,4 +750,15 @@ fn coordinates_only_refuse_what_needs_the_covariance() {
         .unwrap_err()
         .to_string();
     assert!(text.contains("setting 'variance_components'"), "{text}");
+    // Settings made in code are refused by the adjustment.
+    let settings = Settings {
+        reliability: false,
+        snooping: snooping(0.001),
+        ..settings(&sim, EarthModel::Flat, Weighting::Instrument)
+    };
+    let err = adjust(&sim.network, &settings).unwrap_err().to_string();
+    assert!(
+        err.contains("snooping") && err.contains("reliability"),
+        "{err}"
+    );
 }

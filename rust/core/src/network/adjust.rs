@@ -23,6 +23,20 @@ use nalgebra::{DMatrix, Matrix3};
 /// Adjust the network: least squares, or with `settings.snooping` data
 /// snooping, or with `settings.robust` robust estimation.
 pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
+    // (Settings::from_values refuses these, located; settings made in code too)
+    let tests = [
+        settings.snooping.map(|_| "snooping"),
+        settings.robust.map(|_| "robust"),
+        (settings.variance_components != VarianceComponents::None).then_some("variance_components"),
+    ];
+    if let (false, Some(needs)) = (settings.reliability, tests.into_iter().flatten().next()) {
+        return Err(Error::ConflictingOptions {
+            options: [needs, "reliability"],
+            reason: "it tests or weights by each observation's w and redundancy, which reliability = false \
+                     (or covariance = none) does not compute"
+                .into(),
+        });
+    }
     let all = rows(net, settings)?;
     if settings.variance_components != VarianceComponents::None {
         if let Some(other) = [
@@ -141,9 +155,9 @@ pub(super) fn adjust_rows(
     } = solve(net, settings, rows)?;
     let n = solver.layout.n;
     let nrows = solver.rows.len();
+    let covariance = settings.covariance != CovarianceKind::None;
     // A free datum's projection solves with the factor: before the
     // inversion spends it.
-    let covariance = settings.covariance != CovarianceKind::None;
     let motion = held.free.as_ref().map(|free| free.motion(&state.points));
     let free = (held
         .free

@@ -525,3 +525,29 @@ def test_nominal_feature_centres_from_a_cad_file(sled, tmp_path, capsys):
     own = dict(nominal.read_points(d / "sled.step"))
     for p in res["points"]:
         assert _close(own[p["id"]], [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9), p["id"]
+
+
+def test_scene_reads_only_what_it_converts():
+    """Every key scene.py reads of a results object is in scene.READS (the
+    keys from_results keeps): a key read but not kept would go missing from
+    the CAD file silently."""
+    import ast
+    tree = ast.parse(open(scene.__file__, encoding="utf-8").read())
+    holders = {"results", "res"}
+
+    def key(node):
+        return node.value if isinstance(node, ast.Constant) and isinstance(node.value, str) else None
+
+    read = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name) and node.value.id in holders:
+            read.add(key(node.slice))
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "get"
+              and isinstance(node.func.value, ast.Name) and node.func.value.id in holders and node.args):
+            read.add(key(node.args[0]))
+        elif (isinstance(node, ast.Compare) and isinstance(node.ops[0], ast.In)
+              and isinstance(node.comparators[0], ast.Name) and node.comparators[0].id in holders):
+            read.add(key(node.left))
+    assert None not in read, "a results key read by a computed name: list it in READS by hand"
+    assert len(read) > 10  # the walk found the reads
+    assert read <= set(scene.READS), sorted(read - set(scene.READS))

@@ -24,17 +24,15 @@ use nalgebra::{DMatrix, Matrix3};
 /// snooping, or with `settings.robust` robust estimation.
 pub fn adjust(net: &Network, settings: &Settings) -> Result<Adjustment> {
     // (Settings::from_values refuses these, located; settings made in code too)
-    let tests = [
-        settings.snooping.map(|_| "snooping"),
-        settings.robust.map(|_| "robust"),
-        (settings.variance_components != VarianceComponents::None).then_some("variance_components"),
-    ];
-    if let (false, Some(needs)) = (settings.reliability, tests.into_iter().flatten().next()) {
+    if let (false, Some((needs, why))) = (
+        settings.reliability,
+        settings.needing_reliability().first().copied(),
+    ) {
         return Err(Error::ConflictingOptions {
             options: [needs, "reliability"],
-            reason: "it tests or weights by each observation's w and redundancy, which reliability = false \
-                     (or covariance = none) does not compute"
-                .into(),
+            reason: format!(
+                "{why}, which reliability = false (or covariance = none) does not compute"
+            ),
         });
     }
     let all = rows(net, settings)?;

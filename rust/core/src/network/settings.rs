@@ -461,33 +461,6 @@ impl Settings {
             );
             s.problems.push(problem);
         }
-        // What needs each observation's w and redundancy, or the covariance.
-        let needs = [
-            (
-                "snooping",
-                s.bool("snooping"),
-                "data snooping tests each observation's w",
-            ),
-            (
-                "robust",
-                robust.is_some(),
-                "robust estimation weights by each observation's w",
-            ),
-            (
-                "variance_components",
-                s.choice::<VarianceComponents>("variance_components") != VarianceComponents::None,
-                "variance component estimation needs the redundancy numbers",
-            ),
-        ];
-        for (key, wanted, why) in needs {
-            if wanted && !reliability {
-                let problem = s.problem(
-                    key,
-                    format!("setting '{key}': {why}; it needs reliability (reliability = true, covariance not none)"),
-                );
-                s.problems.push(problem);
-            }
-        }
         if samples > 0 && covariance == CovarianceKind::None {
             let problem = s.problem(
                 "monte_carlo_samples",
@@ -496,8 +469,7 @@ impl Settings {
             );
             s.problems.push(problem);
         }
-        s.check()?;
-        Ok(Settings {
+        let settings = Settings {
             datum,
             weighting: s.choice("weighting"),
             earth,
@@ -516,7 +488,44 @@ impl Settings {
             reliability,
             variance_components: s.choice("variance_components"),
             dimension,
-        })
+        };
+        if !settings.reliability {
+            for (key, why) in settings.needing_reliability() {
+                let problem = s.problem(
+                    key,
+                    format!("setting '{key}': {why}; it needs reliability (reliability = true, covariance not none)"),
+                );
+                s.problems.push(problem);
+            }
+        }
+        s.check()?;
+        Ok(settings)
+    }
+
+    /// The settings asked for that test or weight by each observation's w
+    /// and redundancy (key, why), which reliability = false (or covariance
+    /// = none) does not compute.
+    pub fn needing_reliability(&self) -> Vec<(&'static str, &'static str)> {
+        [
+            (
+                self.snooping.is_some(),
+                "snooping",
+                "data snooping tests each observation's w",
+            ),
+            (
+                self.robust.is_some(),
+                "robust",
+                "robust estimation weights by each observation's w",
+            ),
+            (
+                self.variance_components != VarianceComponents::None,
+                "variance_components",
+                "variance component estimation needs the redundancy numbers",
+            ),
+        ]
+        .into_iter()
+        .filter_map(|(wanted, key, why)| wanted.then_some((key, why)))
+        .collect()
     }
 
     /// Baarda's non-centrality delta0 for the minimal detectable biases, at

@@ -84,6 +84,54 @@ impl Layout {
         Layout { point, station, n }
     }
 
+    /// The same unknowns numbered group by group in `order` (group `g <
+    /// points` point g's, `points + s` station s's): the layout, each
+    /// unknown's new number by its old, and each group's run of numbers by
+    /// its place in the order.
+    fn in_order(
+        &self,
+        order: &[Ix],
+        poses: &[Pose],
+    ) -> (Layout, Vec<usize>, Vec<std::ops::Range<usize>>) {
+        let points = self.point.len();
+        let mut point = vec![[NONE; 3]; points];
+        let mut station = vec![0; poses.len()];
+        let mut renumber = vec![NONE; self.n];
+        let mut runs = Vec::with_capacity(order.len());
+        let mut next = 0;
+        for &g in order {
+            let (g, first) = (g as usize, next);
+            let old: Vec<usize> = if g < points {
+                self.point[g]
+                    .iter()
+                    .copied()
+                    .filter(|i| *i != NONE)
+                    .collect()
+            } else {
+                station[g - points] = next;
+                let s = self.station[g - points];
+                (s..s + poses[g - points].unknowns()).collect()
+            };
+            for i in old {
+                renumber[i] = next;
+                next += 1;
+            }
+            if g < points {
+                point[g] = self.point[g].map(|i| if i == NONE { NONE } else { renumber[i] });
+            }
+            runs.push(first..next);
+        }
+        (
+            Layout {
+                point,
+                station,
+                n: self.n,
+            },
+            renumber,
+            runs,
+        )
+    }
+
     pub fn describe(&self, net: &Network, poses: &[Pose], i: usize) -> String {
         for (p, idx) in self.point.iter().enumerate() {
             if let Some(axis) = idx.iter().position(|j| *j == i) {
@@ -125,6 +173,17 @@ pub(super) struct Block {
     pub rows: std::ops::Range<usize>,
 }
 
+impl Block {
+    /// Whether the pairs of its station's unknowns (the first `lead`) with
+    /// the others lie in the station's columns of N's upper triangle: its
+    /// points numbered before the station (as the fill-reducing order nearly
+    /// always has them). Those are assembled station by station on the
+    /// threads; the other blocks' on one.
+    fn in_station_columns(&self) -> bool {
+        self.lead > 0 && (self.idx[self.lead..self.k].iter()).all(|&i| i == NONE || i < self.idx[0])
+    }
+}
+
 /// The network being solved.
 pub(super) struct Solver<'a> {
     pub net: &'a Network,
@@ -136,10 +195,13 @@ pub(super) struct Solver<'a> {
     /// after block (k (k + 1) / 2 for a block of k unknowns; `NO_VALUE`
     /// where an unknown is held); u32 keeps them in half the memory.
     positions: Vec<u32>,
-    /// The readings' blocks station by station (station s's from
-    /// `station_first[s]`), each with where its positions start.
+    /// The readings' blocks station by station, in `station_order` (the
+    /// r-th's from `station_first[r]`), each with where its positions
+    /// start; those of blocks [`Block::in_station_columns`].
     by_station: Vec<(u32, u32)>,
     station_first: Vec<usize>,
+    /// The stations by their unknowns' numbers.
+    station_order: Vec<usize>,
     pub normal: SparseSpd,
     diag: Vec<usize>,
     /// The threads that linearise (1 unless set).
@@ -184,59 +246,67 @@ pub(super) struct Linearised {
 
 /// The normal matrix's pattern (upper triangle, CSC, rows sorted) from the
 /// pairs of groups some block joins: group `g < points` is point g's
-/// unknowns, group `points + s` station s's. Built group by group (unknowns
-/// are numbered points first, then stations, each group's in a run), so
-/// that no list of every (row, column) pair, with its repeats, is ever made.
+/// unknowns, group `points + s` station s's. The groups go in the
+/// fill-reducing order, AMD on their graph (a tenth of the unknowns'
+/// graph), and the unknowns are numbered in it, each group's in a run: the
+/// factorisation then needs no permutation (no copy of N per factorisation,
+/// none of each right-hand side). Built group by group, so that no list of
+/// every (row, column) pair, with its repeats, is ever made.
 ///
-/// With it, the fill-reducing order: AMD on the graph of the groups (a
-/// tenth of the unknowns' graph), each group's unknowns kept together.
-fn pattern(layout: &Layout, poses: &[Pose], joins: Vec<(u32, u32)>) -> (Vec<Ix>, Vec<Ix>, Vec<Ix>) {
+/// Returns the pattern, the layout so numbered and each unknown's new
+/// number by its number in `layout`.
+fn pattern(
+    layout: &Layout,
+    poses: &[Pose],
+    joins: Vec<(u32, u32)>,
+) -> (Vec<Ix>, Vec<Ix>, Layout, Vec<usize>) {
     let points = layout.point.len();
     let groups = points + poses.len();
-    // A group's unknowns are a run (a point's free axes are numbered in turn).
-    let unknowns = |g: usize| -> std::ops::Range<usize> {
-        if g < points {
-            let mut free = layout.point[g].iter().copied().filter(|i| *i != NONE);
-            match free.next() {
-                Some(first) => first..first + 1 + free.count(),
-                None => 0..0,
-            }
-        } else {
-            let first = layout.station[g - points];
-            first..first + poses[g - points].unknowns()
-        }
-    };
     // Each group's neighbours, both ways, sorted and once.
-    let mut both: Vec<(u32, u32)> = joins.iter().flat_map(|&(a, b)| [(a, b), (b, a)]).collect();
+    let neighbours = |pairs: &[(u32, u32)]| {
+        let mut both: Vec<(u32, u32)> = pairs.iter().flat_map(|&(a, b)| [(a, b), (b, a)]).collect();
+        both.sort_unstable();
+        both.dedup();
+        let mut start = vec![0usize; groups + 1];
+        for &(a, _) in &both {
+            start[a as usize + 1] += 1;
+        }
+        for g in 0..groups {
+            start[g + 1] += start[g];
+        }
+        (both, start)
+    };
+    let (both, start) = neighbours(&joins);
     drop(joins);
-    both.sort_unstable();
-    both.dedup();
-    let mut start = vec![0usize; groups + 1];
-    for &(a, _) in &both {
-        start[a as usize + 1] += 1;
+    let order = group_order(groups, &both, &start);
+    // The groups renamed by their place in the order.
+    let mut rank = vec![0u32; groups];
+    for (k, &g) in order.iter().enumerate() {
+        rank[g as usize] = k as u32;
     }
-    for g in 0..groups {
-        start[g + 1] += start[g];
-    }
+    let renamed: Vec<(u32, u32)> = both
+        .iter()
+        .filter(|(a, b)| a <= b)
+        .map(|&(a, b)| (rank[a as usize], rank[b as usize]))
+        .collect();
+    drop(both);
+    let (both, start) = neighbours(&renamed);
+    drop(renamed);
+    let (ordered, renumber, runs) = layout.in_order(&order, poses);
     let mut col_ptr = Vec::with_capacity(layout.n + 1);
     let mut row_idx = Vec::new();
     col_ptr.push(0);
     for g in 0..groups {
         // (neighbours ascending, their unknowns too: each column's rows sorted)
         let near = &both[start[g]..start[g + 1]];
-        for c in unknowns(g) {
+        for c in runs[g].clone() {
             for &(_, h) in near {
-                row_idx.extend(unknowns(h as usize).take_while(|r| *r <= c).map(ix));
+                row_idx.extend(runs[h as usize].clone().take_while(|r| *r <= c).map(ix));
             }
             col_ptr.push(ix(row_idx.len()));
         }
     }
-    let order = group_order(groups, &both, &start)
-        .into_iter()
-        .flat_map(|g| unknowns(g as usize))
-        .map(ix)
-        .collect();
-    (col_ptr, row_idx, order)
+    (col_ptr, row_idx, ordered, renumber)
 }
 
 /// AMD on the groups' graph (`both`: every joined pair both ways, sorted;
@@ -444,15 +514,34 @@ impl<'a> Solver<'a> {
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
         joins.extend((net.height_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
         joins.extend((net.coordinate_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
-        let (col_ptr, row_idx, order) = pattern(&layout, poses, joins);
-        let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, Some(order));
+        let (col_ptr, row_idx, layout, renumber) = pattern(&layout, poses, joins);
+        for b in &mut blocks {
+            for i in b.idx[..b.k].iter_mut().filter(|i| **i != NONE) {
+                *i = renumber[*i];
+            }
+        }
+        drop(renumber);
+        let normal = SparseSpd::from_pattern(layout.n, col_ptr, row_idx, true);
         let mut positions = Vec::with_capacity(blocks.iter().map(|b| b.k * (b.k + 1) / 2).sum());
         for b in &blocks {
             block_positions(&normal, b, &mut positions);
         }
         let diag = (0..layout.n).map(|i| normal.position(i, i)).collect();
+        // The stations in the order their unknowns are numbered; the
+        // blocks whose pairs with a station's unknowns lie in the station's
+        // columns, station by station in that order.
+        let mut station_order: Vec<usize> = (0..poses.len()).collect();
+        station_order.sort_unstable_by_key(|&s| layout.station[s]);
+        let mut rank = vec![0; poses.len()];
+        for (r, &s) in station_order.iter().enumerate() {
+            rank[s] = r;
+        }
         let mut station_first = vec![0; poses.len() + 1];
-        let station_of = |b: &Block| station_of(net, rows[b.rows.start].kind);
+        let station_of = |b: &Block| {
+            (station_of(net, rows[b.rows.start].kind))
+                .filter(|_| b.in_station_columns())
+                .map(|s| rank[s])
+        };
         for b in &blocks {
             if let Some(s) = station_of(b) {
                 station_first[s + 1] += 1;
@@ -482,6 +571,7 @@ impl<'a> Solver<'a> {
             positions,
             by_station,
             station_first,
+            station_order,
             normal,
             diag,
             threads: 1,
@@ -741,8 +831,10 @@ impl<'a> Solver<'a> {
         );
         let (col_ptr, _) = self.normal.pattern();
         let stations = self.layout.station.len();
-        // (stations are numbered after the points)
-        let unknown = |s: usize| self.layout.station.get(s).copied().unwrap_or(self.layout.n);
+        // The r-th station's first unknown (numbered in the order).
+        let unknown = |r: usize| {
+            (self.station_order.get(r)).map_or(self.layout.n, |&s| self.layout.station[s])
+        };
         let (split, first) = (col_ptr[unknown(0)] as usize, unknown(0));
         let (mut station_values, mut station_g) = (&mut values[split..], &mut g[first..]);
         let runs = self.threads.clamp(1, stations.max(1));
@@ -776,11 +868,12 @@ impl<'a> Solver<'a> {
         });
         let mut offset = 0;
         for b in &self.blocks {
+            let first = if b.in_station_columns() { b.lead } else { 0 };
             self.add_block(
                 lin,
                 b,
                 offset,
-                b.lead..b.k,
+                first..b.k,
                 |p, x| values[p] += x,
                 |i, x| g[i] += x,
             );
@@ -1645,6 +1738,12 @@ mod tests {
     fn threads_linearise_and_assemble_as_one() {
         let (net, settings) = sled_with_set_ups();
         let (mut solver, state) = started(&net, &settings);
+        // (both ways of assembling a station's block: on the threads, and
+        // on one where the order numbers a point after its station)
+        let some = |in_columns| {
+            (solver.blocks.iter()).any(|b| b.lead > 0 && b.in_station_columns() == in_columns)
+        };
+        assert!(some(true) && some(false));
         let one = solver.linearise(&state);
         let (values, g) = solver.normal_equations(&one);
         for threads in [2, 3, 7] {

@@ -5,7 +5,6 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
-use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
@@ -68,33 +67,22 @@ impl SparseSpd {
             row_idx.extend(rows.into_iter().map(ix));
             col_ptr.push(ix(row_idx.len()));
         }
-        SparseSpd::from_pattern(n, col_ptr, row_idx, None)
+        SparseSpd::from_pattern(n, col_ptr, row_idx, false)
     }
 
     /// From the upper triangle's pattern (CSC, each column's rows sorted,
-    /// its diagonal included) and a fill-reducing order (the unknown in each
-    /// position; None: AMD on this pattern): the symbolic analysis, done once.
-    pub fn from_pattern(
-        n: usize,
-        col_ptr: Vec<Ix>,
-        row_idx: Vec<Ix>,
-        order: Option<Vec<Ix>>,
-    ) -> SparseSpd {
+    /// its diagonal included), its unknowns `ordered` for elimination
+    /// already (no permutation) or not (AMD on this pattern): the symbolic
+    /// analysis, done once.
+    pub fn from_pattern(n: usize, col_ptr: Vec<Ix>, row_idx: Vec<Ix>, ordered: bool) -> SparseSpd {
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
             ..Default::default()
         };
-        let inverse = order.as_ref().map(|fwd| {
-            let mut inv = vec![0; n];
-            for (k, &i) in fwd.iter().enumerate() {
-                inv[i as usize] = ix(k);
-            }
-            inv
-        });
-        let ordering = match (&order, &inverse) {
-            (Some(fwd), Some(inv)) => SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, n)),
-            _ => SymmetricOrdering::Amd,
+        let ordering = match ordered {
+            true => SymmetricOrdering::Identity,
+            false => SymmetricOrdering::Amd,
         };
         let symbolic = factorize_symbolic_cholesky(pattern, Side::Upper, ordering, params)
             .expect("symbolic analysis of the normal matrix");

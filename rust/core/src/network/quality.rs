@@ -78,7 +78,7 @@ fn block_results(
             }
         }
         for r in b.rows.clone() {
-            let j = &lin.jacobian[r];
+            let j = lin.row(b, r);
             // Q j^T, of which j Q j^T and the bias's move of the unknowns.
             let qj: [f64; MAX_BLOCK] =
                 std::array::from_fn(|a| (0..b.k).map(|c| qb[a][c] * j[c]).sum());

@@ -171,6 +171,9 @@ pub(super) struct Block {
     /// How many of its unknowns are a station's: they come first.
     pub lead: usize,
     pub rows: std::ops::Range<usize>,
+    /// Where its rows' Jacobian entries start in [`Linearised::jacobian`]
+    /// (k a row).
+    pub jac: usize,
 }
 
 impl Block {
@@ -240,8 +243,23 @@ pub(super) struct Iterated {
 /// Residuals and Jacobian rows of every block at a state.
 pub(super) struct Linearised {
     pub residual: Vec<f64>,
-    /// Row-major, MAX_BLOCK entries per row, in the block's unknown order.
-    pub jacobian: Vec<[f64; MAX_BLOCK]>,
+    /// Row-major, block after block, a block's k entries per row in its
+    /// unknowns' order (read with `row`).
+    pub jacobian: Vec<f64>,
+}
+
+impl Linearised {
+    /// Block `b`'s Jacobian row `r` (one of `b.rows`).
+    pub fn row(&self, b: &Block, r: usize) -> &[f64] {
+        let at = b.jac + (r - b.rows.start) * b.k;
+        &self.jacobian[at..at + b.k]
+    }
+}
+
+/// Block `b`'s row `r` in `jacobian`, the entries from block `first`'s on.
+fn row_mut<'j>(jacobian: &'j mut [f64], first: &Block, b: &Block, r: usize) -> &'j mut [f64] {
+    let at = b.jac - first.jac + (r - b.rows.start) * b.k;
+    &mut jacobian[at..at + b.k]
 }
 
 /// The normal matrix's pattern (upper triangle, CSC, rows sorted) from the
@@ -374,7 +392,7 @@ fn times_n(blocks: &[Block], rows: &[Row], lin: &Linearised, v: &[f64]) -> Vec<f
     let mut out = vec![0.0; v.len()];
     for b in blocks {
         for r in b.rows.clone() {
-            let j = lin.jacobian[r];
+            let j = lin.row(b, r);
             let terms = || (b.idx[..b.k].iter().zip(j)).filter(|(i, _)| **i != NONE);
             let jv: f64 = terms().map(|(i, ji)| ji * v[*i]).sum();
             let wjv = jv / (rows[r].sigma * rows[r].sigma);
@@ -403,7 +421,7 @@ impl<'a> Solver<'a> {
             }
             np
         };
-        let mut r = 0;
+        let (mut r, mut jac) = (0, 0);
         while r < rows.len() {
             let start = r;
             let mut idx = [NONE; MAX_BLOCK];
@@ -485,7 +503,9 @@ impl<'a> Solver<'a> {
                 k,
                 lead,
                 rows: start..r,
+                jac,
             });
+            jac += (r - start) * k;
         }
         // Which groups of unknowns (a point's, a station's) a block joins:
         // an observation joins its station and point; a bar its two points.
@@ -592,15 +612,17 @@ impl<'a> Solver<'a> {
     /// row computed alone: the same values for any number of threads).
     pub fn linearise_into(&self, s: &State, lin: &mut Linearised) {
         let m = self.rows.len();
+        let end = |b: &Block| b.jac + b.rows.len() * b.k;
         lin.residual.resize(m, 0.0);
-        lin.jacobian.resize(m, [0.0; MAX_BLOCK]);
+        lin.jacobian.resize(self.blocks.last().map_or(0, end), 0.0);
         let (mut residual, mut jacobian) = (&mut lin.residual[..], &mut lin.jacobian[..]);
         let mut work = Vec::new();
         for blocks in self.runs() {
             let rows = blocks.last().map_or(0, |b| b.rows.end)
                 - blocks.first().map_or(0, |b| b.rows.start);
+            let entries = blocks.last().map_or(0, end) - blocks.first().map_or(0, |b| b.jac);
             let (r, r_rest) = std::mem::take(&mut residual).split_at_mut(rows);
-            let (j, j_rest) = std::mem::take(&mut jacobian).split_at_mut(rows);
+            let (j, j_rest) = std::mem::take(&mut jacobian).split_at_mut(entries);
             (residual, jacobian) = (r_rest, j_rest);
             work.push((blocks, r, j));
         }
@@ -627,14 +649,17 @@ impl<'a> Solver<'a> {
         s: &State,
         blocks: &[Block],
         residual: &mut [f64],
-        jacobian: &mut [[f64; MAX_BLOCK]],
+        jacobian: &mut [f64],
     ) {
-        let offset = blocks.first().map_or(0, |b| b.rows.start);
+        let Some(first) = blocks.first() else {
+            return;
+        };
+        let offset = first.rows.start;
         // The frame of the station whose readings come (they come in runs).
         let mut frame: Option<(usize, super::model::Frame)> = None;
         for b in blocks {
             for r in b.rows.clone() {
-                jacobian[r - offset] = [0.0; MAX_BLOCK];
+                row_mut(jacobian, first, b, r).fill(0.0);
             }
             match self.rows[b.rows.start].kind {
                 RowKind::Reading { obs, .. } => {
@@ -660,7 +685,7 @@ impl<'a> Solver<'a> {
                             unreachable!()
                         };
                         let (mut value, g) = component.predict(&x);
-                        let j = &mut jacobian[r - offset];
+                        let j = row_mut(jacobian, first, b, r);
                         j[..np].copy_from_slice(&(g * js).as_slice()[..np]);
                         j[ns..ns + 3].copy_from_slice((g * jp).as_slice());
                         if let Some((part, by_kappa)) = component.station_part(pose) {
@@ -688,7 +713,7 @@ impl<'a> Solver<'a> {
                     let ((hf, gf), (ht, gt)) =
                         (Component::Hz.predict(&xf), Component::Hz.predict(&xt));
                     let r = b.rows.start;
-                    let j = &mut jacobian[r - offset];
+                    let j = row_mut(jacobian, first, b, r);
                     j[..np].copy_from_slice(&(gt * jst - gf * jsf).as_slice()[..np]);
                     j[np..np + 3].copy_from_slice((-gf * jpf).as_slice());
                     j[np + 3..np + 6].copy_from_slice((gt * jpt).as_slice());
@@ -701,8 +726,8 @@ impl<'a> Solver<'a> {
                     let u = d / len;
                     let r = b.rows.start;
                     residual[r - offset] = self.rows[r].value - len;
-                    jacobian[r - offset][0..3].copy_from_slice((-u).as_slice());
-                    jacobian[r - offset][3..6].copy_from_slice(u.as_slice());
+                    row_mut(jacobian, first, b, r)[0..3].copy_from_slice((-u).as_slice());
+                    row_mut(jacobian, first, b, r)[3..6].copy_from_slice(u.as_slice());
                 }
                 RowKind::Control { point, .. } => {
                     // Row k: X[k], or with a full covariance (W X)[k].
@@ -717,12 +742,12 @@ impl<'a> Solver<'a> {
                                 residual[r - offset] =
                                     self.rows[r].value - (row * s.points[point])[(0, 0)];
                                 for k in 0..3 {
-                                    jacobian[r - offset][k] = row[k];
+                                    row_mut(jacobian, first, b, r)[k] = row[k];
                                 }
                             }
                             None => {
                                 residual[r - offset] = self.rows[r].value - s.points[point][axis];
-                                jacobian[r - offset][axis] = 1.0;
+                                row_mut(jacobian, first, b, r)[axis] = 1.0;
                             }
                         }
                     }
@@ -731,7 +756,7 @@ impl<'a> Solver<'a> {
                     // A levelled station's kappa is its unknown 3.
                     let r = b.rows.start;
                     residual[r - offset] = self.rows[r].value - s.poses[station].kappa;
-                    jacobian[r - offset][3] = 1.0;
+                    row_mut(jacobian, first, b, r)[3] = 1.0;
                 }
                 RowKind::ControlGroup { group, .. } => {
                     // Row k: (W X)[k] over the group's points in turn.
@@ -744,7 +769,7 @@ impl<'a> Solver<'a> {
                         let mut predicted = 0.0;
                         for (k, w) in g.whitening.row(row).iter().enumerate() {
                             predicted += w * x(k);
-                            jacobian[r - offset][k] = *w;
+                            row_mut(jacobian, first, b, r)[k] = *w;
                         }
                         residual[r - offset] = self.rows[r].value - predicted;
                     }
@@ -760,8 +785,8 @@ impl<'a> Solver<'a> {
                         let row = d.whitening.row(axis);
                         residual[r - offset] = self.rows[r].value - (row * diff)[(0, 0)];
                         for k in 0..3 {
-                            jacobian[r - offset][k] = -row[k];
-                            jacobian[r - offset][3 + k] = row[k];
+                            row_mut(jacobian, first, b, r)[k] = -row[k];
+                            row_mut(jacobian, first, b, r)[3 + k] = row[k];
                         }
                     }
                 }
@@ -771,8 +796,8 @@ impl<'a> Solver<'a> {
                         [d.from, d.to].map(|p| level(&self.earth, &s.points[p]));
                     let r = b.rows.start;
                     residual[r - offset] = self.rows[r].value - (to - from);
-                    jacobian[r - offset][0..3].copy_from_slice((-df).as_slice());
-                    jacobian[r - offset][3..6].copy_from_slice(dt.as_slice());
+                    row_mut(jacobian, first, b, r)[0..3].copy_from_slice((-df).as_slice());
+                    row_mut(jacobian, first, b, r)[3..6].copy_from_slice(dt.as_slice());
                 }
                 RowKind::Centring { station, .. } => {
                     // t - raised(X_p, h): d/dt the identity, d/dX_p minus
@@ -788,7 +813,7 @@ impl<'a> Solver<'a> {
                             unreachable!()
                         };
                         residual[r - offset] = self.rows[r].value - gap[axis];
-                        let j = &mut jacobian[r - offset];
+                        let j = row_mut(jacobian, first, b, r);
                         j[axis] = 1.0;
                         for (c, x) in j[np..np + 3].iter_mut().enumerate() {
                             *x = -d[(axis, c)];
@@ -900,7 +925,7 @@ impl<'a> Solver<'a> {
         let mut grad = [0.0; MAX_BLOCK];
         for r in b.rows.clone() {
             let w = 1.0 / (self.rows[r].sigma * self.rows[r].sigma);
-            let j = &lin.jacobian[r];
+            let j = lin.row(b, r);
             let mut p = 0;
             for a in from.clone() {
                 let wja = w * j[a];
@@ -1712,17 +1737,15 @@ mod tests {
                 };
                 for r in b.rows.clone() {
                     let numeric = -(plus[r] - minus[r]) / (2.0 * step[i]);
-                    let scale = lin.jacobian[r][..b.k]
-                        .iter()
-                        .fold(0.0f64, |m, x| m.max(x.abs()));
+                    let scale = lin.row(b, r).iter().fold(0.0f64, |m, x| m.max(x.abs()));
                     // (and the rounding of the value differenced)
                     let rounding = 1e-15 * solver.rows[r].value.abs().max(1.0) / step[i];
                     assert!(
-                        (numeric - lin.jacobian[r][a]).abs() <= 1e-6 * scale + rounding,
+                        (numeric - lin.row(b, r)[a]).abs() <= 1e-6 * scale + rounding,
                         "{:?}: d/d{} {numeric} against {}",
                         solver.rows[r].kind,
                         solver.layout.describe(net, &state.poses, i),
-                        lin.jacobian[r][a]
+                        lin.row(b, r)[a]
                     );
                     checked += 1;
                 }
@@ -1760,9 +1783,9 @@ mod tests {
             for r in b.rows.clone() {
                 let w = solver.rows[r].sigma.powi(-2);
                 for a in (0..b.k).filter(|&a| b.idx[a] != NONE) {
-                    gradient[b.idx[a]] += w * one.jacobian[r][a] * one.residual[r];
+                    gradient[b.idx[a]] += w * one.row(b, r)[a] * one.residual[r];
                     for c in (0..b.k).filter(|&c| b.idx[c] != NONE) {
-                        dense[(b.idx[a], b.idx[c])] += w * one.jacobian[r][a] * one.jacobian[r][c];
+                        dense[(b.idx[a], b.idx[c])] += w * one.row(b, r)[a] * one.row(b, r)[c];
                     }
                 }
             }

@@ -249,7 +249,7 @@ pub(super) fn helmert(
             for b in &solver.blocks {
                 for r in b.rows.clone().filter(|r| group[*r] == Some(of)) {
                     let w = z[r] / solver.rows[r].sigma;
-                    for (i, j) in b.idx[..b.k].iter().zip(&lin.jacobian[r]) {
+                    for (i, j) in b.idx[..b.k].iter().zip(lin.row(b, r)) {
                         if *i != NONE {
                             x[*i] += j * w;
                         }
@@ -261,7 +261,7 @@ pub(super) fn helmert(
             for b in &solver.blocks {
                 for r in b.rows.clone() {
                     if let Some(g) = group[r] {
-                        let ax: f64 = (b.idx[..b.k].iter().zip(&lin.jacobian[r]))
+                        let ax: f64 = (b.idx[..b.k].iter().zip(lin.row(b, r)))
                             .filter(|(i, _)| **i != NONE)
                             .map(|(i, j)| j * x[*i])
                             .sum::<f64>()
@@ -325,7 +325,7 @@ mod tests {
         let mut a = DMatrix::<f64>::zeros(m, n);
         for b in &solver.blocks {
             for r in b.rows.clone() {
-                for (i, j) in b.idx[..b.k].iter().zip(&lin.jacobian[r]) {
+                for (i, j) in b.idx[..b.k].iter().zip(lin.row(b, r)) {
                     if *i != NONE {
                         a[(r, *i)] += j / solver.rows[r].sigma;
                     }

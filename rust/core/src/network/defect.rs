@@ -158,8 +158,7 @@ fn describe_one(
     let stations: Vec<usize> = (0..layout.station.len())
         .filter(|s| {
             let start = layout.station[*s];
-            let end = layout.station.get(s + 1).copied().unwrap_or(layout.n);
-            (start..end)
+            (layout.station_unknowns(*s))
                 .any(|i| v[i].abs() * if i - start < 3 { 1.0 } else { size } > MOVES * largest)
         })
         .collect();

@@ -50,6 +50,8 @@ pub(super) struct Layout {
     pub(super) point: Vec<[usize; 3]>,
     /// Every station's first unknown; its parameters follow.
     pub(super) station: Vec<usize>,
+    /// How many unknowns each station has.
+    station_len: Vec<usize>,
     pub(super) n: usize,
 }
 
@@ -81,7 +83,18 @@ impl Layout {
             station.push(n);
             n += p.unknowns();
         }
-        Layout { point, station, n }
+        let station_len = poses.iter().map(Pose::unknowns).collect();
+        Layout {
+            point,
+            station,
+            station_len,
+            n,
+        }
+    }
+
+    /// Station s's unknowns.
+    pub(super) fn station_unknowns(&self, s: usize) -> std::ops::Range<usize> {
+        self.station[s]..self.station[s] + self.station_len[s]
     }
 
     /// The same unknowns numbered group by group in `order` (group `g <
@@ -121,15 +134,14 @@ impl Layout {
             }
             runs.push(first..next);
         }
-        (
-            Layout {
-                point,
-                station,
-                n: self.n,
-            },
-            renumber,
-            runs,
-        )
+        let station_len = self.station_len.clone();
+        let layout = Layout {
+            point,
+            station,
+            station_len,
+            n: self.n,
+        };
+        (layout, renumber, runs)
     }
 
     pub fn describe(&self, net: &Network, poses: &[Pose], i: usize) -> String {

@@ -101,36 +101,27 @@ impl Layout {
     /// points` point g's, `points + s` station s's): the layout, each
     /// unknown's new number by its old, and each group's run of numbers by
     /// its place in the order.
-    fn in_order(
-        &self,
-        order: &[Ix],
-        poses: &[Pose],
-    ) -> (Layout, Vec<usize>, Vec<std::ops::Range<usize>>) {
+    fn in_order(&self, order: &[Ix]) -> (Layout, Vec<usize>, Vec<std::ops::Range<usize>>) {
         let points = self.point.len();
         let mut point = vec![[NONE; 3]; points];
-        let mut station = vec![0; poses.len()];
+        let mut station = vec![0; self.station.len()];
         let mut renumber = vec![NONE; self.n];
         let mut runs = Vec::with_capacity(order.len());
         let mut next = 0;
         for &g in order {
             let (g, first) = (g as usize, next);
-            let old: Vec<usize> = if g < points {
-                self.point[g]
-                    .iter()
-                    .copied()
-                    .filter(|i| *i != NONE)
-                    .collect()
-            } else {
-                station[g - points] = next;
-                let s = self.station[g - points];
-                (s..s + poses[g - points].unknowns()).collect()
-            };
-            for i in old {
+            let mut number = |i: usize| {
                 renumber[i] = next;
                 next += 1;
-            }
+                renumber[i]
+            };
             if g < points {
-                point[g] = self.point[g].map(|i| if i == NONE { NONE } else { renumber[i] });
+                point[g] = self.point[g].map(|i| if i == NONE { NONE } else { number(i) });
+            } else {
+                station[g - points] = first;
+                self.station_unknowns(g - points).for_each(|i| {
+                    number(i);
+                });
             }
             runs.push(first..next);
         }
@@ -322,7 +313,7 @@ fn pattern(
     drop(both);
     let (both, start) = neighbours(&renamed);
     drop(renamed);
-    let (ordered, renumber, runs) = layout.in_order(&order, poses);
+    let (ordered, renumber, runs) = layout.in_order(&order);
     let mut col_ptr = Vec::with_capacity(layout.n + 1);
     let mut row_idx = Vec::new();
     col_ptr.push(0);

@@ -276,13 +276,9 @@ fn row_mut<'j>(jacobian: &'j mut [f64], first: &Block, b: &Block, r: usize) -> &
 ///
 /// Returns the pattern, the layout so numbered and each unknown's new
 /// number by its number in `layout`.
-fn pattern(
-    layout: &Layout,
-    poses: &[Pose],
-    joins: Vec<(u32, u32)>,
-) -> (Vec<Ix>, Vec<Ix>, Layout, Vec<usize>) {
+fn pattern(layout: &Layout, joins: Vec<(u32, u32)>) -> (Vec<Ix>, Vec<Ix>, Layout, Vec<usize>) {
     let points = layout.point.len();
-    let groups = points + poses.len();
+    let groups = points + layout.station.len();
     // Each group's neighbours, both ways, sorted and once.
     let neighbours = |pairs: &[(u32, u32)]| {
         let mut both: Vec<(u32, u32)> = pairs.iter().flat_map(|&(a, b)| [(a, b), (b, a)]).collect();
@@ -537,7 +533,7 @@ impl<'a> Solver<'a> {
         joins.extend((net.scale_bars.iter()).map(|b| (b.point_a as u32, b.point_b as u32)));
         joins.extend((net.height_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
         joins.extend((net.coordinate_differences.iter()).map(|d| (d.from as u32, d.to as u32)));
-        let (col_ptr, row_idx, layout, renumber) = pattern(&layout, poses, joins);
+        let (col_ptr, row_idx, layout, renumber) = pattern(&layout, joins);
         for b in &mut blocks {
             for i in b.idx[..b.k].iter_mut().filter(|i| **i != NONE) {
                 *i = renumber[*i];
@@ -729,8 +725,9 @@ impl<'a> Solver<'a> {
                     let u = d / len;
                     let r = b.rows.start;
                     residual[r - offset] = self.rows[r].value - len;
-                    row_mut(jacobian, first, b, r)[0..3].copy_from_slice((-u).as_slice());
-                    row_mut(jacobian, first, b, r)[3..6].copy_from_slice(u.as_slice());
+                    let j = row_mut(jacobian, first, b, r);
+                    j[0..3].copy_from_slice((-u).as_slice());
+                    j[3..6].copy_from_slice(u.as_slice());
                 }
                 RowKind::Control { point, .. } => {
                     // Row k: X[k], or with a full covariance (W X)[k].
@@ -744,8 +741,9 @@ impl<'a> Solver<'a> {
                                 let row = w.row(axis);
                                 residual[r - offset] =
                                     self.rows[r].value - (row * s.points[point])[(0, 0)];
+                                let j = row_mut(jacobian, first, b, r);
                                 for k in 0..3 {
-                                    row_mut(jacobian, first, b, r)[k] = row[k];
+                                    j[k] = row[k];
                                 }
                             }
                             None => {
@@ -769,10 +767,10 @@ impl<'a> Solver<'a> {
                         let RowKind::ControlGroup { row, .. } = self.rows[r].kind else {
                             unreachable!()
                         };
-                        let mut predicted = 0.0;
+                        let (mut predicted, j) = (0.0, row_mut(jacobian, first, b, r));
                         for (k, w) in g.whitening.row(row).iter().enumerate() {
                             predicted += w * x(k);
-                            row_mut(jacobian, first, b, r)[k] = *w;
+                            j[k] = *w;
                         }
                         residual[r - offset] = self.rows[r].value - predicted;
                     }
@@ -787,9 +785,10 @@ impl<'a> Solver<'a> {
                         };
                         let row = d.whitening.row(axis);
                         residual[r - offset] = self.rows[r].value - (row * diff)[(0, 0)];
+                        let j = row_mut(jacobian, first, b, r);
                         for k in 0..3 {
-                            row_mut(jacobian, first, b, r)[k] = -row[k];
-                            row_mut(jacobian, first, b, r)[3 + k] = row[k];
+                            j[k] = -row[k];
+                            j[3 + k] = row[k];
                         }
                     }
                 }
@@ -799,8 +798,9 @@ impl<'a> Solver<'a> {
                         [d.from, d.to].map(|p| level(&self.earth, &s.points[p]));
                     let r = b.rows.start;
                     residual[r - offset] = self.rows[r].value - (to - from);
-                    row_mut(jacobian, first, b, r)[0..3].copy_from_slice((-df).as_slice());
-                    row_mut(jacobian, first, b, r)[3..6].copy_from_slice(dt.as_slice());
+                    let j = row_mut(jacobian, first, b, r);
+                    j[0..3].copy_from_slice((-df).as_slice());
+                    j[3..6].copy_from_slice(dt.as_slice());
                 }
                 RowKind::Centring { station, .. } => {
                     // t - raised(X_p, h): d/dt the identity, d/dX_p minus

@@ -3,7 +3,9 @@ unknowns) adjusted with covariance by metronet, against
 scipy.optimize.least_squares (trf, sparse Jacobian by grouped finite
 differences) on the same problem in the same run, followed by the point
 covariances from a sparse LU of J^T J; then metronet on tracks of 10x and
-100x the markers (time and peak memory, each in a fresh process).
+100x the markers (time and peak memory, each in a fresh process; the median of
+several runs below a million markers; the time per marker against the 1 000
+markers' timed in the same process just before and after).
 
 The baseline is given a head start: it begins at the truth displaced by
 1 mm and 1e-4 rad, where metronet begins from the readings alone (station
@@ -202,22 +204,41 @@ def timed(fn, repeats):
     return float(np.median(times)), out
 
 
-def scaling_child(markers: int) -> None:
-    """Run in a fresh process: simulate, adjust with covariance, print time
-    and peak memory. The survey goes to the core as its tables, without a
-    file."""
+#: Runs of each size in its process, the median taken (a million: one, about a minute).
+SCALING_REPEATS = {1000: 7, 10000: 5, 100000: 3}
+#: The size every other's time per marker is compared with.
+BASE_MARKERS = 1000
+
+
+def adjust_timed(markers: int, repeats: int):
+    """The median time of `repeats` adjustments (with covariance) of the
+    track of `markers`, and the last result. The survey goes to the core
+    as its tables, without a file."""
     doc = simulate.rocket_sled_tables(markers=markers, seed=1, control_every_m=CONTROL_EVERY_M)
     net = _core.Network([doc[t] for t in ("instruments", "stations", "points", "observations", "scale_bars")])
-    t0 = time.perf_counter()
-    core = net.adjust([(k, v) for k, v in doc["settings"].items()])
-    took = time.perf_counter() - t0
+    return timed(lambda: net.adjust([(k, v) for k, v in doc["settings"].items()]), repeats)
+
+
+def scaling_child(markers: int) -> None:
+    """Run in a fresh process: simulate, adjust with covariance (the median
+    of `SCALING_REPEATS` runs), print time and peak memory; and the
+    1 000-marker track's median time just before and just after, in the
+    same process, its baseline (the machine's load drifts over minutes)."""
+    around = []
+    if markers != BASE_MARKERS:
+        around.append(adjust_timed(BASE_MARKERS, SCALING_REPEATS[BASE_MARKERS])[0])
+    took, core = adjust_timed(markers, SCALING_REPEATS.get(markers, 1))
     summary = core.table("summary").record()
     # VmHWM belongs to this process image; ru_maxrss would carry the
     # parent's peak across exec.
     status = Path("/proc/self/status").read_text()
     peak_mb = int(next(line for line in status.splitlines() if line.startswith("VmHWM")).split()[1]) / 1024
+    if markers != BASE_MARKERS:
+        around.append(adjust_timed(BASE_MARKERS, SCALING_REPEATS[BASE_MARKERS])[0])
+    base = float(np.median(around)) if around else took
     print(json.dumps({"markers": markers, "seconds": took, "peak_mb": peak_mb, "unknowns": summary["unknowns"],
-                      "iterations": summary["iterations"]}))
+                      "iterations": summary["iterations"], "base_seconds": base,
+                      "ratio_per_marker": took / markers / (base / BASE_MARKERS)}))
 
 
 def main() -> None:
@@ -262,10 +283,13 @@ def main() -> None:
         out = subprocess.run([sys.executable, __file__, "--child", str(markers)], capture_output=True, text=True,
                              check=True)
         rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
-    print(f"{'markers':>8} {'unknowns':>9} {'iter':>5} {'seconds':>9} {'peak MB':>8} {'us/marker':>10}")
+    # Per marker against the 1 000's, timed in the same process just before and after (issue 17: within 1.5x).
+    print(f"{'markers':>8} {'unknowns':>9} {'iter':>5} {'seconds':>9} {'peak MB':>8} {'us/marker':>10} "
+          f"{'1000: us/marker':>16} {'ratio':>6}")
     for r in rows:
         print(f"{r['markers']:>8} {r['unknowns']:>9} {r['iterations']:>5} {r['seconds']:>9.3f} {r['peak_mb']:>8.0f} "
-              f"{1e6 * r['seconds'] / r['markers']:>10.1f}")
+              f"{1e6 * r['seconds'] / r['markers']:>10.1f} {1e6 * r['base_seconds'] / BASE_MARKERS:>16.1f} "
+              f"{r['ratio_per_marker']:>6.2f}")
     (HERE / "out").mkdir(exist_ok=True)
     (HERE / "out" / "network.json").write_text(json.dumps({
         "metronet_s": t_metronet, "scipy_s": t_scipy, "speedup": t_scipy / t_metronet,

@@ -248,7 +248,13 @@ def test_bad_export_input(tmp_path, capsys):
     assert "3 problem(s)" in err and "points record 1 (A)" in err and "points record 2 (B)" in err
     assert "stations record 1 (S): rotation" in err
     assert cli.main(["export", "step", str(tmp_path / "bad.json"), "-o", str(tmp_path / "x.dxf")]) == 2
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "in.json"]
+    # Not JSON, or not UTF-8: refused, the file named.
+    (tmp_path / "cut.json").write_text('{"points": [{"id": "A",')
+    (tmp_path / "latin.json").write_bytes('{"points": [], "stations": [], "x": "Gr\xfc\xdf"}'.encode("latin-1"))
+    for name in ("cut.json", "latin.json"):
+        assert cli.main(["export", "points", str(tmp_path / name), "-o", str(tmp_path / "p.csv")]) == 2
+        assert f"{tmp_path / name}: not a JSON results file" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "cut.json", "in.json", "latin.json"]
 
 
 def test_without_the_extra_a_clear_message_and_nothing_written(tmp_path):

@@ -4,36 +4,50 @@
 //! minimal datum to the inner constraints over the markers.
 
 use super::initial;
-use super::model::{Pose, MAX_STATION_PARAMS};
+use super::model::{vertical, Pose, MAX_STATION_PARAMS};
 use super::settings::{Datum, Dimension};
 use super::solver::{Solver, State, NONE};
 use super::types::*;
 use crate::conventions::rot_z;
 use crate::{Error, Result};
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
-/// `X' = Rz(angle) (X - origin)`: points and station poses alike.
-fn rotate_network(state: &mut State, origin: &Vector3<f64>, angle: f64, earth: &EarthModel) {
-    let r = rot_z(angle);
+/// `X' = r X + t`, points and station poses alike. A levelled station
+/// keeps the vertical of its new place, turned about it by what `r` turns
+/// its old frame: on a flat earth `r` is a turn about the vertical, on the
+/// sphere a rotation about its centre, which carries each vertical onto the
+/// new place's.
+fn move_network(state: &mut State, r: &Matrix3<f64>, t: &Vector3<f64>, earth: &EarthModel) {
     for p in &mut state.points {
-        *p = r * (*p - origin);
+        *p = r * *p + t;
     }
     for pose in &mut state.poses {
+        let before = vertical(&pose.t, earth).0;
         let rot = pose.rotation(earth);
-        pose.t = r * (pose.t - origin);
+        pose.t = r * pose.t + t;
         if pose.levelled {
-            pose.kappa += angle;
+            let m = vertical(&pose.t, earth).0.transpose() * r * before;
+            pose.kappa += m[(1, 0)].atan2(m[(0, 0)]);
         } else {
             pose.r = r * rot;
         }
     }
 }
 
-/// The track frame: origin at `first`, +X towards `last` in plan.
+/// The track frame: origin at `first`, +X towards `last` in plan. On the
+/// sphere the network turns about its centre until `first`'s vertical is
+/// the frame's z (a shift in plan would tilt every vertical by the distance
+/// over the radius: 1.4e-3 rad, 200 m of height at the ends of a 300 km
+/// track chained from a station 9 km along it).
 fn to_track_frame(state: &mut State, first: usize, last: usize, earth: &EarthModel) {
     let origin = state.points[first];
-    let d = state.points[last] - origin;
-    rotate_network(state, &origin, -d.y.atan2(d.x), earth);
+    let up = earth.centre().map_or(Matrix3::identity(), |c| {
+        Rotation3::rotation_between(&(origin - c), &Vector3::z())
+            .map_or(Matrix3::identity(), |r| *r.matrix())
+    });
+    let d = up * (state.points[last] - origin);
+    let r = rot_z(-d.y.atan2(d.x)) * up;
+    move_network(state, &r, &(-r * origin), earth);
 }
 
 /// What the datum holds, with the state carried into its frame; the free
@@ -306,11 +320,11 @@ fn minimal_fixing(
 }
 
 /// Carry the initial chain into the frame of the control points (their
-/// coordinates `known`, point and axis): with
-/// levelled stations a rotation about the vertical and a translation in
-/// plan from the points known in plan (closed form) and the height from
-/// those known in height; a rigid fit over the points known in all three
-/// otherwise. `control`: the points known in plan, in height, in all three.
+/// coordinates `known`, point and axis): with levelled stations a turn about
+/// the vertical (about the earth's centre on the sphere) from the points
+/// known in plan, then a shift along the vertical from those known in
+/// height; a rigid fit over the points known in all three otherwise.
+/// `control`: the points known in plan, in height, in all three.
 fn move_to(
     state: &mut State,
     known: impl Fn(usize, usize) -> f64,
@@ -324,22 +338,27 @@ fn move_to(
         let global: Vec<_> = plan
             .iter()
             .zip(&local)
-            .map(|(p, l)| Vector3::new(known(*p, 0), known(*p, 1), l.z))
+            .map(|(p, l)| initial::at_height(known(*p, 0), known(*p, 1), l, earth))
             .collect();
         // (No plan: a height network's.)
-        let (angle, mut t) = if plan.is_empty() {
-            (0.0, Vector3::zeros())
+        let (r, mut t) = if plan.is_empty() {
+            (Matrix3::identity(), Vector3::zeros())
         } else {
-            initial::levelled_fit(&local, &global)
+            initial::levelled_motion(&local, &global, earth)
         };
-        // Rz leaves heights alone: the mean of known minus chained (none
-        // in a plan network).
-        t.z = height
-            .iter()
-            .map(|p| known(*p, 2) - state.points[*p].z)
-            .sum::<f64>()
-            / height.len().max(1) as f64;
-        (rot_z(angle), t)
+        // The mean of known minus chained heights (none in a plan network),
+        // along the vertical at their centre.
+        if !height.is_empty() {
+            let moved: Vec<_> = height.iter().map(|p| r * state.points[*p] + t).collect();
+            let n = height.len() as f64;
+            let dz = (height.iter().zip(&moved))
+                .map(|(p, x)| known(*p, 2) - x.z)
+                .sum::<f64>()
+                / n;
+            let up = vertical(&(moved.iter().sum::<Vector3<f64>>() / n), earth).0 * Vector3::z();
+            t += up * (dz / up.z);
+        }
+        (r, t)
     } else {
         let full = control[2];
         let local: Vec<_> = full.iter().map(|p| state.points[*p]).collect();
@@ -349,18 +368,7 @@ fn move_to(
             .collect();
         initial::rigid_fit(&local, &global)?
     };
-    for p in &mut state.points {
-        *p = r * *p + t;
-    }
-    for pose in &mut state.poses {
-        let rot = pose.rotation(earth);
-        pose.t = r * pose.t + t;
-        if pose.levelled {
-            pose.kappa += r[(1, 0)].atan2(r[(0, 0)]);
-        } else {
-            pose.r = r * rot;
-        }
-    }
+    move_network(state, &r, &t, earth);
     Ok(())
 }
 
@@ -753,5 +761,90 @@ impl<'a> Projection<'a> {
         let (ya, yb) = (self.y_of(a.idx()), self.y_of(b.idx()));
         q - &ga * self.a * yb.transpose() - &ya * self.a.transpose() * gb.transpose()
             + &ga * &self.middle * gb.transpose()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::simulate::{RocketSled, Simulation};
+
+    /// A noise-free 1.2 km sled on the sphere and its chain: the chain is
+    /// the truth moved (its reference, TS2, at the origin; no refraction,
+    /// which the chain does not undo).
+    fn chained() -> (Simulation, State, EarthModel) {
+        let sim = RocketSled {
+            markers: 400,
+            noise: 0.0,
+            refraction_k: 0.0,
+            ..Default::default()
+        }
+        .simulate();
+        let earth = EarthModel::Sphere {
+            radius_mm: 6.371e9,
+            refraction_k: 0.0,
+        };
+        let start = initial::chain(&sim.network, &earth).unwrap();
+        let state = State {
+            points: start.points,
+            poses: start.poses,
+        };
+        (sim, state, earth)
+    }
+
+    fn worst(state: &State, truth: &[Vector3<f64>]) -> f64 {
+        (state.points.iter().zip(truth))
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_rotation_about_the_centre_leaves_every_reading_as_it_was() {
+        // The motions the sphere allows: each station's view of each point
+        // it reads the same after the move, to rounding.
+        let (sim, mut state, earth) = chained();
+        let before = state.clone();
+        let c = earth.centre().unwrap();
+        let r = *Rotation3::from_scaled_axis(Vector3::new(0.01, -0.03, 0.4)).matrix();
+        move_network(&mut state, &r, &(c - r * c), &earth);
+        let mut largest = 0.0_f64;
+        for o in &sim.network.observations {
+            let seen = |s: &State| s.poses[o.station].local(&earth, &s.points[o.point]).0;
+            largest = largest.max((seen(&state) - seen(&before)).norm());
+        }
+        assert!(largest < 1e-6, "a reading moved by {largest} mm");
+        assert!(worst(&state, &before.points) > 1e8);
+    }
+
+    #[test]
+    fn the_chain_is_carried_onto_the_control_about_the_centre() {
+        // Control: the first and last markers in plan, the first in height.
+        // A shift in plan (the chain's reference 1 km along the track) would
+        // tilt the chain by 1 km / R: 0.2 m at the far end.
+        let (sim, mut state, earth) = chained();
+        let truth = &sim.truth_points;
+        let (first, last) = (0, 399);
+        move_to(
+            &mut state,
+            |p, k| truth[p][k],
+            [&[first, last], &[first], &[]],
+            true,
+            &earth,
+        )
+        .unwrap();
+        assert!(worst(&state, truth) < 1e-2, "{} mm", worst(&state, truth));
+    }
+
+    #[test]
+    fn the_track_frame_on_the_sphere_is_the_truths() {
+        // The simulation's truth is in the track frame (M0001 at the origin,
+        // +X towards the last marker, +Z its vertical).
+        let (sim, mut state, earth) = chained();
+        to_track_frame(&mut state, 0, 399, &earth);
+        let truth = &sim.truth_points;
+        assert!(worst(&state, truth) < 1e-2, "{} mm", worst(&state, truth));
+        for (pose, t) in state.poses.iter().zip(&sim.truth_stations) {
+            assert!((pose.rotation(&earth) - t.rotation).abs().max() < 1e-9);
+        }
     }
 }

@@ -15,7 +15,7 @@ use super::types::{EarthModel, Network, Reading};
 use crate::conventions::rot_z;
 use crate::transform::{self, Method, Model, Options};
 use crate::{Error, Result};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -134,6 +134,45 @@ pub(crate) fn levelled_fit(local: &[Vector3<f64>], global: &[Vector3<f64>]) -> (
     let mg = global.iter().sum::<Vector3<f64>>() / n;
     let kappa = turn(local.iter().map(|l| l - ml), global.iter().map(|g| g - mg));
     (kappa, mg - rot_z(kappa) * ml)
+}
+
+/// The motion `X = R x + t` of a network of levelled stations that best
+/// puts the points `local` on `global` in plan: on a flat earth a turn
+/// about the vertical and a shift ([`levelled_fit`]); on the sphere a
+/// rotation about its centre (the one motion that keeps every vertical a
+/// vertical): the centroids' directions from the centre first, then a turn
+/// about the vertical there. Heights stay as they are, near enough.
+pub(crate) fn levelled_motion(
+    local: &[Vector3<f64>],
+    global: &[Vector3<f64>],
+    earth: &EarthModel,
+) -> (Matrix3<f64>, Vector3<f64>) {
+    let Some(c) = earth.centre() else {
+        let (kappa, t) = levelled_fit(local, global);
+        return (rot_z(kappa), t);
+    };
+    let n = local.len() as f64;
+    let ml = local.iter().sum::<Vector3<f64>>() / n;
+    let mg = global.iter().sum::<Vector3<f64>>() / n;
+    let towards = Rotation3::rotation_between(&(ml - c), &(mg - c))
+        .map_or(Matrix3::identity(), |r| *r.matrix());
+    let v = vertical(&mg, earth).0;
+    let kappa = turn(
+        local.iter().map(|l| v.transpose() * towards * (l - ml)),
+        global.iter().map(|g| v.transpose() * (g - mg)),
+    );
+    let r = v * rot_z(kappa) * v.transpose() * towards;
+    (r, c - r * c)
+}
+
+/// The point at plan position `(x, y)` at the height of `at`: above the
+/// flat earth, or above the sphere.
+pub(crate) fn at_height(x: f64, y: f64, at: &Vector3<f64>, earth: &EarthModel) -> Vector3<f64> {
+    let z = earth.centre().map_or(at.z, |c| {
+        let across = (x - c.x).powi(2) + (y - c.y).powi(2);
+        c.z + ((at - c).norm_squared() - across).max(0.0).sqrt()
+    });
+    Vector3::new(x, y, z)
 }
 
 /// The rotation about z that best turns the vectors `a` onto `b` in plan.

@@ -15,6 +15,11 @@ coordinate system, step_properties), holding its triad: the parts
 `<frame>_X`, `<frame>_Y`, `<frame>_Z`, each an arrow of edges (`axis_mm`
 long) coloured red, green and blue. Scale bars are edges between their ends.
 
+The light file (big networks): a group's points are one part, its vertices
+written as text into the one Open CASCADE wrote (step_text), each
+CARTESIAN_POINT named by its point; its frames share one triad, the parts
+`triad_X`, `triad_Y`, `triad_Z`, every instance named `<frame>_X`.
+
 Names are written as ISO 10303-21 strings: printable ASCII as it is (the
 writer doubles apostrophes), everything else, and the backslash, in
 `\X2\..\X0\` (`\X4\` beyond the Basic Multilingual Plane) escapes, so
@@ -35,7 +40,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ..errors import MetronetError, require_extra
-from . import step_ellipsoids, step_properties
+from . import step_ellipsoids, step_properties, step_text
 from .scene import GROUPS, Point, Scene
 from .step_ellipsoids import Ellipsoid
 from .step_properties import Value
@@ -98,18 +103,25 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         return groups[name]
 
     colours = {axis: cq.Color(*rgb) for axis, rgb in AXIS_COLOURS.items()}
+    # The light file's frames share one triad, `triad_X`, `_Y`, `_Z` (a part each costs milliseconds).
+    triad = {axis: _arrow(cq, k, axis_mm) for k, axis in enumerate("XYZ")} if light else {}
     for f in scene.frames:
         # An assembly of its own for every frame, placed as the frame, holding its three axes: parts of their
         # own (a shared shape would be one part, named after the first frame, and CAD systems label by parts).
         frame = cq.Assembly(name=names.key(f.name, frame=True), loc=_location(cq, f.origin, f.rotation))
         for k, axis in enumerate("XYZ"):
-            frame.add(_arrow(cq, k, axis_mm), name=names.key(f"{f.name}_{axis}"), color=colours[axis])
+            if light:
+                frame.add(triad[axis], name=names.key(f"triad_{axis}", f"{f.name}_{axis}"), color=colours[axis])
+            else:
+                frame.add(_arrow(cq, k, axis_mm), name=names.key(f"{f.name}_{axis}"), color=colours[axis])
         (root if f.group == "frames" else group(f.group)).add(frame)
     if light:
         for kind in dict.fromkeys(p.group for p in scene.points):
+            # One vertex through Open CASCADE; the group's points written as text in its place (step_text).
             members = [p for p in scene.points if p.group == kind]
-            group(kind).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz) for p in members]),
-                            name=names.key(f"{kind}_points", vertices=[p.id for p in members]),
+            key = names.key(f"{kind}_points")
+            names.point_sets[key] = members
+            group(kind).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*members[0].xyz)]), name=key,
                             color=cq.Color(*COLOURS.get(kind, (0.2, 0.2, 0.2))))
     for p in scene.points if not light else ():
         group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]),
@@ -179,6 +191,8 @@ class _Names:
         #: a light file's part of ellipsoids (its key) and the ellipsoids it holds
         self.ellipsoid_part: Optional[str] = None
         self.ellipsoids: List[Ellipsoid] = []
+        #: a light file's part of a group's points: the points (written as text)
+        self.point_sets: Dict[str, List[Point]] = {}
 
     def key(self, part: str, instance: Optional[str] = None, vertices: Optional[List[str]] = None,
             attributes: Optional[List[Tuple[str, Value]]] = None, frame: bool = False) -> str:
@@ -263,6 +277,7 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     properties = step_properties.Properties(names.attributes, names.frames, schema == SCHEMAS["AP242"])
     properties.gather(entities)  # (by the keys, before the names replace them)
     template = step_ellipsoids.template_solid(entities, names.ellipsoid_part) if names.ellipsoids else None
+    point_sets = _curve_sets(entities, names.point_sets)
     _name_entities(entities, names)
     _header(writer.Writer().Model(), name, description)
     step = StepData_StepWriter(writer.Writer().Model())
@@ -274,7 +289,32 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     if template is not None:
         text, copies = step_ellipsoids.replicate(text, template, names.ellipsoids, model.NbEntities() + 1 + len(lines))
         lines += copies
-    return step_properties.insert(text, lines)
+    text = step_properties.insert(text, lines)
+    return step_text.point_sets(text, point_sets) if point_sets else text
+
+
+def _curve_sets(entities: list, parts: Dict[str, List[Point]]) -> List[Tuple[int, List[str], List]]:
+    """For each light point part (by its key): the number of the one
+    GEOMETRIC_CURVE_SET Open CASCADE wrote for it, and its points' names
+    (STEP strings) and coordinates."""
+    from OCP.StepShape import StepShape_GeometricCurveSet, StepShape_ShapeDefinitionRepresentation
+
+    number = {id(e): i for i, e in enumerate(entities, start=1)}
+    out = []
+    for entity in entities:
+        if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
+            continue
+        key = entity.Definition().PropertyDefinition().Definition().ProductDefinition().Formation().OfProduct()
+        members = parts.get(key.Name().ToCString())
+        if members is None:
+            continue
+        rep = entity.UsedRepresentation()
+        (curve_set,) = [rep.ItemsValue(k) for k in range(1, rep.NbItems() + 1)
+                        if isinstance(rep.ItemsValue(k), StepShape_GeometricCurveSet)]
+        out.append((number[id(curve_set)], [step_string(p.id) for p in members], [p.xyz.tolist() for p in members]))
+    if len(out) != len(parts):
+        raise MetronetError(f"STEP: {len(out)} point sets written for {len(parts)} groups")
+    return out
 
 
 def _curve_colours(doc) -> None:

@@ -22,6 +22,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 
 from .step_properties import real
+from .step_text import body_of, edited, spans_of
 
 
 @dataclass
@@ -54,7 +55,6 @@ def template_solid(entities: list, representation_key: str) -> int:
     raise ValueError(f"no single solid in the part {representation_key}")
 
 
-_ENTITY = re.compile(rb"^#(\d+)\s*=", re.M)
 _REF = re.compile(r"#(\d+)")
 _POINT = re.compile(r"^CARTESIAN_POINT\('([^']*)',\(([^()]*)\)\)$")
 
@@ -64,9 +64,9 @@ def replicate(step: bytes, solid: int, ellipsoids: List[Ellipsoid], first: int) 
     (the part's representation; its styled item, and the presentation that
     lists it) turned to the copies; and the copies' lines, numbered from
     `first`."""
-    spans = _spans(step)
+    spans = spans_of(step)
     template = sorted(_reachable(step, spans, solid))
-    bodies = {n: _entity(step, spans[n]) for n in template}
+    bodies = {n: body_of(step, spans[n]) for n in template}
     copies = _Copies(template, bodies, solid)
     lines = copies.lines(ellipsoids, first)
     solids = [first + copies.place[solid] + k * len(template) for k in range(len(ellipsoids))]
@@ -80,15 +80,15 @@ def replicate(step: bytes, solid: int, ellipsoids: List[Ellipsoid], first: int) 
 
     edits: Dict[int, str] = {n: "" for n in template}
     for n in _referrers(step, spans, solid, exclude=edits):
-        body = _entity(step, spans[n])
+        body = body_of(step, spans[n])
         if body.startswith("STYLED_ITEM("):  # a styled item per copy, in the template's style
             styled = [new(f"{body[:body.rindex(',')]},#{s})") for s in solids]
             edits[n] = ""
             for m in _referrers(step, spans, n, exclude=edits):
-                edits[m] = _listed(_entity(step, spans[m]), n, styled)
+                edits[m] = _listed(body_of(step, spans[m]), n, styled)
         else:
             edits[n] = _listed(body, solid, solids)
-    return _edited(step, spans, edits), lines
+    return edited(step, spans, edits), lines
 
 
 def _referrers(step: bytes, spans, n: int, exclude) -> List[int]:
@@ -103,32 +103,13 @@ def _listed(body: str, ref: int, refs: List[int]) -> str:
     return re.sub(rf"#{ref}(?!\d)", ",".join(f"#{r}" for r in refs), body)
 
 
-def _spans(step: bytes) -> Dict[int, Tuple[int, int]]:
-    """Each entity's number: where its text runs (to its closing ';')."""
-    starts = [(int(m.group(1)), m.start()) for m in _ENTITY.finditer(step)]
-    end = step.rindex(b"ENDSEC;")
-    out = {}
-    for k, (n, a) in enumerate(starts):
-        b = starts[k + 1][1] if k + 1 < len(starts) else end
-        out[n] = (a, step.rindex(b";", a, b) + 1)
-    return out
-
-
-def _entity(step: bytes, span: Tuple[int, int]) -> str:
-    """An entity's text after its '=', whitespace collapsed (the writer
-    breaks lines between tokens), without its ';'."""
-    a, b = span
-    body = step[a:b - 1].decode("ascii")
-    return " ".join(body[body.index("=") + 1:].split())
-
-
 def _reachable(step: bytes, spans, start: int) -> set:
     seen, todo = set(), [start]
     while todo:
         n = todo.pop()
         if n not in seen:
             seen.add(n)
-            todo += [int(r) for r in _REF.findall(_entity(step, spans[n]))]
+            todo += [int(r) for r in _REF.findall(body_of(step, spans[n]))]
     return seen
 
 
@@ -187,16 +168,3 @@ class _Copies:
 def _escaped(text: str) -> str:
     """Text put into a format string, its '%' doubled."""
     return text.replace("%", "%%")
-
-
-def _edited(step: bytes, spans, edits: Dict[int, str]) -> bytes:
-    """The text with each edited entity's body replaced ('': dropped)."""
-    parts, at = [], 0
-    for n in sorted(edits, key=lambda n: spans[n][0]):
-        a, b = spans[n]
-        parts.append(step[at:a])
-        if edits[n]:
-            parts.append(f"#{n}={edits[n]};".encode("ascii"))
-        at = b
-    parts.append(step[at:])
-    return b"".join(parts)

@@ -1,0 +1,67 @@
+"""ISO 10303-21 text as Open CASCADE's writer leaves it, edited in place:
+where each entity's text runs, its body, and the text with bodies replaced
+(the light STEP's ellipsoids and points, written as text: microseconds an
+entity, where Open CASCADE takes milliseconds a shape)."""
+
+from __future__ import annotations
+
+import re
+from typing import Dict, List, Sequence, Tuple
+
+from .step_properties import insert, real
+
+_ENTITY = re.compile(rb"^#(\d+)\s*=", re.M)
+
+
+def spans_of(step: bytes) -> Dict[int, Tuple[int, int]]:
+    """Each entity's number: where its text runs (to its closing ';')."""
+    starts = [(int(m.group(1)), m.start()) for m in _ENTITY.finditer(step)]
+    end = step.rindex(b"ENDSEC;")
+    out = {}
+    for k, (n, a) in enumerate(starts):
+        b = starts[k + 1][1] if k + 1 < len(starts) else end
+        out[n] = (a, step.rindex(b";", a, b) + 1)
+    return out
+
+
+def body_of(step: bytes, span: Tuple[int, int]) -> str:
+    """An entity's text after its '=', whitespace collapsed (the writer
+    breaks lines between tokens), without its ';'."""
+    a, b = span
+    body = step[a:b - 1].decode("ascii")
+    return " ".join(body[body.index("=") + 1:].split())
+
+
+def edited(step: bytes, spans, edits: Dict[int, str]) -> bytes:
+    """The text with each edited entity's body replaced ('': dropped)."""
+    parts, at = [], 0
+    for n in sorted(edits, key=lambda n: spans[n][0]):
+        a, b = spans[n]
+        parts.append(step[at:a])
+        if edits[n]:
+            parts.append(f"#{n}={edits[n]};".encode("ascii"))
+        at = b
+    parts.append(step[at:])
+    return b"".join(parts)
+
+
+def point_sets(step: bytes, sets: Sequence[Tuple[int, List[str], Sequence[Sequence[float]]]]) -> bytes:
+    """The text with every `(curve set, names, coordinates)`'s
+    GEOMETRIC_CURVE_SET (Open CASCADE wrote it with one vertex) holding a
+    named CARTESIAN_POINT for each name (names as STEP strings), numbered
+    after the text's last entity; its own point dropped."""
+    spans = spans_of(step)
+    first = max(spans) + 1
+    lines: List[str] = []
+    edits: Dict[int, str] = {}
+    for number, names, xyz in sets:
+        body = body_of(step, spans[number])
+        (own,) = re.findall(r"#(\d+)", body)
+        refs = []
+        for name, (x, y, z) in zip(names, xyz):
+            refs.append(f"#{first + len(lines)}")
+            lines.append(f"{refs[-1]}=CARTESIAN_POINT('{name.replace(chr(39), chr(39) * 2)}',"
+                         f"({real(x)},{real(y)},{real(z)}));")
+        edits[int(own)] = ""
+        edits[number] = f"{body[:body.index('(#')]}({','.join(refs)}))"
+    return insert(edited(step, spans, edits), lines)

@@ -2,6 +2,7 @@
 reader (tests/step_reader.py), DXF read back with ezdxf, the point list read
 back as CSV; every name, coordinate and frame against the results file."""
 
+import copy
 import csv
 import json
 import math
@@ -16,6 +17,7 @@ from scipy.stats import chi2
 
 from metronet import cli, simulate
 from metronet.cad import scene
+from metronet.errors import InputError
 from metronet.io import templates
 from metronet.io.files import save_document
 
@@ -557,3 +559,25 @@ def test_scene_reads_only_what_it_converts():
     assert None not in read, "a results key read by a computed name: list it in READS by hand"
     assert len(read) > 10  # the walk found the reads
     assert read <= set(scene.READS), sorted(read - set(scene.READS))
+
+
+def test_points_read_at_once_are_those_read_one_by_one(sled):
+    """A network's points are read in bulk when every one is readable with
+    the same optional parts; the same points, exactly, as read one by one
+    (which the one point without sigmas below forces; it reads without)."""
+    _, res, _ = sled
+    at_once = scene.from_results(res, "sled").points
+    mixed = copy.deepcopy(res)
+    for k in scene.SIGMAS:
+        mixed["points"][0][k] = None
+    one_by_one = scene.from_results(mixed, "sled").points
+    assert one_by_one[0].sigma is None and at_once[0].sigma is not None
+    assert len(at_once) == len(one_by_one) == len(res["points"])
+    for a, b in zip(at_once, one_by_one):
+        assert (a.id, a.group) == (b.id, b.group)
+        for field in ("xyz", "semi_axes", "axes") + (("sigma",) if b.sigma is not None else ()):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), (a.id, field)
+    # A point the bulk read cannot take is found, located, by the one-by-one read.
+    mixed["points"][5]["y_mm"] = True
+    with pytest.raises(InputError, match=r"points record 6 \(M0006\): x_mm, y_mm, z_mm"):
+        scene.from_results(mixed, "sled")

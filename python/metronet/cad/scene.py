@@ -11,6 +11,7 @@ laser-target document the instrument frame."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from dataclasses import dataclass, field
@@ -134,10 +135,55 @@ def _vector(row: Dict[str, Any], keys, where: str, problems: List[Problem], n: O
     return np.array(values, dtype=float)
 
 
+def _finite(rows: List[Dict[str, Any]], keys, n: int) -> Optional[np.ndarray]:
+    """The `rows`' numbers under `keys` (several keys, or one holding a list
+    of `n`) as an array (rows, n), if every row has `n` finite numbers
+    there; else None. What `_vector` reads, in bulk: a network's results
+    hold ten thousand points and more."""
+    if isinstance(keys, str):
+        lists = [r.get(keys) for r in rows]
+        if set(map(type, lists)) - {list} or set(map(len, lists)) - {n}:
+            return None
+        values = list(itertools.chain.from_iterable(lists))
+    else:
+        values = [r.get(k) for r in rows for k in keys]
+    if set(map(type, values)) - {int, float}:  # (bool is neither)
+        return None
+    out = np.array(values, dtype=float).reshape(len(rows), n)
+    return out if np.isfinite(out).all() else None
+
+
+def _points_at_once(rows: List[Dict[str, Any]]) -> Optional[List[Point]]:
+    """A network's points read in bulk, if every one is as `_network` reads
+    them one by one would accept, with the same optional parts (ellipsoid,
+    sigmas) present in all or none; else None."""
+    xyz = _finite(rows, ("x_mm", "y_mm", "z_mm"), 3)
+    has_ellipsoid = {r.get("ellipsoid_mm") is not None and r.get("ellipsoid_axes") is not None for r in rows}
+    has_sigma = {any(r.get(k) is not None for k in SIGMAS) for r in rows}
+    if xyz is None or len(has_ellipsoid) > 1 or len(has_sigma) > 1:
+        return None
+    none = [None] * len(rows)
+    semi, axes, sigma = none, none, none
+    if True in has_ellipsoid:
+        semi, axes = _finite(rows, "ellipsoid_mm", 3), _finite(rows, "ellipsoid_axes", 9)
+        if semi is None or axes is None:
+            return None
+        axes = axes.reshape(-1, 3, 3)
+    if True in has_sigma:
+        sigma = _finite(rows, SIGMAS, 3)
+        if sigma is None:
+            return None
+    return [Point(str(r["id"]), GROUPS.get(r.get("role"), "points"), x, a, b, c)
+            for r, x, a, b, c in zip(rows, xyz, semi, axes, sigma)]
+
+
+#: A point's standard deviations in results.
+SIGMAS = ("sx_mm", "sy_mm", "sz_mm")
+
+
 def _sigma(row: Dict[str, Any], where: str, problems: List[Problem]) -> Optional[np.ndarray]:
     """A point's sx_mm, sy_mm, sz_mm, or None where the results give none."""
-    keys = ("sx_mm", "sy_mm", "sz_mm")
-    return _vector(row, keys, where, problems) if any(row.get(k) is not None for k in keys) else None
+    return _vector(row, SIGMAS, where, problems) if any(row.get(k) is not None for k in SIGMAS) else None
 
 
 def _frame(name: str, group: str, origin, rotation) -> Frame:
@@ -165,7 +211,9 @@ def _network(res: Dict[str, Any], name: str, source: str) -> Scene:
     scene = Scene(name, "network", confidence=(res.get("summary") or {}).get("confidence"))
     scene.frames.append(_frame("global", "frames", np.zeros(3), np.eye(3)))
     coords: Dict[str, np.ndarray] = {}
-    for i, p in enumerate(res["points"], start=1):
+    scene.points = _points_at_once(res["points"]) or []
+    coords.update((p.id, p.xyz) for p in scene.points)
+    for i, p in enumerate(res["points"] if not scene.points else (), start=1):
         where = f"points record {i} ({p.get('id')})"
         xyz = _vector(p, ("x_mm", "y_mm", "z_mm"), where, problems)
         if xyz is None:

@@ -135,6 +135,10 @@ def _vector(row: Dict[str, Any], keys, where: str, problems: List[Problem], n: O
     return np.array(values, dtype=float)
 
 
+#: A point's standard deviations in results.
+SIGMAS = ("sx_mm", "sy_mm", "sz_mm")
+
+
 def _finite(rows: List[Dict[str, Any]], keys, n: int) -> Optional[np.ndarray]:
     """The `rows`' numbers under `keys` (several keys, or one holding a list
     of `n`) as an array (rows, n), if every row has `n` finite numbers
@@ -175,10 +179,6 @@ def _points_at_once(rows: List[Dict[str, Any]]) -> Optional[List[Point]]:
             return None
     return [Point(str(r["id"]), GROUPS.get(r.get("role"), "points"), x, a, b, c)
             for r, x, a, b, c in zip(rows, xyz, semi, axes, sigma)]
-
-
-#: A point's standard deviations in results.
-SIGMAS = ("sx_mm", "sy_mm", "sz_mm")
 
 
 def _sigma(row: Dict[str, Any], where: str, problems: List[Problem]) -> Optional[np.ndarray]:

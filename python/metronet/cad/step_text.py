@@ -48,8 +48,8 @@ def edited(step: bytes, spans, edits: Dict[int, str]) -> bytes:
 def point_sets(step: bytes, sets: Sequence[Tuple[int, List[str], Sequence[Sequence[float]]]]) -> bytes:
     """The text with every `(curve set, names, coordinates)`'s
     GEOMETRIC_CURVE_SET (Open CASCADE wrote it with one vertex) holding a
-    named CARTESIAN_POINT for each name (names as STEP strings), numbered
-    after the text's last entity; its own point dropped."""
+    named CARTESIAN_POINT for each name (names as STEP strings): the first
+    is the one it holds, the others numbered after the text's last entity."""
     spans = spans_of(step)
     first = max(spans) + 1
     lines: List[str] = []
@@ -57,11 +57,12 @@ def point_sets(step: bytes, sets: Sequence[Tuple[int, List[str], Sequence[Sequen
     for number, names, xyz in sets:
         body = body_of(step, spans[number])
         (own,) = re.findall(r"#(\d+)", body)
-        refs = []
-        for name, (x, y, z) in zip(names, xyz):
-            refs.append(f"#{first + len(lines)}")
-            lines.append(f"{refs[-1]}=CARTESIAN_POINT('{name.replace(chr(39), chr(39) * 2)}',"
-                         f"({real(x)},{real(y)},{real(z)}));")
-        edits[int(own)] = ""
-        edits[number] = f"{body[:body.index('(#')]}({','.join(refs)}))"
+        refs = [int(own)] + list(range(first + len(lines), first + len(lines) + len(names) - 1))
+        for n, name, (x, y, z) in zip(refs, names, xyz):
+            point = "CARTESIAN_POINT('{}',({},{},{}))".format(name.replace("'", "''"), real(x), real(y), real(z))
+            if n == refs[0]:
+                edits[n] = point
+            else:
+                lines.append(f"#{n}={point};")
+        edits[number] = f"{body[:body.index('(#')]}({','.join(f'#{n}' for n in refs)}))"
     return insert(edited(step, spans, edits), lines)

@@ -322,8 +322,8 @@ fn minimal_fixing(
 /// Carry the initial chain into the frame of the control points (their
 /// coordinates `known`, point and axis): with levelled stations a turn about
 /// the vertical (about the earth's centre on the sphere) from the points
-/// known in plan, then a shift along the vertical from those known in
-/// height; a rigid fit over the points known in all three otherwise.
+/// known in plan, then a shift in z from those known in height; a rigid fit
+/// over the points known in all three otherwise.
 /// `control`: the points known in plan, in height, in all three.
 fn move_to(
     state: &mut State,
@@ -346,18 +346,13 @@ fn move_to(
         } else {
             initial::levelled_motion(&local, &global, earth)
         };
-        // The mean of known minus chained heights (none in a plan network),
-        // along the vertical at their centre.
-        if !height.is_empty() {
-            let moved: Vec<_> = height.iter().map(|p| r * state.points[*p] + t).collect();
-            let n = height.len() as f64;
-            let dz = (height.iter().zip(&moved))
-                .map(|(p, x)| known(*p, 2) - x.z)
-                .sum::<f64>()
-                / n;
-            let up = vertical(&(moved.iter().sum::<Vector3<f64>>() / n), earth).0 * Vector3::z();
-            t += up * (dz / up.z);
-        }
+        // Then the mean of known minus chained heights (none in a plan
+        // network), in z.
+        t.z += height
+            .iter()
+            .map(|p| known(*p, 2) - (r * state.points[*p] + t).z)
+            .sum::<f64>()
+            / height.len().max(1) as f64;
         (r, t)
     } else {
         let full = control[2];

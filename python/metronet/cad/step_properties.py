@@ -77,20 +77,20 @@ class Properties:
                 general = new(f"GENERAL_PROPERTY('{name}','{name}',$)")
                 prop = new(f"PROPERTY_DEFINITION('{name}','',#{definition})")
                 new(f"GENERAL_PROPERTY_ASSOCIATION('{name}','',{general},{prop})")
-                item = new(f"DESCRIPTIVE_REPRESENTATION_ITEM('{name}','{_string(value)}')" if isinstance(value, str)
+                item = new(f"DESCRIPTIVE_REPRESENTATION_ITEM('{name}','{quoted(value)}')" if isinstance(value, str)
                            else f"VALUE_REPRESENTATION_ITEM('{name}',LENGTH_MEASURE({real(value)}))")
                 representation = new(f"REPRESENTATION('',({item}),#{context})")
                 new(f"PROPERTY_DEFINITION_REPRESENTATION({prop},{representation})")
         for shape, context, name in self.systems:
             origin = new("CARTESIAN_POINT('',(0.,0.,0.))")
             z, x = new("DIRECTION('',(0.,0.,1.))"), new("DIRECTION('',(1.,0.,0.))")
-            placement = new(f"AXIS2_PLACEMENT_3D('{_string(name)}',{origin},{z},{x})")
+            placement = new(f"AXIS2_PLACEMENT_3D('{quoted(name)}',{origin},{z},{x})")
             supplemental = new(f"CONSTRUCTIVE_GEOMETRY_REPRESENTATION('{SUPPLEMENTAL}',({placement}),#{context})")
             new(f"CONSTRUCTIVE_GEOMETRY_REPRESENTATION_RELATIONSHIP('{SUPPLEMENTAL}','',#{shape},{supplemental})")
         return lines
 
 
-def _string(text: str) -> str:
+def quoted(text: str) -> str:
     """Text already in ISO 10303-21's characters, apostrophes doubled."""
     return text.replace("'", "''")
 

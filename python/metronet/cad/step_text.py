@@ -8,7 +8,7 @@ from __future__ import annotations
 import re
 from typing import Dict, List, Sequence, Tuple
 
-from .step_properties import insert, real
+from .step_properties import insert, quoted, real
 
 _ENTITY = re.compile(rb"^#(\d+)\s*=", re.M)
 
@@ -59,7 +59,7 @@ def point_sets(step: bytes, sets: Sequence[Tuple[int, List[str], Sequence[Sequen
         (own,) = re.findall(r"#(\d+)", body)
         refs = [int(own)] + list(range(first + len(lines), first + len(lines) + len(names) - 1))
         for n, name, (x, y, z) in zip(refs, names, xyz):
-            point = "CARTESIAN_POINT('{}',({},{},{}))".format(name.replace("'", "''"), real(x), real(y), real(z))
+            point = f"CARTESIAN_POINT('{quoted(name)}',({real(x)},{real(y)},{real(z)}))"
             if n == refs[0]:
                 edits[n] = point
             else:

@@ -297,18 +297,14 @@ def _curve_sets(entities: list, parts: Dict[str, List[Point]]) -> List[Tuple[int
     """For each light point part (by its key): the number of the one
     GEOMETRIC_CURVE_SET Open CASCADE wrote for it, and its points' names
     (STEP strings) and coordinates."""
-    from OCP.StepShape import StepShape_GeometricCurveSet, StepShape_ShapeDefinitionRepresentation
+    from OCP.StepShape import StepShape_GeometricCurveSet
 
     number = {id(e): i for i, e in enumerate(entities, start=1)}
     out = []
-    for entity in entities:
-        if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
-            continue
-        key = entity.Definition().PropertyDefinition().Definition().ProductDefinition().Formation().OfProduct()
-        members = parts.get(key.Name().ToCString())
+    for key, _, rep in step_properties.part_shapes(entities):
+        members = parts.get(key)
         if members is None:
             continue
-        rep = entity.UsedRepresentation()
         (curve_set,) = [rep.ItemsValue(k) for k in range(1, rep.NbItems() + 1)
                         if isinstance(rep.ItemsValue(k), StepShape_GeometricCurveSet)]
         out.append((number[id(curve_set)], [step_string(p.id) for p in members], [p.xyz.tolist() for p in members]))
@@ -371,17 +367,12 @@ def _name_entities(entities: list, names: _Names) -> None:
     CASCADE leaves unnamed, after its part)."""
     from OCP.StepBasic import StepBasic_Product
     from OCP.StepRepr import StepRepr_NextAssemblyUsageOccurrence
-    from OCP.StepShape import StepShape_GeometricCurveSet, StepShape_ShapeDefinitionRepresentation
+    from OCP.StepShape import StepShape_GeometricCurveSet
     from OCP.TCollection import TCollection_HAsciiString
 
-    for entity in entities:
-        if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
-            continue
-        product = entity.Definition().PropertyDefinition().Definition().ProductDefinition().Formation().OfProduct()
-        key = product.Name().ToCString()
+    for key, _, rep in step_properties.part_shapes(entities):
         if key not in names.vertices:
             continue
-        rep = entity.UsedRepresentation()
         points = []
         for k in range(1, rep.NbItems() + 1):
             item = rep.ItemsValue(k)

@@ -21,7 +21,7 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-from .step_properties import real
+from .step_properties import part_shapes, real
 from .step_text import body_of, edited, spans_of
 
 
@@ -38,16 +38,12 @@ def template_solid(entities: list, representation_key: str) -> int:
     """The number of the solid Open CASCADE wrote in the part keyed
     `representation_key` (the model's entities, in order, their wrappers
     kept alive: an entity's number is its place, step_properties)."""
-    from OCP.StepShape import StepShape_ManifoldSolidBrep, StepShape_ShapeDefinitionRepresentation
+    from OCP.StepShape import StepShape_ManifoldSolidBrep
 
     number = {id(e): i for i, e in enumerate(entities, start=1)}
-    for entity in entities:
-        if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
+    for key, _, rep in part_shapes(entities):
+        if key != representation_key:
             continue
-        definition = entity.Definition().PropertyDefinition().Definition().ProductDefinition()
-        if definition.Formation().OfProduct().Name().ToCString() != representation_key:
-            continue
-        rep = entity.UsedRepresentation()
         solids = [rep.ItemsValue(k) for k in range(1, rep.NbItems() + 1)
                   if isinstance(rep.ItemsValue(k), StepShape_ManifoldSolidBrep)]
         if len(solids) == 1:

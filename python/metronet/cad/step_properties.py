@@ -23,11 +23,24 @@ milliseconds each):
 
 from __future__ import annotations
 
-from typing import Dict, List, Tuple, Union
+from typing import Any, Dict, Iterator, List, Tuple, Union
 
 Value = Union[str, float]
 #: The name the CAx-IF practice gives supplemental geometry's representation.
 SUPPLEMENTAL = "supplemental geometry"
+
+
+def part_shapes(entities: list) -> Iterator[Tuple[str, Any, Any]]:
+    """Every part's shape in the model's entities (Open CASCADE's
+    SHAPE_DEFINITION_REPRESENTATIONs): its key (the PRODUCT's name before
+    the names replace the keys), its PRODUCT_DEFINITION and its
+    SHAPE_REPRESENTATION."""
+    from OCP.StepShape import StepShape_ShapeDefinitionRepresentation
+
+    for entity in entities:
+        if isinstance(entity, StepShape_ShapeDefinitionRepresentation):
+            definition = entity.Definition().PropertyDefinition().Definition().ProductDefinition()
+            yield definition.Formation().OfProduct().Name().ToCString(), definition, entity.UsedRepresentation()
 
 
 class Properties:
@@ -46,18 +59,11 @@ class Properties:
 
     def gather(self, entities: list) -> None:
         """From the model's entities, in order (their wrappers kept alive)."""
-        from OCP.StepShape import StepShape_ShapeDefinitionRepresentation
-
         # An entity's number is its place in the model. (OCP's Number gives
         # 0; pybind11 hands back the wrapper already alive for an entity, so
         # the wrappers, kept, tell the entities apart.)
         number = {id(e): i for i, e in enumerate(entities, start=1)}
-        for entity in entities:
-            if not isinstance(entity, StepShape_ShapeDefinitionRepresentation):
-                continue
-            definition = entity.Definition().PropertyDefinition().Definition().ProductDefinition()
-            key = definition.Formation().OfProduct().Name().ToCString()
-            shape = entity.UsedRepresentation()
+        for key, definition, shape in part_shapes(entities):
             context = number[id(shape.ContextOfItems())]
             if key in self.attributes:
                 self.parts.append((number[id(definition)], context, self.attributes[key]))

@@ -2,9 +2,13 @@
 STEP (target 10 s, importing cadquery included), against building the same
 assembly with cadquery and writing it with its own Assembly.export in the
 same run (Open CASCADE's default writer, 13 significant digits); the light
-STEP (target 1 s), with every point's ellipsoid (target 5 s); and to DXF.
-The 10 000 markers are a simulated 30 km rocket-sled survey, adjusted
-first (not timed).
+STEP (target 1 s; the median of 5 runs), with every point's ellipsoid
+(target 5 s; median of 3), each also as a ratio to the full file and to
+cadquery's export in the same run; the light file imported by FreeCAD (as
+tests/test_freecad.py imports, in its GUI on a virtual display; where
+freecad and xvfb-run are installed: "a file FreeCAD imports in seconds");
+and to DXF. The 10 000 markers are a simulated 30 km rocket-sled survey,
+adjusted first (not timed).
 
     make bench   (or: python bench/cad_bench.py)
 """
@@ -12,6 +16,10 @@ first (not timed).
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import statistics
+import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +34,40 @@ def timed(fn, *args, **kw) -> float:
     t0 = time.perf_counter()
     fn(*args, **kw)
     return time.perf_counter() - t0
+
+
+#: A FreeCAD macro: import the STEP file PATH as tests/test_freecad.py does, write the seconds and objects to OUT.
+FREECAD_IMPORT = """
+import json, os, time
+import FreeCAD
+options = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Import")
+options.SetBool("UseLegacyImporter", True)
+options.SetBool("ReduceObjects", False)
+options.SetBool("ExpandCompound", True)
+FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Import/hSTEP").SetBool("ReadShapeCompoundMode", False)
+import ImportGui
+try:
+    doc = FreeCAD.newDocument("bench")
+    t0 = time.time()
+    ImportGui.insert(PATH, doc.Name)
+    json.dump({"seconds": time.time() - t0, "objects": len(doc.Objects)}, open(OUT, "w"))
+finally:
+    os._exit(0)
+"""
+
+
+def freecad_import(path: Path):
+    """(seconds, objects) FreeCAD took to import `path`, or None where
+    FreeCAD or Xvfb is not installed."""
+    if not (shutil.which("freecad") and shutil.which("xvfb-run")):
+        return None
+    out, macro = path.with_suffix(".freecad.json"), path.with_suffix(".FCMacro")
+    macro.write_text(f"PATH = {str(path)!r}\nOUT = {str(out)!r}\n{FREECAD_IMPORT}")
+    env = dict(os.environ, QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox")
+    subprocess.run(["xvfb-run", "-a", "freecad", str(macro)], env=env, capture_output=True, timeout=1800,
+                   cwd=path.parent)
+    found = json.loads(out.read_text())
+    return found["seconds"], found["objects"]
 
 
 def main() -> None:
@@ -50,8 +92,10 @@ def main() -> None:
 
         t_step = timed(export, ".step")
         t_smr = timed(export, "-smr.step", cad.Options(sphere_mm=38.1))
-        t_light = timed(export, "-light.step", cad.Options(light=True))
-        t_light_ell = timed(export, "-light-ell.step", cad.Options(light=True, ellipsoid_scale=100.0))
+        t_light = statistics.median(timed(export, "-light.step", cad.Options(light=True)) for _ in range(5))
+        t_light_ell = statistics.median(timed(export, "-light-ell.step", cad.Options(light=True, ellipsoid_scale=100.0))
+                                        for _ in range(3))
+        freecad = freecad_import(folder / "sled-light.step")
         t_dxf = timed(export, ".dxf")
 
         def baseline():
@@ -81,8 +125,12 @@ def main() -> None:
     print(f"  the same through cadquery's Assembly.export (13 digits, unnamed points and groups): {t_base:.2f} s, "
           f"{sizes['baseline']:.1f} MB; ratio metronet / cadquery {t_step / t_base:.2f}")
     print(f"  STEP with a 38.1 mm sphere at every point: {t_smr:.2f} s")
-    print(f"  light STEP (a part per group of named vertices): {t_light:.2f} s (target 1 s)")
-    print(f"  light STEP with every point's ellipsoid (one part of named solids): {t_light_ell:.2f} s (target 5 s)")
+    print(f"  light STEP (a part per group of named vertices): {t_light:.2f} s (target 1 s); "
+          f"{t_light / t_step:.3f} of the full file, {t_light / t_base:.3f} of cadquery's export")
+    print(f"  light STEP with every point's ellipsoid (one part of named solids): {t_light_ell:.2f} s (target 5 s); "
+          f"{t_light_ell / t_step:.3f} of the full file, {t_light_ell / t_base:.3f} of cadquery's export")
+    if freecad:
+        print(f"  the light STEP imported by FreeCAD: {freecad[0]:.1f} s, {freecad[1]} objects")
     print(f"  DXF: {t_dxf:.2f} s, {sizes['dxf']:.1f} MB")
     out = Path(__file__).parent / "out"
     out.mkdir(exist_ok=True)
@@ -90,6 +138,7 @@ def main() -> None:
                                               "import_s": t_import, "cadquery_export_s": t_base,
                                               "step_spheres_s": t_smr, "step_light_s": t_light,
                                               "step_light_ellipsoids_s": t_light_ell,
+                                              "freecad_light_import_s": freecad[0] if freecad else None,
                                               "dxf_s": t_dxf}, indent=1))
 
 

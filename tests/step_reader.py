@@ -1,7 +1,7 @@
 """An independent reader for the round-trip tests: a STEP file read with
 Open CASCADE's XCAF reader (OCP), every leaf part by its path of instance
 names, with its placement (4x4, the product of the locations down the tree),
-its vertices and its bounding box in its own frame, and its colour."""
+its vertices and its bounding box in its own frame, and its colours."""
 
 from dataclasses import dataclass
 
@@ -17,8 +17,8 @@ from OCP.TCollection import TCollection_ExtendedString
 from OCP.TDataStd import TDataStd_Name
 from OCP.TDF import TDF_Label, TDF_LabelSequence
 from OCP.TDocStd import TDocStd_Document
-from OCP.TopAbs import TopAbs_FACE, TopAbs_SOLID, TopAbs_VERTEX
-from OCP.TopExp import TopExp_Explorer
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SOLID, TopAbs_VERTEX
+from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopoDS import TopoDS
 from OCP.XCAFDoc import XCAFDoc_ColorTool, XCAFDoc_ColorType, XCAFDoc_DocumentTool
 
@@ -32,6 +32,8 @@ class Part:
     shape: object
     #: (r, g, b) of its curves (edges), or of its surfaces, or None
     colour: object = None
+    #: its edges coloured as sub-shapes: ((start, end), (r, g, b)) each
+    edge_colours: list = None
 
     def surface_samples(self, n: int = 12) -> np.ndarray:
         """Points of every face on an n x n grid of its parameters, in the
@@ -95,6 +97,26 @@ def _colour(label, tool):
     return found.pop() if len(found) == 1 else None
 
 
+def _edge_colours(label, tool):
+    """The part's edges coloured as sub-shapes (the reader makes a
+    sub-shape of each styled curve, a compound of its edge): their ends (in
+    the part's frame) and the colour."""
+    subs = TDF_LabelSequence()
+    tool.GetSubShapes_s(label, subs)
+    out = []
+    for lab in (subs.Value(i) for i in range(1, subs.Length() + 1)):
+        colour = Quantity_Color()
+        if not XCAFDoc_ColorTool.GetColor_s(lab, XCAFDoc_ColorType.XCAFDoc_ColorCurv, colour):
+            continue
+        explorer = TopExp_Explorer(tool.GetShape_s(lab), TopAbs_EDGE)
+        while explorer.More():
+            edge = TopoDS.Edge_s(explorer.Current())
+            ends = [BRep_Tool.Pnt_s(v) for v in (TopExp.FirstVertex_s(edge), TopExp.LastVertex_s(edge))]
+            out.append(([(p.X(), p.Y(), p.Z()) for p in ends], (colour.Red(), colour.Green(), colour.Blue())))
+            explorer.Next()
+    return out
+
+
 def read(path):
     """{(root, group, ..., name): Part}"""
     doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
@@ -124,7 +146,8 @@ def read(path):
             explorer.Next()
         box = Bnd_Box()
         BRepBndLib.AddOptimal_s(shape, box, False, False)
-        out[names] = Part(placement, vertices, np.array(box.Get()).reshape(2, 3), shape, _colour(label, tool))
+        out[names] = Part(placement, vertices, np.array(box.Get()).reshape(2, 3), shape, _colour(label, tool),
+                          _edge_colours(label, tool))
 
     roots = TDF_LabelSequence()
     tool.GetFreeShapes(roots)

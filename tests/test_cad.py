@@ -400,6 +400,21 @@ def test_light_step_names_every_vertex(sled, tmp_path):
         if members:
             assert len(parts[("sled-results", group, f"{group}_points")].vertices) == len(members)
     assert not any(key[-1] == res["points"][0]["id"] for key in parts)
+    # Every frame holds one instance of the shared triad, named <frame>_triad and placed as the frame; the
+    # triad's edges (shaft and barbs of each arrow) coloured by the axis they run along, X red, Y green, Z blue.
+    frames = [("global", ("sled-results", "global"), np.eye(4))] + [
+        (s["id"], ("sled-results", "stations", s["id"]),
+         np.block([[np.reshape(s["rotation"], (3, 3)), np.c_[[s["x_mm"], s["y_mm"], s["z_mm"]]]], [0, 0, 0, 1]]))
+        for s in res["stations"]]
+    for name, path, placement in frames:
+        triad = parts[(*path, f"{name}_triad")]
+        assert _close(triad.placement[:3, 3], placement[:3, 3], 1e-9), name
+        assert _close(triad.placement[:3, :3], placement[:3, :3], 1e-14), name
+        assert len(triad.edge_colours) == 15
+        for ends, colour in triad.edge_colours:
+            along = int(np.argmax(np.abs(np.subtract(*ends))))
+            assert int(np.argmax(colour)) == along and max(colour) > 2 * sorted(colour)[1], (name, ends, colour)
+    assert len([k for k in parts if k[-1].endswith("_triad")]) == len(frames)
 
 
 def test_light_step_ellipsoids(sled, tmp_path):

@@ -178,13 +178,14 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
             (o,) = [o for o in got[light] if o["type"] == "Part::Feature" and o["label"] == f"{group}_points"]
             assert np.allclose(sorted(map(tuple, o["vertices"])),
                                sorted((p["x_mm"], p["y_mm"], p["z_mm"]) for p in members), atol=1e-9, rtol=0)
-    # Its frames share one triad (FreeCAD labels the links to it triad_X001, ...); each frame is still a group of
-    # its own, labelled by the frame and placed as it.
+    # Its frames share one triad, a part of the three arrows (FreeCAD labels the links to it triad001, ...); each
+    # frame is still a group of its own, labelled by the frame and placed as it, holding the triad alone.
     placed = {o["label"]: matrix(o) for o in got[light] if o["parents"] == ["stations"]}
     assert sorted(placed) == sorted(s["id"] for s in res["stations"])
     for frame in placed:
-        arrows = sorted(o["label"][:7] for o in got[light] if o["parents"] == [frame])
-        assert arrows == ["triad_X", "triad_Y", "triad_Z"], arrows
+        (triad,) = [o for o in got[light] if o["parents"] == [frame]]
+        assert triad["label"].startswith("triad") and triad["type"] in FEATURES, triad
+        np.testing.assert_allclose(matrix(triad), np.eye(4), atol=1e-12)
     for s in res["stations"]:
         np.testing.assert_allclose(placed[s["id"]][:3, 3], [s["x_mm"], s["y_mm"], s["z_mm"]], atol=1e-9)
         np.testing.assert_allclose(placed[s["id"]][:3, :3], np.reshape(s["rotation"], (3, 3)), atol=1e-12)

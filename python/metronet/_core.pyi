@@ -32,6 +32,8 @@ __all__ = [
     "network_tables",
     "settings_specs",
     "simulate_rocket_sled",
+    "step_copies",
+    "step_real",
     "target_attitude",
     "target_calibrate_offset",
     "target_monte_carlo",
@@ -190,6 +192,10 @@ def simulate_rocket_sled(
 def write_json(results: Any) -> str: ...
 def write_json_file(path: str, results: Any) -> None: ...
 def read_json(data: bytes) -> Dict[str, Any]: ...
+def step_real(x: float) -> str: ...
+def step_copies(
+    pieces: Sequence[str], slots: Sequence[Tuple[str, int]], first: int, size: int, reals: _F64, names: Sequence[str]
+) -> str: ...
 def write_workbook(
     path: str,
     sheets: Sequence[Tuple[str, Table, bool, Sequence[Optional[str]], Sequence[float], Sequence[int]]],

@@ -17,8 +17,9 @@ long) coloured red, green and blue. Scale bars are edges between their ends.
 
 The light file (big networks): a group's points are one part, its vertices
 written as text into the one Open CASCADE wrote (step_text), each
-CARTESIAN_POINT named by its point; its frames share one triad, the parts
-`triad_X`, `triad_Y`, `triad_Z`, every instance named `<frame>_X`.
+CARTESIAN_POINT named by its point; its frames share one triad, the part
+`triad` (the three arrows, every edge a sub-shape coloured by its axis),
+every instance named `<frame>_triad`.
 
 Names are written as ISO 10303-21 strings: printable ASCII as it is (the
 writer doubles apostrophes), everything else, and the backslash, in
@@ -69,6 +70,13 @@ def _arrow(cq, k: int, length: float):
     return cq.Compound.makeCompound([cq.Edge.makeLine(cq.Vector(0, 0, 0), tip), *barbs])
 
 
+def _triad(cq, axis_mm: float):
+    """The light file's triad: one shape of the three arrows (`axis_mm`
+    long), and the arrows (coloured once written, _curve_colours)."""
+    arrows = [_arrow(cq, k, axis_mm) for k in range(3)]
+    return cq.Compound.makeCompound(arrows), arrows
+
+
 def _location(cq, origin, rotation):
     from OCP.gp import gp_Trsf
 
@@ -103,17 +111,19 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         return groups[name]
 
     colours = {axis: cq.Color(*rgb) for axis, rgb in AXIS_COLOURS.items()}
-    # The light file's frames share one triad, `triad_X`, `_Y`, `_Z` (a part each costs milliseconds).
-    triad = {axis: _arrow(cq, k, axis_mm) for k, axis in enumerate("XYZ")} if light else {}
+    # The light file's frames share one triad, the part `triad` (a part, or an instance, per frame costs Open
+    # CASCADE milliseconds and FreeCAD an object).
+    triad, names.triad_arrows = _triad(cq, axis_mm) if light else (None, [])
     for f in scene.frames:
         # An assembly of its own for every frame, placed as the frame, holding its three axes: parts of their
-        # own (a shared shape would be one part, named after the first frame, and CAD systems label by parts).
-        frame = cq.Assembly(name=names.key(f.name, frame=True), loc=_location(cq, f.origin, f.rotation))
-        for k, axis in enumerate("XYZ"):
-            if light:
-                frame.add(triad[axis], name=names.key(f"triad_{axis}", f"{f.name}_{axis}"), color=colours[axis])
-            else:
-                frame.add(_arrow(cq, k, axis_mm), name=names.key(f"{f.name}_{axis}"), color=colours[axis])
+        # own (a shared shape would be one part, named after the first frame, and CAD systems label by parts);
+        # in the light file the shared triad.
+        key = names.key(f.name, frame=True)
+        frame = cq.Assembly(name=key, loc=_location(cq, f.origin, f.rotation))
+        if triad is not None:
+            frame.add(triad, name=names.key("triad", f"{f.name}_triad", within=key))
+        for k, axis in enumerate("XYZ") if triad is None else ():
+            frame.add(_arrow(cq, k, axis_mm), name=names.key(f"{f.name}_{axis}"), color=colours[axis])
         (root if f.group == "frames" else group(f.group)).add(frame)
     if light:
         for kind in dict.fromkeys(p.group for p in scene.points):
@@ -193,12 +203,20 @@ class _Names:
         self.ellipsoids: List[Ellipsoid] = []
         #: a light file's part of a group's points: the points (written as text)
         self.point_sets: Dict[str, List[Point]] = {}
+        #: an instance's name by its parent's key and its part's name, where Open CASCADE loses it (a part
+        #: instanced in several assemblies: the light file's triad)
+        self.within: Dict[Tuple[str, str], str] = {}
+        #: the light file's triad's arrows, X, Y, Z
+        self.triad_arrows: List = []
 
     def key(self, part: str, instance: Optional[str] = None, vertices: Optional[List[str]] = None,
-            attributes: Optional[List[Tuple[str, Value]]] = None, frame: bool = False) -> str:
+            attributes: Optional[List[Tuple[str, Value]]] = None, frame: bool = False,
+            within: Optional[str] = None) -> str:
         key = f"k{len(self.part)}"
         self.part[key] = part
         self.instance[key] = part if instance is None else instance
+        if within is not None:
+            self.within[(within, part)] = self.instance[key]
         if vertices is not None:
             self.vertices[key] = vertices
         if attributes:
@@ -223,6 +241,8 @@ def step_string(text: str) -> str:
     7.3.3): printable ASCII but the backslash as it is (apostrophes are
     doubled by the writer), the rest in \\X2\\ (UCS-2) or \\X4\\ (beyond)
     escapes closed by \\X0\\."""
+    if text.isascii() and text.isprintable() and "\\" not in text:  # (most names: as they are)
+        return text
     out, run, wide = [], [], None
 
     def close():
@@ -259,7 +279,7 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     from OCP.XSControl import XSControl_WorkSession
 
     _, doc = toCAF(assembly, True)
-    _curve_colours(doc)
+    _curve_colours(doc, names)
     STEPControl_Controller.Init_s()
     session = XSControl_WorkSession()
     writer = STEPCAFControl_Writer(session, False)
@@ -286,11 +306,19 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     out = io.BytesIO()
     step.Print(out)
     text, lines = out.getvalue(), properties.entities(model.NbEntities() + 1)
+    if template is None and not point_sets:
+        return step_properties.insert(text, lines)
+    # The light file's ellipsoids and points: edits of the writer's text, its entities found once, and
+    # entities added, numbered on from the properties' (a copy of an ellipsoid is a block of them).
+    spans, edits, first = step_text.spans_of(text), {}, model.NbEntities() + 1 + len(lines)
     if template is not None:
-        text, copies = step_ellipsoids.replicate(text, template, names.ellipsoids, model.NbEntities() + 1 + len(lines))
+        edits, copies, first = step_ellipsoids.replicate(text, spans, template, names.ellipsoids, first)
         lines += copies
-    text = step_properties.insert(text, lines)
-    return step_text.point_sets(text, point_sets) if point_sets else text
+    if point_sets:
+        more, points, first = step_text.point_sets(text, spans, point_sets, first)
+        edits.update(more)
+        lines += points
+    return step_text.edited(text, spans, edits, lines)
 
 
 def _curve_sets(entities: list, parts: Dict[str, List[Point]]) -> List[Tuple[int, List[str], List]]:
@@ -313,12 +341,14 @@ def _curve_sets(entities: list, parts: Dict[str, List[Point]]) -> List[Tuple[int
     return out
 
 
-def _curve_colours(doc) -> None:
+def _curve_colours(doc, names: _Names) -> None:
     """A part of edges alone (a triad's axis, a scale bar, a residual
     vector) coloured as curves, which CAD systems draw edges in (cadquery
     colours every part's surfaces; Open CASCADE writes the colour on each
-    edge's curve set)."""
-    from OCP.Quantity import Quantity_Color
+    edge's curve set); the light file's triad's arrows' edges, its
+    sub-shapes, coloured by their axes."""
+    from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+    from OCP.TDataStd import TDataStd_Name
     from OCP.TDF import TDF_LabelSequence
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
     from OCP.TopExp import TopExp_Explorer
@@ -329,12 +359,18 @@ def _curve_colours(doc) -> None:
     shapes.GetShapes(labels)
     surface, curve = XCAFDoc_ColorType.XCAFDoc_ColorSurf, XCAFDoc_ColorType.XCAFDoc_ColorCurv
     for i in range(1, labels.Length() + 1):
-        label, colour = labels.Value(i), Quantity_Color()
+        label, colour, name = labels.Value(i), Quantity_Color(), TDataStd_Name()
         shape = shapes.GetShape_s(label)
         if (colours.GetColor_s(label, surface, colour) and TopExp_Explorer(shape, TopAbs_EDGE).More()
                 and not TopExp_Explorer(shape, TopAbs_FACE).More()):
             colours.UnSetColor(label, surface)
             colours.SetColor(label, colour, curve)
+        if (names.triad_arrows and label.FindAttribute(TDataStd_Name.GetID_s(), name)
+                and names.part.get(name.Get().ToExtString()) == "triad"):
+            for arrow, axis in zip(names.triad_arrows, "XYZ"):
+                rgb = Quantity_Color(*AXIS_COLOURS[axis], Quantity_TypeOfColor.Quantity_TOC_RGB)
+                for edge in arrow.Edges():
+                    colours.SetColor(shapes.AddSubShape(label, edge.wrapped), rgb, curve)
 
 
 def _header(model, name: str, description) -> None:
@@ -384,6 +420,12 @@ def _name_entities(entities: list, names: _Names) -> None:
                                 f"of {names.part[key]}")
         for point, name in zip(points, names.vertices[key]):
             point.SetName(TCollection_HAsciiString(step_string(name)))
+    def product(definition) -> str:
+        return definition.Formation().OfProduct().Name().ToCString()
+
+    instances = [e for e in entities if isinstance(e, StepRepr_NextAssemblyUsageOccurrence)]
+    within = [names.within.get((product(e.RelatingProductDefinition()),
+                                names.part.get(product(e.RelatedProductDefinition()), ""))) for e in instances]
     for entity in entities:
         if isinstance(entity, StepBasic_Product):
             key = entity.Name().ToCString()
@@ -391,10 +433,9 @@ def _name_entities(entities: list, names: _Names) -> None:
                 text = TCollection_HAsciiString(step_string(names.part[key]))
                 entity.SetId(text)
                 entity.SetName(text)
-    for entity in entities:
-        if isinstance(entity, StepRepr_NextAssemblyUsageOccurrence):
-            key = entity.Name().ToCString()
-            if key in names.instance:
-                entity.SetName(TCollection_HAsciiString(step_string(names.instance[key])))
-            elif not key:  # a group's instance: named after its part
-                entity.SetName(entity.RelatedProductDefinition().Formation().OfProduct().Name())
+    for entity, name in zip(instances, within):
+        key = entity.Name().ToCString()
+        if name is not None or key in names.instance:
+            entity.SetName(TCollection_HAsciiString(step_string(names.instance[key] if name is None else name)))
+        elif not key:  # a group's instance: named after its part
+            entity.SetName(entity.RelatedProductDefinition().Formation().OfProduct().Name())

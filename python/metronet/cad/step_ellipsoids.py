@@ -21,8 +21,9 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-from .step_properties import part_shapes, real
-from .step_text import body_of, edited, spans_of
+from .. import _core
+from .step_properties import part_shapes, quoted
+from .step_text import body_of
 
 
 @dataclass
@@ -55,12 +56,12 @@ _REF = re.compile(r"#(\d+)")
 _POINT = re.compile(r"^CARTESIAN_POINT\('([^']*)',\(([^()]*)\)\)$")
 
 
-def replicate(step: bytes, solid: int, ellipsoids: List[Ellipsoid], first: int) -> Tuple[bytes, List[str]]:
-    """The STEP text with the template `solid` dropped and its referrers
-    (the part's representation; its styled item, and the presentation that
-    lists it) turned to the copies; and the copies' lines, numbered from
-    `first`."""
-    spans = spans_of(step)
+def replicate(step: bytes, spans, solid: int, ellipsoids: List[Ellipsoid],
+              first: int) -> Tuple[Dict[int, str], List[str], int]:
+    """The edits (step_text) that drop the template `solid` and turn its
+    referrers (the part's representation; its styled item, and the
+    presentation that lists it) to the copies; the copies' lines (a block
+    of entities each), numbered from `first`; and the next free number."""
     template = sorted(_reachable(step, spans, solid))
     bodies = {n: body_of(step, spans[n]) for n in template}
     copies = _Copies(template, bodies, solid)
@@ -84,7 +85,7 @@ def replicate(step: bytes, solid: int, ellipsoids: List[Ellipsoid], first: int) 
                 edits[m] = _listed(body_of(step, spans[m]), n, styled)
         else:
             edits[n] = _listed(body, solid, solids)
-    return edited(step, spans, edits), lines
+    return edits, lines, number
 
 
 def _referrers(step: bytes, spans, n: int, exclude) -> List[int]:
@@ -110,57 +111,62 @@ def _reachable(step: bytes, spans, start: int) -> set:
 
 
 class _Copies:
-    """The template's entities compiled into one format string for a copy,
-    its slots (in order) an entity number (the copy's first number plus an
-    offset), a coordinate of one of its 3-D points, or the solid's name."""
+    """The template's entities compiled into one block of text for a copy
+    (metronet-io's step::Block): literal pieces between slots, each an
+    entity number (the copy's first number plus an offset), a coordinate of
+    one of its 3-D points, or the solid's name; written for every copy at
+    once in Rust (coordinates to the last bit, step_properties.real), where
+    Python takes a microsecond a coordinate."""
 
     def __init__(self, template: List[int], bodies: Dict[int, str], solid: int):
         self.place = {n: k for k, n in enumerate(template)}
         self.points: List[List[float]] = []
-        #: the slots: ("ref", offset), ("xyz", point, axis) or ("name",)
-        self.slots: List[tuple] = []
-        lines = []
+        self.pieces: List[str] = [""]
+        #: the slots: ("number", offset), ("real", column of the copy's coordinates) or ("name", 0)
+        self.slots: List[Tuple[str, int]] = []
         for n in template:
             body = bodies[n]
             point = _POINT.match(body)
-            self.slots.append(("ref", self.place[n]))
+            if self.slots:
+                self._text("\n")
+            self._text("#")
+            self._slot("number", self.place[n])
             if point and len(point.group(2).split(",")) == 3:
                 self.points.append([float(v) for v in point.group(2).split(",")])
-                self.slots += [("xyz", len(self.points) - 1, a) for a in range(3)]
-                lines.append(f"#%s=CARTESIAN_POINT('{_escaped(point.group(1))}',(%s,%s,%s));")
+                self._text(f"=CARTESIAN_POINT('{point.group(1)}',(")
+                for axis in range(3):
+                    self._text("," if axis else "")
+                    self._slot("real", 3 * (len(self.points) - 1) + axis)
+                self._text("));")
                 continue
             if body.startswith(("DIRECTION(", "VECTOR(", "AXIS2_PLACEMENT")):
                 raise ValueError(f"an ellipsoid's template holds {body[:40]}, which an affine map does not carry")
+            self._text("=")
             if n == solid:
-                self.slots.append(("name",))
-                body = "MANIFOLD_SOLID_BREP('%s'" + body[body.index(","):]
-            else:
-                body = _escaped(body)
+                self._text("MANIFOLD_SOLID_BREP('")
+                self._slot("name", 0)
+                body = "'" + body[body.index(","):]
+            at = 0
             for m in _REF.finditer(body):
-                self.slots.append(("ref", self.place[int(m.group(1))]))
-            lines.append("#%s=" + _REF.sub("#%s", body) + ";")
-        self.format = "\n".join(lines)
+                self._text(body[at:m.start()] + "#")
+                self._slot("number", self.place[int(m.group(1))])
+                at = m.end()
+            self._text(body[at:] + ";")
+
+    def _text(self, text: str) -> None:
+        self.pieces[-1] += text
+
+    def _slot(self, kind: str, value: int) -> None:
+        self.slots.append((kind, value))
+        self.pieces.append("")
 
     def lines(self, ellipsoids: List[Ellipsoid], first: int) -> List[str]:
         """The copies' text, a block of lines per ellipsoid, numbered from
         `first`."""
-        n, size = len(ellipsoids), len(self.place)
         points = np.array(self.points)
-        xyz = np.stack([e.centre + points @ e.axes.T for e in ellipsoids])  # (n, points, 3)
-        coordinates = np.array([real(v) for v in xyz.ravel().tolist()], dtype=object).reshape(n, -1, 3)
-        kinds = [s[0] for s in self.slots]
-        values = np.empty((n, len(self.slots)), dtype=object)
-        refs = [k for k, s in enumerate(self.slots) if s[0] == "ref"]
-        offsets = np.array([self.slots[k][1] for k in refs])
-        numbers = first + size * np.arange(n)[:, None] + offsets[None, :]
-        values[:, refs] = np.array(list(map(str, numbers.ravel().tolist())), dtype=object).reshape(n, -1)
-        for k in (k for k, kind in enumerate(kinds) if kind == "xyz"):
-            values[:, k] = coordinates[:, self.slots[k][1], self.slots[k][2]]
-        for k in (k for k, kind in enumerate(kinds) if kind == "name"):
-            values[:, k] = [e.name.replace("'", "''") for e in ellipsoids]
-        return [self.format % tuple(row) for row in values.tolist()]
-
-
-def _escaped(text: str) -> str:
-    """Text put into a format string, its '%' doubled."""
-    return text.replace("%", "%%")
+        centres, axes = np.array([e.centre for e in ellipsoids]), np.array([e.axes for e in ellipsoids])
+        xyz = centres[:, None, :] + np.einsum("nij,pj->npi", axes, points)  # (ellipsoid, point, axis)
+        text = _core.step_copies(self.pieces, self.slots, first, len(self.place),
+                                 np.ascontiguousarray(xyz.reshape(len(ellipsoids), -1)),
+                                 [quoted(e.name) for e in ellipsoids])
+        return [text.rstrip("\n")] if text else []

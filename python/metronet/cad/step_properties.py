@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from typing import Any, Dict, Iterator, List, Tuple, Union
 
+from .. import _core
+
 Value = Union[str, float]
 #: The name the CAx-IF practice gives supplemental geometry's representation.
 SUPPLEMENTAL = "supplemental geometry"
@@ -102,14 +104,11 @@ def quoted(text: str) -> str:
 
 
 def real(x: float) -> str:
-    """`x` as an ISO 10303-21 real to the last bit: Python's shortest
-    decimal that reads back as the same double, with the decimal point and
-    the upper-case exponent the standard asks for."""
-    text = repr(x)
-    if "e" in text:
-        mantissa, exponent = text.split("e")
-        text = (mantissa if "." in mantissa else mantissa + ".") + "E" + exponent
-    return text
+    """`x` as an ISO 10303-21 real to the last bit: the shortest decimal
+    that reads back as the same double, with the decimal point and the
+    upper-case exponent the standard asks for (metronet-io's step::real,
+    which the light STEP's ellipsoids are written with too)."""
+    return _core.step_real(x)
 
 
 def insert(step: bytes, lines: List[str]) -> bytes:

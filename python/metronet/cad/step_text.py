@@ -1,7 +1,10 @@
 """ISO 10303-21 text as Open CASCADE's writer leaves it, edited in place:
 where each entity's text runs, its body, and the text with bodies replaced
-(the light STEP's ellipsoids and points, written as text: microseconds an
-entity, where Open CASCADE takes milliseconds a shape)."""
+and entities added (the light STEP's ellipsoids and points, written as
+text: microseconds an entity, where Open CASCADE takes milliseconds a
+shape). Each edit is made against the writer's text: its entities' spans
+are found once, and the edits and the added entities of all are applied
+in one pass."""
 
 from __future__ import annotations
 
@@ -32,8 +35,9 @@ def body_of(step: bytes, span: Tuple[int, int]) -> str:
     return " ".join(body[body.index("=") + 1:].split())
 
 
-def edited(step: bytes, spans, edits: Dict[int, str]) -> bytes:
-    """The text with each edited entity's body replaced ('': dropped)."""
+def edited(step: bytes, spans, edits: Dict[int, str], lines: Sequence[str] = ()) -> bytes:
+    """The text with each edited entity's body replaced ('': dropped), and
+    `lines` at the end of its DATA section."""
     parts, at = [], 0
     for n in sorted(edits, key=lambda n: spans[n][0]):
         a, b = spans[n]
@@ -42,16 +46,16 @@ def edited(step: bytes, spans, edits: Dict[int, str]) -> bytes:
             parts.append(f"#{n}={edits[n]};".encode("ascii"))
         at = b
     parts.append(step[at:])
-    return b"".join(parts)
+    return insert(b"".join(parts), list(lines))
 
 
-def point_sets(step: bytes, sets: Sequence[Tuple[int, List[str], Sequence[Sequence[float]]]]) -> bytes:
-    """The text with every `(curve set, names, coordinates)`'s
-    GEOMETRIC_CURVE_SET (Open CASCADE wrote it with one vertex) holding a
-    named CARTESIAN_POINT for each name (names as STEP strings): the first
-    is the one it holds, the others numbered after the text's last entity."""
-    spans = spans_of(step)
-    first = max(spans) + 1
+def point_sets(step: bytes, spans, sets: Sequence[Tuple[int, List[str], Sequence[Sequence[float]]]],
+               first: int) -> Tuple[Dict[int, str], List[str], int]:
+    """The edits and lines that make every `(curve set, names,
+    coordinates)`'s GEOMETRIC_CURVE_SET (Open CASCADE wrote it with one
+    vertex) hold a named CARTESIAN_POINT for each name (names as STEP
+    strings): the first is the one it holds, the others new lines numbered
+    from `first`; and the next free number."""
     lines: List[str] = []
     edits: Dict[int, str] = {}
     for number, names, xyz in sets:
@@ -65,4 +69,4 @@ def point_sets(step: bytes, sets: Sequence[Tuple[int, List[str], Sequence[Sequen
             else:
                 lines.append(f"#{n}={point};")
         edits[number] = f"{body[:body.index('(#')]}({','.join(f'#{n}' for n in refs)}))"
-    return insert(edited(step, spans, edits), lines)
+    return edits, lines, first + len(lines)

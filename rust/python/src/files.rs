@@ -6,6 +6,7 @@
 use crate::table::PyTable;
 use metronet_io::json;
 use metronet_io::json_read::{self, Cell, Cells};
+use metronet_io::step;
 use metronet_io::xlsx::{self, Chart, ChartKind, Layout, Series, Sheet};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
@@ -350,4 +351,49 @@ pub fn write_workbook(
             Err(PyOSError::new_err(format!("{path}: {msg}")))
         }
     }
+}
+
+/// `x` as an ISO 10303-21 real, to the last bit (metronet_io::step::real).
+#[pyfunction]
+pub fn step_real(x: f64) -> PyResult<String> {
+    if !x.is_finite() {
+        return Err(PyValueError::new_err(format!(
+            "a STEP real is finite, not {x}"
+        )));
+    }
+    let mut out = String::new();
+    step::real(&mut out, x);
+    Ok(out)
+}
+
+/// A block of STEP text written once per copy (metronet_io::step::Block):
+/// `pieces` around `slots`, each `("number", offset)`, `("real", column)`
+/// or `("name", 0)`; copy k's numbers from `first + k * size`, its reals
+/// row k of `reals`, its name `names[k]`.
+#[pyfunction]
+pub fn step_copies(
+    py: Python<'_>,
+    pieces: Vec<String>,
+    slots: Vec<(String, u64)>,
+    first: u64,
+    size: u64,
+    reals: numpy::PyReadonlyArray2<'_, f64>,
+    names: Vec<String>,
+) -> PyResult<String> {
+    let slots = slots
+        .iter()
+        .map(|(kind, value)| match kind.as_str() {
+            "number" => Ok(step::Slot::Number(*value)),
+            "real" => Ok(step::Slot::Real(*value as usize)),
+            "name" => Ok(step::Slot::Name),
+            _ => Err(PyValueError::new_err(format!("unknown slot '{kind}'"))),
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    let reals = reals.as_array();
+    let columns = reals.ncols();
+    let reals: Vec<f64> = reals.iter().copied().collect();
+    let block = step::Block { pieces, slots };
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    py.detach(|| block.copies(first, size, &reals, columns, &names))
+        .map_err(|e| PyValueError::new_err(format!("STEP copies: {}", e.0)))
 }

@@ -173,6 +173,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(files::write_json_file, m)?,
         wrap_pyfunction!(files::read_json, m)?,
         wrap_pyfunction!(files::write_workbook, m)?,
+        wrap_pyfunction!(files::step_real, m)?,
+        wrap_pyfunction!(files::step_copies, m)?,
     ] {
         m.add_function(f)?;
     }

@@ -90,8 +90,8 @@ def main() -> None:
             cad.writer(out, scene.read(folder / "sled-results.json"), "sled", options)(out)
             return out
 
-        t_step = timed(export, ".step")
-        t_smr = timed(export, "-smr.step", cad.Options(sphere_mm=38.1))
+        t_step = timed(export, ".step", cad.Options(light=False))
+        t_smr = timed(export, "-smr.step", cad.Options(sphere_mm=38.1, light=False))
         t_light = statistics.median(timed(export, "-light.step", cad.Options(light=True)) for _ in range(5))
         t_light_ell = statistics.median(timed(export, "-light-ell.step", cad.Options(light=True, ellipsoid_scale=100.0))
                                         for _ in range(3))

@@ -400,6 +400,9 @@ def test_light_step_names_every_vertex(sled, tmp_path):
         if members:
             assert len(parts[("sled-results", group, f"{group}_points")].vertices) == len(members)
     assert not any(key[-1] == res["points"][0]["id"] for key in parts)
+    roles = {name: values["role"] for name, values in step_reader.metadata(out).items()}
+    assert roles == {f"{group}_points": role for role, group in GROUPS.items()
+                     if any(p["role"] == role for p in res["points"])}
     # Every frame holds one instance of the shared triad, named <frame>_triad and placed as the frame; the
     # triad's edges (shaft and barbs of each arrow) coloured by the axis they run along, X red, Y green, Z blue.
     frames = [("global", ("sled-results", "global"), np.eye(4))] + [
@@ -415,6 +418,26 @@ def test_light_step_names_every_vertex(sled, tmp_path):
             along = int(np.argmax(np.abs(np.subtract(*ends))))
             assert int(np.argmax(colour)) == along and max(colour) > 2 * sorted(colour)[1], (name, ends, colour)
     assert len([k for k in parts if k[-1].endswith("_triad")]) == len(frames)
+
+
+def test_big_results_go_light_unless_asked_in_full(sled, tmp_path, monkeypatch, capsys):
+    """Above cad.LIGHT_ABOVE points a STEP export is light, and the
+    console says so and how to ask for a part per point; --full gives one."""
+    from metronet import cad
+
+    d, res, _ = sled
+    n, first = len(res["points"]), res["points"][0]
+    monkeypatch.setattr(cad, "LIGHT_ABOVE", n - 1)
+    auto, full = tmp_path / "auto.step", tmp_path / "full.step"
+    assert cli.main(["export", "step", str(d / "sled-results.json"), "-o", str(auto)]) == 0
+    assert f"(light: {n} points, more than {n - 1}, each group's one part; --full for a part each)" in \
+        capsys.readouterr().out
+    parts = step_reader.read(auto)
+    assert ("sled-results", "markers", "markers_points") in parts and not any(k[-1] == first["id"] for k in parts)
+    assert cli.main(["export", "step", str(d / "sled-results.json"), "-o", str(full), "--full"]) == 0
+    assert "(light:" not in capsys.readouterr().out
+    part = step_reader.read(full)[("sled-results", GROUPS[first["role"]], first["id"])]
+    assert _close(part.vertices, [[first["x_mm"], first["y_mm"], first["z_mm"]]], 1e-9)
 
 
 def test_light_step_ellipsoids(sled, tmp_path):

@@ -3,9 +3,9 @@ DXF (`.dxf`), or a plain point list (`.csv`, `.txt`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Dict, Optional
+from typing import Any, Dict, Optional
 
 from ..errors import InputError, require_extra
 from .points import listed, write_point_list
@@ -14,6 +14,9 @@ from .scene import Scene, from_results
 SUFFIXES = {".step": "STEP", ".stp": "STEP", ".dxf": "DXF", ".csv": "point list", ".txt": "point list"}
 #: the module each kind needs, from the `cad` extra
 NEEDS = {"STEP": "cadquery", "DXF": "ezdxf"}
+#: A STEP file of more points than this is light (a part per group of named vertices) unless asked for in full:
+#: FreeCAD takes a minute to import ten thousand point parts and did not finish them with spheres in thirteen.
+LIGHT_ABOVE = 2000
 
 
 @dataclass
@@ -26,8 +29,8 @@ class Options:
     axis_mm: float = 100.0
     #: a `.csv` point list's layout (points.LAYOUTS)
     layout: str = "metronet"
-    #: STEP: a group's points as one part of named vertices
-    light: bool = False
+    #: STEP: a group's points as one part of named vertices; None: if there are more than LIGHT_ABOVE
+    light: Optional[bool] = None
 
 
 def expect(out: Path, kind: str, what: str) -> None:
@@ -48,19 +51,35 @@ def kind_of(out: Path) -> str:
     return kind
 
 
+@dataclass
+class Writer:
+    """What writes a scene to a file of its kind (called with the path to
+    write), with the options it writes with (`light` decided)."""
+
+    kind: str
+    scene: Scene
+    options: Options
+
+    def __call__(self, path: Path) -> None:
+        write(self.kind, self.scene, path, self.options)
+
+
 def writer(out: Path, results: Dict[str, Any], name: str, options: Optional[Options] = None,
-           source: str = "results") -> Callable[[Path], None]:
+           source: str = "results") -> Writer:
     """What writes `results` (any results object) to `out`'s kind of file."""
     kind = kind_of(out)
     scene = from_results(results, name, source)
+    options = options or Options()
     if kind == "point list" and not listed(scene):
         raise InputError(f"{source}: no points to list (these {scene.kind} results hold frames only; "
                          "export them as step or dxf)")
-    if (options and options.ellipsoid_scale is not None and kind == "STEP" and scene.kind == "network"
+    if (options.ellipsoid_scale is not None and kind == "STEP" and scene.kind == "network"
             and scene.points and all(p.semi_axes is None for p in scene.points)):
         raise InputError(f"{source}: --ellipsoids: these network results have no confidence ellipsoids (adjusted "
                          "with covariance = none)")
-    return lambda tmp: write(kind, scene, tmp, options or Options())
+    if options.light is None:
+        options = replace(options, light=len(scene.points) > LIGHT_ABOVE)
+    return Writer(kind, scene, options)
 
 
 def write(kind: str, scene: Scene, path: Path, options: Options) -> None:
@@ -69,7 +88,7 @@ def write(kind: str, scene: Scene, path: Path, options: Options) -> None:
 
         write_step(scene, path, schema=options.schema, sphere_mm=options.sphere_mm,
                    ellipsoids=options.ellipsoid_scale is not None, ellipsoid_scale=options.ellipsoid_scale or 1.0,
-                   axis_mm=options.axis_mm, light=options.light)
+                   axis_mm=options.axis_mm, light=bool(options.light))
     elif kind == "DXF":
         from .dxf import write_dxf
 

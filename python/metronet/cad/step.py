@@ -129,7 +129,7 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         for kind in dict.fromkeys(p.group for p in scene.points):
             # One vertex through Open CASCADE; the group's points written as text in its place (step_text).
             members = [p for p in scene.points if p.group == kind]
-            key = names.key(f"{kind}_points")
+            key = names.key(f"{kind}_points", attributes=[("role", _role(kind))])
             names.point_sets[key] = members
             group(kind).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*members[0].xyz)]), name=key,
                             color=cq.Color(*COLOURS.get(kind, (0.2, 0.2, 0.2))))
@@ -226,11 +226,15 @@ class _Names:
         return key
 
 
+def _role(group: str) -> str:
+    """The role of a group's points: the network's, or the group's name."""
+    return {group: role for role, group in GROUPS.items()}.get(group, group)
+
+
 def _attributes(p: Point) -> List[Tuple[str, Value]]:
     """A point part's user-defined attributes: its role (the network's, or
     its group) and its standard deviations where the results give them."""
-    roles = {group: role for role, group in GROUPS.items()}
-    out: List[Tuple[str, Value]] = [("role", roles.get(p.group, p.group))]
+    out: List[Tuple[str, Value]] = [("role", _role(p.group))]
     if p.sigma is not None:
         out += [(f"s{axis}_mm", float(s)) for axis, s in zip("xyz", p.sigma) if np.isfinite(s)]
     return out

@@ -60,7 +60,8 @@ def save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], 
     stated = files.with_provenance(res, [path])
     outputs = [(out, files.results_writer(out, stated, sheets, charts))]
     if step:
-        outputs.append((step, cad.writer(step, stated, path.stem, cad_options(args), str(path))))
+        step_writer = cad.writer(step, stated, path.stem, cad_options(args), str(path))
+        outputs.append((step, step_writer))
     report = Path(args.report) if getattr(args, "report", None) else None
     if report:
         from .. import report as reports
@@ -68,7 +69,7 @@ def save(args: argparse.Namespace, path: Path, out: Path, step: Optional[Path], 
         outputs.append((report, reports.writer(kind, stated, path.name)))
     write_together(outputs, args.force)
     if step:
-        print(f"  STEP: {step}")
+        print(f"  STEP: {step}{step_note(step_writer, args, '--step-full')}")
     if report:
         print(f"  report: {report}")
 
@@ -77,11 +78,23 @@ def cad_options(args: argparse.Namespace):
     from .. import cad
 
     return cad.Options(schema=args.schema, sphere_mm=args.sphere, ellipsoid_scale=args.ellipsoids,
-                       axis_mm=args.axis_length, light=bool(getattr(args, "step_light", False) or
-                                                            getattr(args, "light", False)))
+                       axis_mm=args.axis_length, light=args.light)
+
+
+def step_note(writer, args: argparse.Namespace, full: str) -> str:
+    """What the STEP file is where metronet chose: light, for its size
+    (`full`: the option that asks for a part per point)."""
+    from .. import cad
+
+    if args.light is not None or not writer.options.light:
+        return ""
+    return (f" (light: {len(writer.scene.points)} points, more than {cad.LIGHT_ABOVE}, each group's one part; "
+            f"{full} for a part each)")
 
 
 def cad_arguments(c: argparse.ArgumentParser, step: bool = True) -> None:
+    from ..cad import LIGHT_ABOVE
+
     g = c.add_argument_group("CAD export (pip install metronet[cad])")
     if step:
         g.add_argument("--step", metavar="OUT.step", help="also write the points and frames as STEP for CAD")
@@ -91,9 +104,12 @@ def cad_arguments(c: argparse.ArgumentParser, step: bool = True) -> None:
     g.add_argument("--ellipsoids", type=float, nargs="?", const=1.0, metavar="SCALE",
                    help="STEP: every point's confidence ellipsoid, its semi-axes multiplied by SCALE (default 1)")
     g.add_argument("--axis-length", type=float, default=100.0, metavar="MM", help="frames' axes, mm (default 100)")
-    g.add_argument("--step-light" if step else "--light", action="store_true",
-                   help="STEP: each group's points as one part of named vertices, not a part each (big networks "
-                        "import in seconds)")
+    size = g.add_mutually_exclusive_group()
+    size.add_argument("--step-light" if step else "--light", dest="light", action="store_const", const=True,
+                      help="STEP: each group's points as one part of named vertices, not a part each (big networks "
+                           f"import in seconds; the default above {LIGHT_ABOVE} points)")
+    size.add_argument("--step-full" if step else "--full", dest="light", action="store_const", const=False,
+                      help=f"STEP: a part per point also above {LIGHT_ABOVE} points")
 
 
 def report_argument(c: argparse.ArgumentParser) -> None:

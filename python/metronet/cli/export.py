@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import cad_arguments, cad_options, check_export
+from .common import cad_arguments, cad_options, check_export, step_note
 
 #: The suffix and the name of each export kind.
 KINDS = {"step": (".step", "STEP"), "dxf": (".dxf", "DXF"), "points": (".csv", "point list"),
@@ -52,8 +52,9 @@ def run(args: argparse.Namespace) -> int:
     check_export(out, expected, f"export {args.kind}", path, args.force)
     options = cad_options(args)
     options.layout = args.layout
-    write_atomic(out, cad.writer(out, scene.read(path), path.stem, options, str(path)), args.force)
-    print(f"{expected} of {path} -> {out}")
+    writer = cad.writer(out, scene.read(path), path.stem, options, str(path))
+    write_atomic(out, writer, args.force)
+    print(f"{expected} of {path} -> {out}{step_note(writer, args, '--full') if expected == 'STEP' else ''}")
     return 0
 
 

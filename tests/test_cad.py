@@ -440,6 +440,20 @@ def test_big_results_go_light_unless_asked_in_full(sled, tmp_path, monkeypatch, 
     assert _close(part.vertices, [[first["x_mm"], first["y_mm"], first["z_mm"]]], 1e-9)
 
 
+def test_step_options_without_a_step_file_are_refused(sled, tmp_path, capsys):
+    """--sphere, --ellipsoids, --step-light / --step-full without --step
+    (or --light, --full on an export that is not STEP) would be ignored:
+    refused, each named, exit 2, nothing written."""
+    d, _, _ = sled
+    out = tmp_path / "r.json"
+    assert cli.main(["adjust", str(d / "sled.json"), "-o", str(out), "--sphere", "38.1", "--step-full"]) == 2
+    assert "--sphere, --step-full: STEP options, which go with --step" in capsys.readouterr().err
+    dxf = tmp_path / "r.dxf"
+    assert cli.main(["export", "dxf", str(d / "sled-results.json"), "-o", str(dxf), "--light"]) == 2
+    assert "--light: STEP options, which go with export step" in capsys.readouterr().err
+    assert not out.exists() and not dxf.exists()
+
+
 def test_light_step_ellipsoids(sled, tmp_path):
     """--light --ellipsoids: one part of solids, each named by its point
     and on its confidence ellipsoid (semi-axes times 100) to 1e-9 mm,

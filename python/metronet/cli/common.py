@@ -30,12 +30,26 @@ def paths(args: argparse.Namespace):
     if step:
         # Its suffix (.step, .stp) cannot be the results file's (.json, .xlsx).
         check_export(step, "STEP", "--step", path, args.force)
+    elif hasattr(args, "step"):
+        refuse_step_options(args, "--step", True)
     if getattr(args, "report", None):
         from .. import report
 
         report.check(Path(args.report))
         check_target(Path(args.report), [path], args.force)
     return path, out, step
+
+
+def refuse_step_options(args: argparse.Namespace, needed: str, step: bool) -> None:
+    """Refuse the STEP file's options where no STEP file is written (they
+    would be ignored): `needed` says what writes one."""
+    from ..errors import InputError
+
+    light, full = ("--step-light", "--step-full") if step else ("--light", "--full")
+    given = [name for name, value in (("--sphere", args.sphere), ("--ellipsoids", args.ellipsoids),
+                                      (light if args.light else full, args.light)) if value is not None]
+    if given:
+        raise InputError(f"{', '.join(given)}: STEP options, which go with {needed}")
 
 
 def check_export(out: Path, kind: str, what: str, source: Path, force: bool) -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import cad_arguments, cad_options, check_export, step_note
+from .common import cad_arguments, cad_options, check_export, refuse_step_options, step_note
 
 #: The suffix and the name of each export kind.
 KINDS = {"step": (".step", "STEP"), "dxf": (".dxf", "DXF"), "points": (".csv", "point list"),
@@ -50,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
     suffix, expected = KINDS[args.kind]
     out = Path(args.output) if args.output else path.with_suffix(suffix)
     check_export(out, expected, f"export {args.kind}", path, args.force)
+    if expected != "STEP":
+        refuse_step_options(args, "export step", False)
     options = cad_options(args)
     options.layout = args.layout
     writer = cad.writer(out, scene.read(path), path.stem, options, str(path))

@@ -337,8 +337,10 @@ def test_coordinates_only_results(tmp_path, capsys):
     sheets = openpyxl.load_workbook(book, read_only=True)
     header = [c.value for c in next(sheets["Points"].iter_rows(max_row=1))]
     assert "x_mm" in header and "sx_mm" not in header and "Histogram" not in sheets.sheetnames
-    text = check_page(tmp_path, report, figures=False)  # (they show sigmas, ellipses and w)
+    text = check_page(tmp_path, report)  # (the plan view alone: the others show sigmas, ellipses and w)
     assert "not computed (covariance = none)" in text and f"sigma0 {res['summary']['sigma0']:.3f}" in text
+    assert "Plan view: the points (coordinates only: no confidence ellipsoids, covariance = none)" in text
+    assert "residual vector" in text and "confidence ellipsoid seen from above" not in text
     net = metronet.load_network(paths["none"])
     with pytest.raises(ValueError, match="covariance = none"):
         _ = net.adjust().point_covariance

@@ -48,28 +48,35 @@ def plan(points: Any, stations: Any, confidence: float, observations: Any = None
     factor so the largest spans about 3 % of the network, with a scale bar
     in true millimetres; stations as triangles; with `observations` that
     have them, each reading's residual vector from its point (where the
-    reading puts it), magnified as the ellipses."""
+    reading puts it), magnified as the ellipses. Coordinates only (no
+    ellipsoids: covariance = none): the points and the residual vectors,
+    magnified so the largest spans about 3 %."""
     plt = _pyplot()
     from matplotlib.collections import EllipseCollection
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
     xyz = np.column_stack([np.asarray(points.column(f"{a}_mm"), float) for a in "xyz"]) / 1000.0
-    major, minor, angle = shadows(np.asarray(points.column("ellipsoid_mm"), float),
-                                  np.asarray(points.column("ellipsoid_axes"), float))
+    ellipses = "ellipsoid_mm" in points.columns
+    vectors = residual_vectors(points, observations, xyz)
+    if ellipses:
+        major, minor, angle = shadows(np.asarray(points.column("ellipsoid_mm"), float),
+                                      np.asarray(points.column("ellipsoid_axes"), float))
+        largest = float(major.max()) if len(major) else 0.0
+    else:
+        largest = float(np.hypot(*vectors[1].T).max()) if vectors is not None else 0.0
     station_xy = np.column_stack([np.asarray(stations.column(f"{a}_mm"), float) for a in "xy"]) / 1000.0
     every = np.vstack([xyz[:, :2], station_xy]) if len(station_xy) else xyz[:, :2]
     span = np.ptp(every, axis=0) if len(every) > 1 else np.ones(2)
     extent = float(span.max())
-    largest = float(major.max()) if len(major) else 0.0
     scale = nice(0.03 * extent * 1000.0 / largest) if largest > 0 and extent > 0 else 1.0
     # As tall as the network is deep, within reason (a track is a strip).
     height = float(np.clip(9.0 * (span[1] + 0.1 * extent) / max(span[0], 1e-9), 2.8, 8.0))
     fig, ax = plt.subplots(figsize=(10, height))
-    ax.add_collection(EllipseCollection(2 * major * scale / 1000.0, 2 * minor * scale / 1000.0, angle, units="xy",
-                                        offsets=xyz[:, :2], offset_transform=ax.transData, facecolors="none",
-                                        edgecolors="tab:blue", linewidths=0.6))
-    ax.plot(xyz[:, 0], xyz[:, 1], ".", ms=1.5, color="0.3")
-    vectors = residual_vectors(points, observations, xyz)
+    if ellipses:
+        ax.add_collection(EllipseCollection(2 * major * scale / 1000.0, 2 * minor * scale / 1000.0, angle,
+                                            units="xy", offsets=xyz[:, :2], offset_transform=ax.transData,
+                                            facecolors="none", edgecolors="tab:blue", linewidths=0.6))
+    ax.plot(xyz[:, 0], xyz[:, 1], ".", ms=1.5 if ellipses else 3.0, color="0.3")
     if vectors is not None:
         at, v = vectors
         ax.quiver(at[:, 0], at[:, 1], v[:, 0] * scale / 1000.0, v[:, 1] * scale / 1000.0, angles="xy",
@@ -82,14 +89,19 @@ def plan(points: Any, stations: Any, confidence: float, observations: Any = None
     ax.autoscale_view()
     ax.set(xlabel="x, m", ylabel="y, m")
     ax.grid(alpha=0.3)
-    bar_mm = nice(largest) if largest > 0 else 1.0
-    ax.add_artist(AnchoredSizeBar(ax.transData, bar_mm * scale / 1000.0, f"{bar_mm:g} mm "
-                                  f"(ellipses x {scale:g})", "lower left", frameon=True, size_vertical=0))
+    magnified = "ellipses" if ellipses else "vectors"
+    if largest > 0:
+        bar_mm = nice(largest)
+        ax.add_artist(AnchoredSizeBar(ax.transData, bar_mm * scale / 1000.0, f"{bar_mm:g} mm "
+                                      f"({magnified} x {scale:g})", "lower left", frameon=True, size_vertical=0))
     fig.tight_layout()
     shown = ("; in red each reading's residual vector from its point (where the reading puts the point), "
-             "magnified as the ellipses" if vectors is not None else "")
-    return fig, (f"Plan view: each point's {confidence:.0%} confidence ellipsoid seen from above, magnified "
-                 f"{scale:g} times (the bar is the length in true millimetres); stations as triangles{shown}.")
+             f"magnified {'as the ellipses' if ellipses else f'{scale:g} times'}" if vectors is not None else "")
+    if ellipses:
+        return fig, (f"Plan view: each point's {confidence:.0%} confidence ellipsoid seen from above, magnified "
+                     f"{scale:g} times (the bar is the length in true millimetres); stations as triangles{shown}.")
+    return fig, (f"Plan view: the points (coordinates only: no confidence ellipsoids, covariance = none); stations "
+                 f"as triangles{shown}{' (the bar is the length in true millimetres)' if largest > 0 else ''}.")
 
 
 def residual_vectors(points: Any, observations: Any, xyz: np.ndarray) -> Any:

@@ -77,10 +77,10 @@ def page(res: Dict[str, Any], title: str) -> Page:
             p.heading(heading)
             p.table([(c, c, u) for c, u in zip(table.columns, table.units)], table.rows())
     chain = document.chainage(res["points"])
-    precise = document.precise(res["points"])  # (the figures show sigmas, ellipses and w)
+    precise = document.precise(res["points"])  # (the figures but the plan show sigmas, ellipses and w)
     shown = [*([lambda: figures.along_track(chain)] if len(chain) > 1 and precise else []),
              *([lambda: figures.plan(res["points"], res["stations"], s["confidence"], None if planned else obs)]
-               if len(res["points"]) and precise else []),
+               if len(res["points"]) else []),
              *([lambda: figures.histogram(document.histogram(obs))] if document.tested(obs) else [])]
     if shown:
         p.heading("Figures")

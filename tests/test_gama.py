@@ -223,6 +223,20 @@ def test_a_network_exported_to_gama_adjusts_the_same_once_imported_again(tmp_pat
     capsys.readouterr()
 
 
+def test_coordinates_only_is_written_as_gamas_default_with_a_warning(tmp_path, capsys):
+    """covariance = none has no gama-local counterpart (gama always
+    computes the covariance): the default's sigma-act, and a warning that
+    says so, naming the file."""
+    net = _plan_and_height_network()
+    net["settings"]["covariance"] = "none"
+    doc, gkf = tmp_path / "net.json", tmp_path / "net.gkf"
+    doc.write_text(json.dumps(net))
+    capsys.readouterr()
+    assert run("export", "gama", doc, "-o", gkf) == 0
+    assert 'sigma-act="aposteriori"' in gkf.read_text()
+    assert f"{doc}: settings: covariance = none has no counterpart in gama-local" in capsys.readouterr().err
+
+
 def test_a_plan_network_round_trips_and_leaves_heights_out(tmp_path, capsys):
     # The same quadrilateral in plan (directions and horizontal distances,
     # dimension 2d): exported as gama-local, with no heights, and imported

@@ -81,6 +81,10 @@ class _Writer:
         if centred:
             self.warnings.append(f"{self.doc.file}: gama-local puts its stations exactly on their points: the "
                                  f"centring ({', '.join(map(_num, centred))} mm) is not written")
+        if settings["covariance"] == "none":
+            self.warnings.append(f"{self.doc.file}: settings: covariance = none has no counterpart in gama-local, "
+                                 "which always computes the covariance: written as sigma-act aposteriori (the "
+                                 "default's)")
         lines = ['<?xml version="1.0" ?>', '<gama-local xmlns="http://www.gnu.org/software/gama/gama-local">',
                  f'<network axes-xy="en" angles="{"left-handed" if sense == "cw" else "right-handed"}">',
                  f"<description>written by metronet from {self.doc.file}</description>",

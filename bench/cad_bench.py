@@ -95,6 +95,7 @@ def main() -> None:
         t_light = statistics.median(timed(export, "-light.step", cad.Options(light=True)) for _ in range(5))
         t_light_ell = statistics.median(timed(export, "-light-ell.step", cad.Options(light=True, ellipsoid_scale=100.0))
                                         for _ in range(3))
+        t_light_smr = timed(export, "-light-smr.step", cad.Options(light=True, sphere_mm=38.1))
         freecad = freecad_import(folder / "sled-light.step")
         t_dxf = timed(export, ".dxf")
 
@@ -129,6 +130,7 @@ def main() -> None:
           f"{t_light / t_step:.3f} of the full file, {t_light / t_base:.3f} of cadquery's export")
     print(f"  light STEP with every point's ellipsoid (one part of named solids): {t_light_ell:.2f} s (target 5 s); "
           f"{t_light_ell / t_step:.3f} of the full file, {t_light_ell / t_base:.3f} of cadquery's export")
+    print(f"  light STEP with a 38.1 mm sphere at every point (one part of named solids): {t_light_smr:.2f} s")
     if freecad:
         print(f"  the light STEP imported by FreeCAD: {freecad[0]:.1f} s, {freecad[1]} objects")
     print(f"  DXF: {t_dxf:.2f} s, {sizes['dxf']:.1f} MB")
@@ -138,6 +140,7 @@ def main() -> None:
                                               "import_s": t_import, "cadquery_export_s": t_base,
                                               "step_spheres_s": t_smr, "step_light_s": t_light,
                                               "step_light_ellipsoids_s": t_light_ell,
+                                              "step_light_spheres_s": t_light_smr,
                                               "freecad_light_import_s": freecad[0] if freecad else None,
                                               "dxf_s": t_dxf}, indent=1))
 

@@ -455,21 +455,39 @@ def test_step_options_without_a_step_file_are_refused(sled, tmp_path, capsys):
 
 
 def test_light_step_ellipsoids(sled, tmp_path):
-    """--light --ellipsoids: one part of solids, each named by its point
-    and on its confidence ellipsoid (semi-axes times 100) to 1e-9 mm,
-    found by its centre; none for the point the datum holds."""
+    """--light --ellipsoids --sphere: one part of ellipsoids, each named by
+    its point and on its confidence ellipsoid (semi-axes times 100) to
+    1e-9 mm, found by its centre, none for the point the datum holds; one
+    part of spheres, each named by its point, centred on it, its radius
+    half the diameter."""
     d, res, _ = sled
     out = tmp_path / "light-ellipsoids.step"
     assert cli.main(["export", "step", str(d / "sled-results.json"), "-o", str(out), "--light",
-                     "--ellipsoids", "100"]) == 0
+                     "--ellipsoids", "100", "--sphere", "38.1"]) == 0
     names = re.findall(r"MANIFOLD_SOLID_BREP\('([^']*)'", out.read_text(encoding="ascii"))
     held = [p for p in res["points"] if max(p["ellipsoid_mm"]) == 0]
     assert len(held) == 1
-    assert sorted(names) == sorted(f"{p['id']}_ell95_x100" for p in res["points"] if p not in held)
-    (part,) = [v for k, v in step_reader.read(out).items() if k[-2] == "ellipsoids"]
+    assert sorted(names) == sorted([f"{p['id']}_ell95_x100" for p in res["points"] if p not in held] +
+                                   [f"{p['id']}_SMR_D38.1" for p in res["points"]])
+    parts = step_reader.read(out)
+    (spheres,) = [v for k, v in parts.items() if k[-2:] == ("spheres", "spheres_SMR_D38.1")]
+    assert spheres.colour is not None and _close(spheres.placement, np.eye(4), 0)
+    balls = step_reader.solids(spheres.shape)
+    assert len(balls) == len(res["points"])
+    centres = []
+    for ball in balls:
+        q = step_reader.surface_samples(ball, 9)
+        centre = (q.max(axis=0) + q.min(axis=0)) / 2
+        # (the samples' rounding at 2 km: 1.4e-9 mm)
+        assert np.allclose(np.linalg.norm(q - centre, axis=1), 19.05, rtol=0, atol=1e-8)
+        centres.append(centre)
+    for p, c in zip(sorted(res["points"], key=lambda p: p["x_mm"] + 1e-3 * p["y_mm"]),
+                    sorted(centres, key=lambda c: c[0] + 1e-3 * c[1])):
+        assert _close(c, [p["x_mm"], p["y_mm"], p["z_mm"]], 1e-9), p["id"]
+    (part,) = [v for k, v in parts.items() if k[-2] == "ellipsoids"]
     assert part.colour is not None and _close(part.placement, np.eye(4), 0)
     solids = step_reader.solids(part.shape)
-    assert len(solids) == len(names)
+    assert len(solids) == len(names) - len(balls)
     expected = {p["id"]: p for p in res["points"]}
     for solid in solids[::25]:
         q = step_reader.surface_samples(solid, 31)

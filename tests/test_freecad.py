@@ -137,7 +137,7 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
                      "--step", str(pose_step)]) == 0
     light = tmp_path / "light.step"
     assert cli.main(["export", "step", str(tmp_path / "sled-results.json"), "-o", str(light), "--light",
-                     "--ellipsoids", "100"]) == 0
+                     "--ellipsoids", "100", "--sphere", "38.1"]) == 0
     got = freecad_objects(tmp_path, [net, fit_step, pose_step, light])
 
     res = json.loads((tmp_path / "sled-results.json").read_text(encoding="utf-8"))
@@ -172,6 +172,11 @@ def test_freecad_imports_every_kind_of_step_file(tmp_path):
     assert o["parents"] == ["ellipsoids"]
     solids = [s for s in got[light] if s["parents"] == ["ellipsoids_ell95_x100"]]
     assert len(solids) == len(res["points"]) - 1 and all(s["solids"] == 1 for s in solids)
+    # And its spheres: one part, a solid a point.
+    (o,) = [o for o in got[light] if o["label"] == "spheres_SMR_D38.1"]
+    assert o["parents"] == ["spheres"]
+    balls = [s for s in got[light] if s["parents"] == ["spheres_SMR_D38.1"]]
+    assert len(balls) == len(res["points"]) and all(s["solids"] == 1 for s in balls)
     for role, group in GROUPS.items():
         members = [p for p in res["points"] if p["role"] == role]
         if members:

@@ -17,7 +17,9 @@ long) coloured red, green and blue. Scale bars are edges between their ends.
 
 The light file (big networks): a group's points are one part, its vertices
 written as text into the one Open CASCADE wrote (step_text), each
-CARTESIAN_POINT named by its point; its frames share one triad, the part
+CARTESIAN_POINT named by its point; spheres and ellipsoids are one part
+each, of solids named by their points (step_ellipsoids); its frames share
+one triad, the part
 `triad` (the three arrows, every edge a sub-shape coloured by its axis),
 every instance named `<frame>_triad`.
 
@@ -137,7 +139,20 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         group(p.group).add(cq.Compound.makeCompound([cq.Vertex.makeVertex(*p.xyz)]),
                            name=names.key(p.id, vertices=[p.id], attributes=_attributes(p)),
                            color=cq.Color(*COLOURS.get(p.group, (0.2, 0.2, 0.2))))
-    if sphere_mm:
+    unit = cq.Solid.makeSphere(1.0, angleDegrees1=-90).wrapped if ellipsoids or (sphere_mm and light) else None
+
+    def solids(kind: str, part: str, copies: List[Ellipsoid], colour) -> None:
+        """The light file's spheres or ellipsoids: one part of solids, written as copies of the unit sphere's
+        (step_ellipsoids); a conversion of its own for each part (one shape in two parts is written once)."""
+        key = names.key(part)
+        names.solid_sets[key] = copies
+        group(kind).add(cq.Shape.cast(BRepBuilderAPI_NurbsConvert(unit, True).Shape()), name=key, color=colour)
+
+    if sphere_mm and light and scene.points:
+        part = f"SMR_D{sphere_mm:g}"
+        solids("spheres", f"spheres_{part}", [Ellipsoid(step_string(f"{p.id}_{part}"), p.xyz, np.eye(3) * sphere_mm / 2)
+                                              for p in scene.points], cq.Color(*COLOURS["spheres"]))
+    elif sphere_mm:
         # One sphere, instanced at every point (apart from the vertex: Open CASCADE drops a free vertex written
         # beside a solid).
         sphere = cq.Solid.makeSphere(sphere_mm / 2, angleDegrees1=-90)
@@ -155,17 +170,12 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
             group("scale_bars").add(edges)
     if ellipsoids:
         level = f"{100 * scene.confidence:g}" if scene.confidence else ""
-        unit = cq.Solid.makeSphere(1.0, angleDegrees1=-90).wrapped
         placed = [p for p in scene.points if p.semi_axes is not None and p.semi_axes.any()]  # (none: held)
         semi = {p.id: np.maximum(p.semi_axes * ellipsoid_scale, 1e-9) for p in placed}
         if light and placed:
-            # One part of solids, written as copies of the unit sphere's (step_ellipsoids).
-            names.ellipsoid_part = names.key(f"ellipsoids_ell{level}_x{ellipsoid_scale:g}")
-            names.ellipsoids = [Ellipsoid(step_string(f"{p.id}_ell{level}_x{ellipsoid_scale:g}"), p.xyz,
-                                          p.axes.T * semi[p.id]) for p in placed]
-            group("ellipsoids").add(cq.Shape.cast(BRepBuilderAPI_NurbsConvert(unit, True).Shape()),
-                                    name=names.ellipsoid_part,
-                                    color=cq.Color(*COLOURS["ellipsoids"], ELLIPSOID_ALPHA))
+            solids("ellipsoids", f"ellipsoids_ell{level}_x{ellipsoid_scale:g}",
+                   [Ellipsoid(step_string(f"{p.id}_ell{level}_x{ellipsoid_scale:g}"), p.xyz, p.axes.T * semi[p.id])
+                    for p in placed], cq.Color(*COLOURS["ellipsoids"], ELLIPSOID_ALPHA))
         for p in placed if not light else ():
             g = gp_GTrsf()
             a, b, c = semi[p.id]
@@ -198,9 +208,8 @@ class _Names:
         self.attributes: Dict[str, List[Tuple[str, Value]]] = {}
         #: a frame's part: its name, as a STEP string
         self.frames: Dict[str, str] = {}
-        #: a light file's part of ellipsoids (its key) and the ellipsoids it holds
-        self.ellipsoid_part: Optional[str] = None
-        self.ellipsoids: List[Ellipsoid] = []
+        #: a light file's parts of solids (spheres, ellipsoids), by key: the solids, copies of its one
+        self.solid_sets: Dict[str, List[Ellipsoid]] = {}
         #: a light file's part of a group's points: the points (written as text)
         self.point_sets: Dict[str, List[Point]] = {}
         #: an instance's name by its parent's key and its part's name, where Open CASCADE loses it (a part
@@ -300,7 +309,7 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
     properties = step_properties.Properties(names.attributes, names.frames, schema == SCHEMAS["AP242"])
     properties.gather(entities)  # (by the keys, before the names replace them)
-    template = step_ellipsoids.template_solid(entities, names.ellipsoid_part) if names.ellipsoids else None
+    templates = {key: step_ellipsoids.template_solid(entities, key) for key in names.solid_sets}
     point_sets = _curve_sets(entities, names.point_sets)
     _name_entities(entities, names)
     _header(writer.Writer().Model(), name, description)
@@ -310,13 +319,13 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     out = io.BytesIO()
     step.Print(out)
     text, lines = out.getvalue(), properties.entities(model.NbEntities() + 1)
-    if template is None and not point_sets:
+    if not templates and not point_sets:
         return step_properties.insert(text, lines)
-    # The light file's ellipsoids and points: edits of the writer's text, its entities found once, and
-    # entities added, numbered on from the properties' (a copy of an ellipsoid is a block of them).
+    # The light file's solids and points: edits of the writer's text, its entities found once, and entities
+    # added, numbered on from the properties' (a copy of a solid is a block of them).
     spans, edits, first = step_text.spans_of(text), {}, model.NbEntities() + 1 + len(lines)
-    if template is not None:
-        edits, copies, first = step_ellipsoids.replicate(text, spans, template, names.ellipsoids, first)
+    for key, template in templates.items():
+        copies, first = step_ellipsoids.replicate(text, spans, template, names.solid_sets[key], first, edits)
         lines += copies
     if point_sets:
         more, points, first = step_text.point_sets(text, spans, point_sets, first)

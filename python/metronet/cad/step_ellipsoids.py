@@ -1,5 +1,6 @@
-"""The light STEP's confidence ellipsoids: one part holding every
-ellipsoid as a solid of its own, named by its point (`<id>_ell95_x100`),
+"""The light STEP's confidence ellipsoids (and spheres, an ellipsoid of
+equal axes): one part holding every ellipsoid as a solid of its own, named
+by its point (`<id>_ell95_x100`, `<id>_SMR_D38.1`),
 written as ISO 10303-21 text from the one solid Open CASCADE has written
 for the part (the unit sphere as a rational B-spline surface, a face
 bounded by a vertex loop): for each ellipsoid a copy of that solid's
@@ -56,12 +57,14 @@ _REF = re.compile(r"#(\d+)")
 _POINT = re.compile(r"^CARTESIAN_POINT\('([^']*)',\(([^()]*)\)\)$")
 
 
-def replicate(step: bytes, spans, solid: int, ellipsoids: List[Ellipsoid],
-              first: int) -> Tuple[Dict[int, str], List[str], int]:
-    """The edits (step_text) that drop the template `solid` and turn its
+def replicate(step: bytes, spans, solid: int, ellipsoids: List[Ellipsoid], first: int,
+              edits: Dict[int, str]) -> Tuple[List[str], int]:
+    """Add to `edits` (step_text's, of the writer's text, where earlier
+    copies' edits may be) those that drop the template `solid` and turn its
     referrers (the part's representation; its styled item, and the
-    presentation that lists it) to the copies; the copies' lines (a block
-    of entities each), numbered from `first`; and the next free number."""
+    presentation that lists it) to the copies; return the copies' lines (a
+    block of entities each), numbered from `first`, and the next free
+    number."""
     template = sorted(_reachable(step, spans, solid))
     bodies = {n: body_of(step, spans[n]) for n in template}
     copies = _Copies(template, bodies, solid)
@@ -75,17 +78,23 @@ def replicate(step: bytes, spans, solid: int, ellipsoids: List[Ellipsoid],
         number += 1
         return number - 1
 
-    edits: Dict[int, str] = {n: "" for n in template}
-    for n in _referrers(step, spans, solid, exclude=edits):
-        body = body_of(step, spans[n])
+    def current(n: int) -> str:
+        return edits[n] if n in edits else body_of(step, spans[n])
+
+    dropped = {n for n, body in edits.items() if not body}
+    edits.update({n: "" for n in template})
+    dropped.update(template)
+    for n in _referrers(step, spans, solid, exclude=dropped):
+        body = current(n)
         if body.startswith("STYLED_ITEM("):  # a styled item per copy, in the template's style
             styled = [new(f"{body[:body.rindex(',')]},#{s})") for s in solids]
             edits[n] = ""
-            for m in _referrers(step, spans, n, exclude=edits):
-                edits[m] = _listed(body_of(step, spans[m]), n, styled)
+            dropped.add(n)
+            for m in _referrers(step, spans, n, exclude=dropped):
+                edits[m] = _listed(current(m), n, styled)
         else:
             edits[n] = _listed(body, solid, solids)
-    return edits, lines, number
+    return lines, number
 
 
 def _referrers(step: bytes, spans, n: int, exclude) -> List[int]:

@@ -148,17 +148,16 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         names.solid_sets[key] = copies
         group(kind).add(cq.Shape.cast(BRepBuilderAPI_NurbsConvert(unit, True).Shape()), name=key, color=colour)
 
+    smr = f"SMR_D{sphere_mm:g}" if sphere_mm else ""
     if sphere_mm and light and scene.points:
-        part = f"SMR_D{sphere_mm:g}"
-        solids("spheres", f"spheres_{part}", [Ellipsoid(step_string(f"{p.id}_{part}"), p.xyz, np.eye(3) * sphere_mm / 2)
-                                              for p in scene.points], cq.Color(*COLOURS["spheres"]))
+        solids("spheres", f"spheres_{smr}", [Ellipsoid(step_string(f"{p.id}_{smr}"), p.xyz, np.eye(3) * sphere_mm / 2)
+                                             for p in scene.points], cq.Color(*COLOURS["spheres"]))
     elif sphere_mm:
         # One sphere, instanced at every point (apart from the vertex: Open CASCADE drops a free vertex written
         # beside a solid).
         sphere = cq.Solid.makeSphere(sphere_mm / 2, angleDegrees1=-90)
-        part = f"SMR_D{sphere_mm:g}"
         for p in scene.points:
-            group("spheres").add(sphere, name=names.key(part, p.id), loc=_location(cq, p.xyz, np.eye(3)),
+            group("spheres").add(sphere, name=names.key(smr, p.id), loc=_location(cq, p.xyz, np.eye(3)),
                                  color=cq.Color(*COLOURS["spheres"]))
     for kind in dict.fromkeys(b.group for b in scene.bars):
         # Scale bars in an assembly `bars` of their group; residual vectors as parts of theirs.
@@ -169,20 +168,21 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         if kind == "scale_bars":
             group("scale_bars").add(edges)
     if ellipsoids:
-        level = f"{100 * scene.confidence:g}" if scene.confidence else ""
+        ell = f"ell{100 * scene.confidence:g}" if scene.confidence else "ell"
+        ell += f"_x{ellipsoid_scale:g}"
         placed = [p for p in scene.points if p.semi_axes is not None and p.semi_axes.any()]  # (none: held)
         semi = {p.id: np.maximum(p.semi_axes * ellipsoid_scale, 1e-9) for p in placed}
         if light and placed:
-            solids("ellipsoids", f"ellipsoids_ell{level}_x{ellipsoid_scale:g}",
-                   [Ellipsoid(step_string(f"{p.id}_ell{level}_x{ellipsoid_scale:g}"), p.xyz, p.axes.T * semi[p.id])
-                    for p in placed], cq.Color(*COLOURS["ellipsoids"], ELLIPSOID_ALPHA))
+            solids("ellipsoids", f"ellipsoids_{ell}", [Ellipsoid(step_string(f"{p.id}_{ell}"), p.xyz,
+                                                                 p.axes.T * semi[p.id]) for p in placed],
+                   cq.Color(*COLOURS["ellipsoids"], ELLIPSOID_ALPHA))
         for p in placed if not light else ():
             g = gp_GTrsf()
             a, b, c = semi[p.id]
             g.SetVectorialPart(gp_Mat(a, 0, 0, 0, b, 0, 0, 0, c))
             g.SetTranslationPart(gp_XYZ(0, 0, 0))
             shape = cq.Shape.cast(BRepBuilderAPI_GTransform(unit, g, True).Shape())
-            group("ellipsoids").add(shape, name=names.key(f"{p.id}_ell{level}_x{ellipsoid_scale:g}", p.id),
+            group("ellipsoids").add(shape, name=names.key(f"{p.id}_{ell}", p.id),
                                     loc=_location(cq, p.xyz, p.axes.T),
                                     color=cq.Color(*COLOURS["ellipsoids"], ELLIPSOID_ALPHA))
     for g in groups.values():

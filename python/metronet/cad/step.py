@@ -306,7 +306,7 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
         raise MetronetError("Open CASCADE could not translate the assembly to STEP")
     model = writer.Writer().Model()
-    entities = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
+    entities = step_properties.Entities(model)
     properties = step_properties.Properties(names.attributes, names.frames, schema == SCHEMAS["AP242"])
     properties.gather(entities)  # (by the keys, before the names replace them)
     templates = {key: step_ellipsoids.template_solid(entities, key) for key in names.solid_sets}
@@ -334,21 +334,22 @@ def _step_bytes(assembly, names: _Names, schema: str, name: str, description) ->
     return step_text.edited(text, spans, edits, lines)
 
 
-def _curve_sets(entities: list, parts: Dict[str, List[Point]]) -> List[Tuple[int, List[str], List]]:
+def _curve_sets(entities: step_properties.Entities,
+                parts: Dict[str, List[Point]]) -> List[Tuple[int, List[str], List]]:
     """For each light point part (by its key): the number of the one
     GEOMETRIC_CURVE_SET Open CASCADE wrote for it, and its points' names
     (STEP strings) and coordinates."""
     from OCP.StepShape import StepShape_GeometricCurveSet
 
-    number = {id(e): i for i, e in enumerate(entities, start=1)}
     out = []
-    for key, _, rep in step_properties.part_shapes(entities):
+    for key, _, rep in entities.parts:
         members = parts.get(key)
         if members is None:
             continue
         (curve_set,) = [rep.ItemsValue(k) for k in range(1, rep.NbItems() + 1)
                         if isinstance(rep.ItemsValue(k), StepShape_GeometricCurveSet)]
-        out.append((number[id(curve_set)], [step_string(p.id) for p in members], [p.xyz.tolist() for p in members]))
+        out.append((entities.number(curve_set), [step_string(p.id) for p in members],
+                    [p.xyz.tolist() for p in members]))
     if len(out) != len(parts):
         raise MetronetError(f"STEP: {len(out)} point sets written for {len(parts)} groups")
     return out
@@ -407,7 +408,7 @@ def _header(model, name: str, description) -> None:
     header.Apply(model)
 
 
-def _name_entities(entities: list, names: _Names) -> None:
+def _name_entities(entities: step_properties.Entities, names: _Names) -> None:
     """Put the names the keys stand for on the STEP entities (the model's,
     in order): every
     point's CARTESIAN_POINT (after its part, so that the name survives a CAD
@@ -419,7 +420,7 @@ def _name_entities(entities: list, names: _Names) -> None:
     from OCP.StepShape import StepShape_GeometricCurveSet
     from OCP.TCollection import TCollection_HAsciiString
 
-    for key, _, rep in step_properties.part_shapes(entities):
+    for key, _, rep in entities.parts:
         if key not in names.vertices:
             continue
         points = []
@@ -436,10 +437,10 @@ def _name_entities(entities: list, names: _Names) -> None:
     def product(definition) -> str:
         return definition.Formation().OfProduct().Name().ToCString()
 
-    instances = [e for e in entities if isinstance(e, StepRepr_NextAssemblyUsageOccurrence)]
+    instances = [e for e in entities.all if isinstance(e, StepRepr_NextAssemblyUsageOccurrence)]
     within = [names.within.get((product(e.RelatingProductDefinition()),
                                 names.part.get(product(e.RelatedProductDefinition()), ""))) for e in instances]
-    for entity in entities:
+    for entity in entities.all:
         if isinstance(entity, StepBasic_Product):
             key = entity.Name().ToCString()
             if key in names.part:

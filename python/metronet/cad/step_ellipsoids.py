@@ -23,7 +23,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 
 from .. import _core
-from .step_properties import part_shapes, quoted
+from .step_properties import Entities, quoted
 from .step_text import body_of
 
 
@@ -36,20 +36,18 @@ class Ellipsoid:
     axes: np.ndarray
 
 
-def template_solid(entities: list, representation_key: str) -> int:
+def template_solid(entities: Entities, representation_key: str) -> int:
     """The number of the solid Open CASCADE wrote in the part keyed
-    `representation_key` (the model's entities, in order, their wrappers
-    kept alive: an entity's number is its place, step_properties)."""
+    `representation_key`."""
     from OCP.StepShape import StepShape_ManifoldSolidBrep
 
-    number = {id(e): i for i, e in enumerate(entities, start=1)}
-    for key, _, rep in part_shapes(entities):
+    for key, _, rep in entities.parts:
         if key != representation_key:
             continue
         solids = [rep.ItemsValue(k) for k in range(1, rep.NbItems() + 1)
                   if isinstance(rep.ItemsValue(k), StepShape_ManifoldSolidBrep)]
         if len(solids) == 1:
-            return number[id(solids[0])]
+            return entities.number(solids[0])
     raise ValueError(f"no single solid in the part {representation_key}")
 
 

@@ -23,7 +23,7 @@ milliseconds each):
 
 from __future__ import annotations
 
-from typing import Any, Dict, Iterator, List, Tuple, Union
+from typing import Any, Dict, List, Tuple, Union
 
 from .. import _core
 
@@ -32,17 +32,29 @@ Value = Union[str, float]
 SUPPLEMENTAL = "supplemental geometry"
 
 
-def part_shapes(entities: list) -> Iterator[Tuple[str, Any, Any]]:
-    """Every part's shape in the model's entities (Open CASCADE's
-    SHAPE_DEFINITION_REPRESENTATIONs): its key (the PRODUCT's name before
-    the names replace the keys), its PRODUCT_DEFINITION and its
-    SHAPE_REPRESENTATION."""
-    from OCP.StepShape import StepShape_ShapeDefinitionRepresentation
+class Entities:
+    """The writer's model's entities, in order, found once: each one's
+    number (its place in the model, which is its instance name in the file:
+    OCP's Number gives 0; pybind11 hands back the wrapper already alive for
+    an entity, so the wrappers, kept, tell the entities apart), and every
+    part's shape (Open CASCADE's SHAPE_DEFINITION_REPRESENTATIONs): its key
+    (the PRODUCT's name before the names replace the keys), its
+    PRODUCT_DEFINITION and its SHAPE_REPRESENTATION."""
 
-    for entity in entities:
-        if isinstance(entity, StepShape_ShapeDefinitionRepresentation):
-            definition = entity.Definition().PropertyDefinition().Definition().ProductDefinition()
-            yield definition.Formation().OfProduct().Name().ToCString(), definition, entity.UsedRepresentation()
+    def __init__(self, model):
+        from OCP.StepShape import StepShape_ShapeDefinitionRepresentation
+
+        self.all = [model.Value(i) for i in range(1, model.NbEntities() + 1)]
+        self._numbers = {id(e): i for i, e in enumerate(self.all, start=1)}
+        self.parts: List[Tuple[str, Any, Any]] = []
+        for entity in self.all:
+            if isinstance(entity, StepShape_ShapeDefinitionRepresentation):
+                definition = entity.Definition().PropertyDefinition().Definition().ProductDefinition()
+                self.parts.append((definition.Formation().OfProduct().Name().ToCString(), definition,
+                                   entity.UsedRepresentation()))
+
+    def number(self, entity) -> int:
+        return self._numbers[id(entity)]
 
 
 class Properties:
@@ -59,18 +71,13 @@ class Properties:
         self.parts: List[Tuple[int, int, List[Tuple[str, Value]]]] = []
         self.systems: List[Tuple[int, int, str]] = []
 
-    def gather(self, entities: list) -> None:
-        """From the model's entities, in order (their wrappers kept alive)."""
-        # An entity's number is its place in the model. (OCP's Number gives
-        # 0; pybind11 hands back the wrapper already alive for an entity, so
-        # the wrappers, kept, tell the entities apart.)
-        number = {id(e): i for i, e in enumerate(entities, start=1)}
-        for key, definition, shape in part_shapes(entities):
-            context = number[id(shape.ContextOfItems())]
+    def gather(self, entities: Entities) -> None:
+        for key, definition, shape in entities.parts:
+            context = entities.number(shape.ContextOfItems())
             if key in self.attributes:
-                self.parts.append((number[id(definition)], context, self.attributes[key]))
+                self.parts.append((entities.number(definition), context, self.attributes[key]))
             if key in self.frames:
-                self.systems.append((number[id(shape)], context, self.frames[key]))
+                self.systems.append((entities.number(shape), context, self.frames[key]))
 
     def entities(self, first: int) -> List[str]:
         """The entities' lines, numbered from `first`."""

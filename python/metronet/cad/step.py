@@ -123,7 +123,9 @@ def write_step(scene: Scene, path: Path, *, schema: str = "AP242", sphere_mm: Op
         key = names.key(f.name, frame=True)
         frame = cq.Assembly(name=key, loc=_location(cq, f.origin, f.rotation))
         if triad is not None:
-            frame.add(triad, name=names.key("triad", f"{f.name}_triad", within=key))
+            instance = names.key("triad", f"{f.name}_triad", within=key)
+            names.triad_key = names.triad_key or instance  # (Open CASCADE names the part by its first instance)
+            frame.add(triad, name=instance)
         for k, axis in enumerate("XYZ") if triad is None else ():
             frame.add(_arrow(cq, k, axis_mm), name=names.key(f"{f.name}_{axis}"), color=colours[axis])
         (root if f.group == "frames" else group(f.group)).add(frame)
@@ -215,8 +217,9 @@ class _Names:
         #: an instance's name by its parent's key and its part's name, where Open CASCADE loses it (a part
         #: instanced in several assemblies: the light file's triad)
         self.within: Dict[Tuple[str, str], str] = {}
-        #: the light file's triad's arrows, X, Y, Z
+        #: the light file's triad's arrows, X, Y, Z, and the key its part is named by
         self.triad_arrows: List = []
+        self.triad_key: Optional[str] = None
 
     def key(self, part: str, instance: Optional[str] = None, vertices: Optional[List[str]] = None,
             attributes: Optional[List[Tuple[str, Value]]] = None, frame: bool = False,
@@ -379,8 +382,8 @@ def _curve_colours(doc, names: _Names) -> None:
                 and not TopExp_Explorer(shape, TopAbs_FACE).More()):
             colours.UnSetColor(label, surface)
             colours.SetColor(label, colour, curve)
-        if (names.triad_arrows and label.FindAttribute(TDataStd_Name.GetID_s(), name)
-                and names.part.get(name.Get().ToExtString()) == "triad"):
+        if (names.triad_key and label.FindAttribute(TDataStd_Name.GetID_s(), name)
+                and name.Get().ToExtString() == names.triad_key):
             for arrow, axis in zip(names.triad_arrows, "XYZ"):
                 rgb = Quantity_Color(*AXIS_COLOURS[axis], Quantity_TypeOfColor.Quantity_TOC_RGB)
                 for edge in arrow.Edges():
